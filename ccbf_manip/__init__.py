@@ -1,0 +1,25 @@
+"""ccbf_manip: CCBF-QP (circulation control barrier function) safety filters for URDF robots.
+
+Data flows one way: robot + scene → distance field → controller → simulation/viewer.
+
+>>> import ccbf_manip as cm
+>>> robot = cm.load_robot("planar_4dof")
+"""
+
+from .controller import CCBFController, FilterInfo, LinearAlpha, LinearBeta
+from .distance import CustomTerm, DistanceField, Evaluation, softmin
+from .nominal import GoalPotential
+from .omega import check_omega, default_omega, omega_from_pairs, random_omega
+from .registry import robot_names
+from .robot import Robot, RobotLoadError, load_robot
+from .scene import Box, Capsule, ConvexMesh, Cylinder, Scene, Sphere
+from .simulate import Trajectory, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Box", "CCBFController", "Capsule", "ConvexMesh", "CustomTerm", "Cylinder", "DistanceField",
+    "Evaluation", "FilterInfo", "GoalPotential", "LinearAlpha", "LinearBeta", "Robot", "RobotLoadError",
+    "Scene", "Sphere", "Trajectory", "check_omega", "default_omega", "load_robot", "omega_from_pairs",
+    "random_omega", "robot_names", "simulate", "softmin",
+]

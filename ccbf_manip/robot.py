@@ -1,0 +1,316 @@
+"""Robots: a Pinocchio kinematic model with its collision geometry.
+
+:func:`load_robot` accepts any URDF path (or a registry name, see
+:mod:`ccbf_manip.registry`). The URDF is first checked by
+:func:`ccbf_manip.urdf_check.check_urdf` (yourdfpy validation, safe XML, mesh
+resolution), then built by Pinocchio. Optional: an SRDF (disabled self-collision
+pairs, named reference postures), locked joints (a reduced model, e.g. panda's
+fingers) and the collision geometry treatment (meshes → convex hulls by default,
+since Coal's distance on convex hulls is fast and its normals are smooth).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Literal, Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .urdf_check import RobotLoadError, UrdfReport, check_urdf, parse_srdf
+
+__all__ = ["Robot", "load_robot", "RobotLoadError"]
+
+CollisionMode = Literal["convex", "mesh"]
+
+
+@dataclass
+class Robot:
+    """A fixed-base (or any) robot: Pinocchio model, geometry, limits and postures.
+
+    Attributes
+    ----------
+    name:
+        Robot name (registry name or the URDF's ``<robot name>``).
+    model:
+        The Pinocchio model (reduced if joints were locked).
+    collision_model, visual_model:
+        Pinocchio geometry models (collision meshes replaced by convex hulls when
+        ``collision="convex"``).
+    q0:
+        Reference configuration: the SRDF posture named ``posture`` (or the first one),
+        else the neutral configuration clipped into the joint limits.
+    postures:
+        Named SRDF postures as configuration vectors of the (reduced) model.
+    disabled_pairs:
+        Link-name pairs whose self-collision is disabled (SRDF).
+    report:
+        What the URDF check found (meshes, yourdfpy warnings).
+    """
+
+    name: str
+    model: pin.Model
+    collision_model: pin.GeometryModel
+    visual_model: pin.GeometryModel
+    q0: np.ndarray
+    postures: dict[str, np.ndarray] = field(default_factory=dict)
+    disabled_pairs: set[frozenset[str]] = field(default_factory=set)
+    locked_joints: tuple[str, ...] = ()
+    urdf_path: str | None = None
+    srdf_path: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    report: UrdfReport | None = None
+    srdf_unknown_links: list[str] = field(default_factory=list)
+
+    @property
+    def nq(self) -> int:
+        """Size of a configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of a velocity vector (the dimension n of the paper)."""
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the movable joints (universe excluded)."""
+        return list(self.model.names)[1:]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower position limits (size nq)."""
+        return np.asarray(self.model.lowerPositionLimit, dtype=float).copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper position limits (size nq)."""
+        return np.asarray(self.model.upperPositionLimit, dtype=float).copy()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """URDF velocity limits (size nv); ``inf`` where the URDF gives none (0)."""
+        v = np.asarray(self.model.velocityLimit, dtype=float).copy()
+        v[~(v > 0)] = np.inf
+        return v
+
+    def geometry_link(self, index: int) -> str:
+        """Name of the link (frame) carrying collision geometry ``index``."""
+        go = self.collision_model.geometryObjects[index]
+        return self.model.frames[go.parentFrame].name
+
+    def self_collision_pairs(self) -> list[tuple[int, int]]:
+        """Candidate self-collision pairs of collision geometries.
+
+        All pairs of geometries on different joints, minus those on adjacent joints
+        (parent/child in the kinematic tree, which touch at their shared joint) and
+        minus the SRDF-disabled link pairs.
+        """
+        gos = self.collision_model.geometryObjects
+        parents = self.model.parents
+        pairs = []
+        for i in range(len(gos)):
+            for j in range(i + 1, len(gos)):
+                ji, jj = gos[i].parentJoint, gos[j].parentJoint
+                if ji == jj or parents[ji] == jj or parents[jj] == ji:
+                    continue
+                if frozenset((self.geometry_link(i), self.geometry_link(j))) in self.disabled_pairs:
+                    continue
+                pairs.append((i, j))
+        return pairs
+
+    def random_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Uniform random configuration inside finite joint limits."""
+        rng = np.random.default_rng(rng)
+        lo, hi = self.lower, self.upper
+        q = pin.neutral(self.model).copy()
+        for j in range(1, self.model.njoints):
+            idx, nq_j = self.model.idx_qs[j], self.model.nqs[j]
+            if nq_j == 1:
+                a, b = lo[idx], hi[idx]
+                if not (np.isfinite(a) and np.isfinite(b)):
+                    a, b = -np.pi, np.pi
+                q[idx] = rng.uniform(a, b)
+            elif nq_j == 2:  # continuous joint: (cos, sin)
+                th = rng.uniform(-np.pi, np.pi)
+                q[idx : idx + 2] = np.cos(th), np.sin(th)
+        return q
+
+    def check_configuration(self, q: np.ndarray, *, name: str = "q") -> np.ndarray:
+        """Return ``q`` as a float vector, or raise ValueError naming the problem."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.nq,):
+            raise ValueError(f"{name} has shape {q.shape}, expected ({self.nq},) for robot '{self.name}'")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} contains non-finite values at indices {np.flatnonzero(~np.isfinite(q)).tolist()}")
+        return q
+
+
+def _convexify(geom_model: pin.GeometryModel) -> None:
+    """Replace every BVH mesh by its convex hull (Coal ``buildConvexRepresentation``)."""
+    for go in geom_model.geometryObjects:
+        g = go.geometry
+        if isinstance(g, coal.BVHModelBase):
+            g.buildConvexRepresentation(False)
+            go.geometry = g.convex
+
+
+def _posture_vector(model: pin.Model, joints: dict[str, list[float]], base: np.ndarray) -> np.ndarray:
+    q = base.copy()
+    for jname, values in joints.items():
+        if not model.existJointName(jname):
+            continue
+        j = model.getJointId(jname)
+        idx, nq_j = model.idx_qs[j], model.nqs[j]
+        if len(values) == nq_j:
+            q[idx : idx + nq_j] = values
+        elif nq_j == 2 and len(values) == 1:  # continuous joint given as an angle
+            q[idx : idx + 2] = np.cos(values[0]), np.sin(values[0])
+    return q
+
+
+def _neutral_in_limits(model: pin.Model) -> np.ndarray:
+    q = pin.neutral(model).copy()
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    for j in range(1, model.njoints):
+        if model.nqs[j] == 1:
+            i = model.idx_qs[j]
+            if np.isfinite(lo[i]) and np.isfinite(hi[i]) and lo[i] <= hi[i]:
+                q[i] = min(max(q[i], lo[i]), hi[i])
+    return q
+
+
+def load_robot(
+    name_or_urdf: str | Path,
+    *,
+    srdf: str | Path | None = None,
+    package_dirs: Iterable[str | Path] = (),
+    locked_joints: Sequence[str] | dict[str, float] | None = None,
+    collision: CollisionMode = "convex",
+    posture: str | None = None,
+    srdf_strict: bool = True,
+    name: str | None = None,
+) -> Robot:
+    """Load a robot from a URDF file or a registry name.
+
+    Parameters
+    ----------
+    name_or_urdf:
+        A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
+    srdf:
+        SRDF file: disabled self-collision pairs and named postures (``q0``).
+    package_dirs:
+        Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``).
+    locked_joints:
+        Joint names to lock (a reduced model is built), or a mapping name → value. Locked
+        at the SRDF posture value when no value is given, else at 0 (clipped to limits).
+    collision:
+        ``"convex"`` (default) replaces collision meshes by their convex hulls;
+        ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
+    posture:
+        Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
+    srdf_strict:
+        Raise on SRDF entries that name links the robot does not have.
+    """
+    from . import registry
+
+    key = str(name_or_urdf)
+    if registry.is_registered(key):
+        return registry.load_registered(
+            key,
+            locked_joints=locked_joints,
+            collision=collision,
+            posture=posture,
+            srdf=srdf,
+            package_dirs=package_dirs,
+        )
+    path = Path(name_or_urdf)
+    if not path.suffix and not path.exists():
+        raise RobotLoadError(
+            f"unknown robot '{key}': not a registered name and not a file. "
+            f"Known robots: {', '.join(registry.robot_names())}"
+        )
+    if collision not in ("convex", "mesh"):
+        raise ValueError(f"collision must be 'convex' or 'mesh', got {collision!r}")
+    pkgs = tuple(str(Path(p)) for p in package_dirs)
+    report = check_urdf(path, package_dirs=pkgs)
+    try:
+        full = pin.buildModelFromXML(report.xml)
+        cmodel = pin.buildGeomFromUrdfString(full, report.xml, pin.COLLISION, package_dirs=list(pkgs))
+        vmodel = pin.buildGeomFromUrdfString(full, report.xml, pin.VISUAL, package_dirs=list(pkgs))
+    except Exception as exc:  # Pinocchio's own parse errors
+        raise RobotLoadError(f"Pinocchio could not build URDF {path}: {exc}") from None
+    link_names = [f.name for f in full.frames]
+    info = parse_srdf(srdf, link_names=link_names, strict=srdf_strict) if srdf else None
+    postures_full = {}
+    base_full = _neutral_in_limits(full)
+    if info:
+        postures_full = {k: _posture_vector(full, v, base_full) for k, v in info.postures.items()}
+    model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
+    if collision == "convex":
+        _convexify(cmodel)
+    postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
+    q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
+    return Robot(
+        name=name or report.robot_name or path.stem,
+        model=model,
+        collision_model=cmodel,
+        visual_model=vmodel,
+        q0=q0,
+        postures=postures,
+        disabled_pairs=info.disabled_pairs if info else set(),
+        locked_joints=locked,
+        urdf_path=str(path),
+        srdf_path=str(srdf) if srdf else None,
+        package_dirs=pkgs,
+        report=report,
+        srdf_unknown_links=info.unknown_links if info else [],
+    )
+
+
+def _pick_posture(postures: dict[str, np.ndarray], posture: str | None, fallback: np.ndarray, key: str) -> np.ndarray:
+    if posture is not None:
+        if posture not in postures:
+            raise RobotLoadError(f"robot '{key}' has no posture '{posture}'; known postures: {sorted(postures)}")
+        return postures[posture].copy()
+    if "default" in postures:
+        return postures["default"].copy()
+    if postures:
+        return next(iter(postures.values())).copy()
+    return fallback
+
+
+def _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full):
+    if not locked_joints:
+        return full, cmodel, vmodel, ()
+    values = dict(locked_joints) if isinstance(locked_joints, dict) else {n: None for n in locked_joints}
+    unknown = [n for n in values if not full.existJointName(n)]
+    if unknown:
+        raise RobotLoadError(
+            f"locked_joints names unknown joint(s) {unknown}; the robot's joints are {list(full.names)[1:]}"
+        )
+    ref = _pick_posture(postures_full, posture if posture in postures_full else None, base_full, "")
+    ids = []
+    for n, v in values.items():
+        j = full.getJointId(n)
+        ids.append(j)
+        if v is not None:
+            idx = full.idx_qs[j]
+            ref[idx] = float(v)
+    try:
+        model, (cm, vm) = pin.buildReducedModel(full, [cmodel, vmodel], ids, ref)
+    except Exception as exc:
+        raise RobotLoadError(f"Pinocchio could not lock joints {list(values)}: {exc}") from None
+    return model, cm, vm, tuple(values)
+
+
+def _reduce_q(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:
+    if reduced is full:
+        return q_full.copy()
+    q = pin.neutral(reduced).copy()
+    for j in range(1, reduced.njoints):
+        jf = full.getJointId(reduced.names[j])
+        q[reduced.idx_qs[j] : reduced.idx_qs[j] + reduced.nqs[j]] = q_full[full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]]
+    return q

@@ -1,0 +1,1 @@
+"""Paper scenarios and demos, built from the public API."""

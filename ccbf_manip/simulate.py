@@ -1,0 +1,152 @@
+"""Closed-loop simulation of q̇ = u (paper Assumption 1-8).
+
+:func:`simulate` integrates the filtered command with ``pinocchio.integrate`` (explicit
+Euler on the configuration manifold) and classifies the outcome:
+
+* ``"reached"`` — ‖q ⊖ q_g‖ < ``goal_tolerance``;
+* ``"stuck"`` — ‖u‖ < ``stuck_speed`` for ``stuck_time`` seconds away from the goal:
+  a spurious equilibrium (paper Theorem 3);
+* ``"timeout"`` — neither within ``duration``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["Trajectory", "simulate"]
+
+
+@dataclass
+class Trajectory:
+    """A recorded closed-loop run.
+
+    Attributes
+    ----------
+    t, q, u, u_nominal, D, min_distance:
+        Time stamps (K,), configurations (K, nq), commands (K, nv), nominal commands,
+        D(q) and the true minimum geometric distance at each step.
+    closest:
+        Label of the smallest F_i at each step.
+    filter_status:
+        ``FilterInfo.status`` at each step.
+    status:
+        ``"reached"``, ``"stuck"`` or ``"timeout"``.
+    time_to_goal:
+        Time at which the goal was reached (None otherwise).
+    final_error:
+        ‖q ⊖ q_g‖ at the end.
+    wall_time:
+        Seconds spent simulating.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    u_nominal: np.ndarray
+    D: np.ndarray
+    min_distance: np.ndarray
+    closest: list[str]
+    filter_status: list[str]
+    status: str
+    time_to_goal: float | None
+    final_error: float
+    wall_time: float
+    goal: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """Status, time to goal, min D, min distance, final error, wall time, statuses."""
+        return {
+            "status": self.status,
+            "time_to_goal": self.time_to_goal,
+            "min_D": float(np.min(self.D)) if self.D.size else float("nan"),
+            "min_distance": float(np.min(self.min_distance)) if self.min_distance.size else float("nan"),
+            "final_error": self.final_error,
+            "wall_time": self.wall_time,
+            "filter_status": dict(Counter(self.filter_status)),
+        }
+
+
+def simulate(
+    controller,
+    nominal: Callable[[np.ndarray], np.ndarray],
+    q0: np.ndarray,
+    *,
+    dt: float = 0.01,
+    duration: float = 20.0,
+    goal: np.ndarray | None = None,
+    goal_tolerance: float = 1e-2,
+    stuck_speed: float = 1e-3,
+    stuck_time: float = 1.0,
+    stop_at_goal: bool = True,
+    callback: Callable | None = None,
+) -> Trajectory:
+    """Integrate q̇ = u(q), u = controller.filter(q, nominal(q)).
+
+    Parameters
+    ----------
+    controller:
+        A :class:`~ccbf_manip.controller.CCBFController` (anything with ``filter`` and
+        ``robot``).
+    nominal:
+        u_d(q); its ``goal`` attribute is used when ``goal`` is not given.
+    q0:
+        Initial configuration.
+    dt, duration:
+        Euler step and horizon (s).
+    goal_tolerance, stuck_speed, stuck_time:
+        Outcome thresholds (see the module docstring).
+    callback:
+        Called as ``callback(k, t, q, u, info)`` after each step (e.g. a viewer).
+    """
+    if not (dt > 0 and duration > 0):
+        raise ValueError(f"dt and duration must be > 0, got dt={dt}, duration={duration}")
+    robot = controller.robot
+    model = robot.model
+    q = robot.check_configuration(q0, name="q0").copy()
+    goal = getattr(nominal, "goal", None) if goal is None else np.asarray(goal, dtype=float)
+    steps = int(round(duration / dt))
+    T, Q, U, UD, DD, MD, CL, FS = [], [], [], [], [], [], [], []
+    status, t_goal = "timeout", None
+    slow = 0
+    need_slow = max(1, int(round(stuck_time / dt)))
+    start = time.perf_counter()
+    for k in range(steps + 1):
+        t = k * dt
+        err = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else np.inf
+        if goal is not None and err < goal_tolerance and t_goal is None:
+            t_goal = t
+            status = "reached"
+        ud = np.asarray(nominal(q), dtype=float)
+        u, info = controller.filter(q, ud)
+        ev = info.evaluation
+        T.append(t)
+        Q.append(q.copy())
+        U.append(u)
+        UD.append(ud)
+        DD.append(info.D)
+        MD.append(ev.min_distance if ev is not None else np.nan)
+        CL.append(ev.closest if ev is not None else "")
+        FS.append(info.status)
+        if callback is not None:
+            callback(k, t, q, u, info)
+        if status == "reached" and stop_at_goal:
+            break
+        slow = slow + 1 if np.linalg.norm(u) < stuck_speed else 0
+        if slow >= need_slow and status != "reached":
+            status = "stuck"
+            break
+        if k < steps:
+            q = pin.integrate(model, q, u * dt)
+    final = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else float("nan")
+    return Trajectory(
+        t=np.array(T), q=np.array(Q), u=np.array(U), u_nominal=np.array(UD), D=np.array(DD),
+        min_distance=np.array(MD), closest=CL, filter_status=FS, status=status, time_to_goal=t_goal,
+        final_error=final, wall_time=time.perf_counter() - start, goal=goal,
+    )
