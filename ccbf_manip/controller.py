@@ -48,6 +48,7 @@ from .omega import check_omega, default_omega
 __all__ = ["CCBFController", "FilterInfo", "LinearAlpha", "LinearBeta"]
 
 _INF = 1e20
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass(frozen=True)
@@ -310,7 +311,8 @@ class CCBFController:
         D = ev.D
         alpha = float(self.alpha(D))
         beta = float(self.beta(D)) if self.circulation else -math.inf
-        gnorm = float(np.linalg.norm(ev.gradient))
+        grad = ev.gradient
+        gnorm = math.sqrt(float(grad @ grad))
         if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha)):
             zero = np.zeros(self.n)
             return zero, FilterInfo("fallback", D, zero, zero, alpha, beta, message="non-finite D or gradient", evaluation=ev)
@@ -319,19 +321,22 @@ class CCBFController:
             u = self._clip(ud) if D > 0 else zero
             return u, FilterInfo("degenerate_gradient", D, zero, zero, alpha, beta, evaluation=ev,
                                  message=f"|grad D| = {gnorm:.3g} < {self.gradient_tolerance:g}: q is outside W")
-        N = ev.gradient / gnorm
+        N = grad / gnorm
         T = self.omega @ N
-        tnorm = float(np.linalg.norm(T))
+        tnorm = math.sqrt(float(T @ T))
         status, message = "ok", ""
         use_T = self.circulation
         if use_T and tnorm < 1e-9:
             use_T, status, message = False, "tangent_degenerate", f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
-        Tr = T / tnorm if (use_T and self.normalize_tangent) else T
         C, l = self._C, self._l
         C[0] = N
         l[0] = alpha
-        C[1] = Tr if use_T else 0.0
-        l[1] = beta if use_T else -_INF
+        if use_T:
+            C[1] = T / tnorm if self.normalize_tangent else T
+            l[1] = beta
+        else:
+            C[1] = 0.0
+            l[1] = -_INF
         if self._n_user:
             A, b = self._user_static if self._user_static is not None else self._check_rows(*self._user(q))
             C[2:] = A
@@ -340,25 +345,23 @@ class CCBFController:
         x, z, iters, solved = self._run_qp(ud, C, l)
         dt = time.perf_counter() - t0
         info = FilterInfo(status, D, N, T, alpha, beta, solve_time=dt, iterations=iters, message=message, evaluation=ev)
-        if not solved or not self._feasible(x, C, l):
-            u = self._fallback(N, alpha)
+        slack = C @ x - l if solved else None
+        if not solved or not self._feasible(x, slack):
             info.status = "fallback"
             info.message = ("solver did not converge" if not solved else "solver returned an infeasible point") + (
                 "; returned max(alpha(D), 0)·N scaled into the box"
             )
             self._initialized = False  # cold start next time
-            return u, info
+            return self._fallback(N, alpha), info
         info.lambda_N = max(-float(z[0]), 0.0)
         info.lambda_T = max(-float(z[1]), 0.0) if use_T else 0.0
-        n_in = C.shape[0]
-        info.lambda_box = z[n_in:].copy() if self.box is not None else None
         tol = 1e-7
-        info.active = {
-            "barrier": bool(C[0] @ x - l[0] < tol),
-            "circulation": bool(use_T and C[1] @ x - l[1] < tol),
-            "box": bool(self.box is not None and np.any(np.abs(x) > self.box - tol)),
-            "user": bool(self._n_user and np.any(C[2:] @ x - l[2:] < tol)),
-        }
+        active = slack < tol
+        info.active = {"barrier": bool(active[0]), "circulation": bool(use_T and active[1]),
+                       "box": False, "user": bool(self._n_user and active[2:].any())}
+        if self.box is not None:
+            info.lambda_box = z[C.shape[0]:]
+            info.active["box"] = bool((np.abs(x) - self.box).max() > -tol)
         return x, info
 
     def _run_qp(self, ud, C, l):
@@ -378,15 +381,15 @@ class CCBFController:
         except Exception:
             return None, None, 0, False
         res = qp.results
-        solved = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        x = np.array(res.x)
-        return x, np.array(res.z), int(res.info.iter), bool(solved and np.all(np.isfinite(x)))
+        x = res.x.copy()
+        solved = res.info.status == _SOLVED and math.isfinite(float(x.sum()))
+        return x, res.z.copy(), int(res.info.iter), bool(solved)
 
-    def _feasible(self, x, C, l) -> bool:
+    def _feasible(self, x: np.ndarray, slack: np.ndarray) -> bool:
         tol = self.feasibility_tolerance
-        if np.any(C @ x - l < -tol):
+        if slack.min() < -tol:
             return False
-        return self.box is None or bool(np.all(np.abs(x) <= self.box + tol))
+        return self.box is None or bool((np.abs(x) - self.box).max() <= tol)
 
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return u if self.box is None else np.clip(u, -self.box, self.box)

@@ -206,6 +206,7 @@ class DistanceField:
         self._build_limits(joint_limits, joint_limit_gain)
         self.labels = self._pair_labels + self._limit_labels + [lab for t in self.terms for lab in t.labels]
         self.m = len(self.labels)
+        self._lim_rows = len(self._pair_labels) + np.arange(self._lim_q.size)
         if self.m == 0:
             raise ValueError("the distance field has no terms: add obstacles, joint limits or custom terms")
         bound = self.h * math.log(self.m)
@@ -272,6 +273,7 @@ class DistanceField:
         self._pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
         self._pair_joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int).reshape(-1, 2)
         self._pair_labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
+        self._all_pairs = np.arange(len(pairs))
         self._masks = _support_masks(robot.model)
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
@@ -302,6 +304,7 @@ class DistanceField:
         if np.any(~np.isfinite(g)) or np.any(g <= 0):
             raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
         self._lim_gain = np.repeat(g, 2)
+        self._lim_coef = self._lim_gain * self._lim_sign  # dF/dq of each limit row
         self._limit_labels = labels
 
     # ------------------------------------------------------------------ scene sync
@@ -333,60 +336,86 @@ class DistanceField:
         return np.fromiter(map(_get_distance, self._results), float, len(self._results))
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
-        """Evaluate D, ∇D and every F_i at q (see the module docstring for the math)."""
+        """Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
+
+        Parameters
+        ----------
+        full_jacobian:
+            Compute every row of ∇F. ``False`` (what the controller uses) skips pair rows
+            whose softmax weight is below e^-cutoff; their rows are left at zero and
+            ``Evaluation.computed`` is False for them.
+        """
         q = np.asarray(q, dtype=float)
         d = self.pair_distances(q)
-        f_pair = self.distance_scale * (d * np.abs(d) if self.squared else d)
-        f_lim = self._lim_gain * self._lim_sign * (q[self._lim_q] - self._lim_ref)
+        npair, nlim = d.size, self._lim_q.size
+        f_pair = d * np.abs(d) if self.squared else d
+        if self.distance_scale != 1.0:
+            f_pair = self.distance_scale * f_pair
+        parts = [f_pair, self._lim_coef * (q[self._lim_q] - self._lim_ref)]
         user = [self._call_term(t, q) for t in self.terms]
-        values = np.concatenate([f_pair, f_lim] + [u[0] for u in user])
+        values = np.concatenate(parts + [u[0] for u in user])
         smin, w = softmin(values, self.h)
-        npair, nlim = f_pair.size, f_lim.size
         jac = np.zeros((self.m, self.robot.nv))
         computed = np.ones(self.m, dtype=bool)
         if npair:
-            active = np.ones(npair, bool) if full_jacobian else (values[:npair] - values.min()) <= self.cutoff * self.h
-            computed[:npair] = active
-            jac[:npair][active] = self._pair_rows(np.flatnonzero(active), d[active])
-        jac[npair + np.arange(nlim), self._lim_v] = self._lim_gain * self._lim_sign
+            if full_jacobian:
+                idx = self._all_pairs
+            else:
+                active = f_pair <= values.min() + self.cutoff * self.h
+                computed[:npair] = active
+                idx = np.flatnonzero(active)
+            jac[idx] = self._pair_rows(idx, d[idx])
+        if nlim:
+            jac[self._lim_rows, self._lim_v] = self._lim_coef
         row = npair + nlim
         for vals, J in user:
             jac[row : row + vals.size] = J
             row += vals.size
         grad = w @ jac
-        geo = [d] + [u[0] for t, u in zip(self.terms, user) if t.geometric]
-        geo_labels = self._pair_labels + [lab for t in self.terms if t.geometric for lab in t.labels]
-        allgeo = np.concatenate(geo) if geo else np.zeros(0)
-        if allgeo.size:
-            k = int(np.argmin(allgeo))
-            dmin, dlabel = float(allgeo[k]), geo_labels[k]
-        else:
-            dmin, dlabel = math.inf, None
+        dmin, dlabel = self._min_distance(d, user)
         return Evaluation(smin - self.margin, grad, smin, values, w, jac, computed, self.labels, dmin, dlabel)
 
     __call__ = evaluate
 
+    def _min_distance(self, d: np.ndarray, user) -> tuple[float, str | None]:
+        """The true minimum geometric distance and its label."""
+        best, label = math.inf, None
+        if d.size:
+            k = int(d.argmin())
+            best, label = float(d[k]), self._pair_labels[k]
+        for t, (vals, _) in zip(self.terms, user):
+            if t.geometric and vals.size:
+                k = int(vals.argmin())
+                if vals[k] < best:
+                    best, label = float(vals[k]), t.labels[k]
+        return best, label
+
     def _pair_rows(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """∇F rows of the pair terms ``idx`` (vectorised chain rule, see module doc)."""
-        if idx.size == 0:
+        """∇F rows of the pair terms ``idx`` (vectorised chain rule, see module doc).
+
+        One (2K, 3) array of witness points [p₁; p₂] and one matrix product give all
+        2K point-velocity rows [n; p × n]ᵀ J at once.
+        """
+        k = idx.size
+        if k == 0:
             return np.zeros((0, self.robot.nv))
         res = self._results
-        sel = [res[k] for k in idx]
-        p1 = np.array([r.getNearestPoint1() for r in sel])
-        p2 = np.array([r.getNearestPoint2() for r in sel])
+        sel = [res[i] for i in idx]
+        pts = np.array([r.getNearestPoint1() for r in sel] + [r.getNearestPoint2() for r in sel])
         # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
         # normal only where the witness points (nearly) coincide.
-        tiny = np.abs(d) < 1e3 * self.tolerance
-        n = (p2 - p1) / np.where(tiny, 1.0, d)[:, None]
-        for k in np.flatnonzero(tiny):
-            n[k] = sel[k].normal
-        J = self.data.J  # 6 × nv, WORLD frame
-        w1 = np.hstack([n, _cross(p1, n)]) @ J
-        w2 = np.hstack([n, _cross(p2, n)]) @ J
-        ja, jb = self._pair_joints[idx, 0], self._pair_joints[idx, 1]
-        rows = w2 * self._masks[jb] - w1 * self._masks[ja]
-        scale = self.distance_scale * (2.0 * np.abs(d) if self.squared else 1.0)
-        return rows * np.broadcast_to(scale, d.shape)[:, None]
+        if float(np.abs(d).min()) >= 1e3 * self.tolerance:
+            n = (pts[k:] - pts[:k]) / d[:, None]
+        else:
+            n = np.array([r.normal for r in sel])
+        nn = np.concatenate((n, n))
+        w = np.concatenate((nn, _cross(pts, nn)), axis=1) @ self.data.J  # (2K, nv), WORLD frame
+        rows = w[k:] * self._masks[self._pair_joints[idx, 1]] - w[:k] * self._masks[self._pair_joints[idx, 0]]
+        if self.squared:
+            rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
+        elif self.distance_scale != 1.0:
+            rows *= self.distance_scale
+        return rows
 
     def _call_term(self, term: CustomTerm, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         vals, jac = term.fn(q)
@@ -405,13 +434,12 @@ class DistanceField:
         return self.labels.index(label)
 
 
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (k, 3) arrays (np.cross is slow for small k)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
 
 
 def _support_masks(model: pin.Model) -> np.ndarray:
