@@ -274,7 +274,17 @@ class CCBFController:
         s.eps_rel = 0.0
         s.verbose = False
         s.max_iter = 1000
-        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        s.max_iter_in = 100  # worst case (infeasible QP) ~ 20 ms, not seconds (1500 x 1000 inner iterations)
+        # No warm start. WARM_START_WITH_PREVIOUS_RESULT returned the previous solution in
+        # 0 iterations ("solved") when only l changed and a row had been active (proxsuite
+        # 0.8.0; seen: the point robot's CBF-QP kept returning u ≈ 0 from the previous run's
+        # spurious equilibrium at every step of the next run, with the barrier row inactive).
+        # These QPs are tiny, so a cold start costs nothing measurable. The duality-gap test
+        # additionally rejects points that violate complementarity.
+        s.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+        s.check_duality_gap = True
+        s.eps_duality_gap_abs = self._eps_abs
+        s.eps_duality_gap_rel = 0.0
         self._initialized = False
         self._C = np.zeros((n_in, self.n))
         self._l = np.full(n_in, -_INF)
@@ -295,7 +305,10 @@ class CCBFController:
             Only for bad arguments (wrong size, NaN or inf in ``q`` or ``u_nominal``).
         """
         q = self.robot.check_configuration(q)
-        ud = np.asarray(u_nominal, dtype=float)
+        try:
+            ud = np.asarray(u_nominal, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"u_nominal must be a numeric vector of size {self.n}: {exc}") from None
         if ud.shape != (self.n,):
             raise ValueError(f"u_nominal has shape {ud.shape}, expected ({self.n},)")
         if not np.all(np.isfinite(ud)):
@@ -305,7 +318,10 @@ class CCBFController:
         except Exception as exc:  # Coal/Pinocchio trouble: stop
             zero = np.zeros(self.n)
             return zero, FilterInfo("fallback", math.nan, zero, zero, math.nan, math.nan, message=f"distance evaluation failed: {exc}")
-        return self._solve(q, ud, ev)
+        try:
+            return self._solve(q, ud, ev)
+        except Exception as exc:  # a user callback (alpha, beta, constraints) failed mid-loop
+            return self._guarded_fallback(ev, exc)
 
     def _solve(self, q: np.ndarray, ud: np.ndarray, ev: Evaluation) -> tuple[np.ndarray, FilterInfo]:
         D = ev.D
@@ -387,7 +403,7 @@ class CCBFController:
 
     def _feasible(self, x: np.ndarray, slack: np.ndarray) -> bool:
         tol = self.feasibility_tolerance
-        if slack.min() < -tol:
+        if not slack.min() >= -tol:  # also rejects NaN (e.g. beta(D) or b(q) returned NaN)
             return False
         return self.box is None or bool((np.abs(x) - self.box).max() <= tol)
 
@@ -402,6 +418,24 @@ class CCBFController:
                 ratio = np.where(np.abs(u) > 0, self.box / np.abs(u), np.inf)
             u = u * min(1.0, float(ratio.min()))
         return u
+
+    def _guarded_fallback(self, ev: Evaluation, exc: Exception) -> tuple[np.ndarray, FilterInfo]:
+        """Safe command when ``_solve`` raised: the barrier-row fallback if N and α(D) can
+        be computed, else zero velocity (hardening, issue 5: ``filter`` never raises)."""
+        zero = np.zeros(self.n)
+        u, N, D, alpha = zero, zero, float(ev.D), math.nan
+        try:
+            alpha = float(self.alpha(D))
+            gnorm = float(np.linalg.norm(ev.gradient))
+            if math.isfinite(D) and math.isfinite(alpha) and math.isfinite(gnorm) and gnorm >= self.gradient_tolerance:
+                N = ev.gradient / gnorm
+                u = self._fallback(N, alpha)
+        except Exception:
+            u, N = zero, zero
+        self._initialized = False  # cold start next time
+        return u, FilterInfo("fallback", D, N, zero, alpha, math.nan, evaluation=ev,
+                             message=f"filter failed ({type(exc).__name__}: {exc}); "
+                             + ("returned max(alpha(D), 0)·N scaled into the box" if N is not zero else "returned zero velocity"))
 
     def feasibility_witness(self, q: np.ndarray, *, K: float | None = None) -> np.ndarray:
         """μ_f = K·T(q) of Theorem 1 (β(0) < K < r); strictly feasible for q ∈ W."""

@@ -54,6 +54,8 @@ from .robot import Robot
 __all__ = ["DistanceField", "Evaluation", "CustomTerm", "softmin"]
 
 _get_distance = operator.attrgetter("min_distance")
+#: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
+_COAL_FAILED = 1e300
 
 
 def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
@@ -267,7 +269,11 @@ class DistanceField:
             # depend on the previous query by more than the tolerance (seen: 3e-4 m on
             # UR5 hulls), i.e. D(q) would not be a function of q. Start GJK afresh.
             req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
-            req.enable_cached_gjk_guess = False
+            # Pinocchio sets this deprecated flag to True and Coal still honours it; the
+            # setter warns (a SystemError under -W error), hence the local filter.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                req.enable_cached_gjk_guess = False
         self._results = list(self.geometry_data.distanceResults)
         gos = gm.geometryObjects
         self._pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
@@ -333,7 +339,34 @@ class DistanceField:
         pin.updateGeometryPlacements(model, data, self.geometry_model, self.geometry_data)
         if self._results:
             pin.computeDistances(self.geometry_model, self.geometry_data)
-        return np.fromiter(map(_get_distance, self._results), float, len(self._results))
+        d = np.fromiter(map(_get_distance, self._results), float, len(self._results))
+        return d if np.all(np.abs(d) < _COAL_FAILED) else self._retry_failed_pairs(d)
+
+    def _retry_failed_pairs(self, d: np.ndarray) -> np.ndarray:
+        """Re-run pairs whose Coal query failed (hardening, issue 5).
+
+        EPA can fail in penetration with a tight tolerance (seen: cylinder–cylinder at
+        1e-10) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
+        recomputed with looser GJK/EPA tolerances (1e-6, 1e-4); a pair that still fails
+        becomes NaN, so that D is NaN and the controller returns its fallback.
+        """
+        reqs = self.geometry_data.distanceRequests
+        for k in np.flatnonzero(~(np.abs(d) < _COAL_FAILED)):
+            req = reqs[int(k)]
+            for tol in (1e-6, 1e-4):
+                if tol <= self.tolerance:
+                    continue
+                req.gjk_tolerance = req.epa_tolerance = tol
+                try:
+                    pin.computeDistance(self.geometry_model, self.geometry_data, int(k))
+                finally:
+                    req.gjk_tolerance = req.epa_tolerance = self.tolerance
+                d[k] = self._results[int(k)].min_distance
+                if abs(d[k]) < _COAL_FAILED:
+                    break
+            if not abs(d[k]) < _COAL_FAILED:
+                d[k] = math.nan
+        return d
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
         """Evaluate D, ∇D and every F_i at q (see the module docstring for the math).

@@ -121,6 +121,10 @@ class Robot:
                 pairs.append((i, j))
         return pairs
 
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s."""
+        return pin.integrate(self.model, q, v)
+
     def random_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Uniform random configuration inside finite joint limits."""
         rng = np.random.default_rng(rng)
@@ -140,7 +144,10 @@ class Robot:
 
     def check_configuration(self, q: np.ndarray, *, name: str = "q") -> np.ndarray:
         """Return ``q`` as a float vector, or raise ValueError naming the problem."""
-        q = np.asarray(q, dtype=float)
+        try:
+            q = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a numeric vector of size {self.nq}: {exc}") from None
         if q.shape != (self.nq,):
             raise ValueError(f"{name} has shape {q.shape}, expected ({self.nq},) for robot '{self.name}'")
         if not np.all(np.isfinite(q)):
@@ -149,11 +156,17 @@ class Robot:
 
 
 def _convexify(geom_model: pin.GeometryModel) -> None:
-    """Replace every BVH mesh by its convex hull (Coal ``buildConvexRepresentation``)."""
+    """Replace every BVH mesh by its convex hull (Coal ``buildConvexHull``, qhull).
+
+    Not ``buildConvexRepresentation``: that wraps the *original* (non-convex) triangles
+    as a ``coal.Convex``, on which GJK's hill-climbing support search stops at local
+    maxima, so distances were wrong by up to centimetres (UR5) and depended on the
+    previous query through the distance functor's cached support hint.
+    """
     for go in geom_model.geometryObjects:
         g = go.geometry
         if isinstance(g, coal.BVHModelBase):
-            g.buildConvexRepresentation(False)
+            g.buildConvexHull(True, "Qt")
             go.geometry = g.convex
 
 
@@ -166,6 +179,12 @@ def _posture_vector(model: pin.Model, joints: dict[str, list[float]], base: np.n
         idx, nq_j = model.idx_qs[j], model.nqs[j]
         if len(values) == nq_j:
             q[idx : idx + nq_j] = values
+            lo, hi = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+            if nq_j == 1 and model.joints[j].shortname().startswith("JointModelR") and not lo <= q[idx] <= hi:
+                # SRDF angle given modulo 2π (kinova: -1.5707 for limits [0.33, 5.95])
+                wrapped = q[idx] + 2 * np.pi * np.ceil((lo - q[idx]) / (2 * np.pi))
+                if lo <= wrapped <= hi:
+                    q[idx] = wrapped
         elif nq_j == 2 and len(values) == 1:  # continuous joint given as an angle
             q[idx : idx + 2] = np.cos(values[0]), np.sin(values[0])
     return q

@@ -97,6 +97,11 @@ def parse_xml(source: str | Path, *, what: str = "URDF") -> tuple[etree._Element
     try:
         tree = etree.fromstring(data, _parser()).getroottree()
     except etree.XMLSyntaxError as exc:
+        if "entit" in str(exc).lower():  # e.g. an external entity used in an attribute
+            raise RobotLoadError(
+                f"{what} {label}: refusing a document that uses XML entities ({exc}); "
+                "external entities and entity expansion are not allowed"
+            ) from None
         raise RobotLoadError(f"{what} {label}: malformed XML: {exc}") from None
     dtd = tree.docinfo.internalDTD
     if dtd is not None and (list(dtd.iterentities()) or b"<!ENTITY" in data):

@@ -1,0 +1,329 @@
+r"""Per-step cost of :meth:`CCBFController.filter`, against the C++ floor, in one run.
+
+``python -m ccbf_manip.bench [--steps N] [--robot NAME] [--no-self-collision]``
+
+Set-up (defaults): panda from the registry (fingers locked, convex-hull collision meshes),
+three obstacles near the arm — a sphere that moves on a small circle every step
+(``scene.set_pose``), a box and a cylinder — and self-collision on. The configuration
+follows a smooth joint-space sinusoid around ``robot.q0`` (each joint its own amplitude,
+frequency and phase), checked collision-free beforehand, and u_d is the reference
+velocity q̇_ref(t), so the barrier and circulation rows switch on and off along the way.
+
+At every step, at the same q and obstacle pose, the benchmark times
+
+* ``filter(q, u_d)`` in total, split into the distance evaluation (``field.evaluate``),
+  the QP (``FilterInfo.solve_time``: update + solve) and the rest (Python glue);
+* the **floor**: ``pinocchio.computeJointJacobians`` (kinematics with the joint
+  Jacobians the gradient needs) + ``updateGeometryPlacements`` + ``computeDistances`` on
+  the field's own geometry model/data (the same pairs) + one warm-started proxsuite dense
+  QP (update + solve) of the same size with the same data.
+
+It prints median / p95 / p99 in µs and the ratio median(filter) / median(floor)
+(target ≤ 3). Timings use ``time.perf_counter_ns`` after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from .controller import CCBFController
+from .distance import DistanceField
+from .robot import Robot, load_robot
+from .scene import Box, Cylinder, Scene, Sphere
+
+__all__ = ["main", "run", "BenchSetup", "make_setup"]
+
+_NS = 1e-3  # ns → µs
+
+
+@dataclass
+class BenchSetup:
+    """Everything a run needs: robot, scene, field, controller and the reference path."""
+
+    robot: Robot
+    scene: Scene
+    field: DistanceField
+    controller: CCBFController
+    q_ref: np.ndarray  # (K, nq)
+    v_ref: np.ndarray  # (K, nv)
+    sphere_path: np.ndarray  # (K, 3) positions of the moving sphere
+    min_distance: float  # along the path
+
+
+def _reference(robot: Robot, steps: int, dt: float, rng: np.random.Generator, scale: float):
+    """q_ref(t) = q0 + A sin(ω t + φ) per joint, kept inside the joint limits."""
+    nv = robot.nv
+    q0 = robot.q0
+    amp = scale * rng.uniform(0.25, 0.5, nv)
+    lo, hi = robot.lower, robot.upper
+    if robot.nq == nv:  # keep clear of the limits
+        room = np.minimum(q0 - lo, hi - q0)
+        room = np.where(np.isfinite(room), room, np.inf)
+        amp = np.minimum(amp, 0.8 * np.maximum(room, 0.0))
+    omega = rng.uniform(0.6, 1.6, nv)
+    phase = rng.uniform(0, 2 * np.pi, nv)
+    t = np.arange(steps)[:, None] * dt
+    dq = amp * np.sin(omega * t + phase)
+    vel = amp * omega * np.cos(omega * t + phase)
+    q = np.array([pin.integrate(robot.model, q0, d) for d in dq])
+    return q, vel
+
+
+def _workspace(robot: Robot) -> tuple[np.ndarray, float, bool]:
+    """Centre and radius of the collision geometries at q0, and whether they lie in z = const."""
+    data = robot.model.createData()
+    gdata = pin.GeometryData(robot.collision_model)
+    pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata, robot.q0)
+    pts = np.array([m.translation for m in gdata.oMg]) if len(gdata.oMg) else np.zeros((1, 3))
+    centre = pts.mean(axis=0)
+    radius = max(float(np.linalg.norm(pts - centre, axis=1).max()), 0.2)
+    planar = bool(np.ptp(pts[:, 2]) < 1e-9 and robot.nv > 1)
+    return centre, radius, planar
+
+
+def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: bool = True,
+               dt: float = 0.005, seed: int = 0, clearance: float = 0.02) -> BenchSetup:
+    """Build the benchmark scene and a collision-free moving reference path."""
+    robot = load_robot(robot_name)
+    rng = np.random.default_rng(seed)
+    centre, radius, planar = _workspace(robot)
+    s = radius
+    # three obstacles around the arm, pushed outwards until the whole path is clear
+    # (in the plane of motion for a planar robot: an obstacle above it gives ∇D = 0)
+    dirs = {"sphere": np.array([0.6, 0.6, 0.0]), "box": np.array([0.6, -0.6, -0.3]), "cylinder": np.array([-0.7, 0.0, 0.2])}
+    if planar:
+        dirs = {k: v * [1.0, 1.0, 0.0] for k, v in dirs.items()}
+    dirs = {k: v / np.linalg.norm(v) for k, v in dirs.items()}
+    circle = 0.1 * s
+    for scale in (1.0, 0.7, 0.5, 0.35, 0.25):
+        q_ref, v_ref = _reference(robot, steps, dt, rng, scale)
+        ang = 2 * np.pi * np.arange(steps) * dt / 4.0  # one turn every 4 s
+        offsets = {k: 0.35 * s for k in dirs}
+        ok = False
+        for _ in range(25):
+            scene = Scene([
+                Sphere("sphere", 0.12 * s, pose=centre + dirs["sphere"] * offsets["sphere"]),
+                Box("box", (0.25 * s, 0.25 * s, 0.25 * s), pose=centre + dirs["box"] * offsets["box"]),
+                Cylinder("cylinder", 0.08 * s, 0.6 * s, pose=centre + dirs["cylinder"] * offsets["cylinder"]),
+            ])
+            sphere0 = scene["sphere"].pose.translation.copy()
+            path = sphere0 + circle * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
+            probe = DistanceField(robot, scene, self_collision=self_collision, joint_limits=False)
+            worst: dict[str, float] = {k: math.inf for k in dirs}
+            worst_self = math.inf
+            for k in range(0, steps, 10):
+                scene.set_pose("sphere", path[k])
+                ev = probe(q_ref[k])
+                for lab, val in zip(probe.labels, ev.values):
+                    obs = lab.rsplit(" | ", 1)[-1]
+                    if obs in worst:
+                        worst[obs] = min(worst[obs], val)
+                    else:
+                        worst_self = min(worst_self, val)
+            if worst_self < clearance:
+                break  # the arm hits itself: smaller amplitude
+            near = [k for k, v in worst.items() if v < clearance]
+            if not near:
+                ok = True
+                break
+            for k in near:
+                offsets[k] += max(clearance - worst[k], 0.0) + 0.02 * s
+        if ok:
+            break
+    else:
+        raise RuntimeError(f"could not find a collision-free benchmark path for {robot_name}")
+    scene.set_pose("sphere", path[0])
+    field = DistanceField(robot, scene, self_collision=self_collision)
+    ctrl = CCBFController(field)
+    mind = math.inf
+    for k in range(steps):
+        scene.set_pose("sphere", path[k])
+        mind = min(mind, field(q_ref[k]).min_distance)
+    if not mind > 0:
+        raise RuntimeError(f"benchmark path collides (min distance {mind:.3g} m)")
+    return BenchSetup(robot, scene, field, ctrl, q_ref, v_ref, path, mind)
+
+
+class _TimedField:
+    """Wraps ``field.evaluate`` to time the distance part inside ``filter``."""
+
+    def __init__(self, field: DistanceField) -> None:
+        self.inner = field.evaluate
+        self.last_ns = 0
+
+    def __call__(self, q, **kw):
+        t0 = time.perf_counter_ns()
+        ev = self.inner(q, **kw)
+        self.last_ns = time.perf_counter_ns() - t0
+        return ev
+
+
+def _floor_qp(ctrl: CCBFController):
+    """A warm-started dense proxsuite QP of the controller's size and settings."""
+    n = ctrl.n
+    n_in = 2 + ctrl._n_user
+    qp = proxsuite.proxqp.dense.QP(n, 0, n_in, ctrl.box is not None)
+    st = qp.settings
+    st.eps_abs = ctrl._eps_abs
+    st.eps_rel = 0.0
+    st.verbose = False
+    st.max_iter = 1000
+    st.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    return qp
+
+
+def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
+    """Time ``filter`` and the floor at every step; return the raw per-step arrays (ns)."""
+    robot, scene, field, ctrl = setup.robot, setup.scene, setup.field, setup.controller
+    model, data = robot.model, field.data
+    gmodel, gdata = field.geometry_model, field.geometry_data
+    timed = _TimedField(field)
+    field.evaluate = timed  # instance attribute: the controller calls self.field.evaluate
+    qp = _floor_qp(ctrl)
+    qp_ready = False
+    n_in = 2 + ctrl._n_user
+    C = np.zeros((n_in, ctrl.n))
+    lo = np.full(n_in, -1e20)
+    up = np.full(n_in, 1e20)
+    box = ctrl.box
+    K = setup.q_ref.shape[0]
+    names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp")
+    out = {k: np.zeros(K, dtype=np.int64) for k in names}
+    statuses: dict[str, int] = {}
+    active = {"barrier": 0, "circulation": 0, "box": 0}
+    perf = time.perf_counter_ns
+    try:
+        order = list(range(min(warmup, K))) + list(range(K))
+        for it, k in enumerate(order):
+            timing = it >= min(warmup, K)
+            q = setup.q_ref[k]
+            ud = setup.v_ref[k]
+            scene.set_pose("sphere", setup.sphere_path[k])
+            t0 = perf()
+            u, info = ctrl.filter(q, ud)
+            t_filter = perf() - t0
+            # ---- floor at the same q (the field's own model/geometry data and pairs)
+            t0 = perf()
+            pin.computeJointJacobians(model, data, q)
+            t1 = perf()
+            pin.updateGeometryPlacements(model, data, gmodel, gdata)
+            t2 = perf()
+            pin.computeDistances(gmodel, gdata)
+            t3 = perf()
+            C[0] = info.N
+            nt = float(np.linalg.norm(info.T))
+            if ctrl.circulation and nt > 1e-9:
+                C[1] = info.T / nt
+                lo[1] = info.beta
+            else:
+                C[1] = 0.0
+                lo[1] = -1e20
+            lo[0] = info.alpha
+            g = -ud
+            if not qp_ready:
+                if box is not None:
+                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up, -box, box)
+                else:
+                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up)
+                qp_ready = True
+            t4 = perf()
+            qp.update(g=g, C=C, l=lo, update_preconditioner=False)
+            qp.solve()
+            t5 = perf()
+            if not timing:
+                continue
+            out["filter"][k] = t_filter
+            out["evaluate"][k] = timed.last_ns
+            out["qp"][k] = int(info.solve_time * 1e9)
+            out["kin"][k] = t1 - t0
+            out["place"][k] = t2 - t1
+            out["dist"][k] = t3 - t2
+            out["floor_qp"][k] = t5 - t4
+            statuses[info.status] = statuses.get(info.status, 0) + 1
+            for a in active:
+                active[a] += bool(info.active.get(a, False))
+    finally:
+        del field.evaluate  # back to the class method
+    out["floor"] = out["kin"] + out["place"] + out["dist"] + out["floor_qp"]
+    out["rest"] = out["filter"] - out["evaluate"] - out["qp"]
+    out["statuses"] = statuses
+    out["active"] = active
+    return out
+
+
+def _stats(x: np.ndarray) -> tuple[float, float, float]:
+    p = np.percentile(x, [50, 95, 99]) * _NS
+    return float(p[0]), float(p[1]), float(p[2])
+
+
+def main(argv=None) -> dict:
+    """Command-line entry point; returns the summary figures (µs) as a dict."""
+    ap = argparse.ArgumentParser(prog="python -m ccbf_manip.bench", description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
+                                 "(kinematics + geometry placements + Coal distances + one warm QP solve).")
+    ap.add_argument("--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)")
+    ap.add_argument("--robot", default="panda", help="registry name or URDF (default: panda)")
+    ap.add_argument("--no-self-collision", action="store_true", help="drop the robot-robot pairs")
+    ap.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the reference path (default 0)")
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error("--steps must be >= 1")
+
+    t_setup = time.perf_counter()
+    setup = make_setup(args.robot, steps=args.steps, self_collision=not args.no_self_collision, seed=args.seed)
+    t_setup = time.perf_counter() - t_setup
+    field = setup.field
+    n_pairs = len(field.geometry_model.collisionPairs)
+    n_obs_pairs = sum(1 for lab in field.labels[:n_pairs] if lab.rsplit(" | ", 1)[-1] in setup.scene)
+    res = run(setup, warmup=args.warmup)
+    K = args.steps
+
+    print(f"ccbf_manip.bench — robot {setup.robot.name} (n = {setup.robot.nv}), "
+          f"obstacles: sphere (moving), box, cylinder; self-collision {'off' if args.no_self_collision else 'on'}")
+    print(f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
+          f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
+          f"{2 + setup.controller._n_user} rows + box")
+    print(f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "
+          f"min distance along the path {setup.min_distance * 1e3:.1f} mm")
+    act = ", ".join(f"{k} {100 * v / K:.0f}%" for k, v in res["active"].items())
+    print(f"  filter status: {res['statuses']}; steps with active rows: {act}")
+    rows = [
+        ("filter (total)", "filter"),
+        ("  distance evaluation", "evaluate"),
+        ("  QP (update + solve)", "qp"),
+        ("  rest (Python glue)", "rest"),
+        ("floor (total)", "floor"),
+        ("  computeJointJacobians", "kin"),
+        ("  updateGeometryPlacements", "place"),
+        (f"  computeDistances ({n_pairs} pairs)", "dist"),
+        ("  QP update + solve (warm)", "floor_qp"),
+    ]
+    print(f"  {'':34s}{'median':>9s}{'p95':>9s}{'p99':>9s}   [µs]")
+    summary: dict = {}
+    for label, key in rows:
+        med, p95, p99 = _stats(res[key])
+        summary[key] = {"median": med, "p95": p95, "p99": p99}
+        print(f"  {label:34s}{med:9.1f}{p95:9.1f}{p99:9.1f}")
+    med_f = summary["filter"]["median"]
+    med_floor = summary["floor"]["median"]
+    ratio = med_f / med_floor
+    share = {k: 100 * summary[k]["median"] / med_f for k in ("evaluate", "qp", "rest")}
+    print(f"  breakdown of the median filter step: distance evaluation {share['evaluate']:.0f}%, "
+          f"QP {share['qp']:.0f}%, rest {share['rest']:.0f}%")
+    overhead = summary["evaluate"]["median"] - (summary["kin"]["median"] + summary["place"]["median"] + summary["dist"]["median"])
+    print(f"  distance evaluation beyond its C++ floor (NumPy/Python): {overhead:.1f} µs")
+    print(f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}  "
+          f"(target ≤ 3: {'met' if ratio <= 3 else 'NOT met'})")
+    summary.update(ratio=ratio, steps=K, statuses=res["statuses"], active=res["active"], min_distance=setup.min_distance)
+    return summary
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,273 @@
+r"""CBF-QP / CCBF-QP filter (paper eq. 1, eq. 2, Theorem 1, KKT eq. 10).
+
+Conventions checked here (controller docstring): N = ∇D/‖∇D‖, T = ΩN, circulation row
+T̂ᵀμ ≥ β(D) with T̂ = T/‖T‖ (= T for even n), box |μ_i| ≤ r_i, and
+u = u_d + N λ_N + T̂ λ_T − λ_box (proxsuite's sign: λ_box > 0 when the upper bound is active).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccbf_manip import CCBFController, DistanceField, LinearAlpha, LinearBeta
+from ccbf_manip.scene import Box, Scene, Sphere
+
+FEAS = 1e-6  # solver tolerance on constraint satisfaction
+
+
+def _rows(ctrl: CCBFController, info):
+    """(N, T̂) as used by the QP."""
+    T = info.T
+    nt = np.linalg.norm(T)
+    That = T / nt if (ctrl.normalize_tangent and nt > 0) else T
+    return info.N, That
+
+
+def _samples(robot, sample_free, rng, count):
+    for _ in range(count):
+        q, field = sample_free(robot, rng, min_clearance=0.005)
+        yield q, field
+
+
+@pytest.mark.parametrize("name,count", [("panda", 12), ("planar_4dof", 25), ("point_2d", 25)])
+def test_solution_satisfies_every_constraint(get_robot, sample_free, name, count):
+    robot = get_robot(name)
+    rng = np.random.default_rng(42)
+    active = {"barrier": 0, "circulation": 0, "box": 0}
+    n_solved = 0
+    for q, field in _samples(robot, sample_free, rng, count):
+        ctrl = CCBFController(field)
+        r = ctrl.box
+        for _ in range(8):
+            ud = rng.normal(size=robot.nv) * rng.choice([0.1, 1.0, 5.0])
+            u, info = ctrl.filter(q, ud)
+            assert info.status == "ok", info.message
+            N, That = _rows(ctrl, info)
+            assert N @ u >= info.alpha - FEAS
+            assert That @ u >= info.beta - FEAS
+            assert np.all(np.abs(u) <= r + FEAS)
+            assert abs(N @ That) < 1e-12  # T ⟂ N (Ω skew-symmetric)
+            n_solved += 1
+            for k in active:
+                active[k] += info.active[k]
+    assert n_solved == 8 * count
+    # the draw exercised every constraint type
+    assert all(v > 0 for v in active.values()), active
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_4dof", "point_2d"])
+def test_inactive_constraints_return_nominal(get_robot, sample_free, name):
+    robot = get_robot(name)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for q, field in _samples(robot, sample_free, rng, 10):
+        ctrl = CCBFController(field)
+        ev = field(q)
+        N = ev.gradient / np.linalg.norm(ev.gradient)
+        T = ctrl.omega @ N
+        That = T / np.linalg.norm(T)
+        alpha, beta = ctrl.alpha(ev.D), ctrl.beta(ev.D)
+        for _ in range(20):
+            ud = rng.normal(size=robot.nv) * 0.3
+            slack = min(N @ ud - alpha, That @ ud - beta, float(np.min(ctrl.box - np.abs(ud))))
+            if slack < 1e-3:
+                continue
+            u, info = ctrl.filter(q, ud)
+            np.testing.assert_allclose(u, ud, rtol=0, atol=1e-8)
+            assert not any(info.active.values())
+            assert info.lambda_N == pytest.approx(0, abs=1e-8) and info.lambda_T == pytest.approx(0, abs=1e-8)
+            checked += 1
+    assert checked >= 5
+
+
+def test_far_from_obstacles_returns_nominal(get_robot):
+    robot = get_robot("point_2d")
+    field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[3.0, 0.0, 0.0])]), joint_limits=False)
+    ctrl = CCBFController(field)
+    u_d = np.array([0.3, -0.4])
+    u, info = ctrl.filter(np.zeros(2), u_d)
+    assert info.beta < 0 and info.alpha < 0
+    np.testing.assert_allclose(u, u_d, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_4dof", "point_2d"])
+def test_feasibility_witness_is_strictly_feasible(get_robot, sample_free, name):
+    """Theorem 1: μ_f = K·T with β(0) < K < r satisfies every row strictly."""
+    robot = get_robot(name)
+    rng = np.random.default_rng(9)
+    checked = 0
+    for q, field in _samples(robot, sample_free, rng, 10):
+        ev = field(q)
+        if ev.D <= 0:  # clearance > 0 does not imply D > 0 (margin δ); Theorem 1 needs q ∉ C
+            continue
+        checked += 1
+        ctrl = CCBFController(field)
+        mu = ctrl.feasibility_witness(q)
+        N = ev.gradient / np.linalg.norm(ev.gradient)
+        T = ctrl.omega @ N
+        That = T / np.linalg.norm(T)
+        K = np.linalg.norm(mu)
+        assert ctrl.beta(0.0) < K < ctrl.radius
+        assert N @ mu - ctrl.alpha(ev.D) > 1e-9
+        assert That @ mu - ctrl.beta(ev.D) > 1e-9
+        assert np.all(ctrl.box - np.abs(mu) > 1e-9)
+        # an explicit K is used as given
+        np.testing.assert_allclose(np.linalg.norm(ctrl.feasibility_witness(q, K=0.7)), 0.7)
+    assert checked >= 5
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_4dof", "point_2d"])
+def test_kkt_conditions(get_robot, sample_free, name):
+    """u = u_d + N λ_N + T̂ λ_T − λ_box with λ ≥ 0 and complementarity (paper eq. 10)."""
+    robot = get_robot(name)
+    rng = np.random.default_rng(17)
+    for q, field in _samples(robot, sample_free, rng, 8):
+        ctrl = CCBFController(field)
+        for _ in range(6):
+            ud = rng.normal(size=robot.nv) * rng.choice([0.2, 2.0])
+            u, info = ctrl.filter(q, ud)
+            assert info.status == "ok"
+            N, That = _rows(ctrl, info)
+            lam_box = info.lambda_box
+            recon = ud + N * info.lambda_N + That * info.lambda_T - lam_box
+            np.testing.assert_allclose(u, recon, rtol=0, atol=1e-6)
+            assert info.lambda_N >= 0 and info.lambda_T >= 0
+            assert info.lambda_N * (N @ u - info.alpha) == pytest.approx(0, abs=1e-6)
+            assert info.lambda_T * (That @ u - info.beta) == pytest.approx(0, abs=1e-6)
+            # box duals: only on active bounds, with the side's sign
+            up = u >= ctrl.box - 1e-6
+            lo = u <= -ctrl.box + 1e-6
+            assert np.all(lam_box[~(up | lo)] == pytest.approx(0, abs=1e-6))
+            assert np.all(lam_box[up] >= -1e-8) and np.all(lam_box[lo] <= 1e-8)
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_4dof", "point_2d"])
+def test_cbf_only_matches_analytic_solution(get_robot, sample_free, name):
+    """Without box and circulation: u = u_d + N·max(0, −Nᵀu_d + α(D)) (paper §III)."""
+    robot = get_robot(name)
+    rng = np.random.default_rng(23)
+    n_active = 0
+    for q, field in _samples(robot, sample_free, rng, 6):
+        ctrl = CCBFController(field, circulation=False, velocity_limit=None)
+        assert ctrl.box is None
+        for _ in range(8):
+            ud = rng.normal(size=robot.nv) * rng.choice([0.1, 1.0, 10.0])
+            u, info = ctrl.filter(q, ud)
+            N = info.N
+            lam = max(0.0, -(N @ ud) + info.alpha)
+            np.testing.assert_allclose(u, ud + N * lam, rtol=0, atol=1e-7 * max(1.0, np.abs(ud).max()))
+            assert info.lambda_N == pytest.approx(lam, abs=1e-6 * max(1.0, lam))
+            assert info.lambda_T == 0.0 and not info.active["circulation"]
+            n_active += lam > 0
+    assert n_active > 0
+
+
+def test_assumption_checks(get_robot):
+    robot = get_robot("planar_4dof")  # URDF velocity limits: r = 1
+    scene = Scene([Sphere("ball", 0.5, pose=[1.5, 1.3, 0.0])])
+    field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True)
+    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
+        CCBFController(field, beta=LinearBeta(a=1.0, b=2.25))
+    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
+        CCBFController(field, beta=LinearBeta(a=0.8, b=2.25), velocity_limit=0.5)
+    with pytest.raises(ValueError, match=r"alpha\(0\) must be 0"):
+        CCBFController(field, alpha=lambda D: 0.1 - 0.5 * D)
+    with pytest.raises(ValueError, match=r"alpha\(D\) must be < 0"):
+        CCBFController(field, alpha=lambda D: 0.5 * D)
+    with pytest.raises(ValueError, match=r"beta\(0\) must be > 0"):
+        CCBFController(field, beta=LinearBeta(a=-0.1, b=1.0))
+    with pytest.raises(ValueError, match="decreasing"):
+        CCBFController(field, beta=lambda D: 0.3 + 0.0 * D)
+    # β(D(q_g)) < 0: a goal far from everything passes, one close to the obstacle fails
+    CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=np.array([np.pi / 2, 0, 0, 0]))
+    near = np.array([0.2, 0.0, 0.0, 0.0])  # D ≈ 0.09: β(D) ≈ 0.39 > 0
+    assert field(near).D > 0 and 0.6 - 2.25 * field(near).D > 0
+    with pytest.raises(ValueError, match=r"beta\(D\(q_goal\)\).*Assumption 1-7"):
+        CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=near)
+    with pytest.raises(ValueError, match="goal"):
+        CCBFController(field, goal=np.zeros(3))
+    # CBF-only ignores β entirely
+    CCBFController(field, beta=LinearBeta(a=5.0, b=1.0), circulation=False)
+
+
+def test_bad_arguments(get_robot):
+    robot = get_robot("point_2d")
+    field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[1.0, 0.0, 0.0])]))
+    ctrl = CCBFController(field)
+    with pytest.raises(ValueError, match="u_nominal"):
+        ctrl.filter(np.zeros(2), np.zeros(3))
+    with pytest.raises(ValueError, match="u_nominal"):
+        ctrl.filter(np.zeros(2), [np.nan, 0.0])
+    with pytest.raises(ValueError, match=r"\bq\b"):
+        ctrl.filter(np.array([np.inf, 0.0]), np.zeros(2))
+    with pytest.raises(ValueError):
+        CCBFController(field, omega=np.eye(2))  # not skew-symmetric
+    with pytest.raises(ValueError, match="velocity_limit"):
+        CCBFController(field, velocity_limit=-1.0)
+
+
+def test_odd_dimension_panda(get_robot, sample_free):
+    """n = 7: Ω has a 1-D kernel (§IV-C); the filter still works and T̂ ⟂ N."""
+    robot = get_robot("panda")
+    assert robot.nv == 7
+    rng = np.random.default_rng(31)
+    statuses = set()
+    for q, field in _samples(robot, sample_free, rng, 6):
+        ctrl = CCBFController(field)
+        assert np.linalg.matrix_rank(ctrl.omega) == 6
+        np.testing.assert_allclose(ctrl.omega, -ctrl.omega.T)
+        u, info = ctrl.filter(q, rng.normal(size=7))
+        statuses.add(info.status)
+        assert info.ok
+        assert abs(info.N @ info.T) < 1e-12
+        assert 0 < np.linalg.norm(info.T) <= 1 + 1e-12
+        if info.status == "ok":
+            _, That = _rows(ctrl, info)
+            assert That @ u >= info.beta - FEAS
+    assert "ok" in statuses
+
+
+def test_circulation_moves_along_tangent_at_equilibrium(get_robot):
+    """Where the CBF-QP has a spurious equilibrium (u_d ∥ −N), the CCBF-QP moves along T."""
+    robot = get_robot("point_2d")
+    wall = Box("wall", size=(0.4, 1.6, 0.2), pose=[0, 0, 0], rounding=0.05)
+    field = DistanceField(robot, Scene([wall]), joint_limits=False)
+    q = np.array([-0.25, 0.0])  # 4 cm from the wall face: β(D) ≈ 0.44
+    ud = np.array([1.0, 0.0])  # straight into the wall
+    cbf = CCBFController(field, circulation=False)
+    ccbf = CCBFController(field)
+    u_cbf, i_cbf = cbf.filter(q, ud)
+    u_ccbf, i_ccbf = ccbf.filter(q, ud)
+    assert abs(u_cbf[1]) < 1e-6  # pushed back along N only
+    assert i_ccbf.beta > 0.3
+    assert i_ccbf.active["circulation"] and abs(u_ccbf[1]) >= i_ccbf.beta - FEAS
+    assert i_ccbf.T @ u_ccbf >= i_ccbf.beta - FEAS
+
+
+def test_warm_start_reuses_solver(get_robot, sample_free):
+    robot = get_robot("planar_4dof")
+    q, field = sample_free(robot, np.random.default_rng(2))
+    ctrl = CCBFController(field)
+    qp = ctrl._qp
+    ud = np.array([0.5, -0.5, 0.5, -0.5])
+    u1, _ = ctrl.filter(q, ud)
+    u2, _ = ctrl.filter(q, ud)
+    assert ctrl._qp is qp
+    np.testing.assert_allclose(u1, u2, atol=1e-9)
+    # a fresh controller gives the same answer
+    u3, _ = CCBFController(field).filter(q, ud)
+    np.testing.assert_allclose(u1, u3, atol=1e-7)
+
+
+def test_bench_runs(capsys):
+    """``python -m ccbf_manip.bench`` machinery on a small case (figures are not asserted)."""
+    from ccbf_manip import bench
+
+    out = bench.main(["--robot", "planar_4dof", "--steps", "60", "--warmup", "5"])
+    text = capsys.readouterr().out
+    assert "ratio median(filter) / median(floor)" in text and "computeDistances" in text
+    assert out["steps"] == 60 and out["ratio"] > 0
+    for key in ("filter", "evaluate", "qp", "rest", "floor", "kin", "place", "dist", "floor_qp"):
+        assert out[key]["median"] <= out[key]["p95"] <= out[key]["p99"]
+    assert out["min_distance"] > 0

@@ -1,0 +1,74 @@
+"""Closed-loop rollouts: the CBF-QP gets stuck in front of a wide obstacle, the CCBF-QP
+goes around it (paper Fig. 1, Theorem 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccbf_manip import CCBFController, DistanceField, GoalPotential, simulate
+from ccbf_manip.scene import Box, Scene
+
+START = np.array([-1.0, 0.05])
+GOAL = np.array([1.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def wall_field(get_robot):
+    robot = get_robot("point_2d")
+    wall = Box("wall", size=(0.4, 1.6, 0.2), pose=[0, 0, 0], rounding=0.05)
+    return DistanceField(robot, Scene([wall]))
+
+
+def _run(field, circulation, **kw):
+    ctrl = CCBFController(field, circulation=circulation, goal=GOAL)
+    nominal = GoalPotential(GOAL, robot=field.robot)
+    return simulate(ctrl, nominal, START, dt=0.01, duration=20.0, **kw)
+
+
+def test_cbf_gets_stuck_ccbf_reaches(wall_field):
+    cbf = _run(wall_field, circulation=False)
+    ccbf = _run(wall_field, circulation=True)
+
+    assert cbf.status == "stuck"
+    assert cbf.time_to_goal is None
+    # stuck at the spurious equilibrium in front of the wall (x < wall face at -0.2)
+    assert cbf.q[-1, 0] < -0.2 and abs(cbf.q[-1, 1]) < 0.05
+    assert cbf.final_error > 1.0
+    assert np.linalg.norm(cbf.u[-1]) < 1e-3
+
+    assert ccbf.status == "reached"
+    assert ccbf.time_to_goal is not None and ccbf.time_to_goal < 20.0
+    assert ccbf.final_error < 1e-2
+    # it went around the wall (|y| beyond the half-height 0.8 at some point)
+    assert np.abs(ccbf.q[:, 1]).max() > 0.8
+
+    for traj in (cbf, ccbf):
+        assert traj.D.min() > -1e-3
+        assert traj.min_distance.min() > -1e-3
+        assert set(traj.filter_status) == {"ok"}
+        k = traj.t.size
+        assert traj.q.shape == (k, 2) and traj.u.shape == (k, 2) and traj.u_nominal.shape == (k, 2)
+        assert traj.D.shape == (k,) and len(traj.closest) == k
+        assert np.all(np.abs(traj.u) <= 1.0 + 1e-6)  # URDF velocity limits
+        np.testing.assert_allclose(np.diff(traj.t), 0.01)
+        s = traj.summary()
+        assert s["status"] == traj.status and s["min_D"] == pytest.approx(traj.D.min())
+
+
+def test_timeout_and_callback(wall_field):
+    calls = []
+    traj = _run(wall_field, circulation=True, callback=lambda k, t, q, u, info: calls.append((k, t)))
+    assert calls[0] == (0, 0.0) and len(calls) == traj.t.size
+    short = simulate(CCBFController(wall_field, goal=GOAL), GoalPotential(GOAL), START, dt=0.01, duration=0.5)
+    assert short.status == "timeout" and short.t[-1] == pytest.approx(0.5)
+    # Euler integration: q_{k+1} = q_k + u_k dt
+    np.testing.assert_allclose(short.q[1:], short.q[:-1] + 0.01 * short.u[:-1], atol=1e-12)
+
+
+def test_bad_arguments(wall_field):
+    ctrl = CCBFController(wall_field)
+    with pytest.raises(ValueError, match="dt"):
+        simulate(ctrl, GoalPotential(GOAL), START, dt=0.0)
+    with pytest.raises(ValueError, match="q0"):
+        simulate(ctrl, GoalPotential(GOAL), np.zeros(3))
