@@ -53,11 +53,21 @@ _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 @dataclass(frozen=True)
 class LinearAlpha:
-    """α(D) = −η D (paper Assumption 1-6; η = 0.5 in both of the paper's examples)."""
+    """α(D) = −η D (paper Assumption 1-6; η = 0.5 in both of the paper's examples).
+
+    ``recovery`` (default 0, the paper's α) is a minimum escape rate inside the obstacle:
+    α(D) = max(−η D, recovery) for D < 0. With the linear α alone, a start in penetration
+    with a nominal command pushing inwards only approaches D = 0 from below exponentially
+    (Ḋ = η|D|·‖∇D‖); a positive ``recovery`` makes D cross 0 in finite time
+    (≈ |D₀| / (recovery·‖∇D‖)). It does not change α on D ≥ 0.
+    """
 
     eta: float = 0.5
+    recovery: float = 0.0
 
     def __call__(self, D: float) -> float:
+        if D < 0.0 and self.recovery > 0.0:
+            return max(-self.eta * D, self.recovery)
         return -self.eta * D
 
 

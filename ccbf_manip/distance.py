@@ -281,6 +281,7 @@ class DistanceField:
         self._pair_labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self._all_pairs = np.arange(len(pairs))
         self._masks = _support_masks(robot.model)
+        self._pair_masks = self._masks[self._pair_joints[:, 1]] - self._masks[self._pair_joints[:, 0]]
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
 
@@ -426,8 +427,8 @@ class DistanceField:
     def _pair_rows(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
         """∇F rows of the pair terms ``idx`` (vectorised chain rule, see module doc).
 
-        One (2K, 3) array of witness points [p₁; p₂] and one matrix product give all
-        2K point-velocity rows [n; p × n]ᵀ J at once.
+        One (2K, 3) array of witness points [p₁; p₂] gives the normals, and one matrix
+        product gives all K rows at once.
         """
         k = idx.size
         if k == 0:
@@ -441,9 +442,10 @@ class DistanceField:
             n = (pts[k:] - pts[:k]) / d[:, None]
         else:
             n = np.array([r.normal for r in sel])
-        nn = np.concatenate((n, n))
-        w = np.concatenate((nn, _cross(pts, nn)), axis=1) @ self.data.J  # (2K, nv), WORLD frame
-        rows = w[k:] * self._masks[self._pair_joints[idx, 1]] - w[:k] * self._masks[self._pair_joints[idx, 0]]
+        # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
+        # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
+        p1 = pts[:k]
+        rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ self.data.J) * self._pair_masks[idx]
         if self.squared:
             rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
         elif self.distance_scale != 1.0:
