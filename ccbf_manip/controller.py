@@ -251,6 +251,18 @@ class CCBFController:
         for D in (1e-3, 0.1, 1.0, 10.0):
             if not self.alpha(D) < 0:
                 raise ValueError(f"alpha(D) must be < 0 for D > 0 (Assumption 1-6), alpha({D}) = {self.alpha(D)}")
+        for D in (-1e-3, -0.1):
+            try:
+                a = float(self.alpha(D))
+            except Exception as exc:  # e.g. sqrt of a negative D
+                a = f"an error ({type(exc).__name__}: {exc})"
+            if not (isinstance(a, float) and a > 0):
+                import warnings
+
+                warnings.warn(
+                    f"alpha({D}) = {a} is not > 0: from a start in penetration (D < 0) the filter "
+                    "cannot drive D back up", stacklevel=3)
+                break
         if not self.circulation:
             return
         b0 = float(self.beta(0.0))
@@ -263,8 +275,12 @@ class CCBFController:
             )
         grid = np.linspace(0.0, 10.0, 201)
         vals = np.array([self.beta(D) for D in grid])
-        if np.any(np.diff(vals) >= 0):
-            raise ValueError("beta must be decreasing (Assumption 1-7)")
+        if not np.all(np.diff(vals) < 0):
+            k = int(np.flatnonzero(~(np.diff(vals) < 0))[0])
+            raise ValueError(
+                f"beta must be decreasing (Assumption 1-7): beta({grid[k]:g}) = {vals[k]:.4g} but "
+                f"beta({grid[k + 1]:g}) = {vals[k + 1]:.4g}"
+            )
         if not vals[-1] < 0:
             raise ValueError(f"beta(D) must become negative for large D (Assumption 1-7), beta(10) = {vals[-1]}")
         if goal is not None:

@@ -29,12 +29,12 @@ point p is J_v q̇ + J_ω q̇ × p, hence
 
 .. math::
 
-    \nabla d = \big(n^T J_v + (p_2 \times n)^T J_\omega\big)\odot s_b
-             - \big(n^T J_v + (p_1 \times n)^T J_\omega\big)\odot s_a ,
+    \nabla d = \big(n^T J_v + (p \times n)^T J_\omega\big)\odot (s_b - s_a),
 
-where s_j masks the columns that move joint j. All rows are computed at once with
-NumPy; rows whose softmax weight is below e^{-cutoff} (default e^{-50} ≈ 2e-22) are
-skipped when only ∇D is needed, since they change ∇D by less than rounding.
+where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks
+the columns that move joint j. All rows are computed at once with NumPy; when only ∇D
+is needed, rows whose softmax weight is below e^{-cutoff} times the largest (default
+e^{-30} ≈ 1e-13) are skipped.
 """
 
 from __future__ import annotations
