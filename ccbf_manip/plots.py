@@ -237,7 +237,8 @@ def plot_start_grid(panels: Sequence[Mapping], *, goal: Sequence[float], region=
             _draw_region(ax, *region)
         for path, st in zip(p.get("paths", []), p["status"]):
             if path is not None and len(path):
-                ax.plot(path[:, 0], path[:, 1], color=_OUTCOME_COLORS.get(st, "k"), lw=0.5, alpha=0.35)
+                sub = np.vstack([path[::4], path[-1:]])  # decimated: keeps the PNG small
+                ax.plot(sub[:, 0], sub[:, 1], color=_OUTCOME_COLORS.get(st, "k"), lw=0.5, alpha=0.35)
         starts = np.asarray(p["starts"])
         status = np.asarray(p["status"])
         for st, col in _OUTCOME_COLORS.items():
@@ -316,9 +317,10 @@ def cspace_slice(field, q_fixed: np.ndarray, i: int, j: int, xs: np.ndarray, ys:
 
 
 def plot_cspace_slices(slices: Sequence[Mapping], *, xs: np.ndarray, ys: np.ndarray, xlabel: str, ylabel: str,
-                       goal_xy: Sequence[float] | None = None, ncols: int = 3):
+                       goal_xy: Sequence[float] | None = None, ncols: int = 3, title: str | None = None):
     """Configuration-space slices (paper Fig. 3). Each slice: ``title``, ``D``, ``F`` (grids),
-    ``point`` (current (x, y)) and optionally ``path`` (K × 2 projected path so far)."""
+    ``point`` (current (x, y)) and optionally ``path`` (K × 2 projected path so far).
+    Light gray: D < 0; dark gray: min F < 0 (collision or joint limit)."""
     n = len(slices)
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 3.3 * nrows), squeeze=False)
@@ -338,7 +340,11 @@ def plot_cspace_slices(slices: Sequence[Mapping], *, xs: np.ndarray, ys: np.ndar
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
-    fig.tight_layout()
+    if title:
+        fig.suptitle(title, fontsize=9)
+        fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.96))
+    else:
+        fig.tight_layout()
     return fig
 
 

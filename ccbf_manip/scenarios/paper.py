@@ -1,0 +1,147 @@
+"""Shared pieces of the paper's scenarios (point robot, planar arm, drones).
+
+Every scenario module (:mod:`.point`, :mod:`.planar_arm`, :mod:`.drones`) builds a
+:class:`PaperScenario` from the public API only (robot, scene, distance field, the CBF-QP
+and CCBF-QP controllers, the nominal controller, start and goal) and exposes
+``scenario(**kw) -> PaperScenario`` and ``run(circulation, **kw) -> Trajectory``.
+
+:func:`outcome_row` / :func:`outcome_table` turn trajectories into the outcome table of
+``docs/paper.md`` (status, time to goal, min D, min distance, final error, wall time).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..controller import CCBFController
+from ..distance import DistanceField
+from ..nominal import GoalPotential
+from ..robot import Robot
+from ..scene import Scene
+from ..simulate import Trajectory, simulate
+
+__all__ = ["PaperScenario", "outcome_row", "outcome_table"]
+
+
+@dataclass
+class PaperScenario:
+    """One of the paper's experiments, ready to simulate.
+
+    Attributes
+    ----------
+    name:
+        Short name (``"point"``, ``"planar_arm"``, ``"drones"``).
+    robot, scene, field:
+        The robot, its obstacles and the distance field D(q).
+    ccbf, cbf:
+        CCBF-QP (paper eq. 2, with the circulation row) and CBF-QP (eq. 1) controllers on
+        the same field, with the same α, Ω and input constraints.
+    nominal:
+        u_d(q) = −∇V(q).
+    q0, goal:
+        Start and goal configurations.
+    dt, duration:
+        Default Euler step and horizon of :meth:`run`.
+    sim_options:
+        Other default keyword arguments of :func:`~ccbf_manip.simulate.simulate`
+        (goal tolerance, stuck detection).
+    notes:
+        Free-form facts about the set-up (parameter choices, conventions) for docs.
+    """
+
+    name: str
+    robot: Robot
+    scene: Scene
+    field: DistanceField
+    ccbf: CCBFController
+    cbf: CCBFController
+    nominal: GoalPotential
+    q0: np.ndarray
+    goal: np.ndarray
+    dt: float
+    duration: float
+    sim_options: dict[str, Any] = field(default_factory=dict)
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    def controller(self, circulation: bool = True) -> CCBFController:
+        """The CCBF-QP controller (``circulation=True``) or the CBF-QP one."""
+        return self.ccbf if circulation else self.cbf
+
+    def run(
+        self,
+        circulation: bool = True,
+        *,
+        q0: np.ndarray | None = None,
+        dt: float | None = None,
+        duration: float | None = None,
+        **options: Any,
+    ) -> Trajectory:
+        """Simulate q̇ = u(q) from ``q0`` (default: the scenario's start).
+
+        Extra keyword arguments override :attr:`sim_options` and are passed to
+        :func:`~ccbf_manip.simulate.simulate`.
+        """
+        ctrl = self.controller(circulation)
+        _reset_warm_start(ctrl)
+        opts = {**self.sim_options, **options}
+        traj = simulate(
+            ctrl,
+            self.nominal,
+            self.q0 if q0 is None else np.asarray(q0, dtype=float),
+            dt=self.dt if dt is None else dt,
+            duration=self.duration if duration is None else duration,
+            goal=self.goal,
+            **opts,
+        )
+        traj.meta.update({"scenario": self.name, "circulation": bool(circulation)})
+        return traj
+
+
+def _reset_warm_start(ctrl: CCBFController) -> None:
+    """Cold-start the controller's QP so that a run does not depend on earlier runs."""
+    reset = getattr(ctrl, "reset", None)
+    if callable(reset):
+        reset()
+    elif hasattr(ctrl, "_initialized"):
+        ctrl._initialized = False
+
+
+def outcome_row(label: str, traj: Trajectory) -> dict[str, Any]:
+    """One row of the outcome table (see :func:`outcome_table`)."""
+    s = traj.summary()
+    return {
+        "run": label,
+        "status": s["status"],
+        "time_to_goal": s["time_to_goal"],
+        "min_D": s["min_D"],
+        "min_distance": s["min_distance"],
+        "final_error": s["final_error"],
+        "wall_time": s["wall_time"],
+        "steps": int(traj.t.size),
+    }
+
+
+def _fmt(v: Any, spec: str) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float) and not np.isfinite(v):
+        return "—"
+    return format(v, spec) if isinstance(v, (int, float, np.floating)) else str(v)
+
+
+def outcome_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Markdown table: run, status, time to goal (s), min D, min distance (m), final error,
+    wall time (s), steps."""
+    head = "| run | status | time to goal (s) | min D | min distance (m) | final ‖q − q_g‖ | wall time (s) | steps |"
+    sep = "|---|---|---:|---:|---:|---:|---:|---:|"
+    lines = [head, sep]
+    for r in rows:
+        lines.append(
+            f"| {r['run']} | {r['status']} | {_fmt(r['time_to_goal'], '.2f')} | {_fmt(r['min_D'], '.4f')} | "
+            f"{_fmt(r['min_distance'], '.4f')} | {_fmt(r['final_error'], '.4f')} | {_fmt(r['wall_time'], '.2f')} | "
+            f"{r['steps']} |"
+        )
+    return "\n".join(lines)
