@@ -1,0 +1,139 @@
+"""The ``ccbf-manip`` command: robots, inspect, demo, run, bench, ``python -m ccbf_manip``."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ccbf_manip.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_robots_lists_the_registry(capsys):
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    lines = {ln.split()[0]: ln for ln in out.splitlines() if ln and not ln.startswith(("-", "name", "Load"))}
+    assert lines["panda"].split()[1] == "7"  # fingers locked
+    assert lines["ur5"].split()[1] == "6" and "example-robot-data" in lines["ur5"] and " yes " in lines["ur5"]
+    assert " no " in lines["ur10"]  # no SRDF
+    assert "9)" in lines["kinova"]  # nq 9 (continuous joints) for 6 DoF
+    assert "ccbf_manip" in lines["planar_4dof"]
+
+
+def test_inspect_panda(capsys):
+    assert main(["inspect", "panda"]) == 0
+    out = capsys.readouterr().out
+    assert "nq = 7, nv = n = 7" in out
+    assert "panda_joint7" in out and "[-2.897, +2.897]" in out
+    assert "locked joints: panda_finger_joint1, panda_finger_joint2" in out
+    assert "self-collision pairs:" in out and "SRDF-disabled" in out
+    assert "n odd" in out and "kernel k = e_6" in out and "panda_joint7" in out
+    assert "URDF check" in out
+
+
+def test_inspect_urdf_file_even_n(capsys):
+    assert main(["inspect", str(ROOT / "robots" / "planar_4dof.urdf")]) == 0
+    out = capsys.readouterr().out
+    assert "n even" in out and "orthonormal" in out
+
+
+def test_inspect_errors(capsys):
+    assert main(["inspect", "no_such_robot"]) == 2
+    assert "unknown robot" in capsys.readouterr().err
+
+
+def test_demo_list_and_unknown(capsys):
+    assert main(["demo", "--list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("panda_wall", "ur5_pillar", "z1_wall", "teleop"):
+        assert name in out
+    assert main(["demo", "nope"]) == 2
+    assert "unknown demo" in capsys.readouterr().err
+
+
+def test_demo_compare_table_plot_and_html(capsys, tmp_path):
+    html, png = tmp_path / "ur5.html", tmp_path / "ur5.png"
+    assert main(["demo", "ur5_pillar", "--quiet", "--duration", "12", "--html", str(html), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "| CBF-QP | stuck |" in out and "| CCBF-QP | reached |" in out
+    assert "spurious equilibrium" in out
+    assert "β(D(q_goal))" in out
+    assert png.stat().st_size > 10_000
+    text = html.read_text()
+    assert "MeshCat.Viewer" in text and "CCBF-QP: reached" in text and "CBF-QP: stuck" in text
+
+
+def test_demo_single_controller(capsys):
+    assert main(["demo", "panda_wall", "--no-circulation", "--quiet", "--duration", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| CBF-QP |" in out and "CCBF-QP" not in out.split("| run |")[1]
+
+
+def test_run_scene_file(capsys, tmp_path):
+    scene = tmp_path / "mine.toml"
+    scene.write_text("""
+[robot]
+name = "planar_4dof"
+[start]
+q = [0.0, 0.0, 0.0, 0.0]
+[goal]
+q = [1.5707963, 0.0, 0.0, 0.0]
+[field]
+smoothing = 0.04
+margin = 0.15
+self_collision = false
+squared = true
+joint_limit_gain = 1.1459
+[controller]
+alpha = 0.5
+beta = [0.6, 2.25]
+velocity_limit = 1.0
+[nominal]
+gain = 0.4
+power = 1.5
+saturation = 0
+[simulation]
+duration = 3.0
+[[obstacle]]
+type = "cylinder"
+name = "circle"
+radius = 0.5
+length = 1.0
+position = [1.5, 1.3, 0.0]
+""")
+    assert main(["run", str(scene), "--ccbf", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "| CCBF-QP |" in out and "obstacles: circle" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scene.read_text().replace("[nominal]", "[nominal]\nspeed = 3"))
+    assert main(["run", str(bad)]) == 2
+    assert "[nominal] speed: unknown key" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_teleop_demo(capsys):
+    assert main(["demo", "teleop", "--quiet", "--duration", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "teleop (CBF-QP)" in out and "achieved (Hz)" in out
+
+
+def test_bench_is_forwarded(capsys):
+    pytest.importorskip("ccbf_manip.bench")
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "--help"])
+    assert exc.value.code == 0
+    assert "--steps" in capsys.readouterr().out
+
+
+def test_python_dash_m(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-m", "ccbf_manip", "--help"], capture_output=True, text=True, env=env,
+                       cwd=tmp_path, timeout=120)
+    assert r.returncode == 0
+    for cmd in ("robots", "inspect", "demo", "run", "bench"):
+        assert cmd in r.stdout

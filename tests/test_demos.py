@@ -1,0 +1,98 @@
+"""The example-robot-data demos, headless: the plain CBF-QP stops at a spurious equilibrium,
+the CCBF-QP reaches the goal — from the demo's start and from a perturbed one — and the
+"filter any velocity" teleoperation loop keeps the robot out of the obstacles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ccbf_manip.scenarios import demos
+
+
+@pytest.fixture(scope="module", params=sorted(demos.DEMOS))
+def scenario(request):
+    return demos.load_demo(request.param)
+
+
+def _check_outcomes(runs, sc):
+    cbf, ccbf = runs["CBF-QP"], runs["CCBF-QP"]
+    assert cbf.status == "stuck", f"{sc.name}: CBF-QP {cbf.summary()}"
+    assert cbf.final_error > 0.5  # stopped far from the goal
+    assert ccbf.status == "reached", f"{sc.name}: CCBF-QP {ccbf.summary()}"
+    assert ccbf.time_to_goal < sc.duration
+    for tr in (cbf, ccbf):
+        assert np.min(tr.D) > -1e-6  # the barrier holds
+        assert np.min(tr.min_distance) > 0.015  # clearance 2 cm (minus the softmin slack)
+        assert set(tr.filter_status) <= {"ok", "tangent_degenerate"}
+    # both runs pressed against the obstacle, not just a joint limit
+    obstacle = sc.scene.names[0]
+    assert any(lab.endswith(f"| {obstacle}") for lab in cbf.closest)
+    assert any(lab.endswith(f"| {obstacle}") for lab in ccbf.closest)
+
+
+def test_cbf_stuck_ccbf_reaches(scenario):
+    runs = demos.compare(scenario)
+    _check_outcomes(runs, scenario)
+
+
+def test_outcomes_hold_from_a_perturbed_start(scenario):
+    rows = demos.robustness(scenario, n=1, amplitude=0.15, seed=7)
+    assert rows[0]["CBF-QP"]["status"] == "stuck"
+    assert rows[0]["CCBF-QP"]["status"] == "reached"
+
+
+def test_demo_parameters_satisfy_assumption_1(scenario):
+    a, b = scenario.notes["beta"]
+    assert 0 < a < scenario.ccbf.radius  # β(0) < r
+    assert a - b * scenario.notes["D_goal"] < 0  # β(D(q_g)) < 0
+    assert scenario.notes["D_start"] > 0 and scenario.notes["D_goal"] > 0
+    if scenario.robot.nv % 2:  # odd n: Ω has a kernel (paper §IV-C)
+        assert np.linalg.matrix_rank(scenario.ccbf.omega) == scenario.robot.nv - 1
+
+
+def test_teleop_filter_any_velocity():
+    res = demos.teleop(duration=12.0)
+    tr = res.trajectory
+    assert len(tr.t) == 1201 and res.rate == 100.0
+    assert np.min(tr.min_distance) > 0.015  # the operator drives through the crate; the filter does not
+    assert np.min(tr.D) > -1e-3
+    du = np.linalg.norm(tr.u - tr.u_nominal, axis=1)
+    assert 0.2 < res.modified < 0.9 and du.max() > 0.1  # it intervened, but not all the time
+    assert any("crate" in lab for lab in tr.closest)
+    poses = tr.meta["obstacle_poses"]
+    assert len(poses) == len(tr.t) and not np.allclose(poses[0]["ball"], poses[-300]["ball"])
+
+
+def test_load_scenario_errors(tmp_path):
+    base = demos.demo_path("ur5_pillar").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(base.replace("[controller]", "[controller]\nfoo = 1"))
+    with pytest.raises(demos.ScenarioFormatError, match=r"\[controller\] foo: unknown key"):
+        demos.load_scenario(bad)
+    bad.write_text(base.replace("q = [1.0, -1.2, 1.5, -1.9, -1.57, 0.0]", "q = [1.0, 2.0]"))
+    with pytest.raises(demos.ScenarioFormatError, match=r"\[start\] q: must be a list of 6"):
+        demos.load_scenario(bad)
+    bad.write_text(base.replace("[goal]", "[gaol]"))
+    with pytest.raises(demos.ScenarioFormatError, match=r"unknown section \[gaol\]"):
+        demos.load_scenario(bad)
+    bad.write_text(base.replace("beta = [0.5, 10.0]", "beta = [0.5, 1.0]"))
+    with pytest.raises(ValueError, match=r"beta\(D\(q_goal\)\)"):  # β(D(q_g)) < 0 is checked
+        demos.load_scenario(bad)
+    with pytest.raises(KeyError, match="unknown demo"):
+        demos.load_demo("nope")
+
+
+def test_load_scenario_from_mapping_and_overrides():
+    sc = demos.load_scenario({
+        "robot": {"name": "planar_4dof"},
+        "start": {"q": [0.0, 0.0, 0.0, 0.0]},
+        "goal": {"q": [1.5, 0.0, 0.0, 0.0]},
+        "field": {"smoothing": 0.04, "margin": 0.15, "self_collision": False},
+        "controller": {"beta": [0.6, 2.25], "velocity_limit": 1.0, "omega_pairs": [[0, 2], [1, 3]]},
+        "obstacle": [{"type": "cylinder", "name": "c", "radius": 0.5, "length": 1.0, "position": [1.5, 1.3, 0.0]}],
+    }, simulation__duration=1.0)
+    assert sc.field.margin == 0.15 and sc.duration == 1.0
+    assert sc.ccbf.omega[0, 2] == 1.0 and sc.ccbf.omega[2, 0] == -1.0
+    tr = sc.run(True)
+    assert tr.meta["label"] == "CCBF-QP" and tr.t[-1] <= 1.0 + 1e-9
