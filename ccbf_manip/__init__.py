@@ -17,9 +17,19 @@ from .simulate import Trajectory, simulate
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """Lazy ``ccbf_manip.Viewer`` (keeps meshcat out of the package import)."""
+    if name == "Viewer":
+        from .viewer import Viewer
+
+        return Viewer
+    raise AttributeError(f"module 'ccbf_manip' has no attribute {name!r}")
+
+
 __all__ = [
     "Box", "CCBFController", "Capsule", "ConvexMesh", "CustomTerm", "Cylinder", "DistanceField",
     "Evaluation", "FilterInfo", "GoalPotential", "LinearAlpha", "LinearBeta", "Robot", "RobotLoadError",
-    "Scene", "Sphere", "Trajectory", "check_omega", "default_omega", "load_robot", "omega_from_pairs",
+    "Scene", "Sphere", "Trajectory", "Viewer", "check_omega", "default_omega", "load_robot", "omega_from_pairs",
     "random_omega", "robot_names", "simulate", "softmin",
 ]
