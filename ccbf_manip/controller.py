@@ -29,7 +29,12 @@ literal row Tᵀμ ≥ β(D).
   the command is u_d clipped into the box if D > 0, else zero;
 * ``"fallback"`` — the solver failed, did not converge, or returned a point violating a
   constraint: the command is the minimum-norm one satisfying the barrier row alone,
-  μ = max(α(D), 0)·N, scaled into the velocity box (zero when D ≥ 0).
+  μ = max(α(D), 0)·N, scaled into the velocity box (zero when D ≥ 0). Also when a user
+  callback (α, β, ``constraints``) raises or returns NaN mid-loop; zero velocity when D,
+  ∇D or α(D) is unknown (distance evaluation failed, NaN from a custom term).
+
+u, N and T are always finite; ``FilterInfo.D``/``alpha``/``beta`` are NaN only when they
+could not be computed (status ``"fallback"``, the message says why).
 """
 
 from __future__ import annotations

@@ -56,6 +56,10 @@ __all__ = ["DistanceField", "Evaluation", "CustomTerm", "softmin"]
 _get_distance = operator.attrgetter("min_distance")
 #: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
 _COAL_FAILED = 1e300
+#: Floor on Coal's EPA (penetration) tolerance. Below 1e-6, EPA on curved shapes fails
+#: often (cylinder–cylinder at 1e-10: ~10 % of penetrating poses report -DBL_MAX, ~3 %
+#: a finite but wrong depth, e.g. -0.18 instead of -0.009) — silently, in the second case.
+_EPA_MIN_TOLERANCE = 1e-6
 
 
 def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
@@ -170,7 +174,8 @@ class DistanceField:
         largest, 1e-13 by default) are skipped when only ∇D is needed.
     tolerance:
         Coal's GJK/EPA tolerance (metres). Distances, and so finite-difference checks of
-        the gradients, are only as accurate as this.
+        the gradients, are only as accurate as this. EPA (penetration depth) never uses
+        less than 1e-6: tighter EPA tolerances make Coal return wrong depths.
     """
 
     def __init__(
@@ -264,7 +269,7 @@ class DistanceField:
         self.geometry_data = pin.GeometryData(gm)
         for req in self.geometry_data.distanceRequests:
             req.gjk_tolerance = self.tolerance
-            req.epa_tolerance = self.tolerance
+            req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
             # Coal's default warm start (cached GJK guess) makes the computed distance
             # depend on the previous query by more than the tolerance (seen: 3e-4 m on
             # UR5 hulls), i.e. D(q) would not be a function of q. Start GJK afresh.
@@ -346,22 +351,23 @@ class DistanceField:
     def _retry_failed_pairs(self, d: np.ndarray) -> np.ndarray:
         """Re-run pairs whose Coal query failed (hardening, issue 5).
 
-        EPA can fail in penetration with a tight tolerance (seen: cylinder–cylinder at
-        1e-10) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
-        recomputed with looser GJK/EPA tolerances (1e-6, 1e-4); a pair that still fails
+        EPA can fail in penetration (seen: cylinder–cylinder, mostly at tolerances below
+        1e-6) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
+        recomputed with looser GJK/EPA tolerances (1e-5, 1e-4); a pair that still fails
         becomes NaN, so that D is NaN and the controller returns its fallback.
         """
         reqs = self.geometry_data.distanceRequests
         for k in np.flatnonzero(~(np.abs(d) < _COAL_FAILED)):
             req = reqs[int(k)]
-            for tol in (1e-6, 1e-4):
-                if tol <= self.tolerance:
+            for tol in (1e-5, 1e-4):
+                if tol <= max(self.tolerance, _EPA_MIN_TOLERANCE):
                     continue
                 req.gjk_tolerance = req.epa_tolerance = tol
                 try:
                     pin.computeDistance(self.geometry_model, self.geometry_data, int(k))
                 finally:
-                    req.gjk_tolerance = req.epa_tolerance = self.tolerance
+                    req.gjk_tolerance = self.tolerance
+                    req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
                 d[k] = self._results[int(k)].min_distance
                 if abs(d[k]) < _COAL_FAILED:
                     break
@@ -442,6 +448,8 @@ class DistanceField:
             n = (pts[k:] - pts[:k]) / d[:, None]
         else:
             n = np.array([r.normal for r in sel])
+        if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
+            n, pts = self._repair_witnesses(idx, d, n, pts)
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
@@ -451,6 +459,36 @@ class DistanceField:
         elif self.distance_scale != 1.0:
             rows *= self.distance_scale
         return rows
+
+    def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
+        """Recompute pairs whose witness points / normal came back non-finite (hardening).
+
+        Seen with Coal 3: a box (geometry 1) and a sphere whose centre lies exactly on a
+        box face give a finite penetration depth but NaN witness points and normal. The
+        pair is queried again with the geometries swapped (sphere–box works), then with
+        the second body shifted by 1e-9 m; a pair that still fails keeps NaN rows, so ∇D
+        is NaN and the controller returns its fallback.
+        """
+        k = idx.size
+        n, pts = n.copy(), pts.copy()
+        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
+        req = coal.DistanceRequest()
+        req.gjk_tolerance = self.tolerance
+        req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
+        bad = ~np.isfinite(n).all(axis=1) | ~np.isfinite(pts[:k]).all(axis=1) | ~np.isfinite(pts[k:]).all(axis=1)
+        for j in np.flatnonzero(bad):
+            ga, gb = (int(x) for x in self._pair_geoms[idx[j]])
+            Ma, Mb = oMg[ga], oMg[gb]
+            for shift in (0.0, 1e-9):
+                res = coal.DistanceResult()
+                Tb = coal.Transform3s(Mb.rotation, Mb.translation + shift)
+                coal.distance(gos[gb].geometry, Tb, gos[ga].geometry, coal.Transform3s(Ma.rotation, Ma.translation), req, res)
+                p1, p2 = np.asarray(res.getNearestPoint2()), np.asarray(res.getNearestPoint1()) - shift
+                nn = (p2 - p1) / d[j] if abs(d[j]) >= 1e3 * self.tolerance else -np.asarray(res.normal)
+                if np.all(np.isfinite(nn)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)):
+                    n[j], pts[j], pts[k + j] = nn, p1, p2
+                    break
+        return n, pts
 
     def _call_term(self, term: CustomTerm, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         vals, jac = term.fn(q)
