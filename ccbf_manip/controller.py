@@ -12,7 +12,8 @@ previous call. ``circulation=False`` drops the T row: the plain CBF-QP of eq. (1
 Assumptions of the paper that can be checked (Assumption 1) are checked at
 construction: α(0) = 0 and α(D) < 0 for D > 0; β decreasing with β(0) > 0 and
 β(0) < r, r being the radius of the largest ball centred at 0 inside the velocity box
-(and static user rows); β(D(q_g)) < 0 when the goal is given.
+(and static user rows); β(D(q_g)) < 0 when the goal is given. β is defined on R+:
+when the robot starts in penetration (D < 0) the circulation row uses β(0).
 
 Odd n (§IV-C): Ω has a kernel k, so ‖T‖ = √(1 − (kᵀN)²) ≤ 1 and T = 0 when N = ±k.
 By default (``normalize_tangent=True``) the circulation row is Tᵀμ ≥ β(D)·‖T‖, i.e.
@@ -49,6 +50,7 @@ import proxsuite
 
 from .distance import DistanceField, Evaluation
 from .omega import check_omega, default_omega
+from .robot import as_finite_vector
 
 __all__ = ["CCBFController", "FilterInfo", "LinearAlpha", "LinearBeta"]
 
@@ -336,14 +338,7 @@ class CCBFController:
             Only for bad arguments (wrong size, NaN or inf in ``q`` or ``u_nominal``).
         """
         q = self.robot.check_configuration(q)
-        try:
-            ud = np.asarray(u_nominal, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"u_nominal must be a numeric vector of size {self.n}: {exc}") from None
-        if ud.shape != (self.n,):
-            raise ValueError(f"u_nominal has shape {ud.shape}, expected ({self.n},)")
-        if not np.all(np.isfinite(ud)):
-            raise ValueError(f"u_nominal contains non-finite values at indices {np.flatnonzero(~np.isfinite(ud)).tolist()}")
+        ud = as_finite_vector(u_nominal, self.n, name="u_nominal")
         try:
             ev = self.field.evaluate(q, full_jacobian=False)
         except Exception as exc:  # Coal/Pinocchio trouble: stop
@@ -357,7 +352,9 @@ class CCBFController:
     def _solve(self, q: np.ndarray, ud: np.ndarray, ev: Evaluation) -> tuple[np.ndarray, FilterInfo]:
         D = ev.D
         alpha = float(self.alpha(D))
-        beta = float(self.beta(D)) if self.circulation else -math.inf
+        # β is defined on R+ (Assumption 1-7); in penetration it is evaluated at 0, where
+        # β(0) < r keeps the circulation row compatible with the velocity box.
+        beta = float(self.beta(max(D, 0.0))) if self.circulation else -math.inf
         grad = ev.gradient
         gnorm = math.sqrt(float(grad @ grad))
         if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha)):

@@ -144,15 +144,20 @@ class Robot:
 
     def check_configuration(self, q: np.ndarray, *, name: str = "q") -> np.ndarray:
         """Return ``q`` as a float vector, or raise ValueError naming the problem."""
-        try:
-            q = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be a numeric vector of size {self.nq}: {exc}") from None
-        if q.shape != (self.nq,):
-            raise ValueError(f"{name} has shape {q.shape}, expected ({self.nq},) for robot '{self.name}'")
-        if not np.all(np.isfinite(q)):
-            raise ValueError(f"{name} contains non-finite values at indices {np.flatnonzero(~np.isfinite(q)).tolist()}")
-        return q
+        return as_finite_vector(q, self.nq, name=name, owner=f" for robot '{self.name}'")
+
+
+def as_finite_vector(value, size: int, *, name: str, owner: str = "") -> np.ndarray:
+    """``value`` as a float vector of ``size`` finite entries, or ValueError naming ``name``."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric vector of size {size}: {exc}") from None
+    if v.shape != (size,):
+        raise ValueError(f"{name} has shape {v.shape}, expected ({size},){owner}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} contains non-finite values at indices {np.flatnonzero(~np.isfinite(v)).tolist()}")
+    return v
 
 
 def _convexify(geom_model: pin.GeometryModel) -> None:
