@@ -1,7 +1,8 @@
 """Closed-loop simulation of q̇ = u (paper Assumption 1-8).
 
 :func:`simulate` integrates the filtered command with ``pinocchio.integrate`` (explicit
-Euler on the configuration manifold) and classifies the outcome:
+Euler on the configuration manifold, with a guarded step that is halved where a full
+step would cross D = 0; see ``max_halvings``) and classifies the outcome:
 
 * ``"reached"`` — ‖q ⊖ q_g‖ < ``goal_tolerance``;
 * ``"stuck"`` — ‖u‖ < ``stuck_speed`` for ``stuck_time`` seconds away from the goal:
@@ -86,6 +87,7 @@ def simulate(
     stuck_time: float = 1.0,
     stop_at_goal: bool = True,
     callback: Callable | None = None,
+    max_halvings: int = 4,
 ) -> Trajectory:
     """Integrate q̇ = u(q), u = controller.filter(q, nominal(q)).
 
@@ -104,6 +106,14 @@ def simulate(
         Outcome thresholds (see the module docstring).
     callback:
         Called as ``callback(k, t, q, u, info)`` after each step (e.g. a viewer).
+    max_halvings:
+        Guarded Euler step. The barrier row holds in continuous time; a full Euler step
+        can still cross D = 0 where N turns quickly (softmin creases: N alternating
+        between two nearly active terms). When a step could reach the boundary
+        (D < 4·‖∇D‖·‖u‖·h), D is evaluated at the end point; if it is negative and below
+        D(q), the step h is halved (up to ``max_halvings`` times, h ≥ dt/2^max_halvings)
+        and the controller is re-run from the intermediate point at the next iteration.
+        ``0`` is plain fixed-step Euler.
     """
     if not (dt > 0 and duration > 0):
         raise ValueError(f"dt and duration must be > 0, got dt={dt}, duration={duration}")
@@ -111,14 +121,11 @@ def simulate(
     model = robot.model
     q = robot.check_configuration(q0, name="q0").copy()
     goal = getattr(nominal, "goal", None) if goal is None else np.asarray(goal, dtype=float)
-    steps = int(round(duration / dt))
     T, Q, U, UD, DD, MD, CL, FS = [], [], [], [], [], [], [], []
     status, t_goal = "timeout", None
-    slow = 0
-    need_slow = max(1, int(round(stuck_time / dt)))
+    slow_time, t, k = 0.0, 0.0, 0
     start = time.perf_counter()
-    for k in range(steps + 1):
-        t = k * dt
+    while True:
         err = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else np.inf
         if goal is not None and err < goal_tolerance and t_goal is None:
             t_goal = t
@@ -138,15 +145,34 @@ def simulate(
             callback(k, t, q, u, info)
         if status == "reached" and stop_at_goal:
             break
-        slow = slow + 1 if np.linalg.norm(u) < stuck_speed else 0
-        if slow >= need_slow and status != "reached":
+        if t >= duration - 1e-9 * dt:
+            break
+        h = min(dt, duration - t)
+        q_next, h = _guarded_step(controller, model, q, u, info, h, dt / 2.0**max(0, int(max_halvings)))
+        slow_time = slow_time + h if np.linalg.norm(u) < stuck_speed else 0.0
+        if slow_time >= stuck_time - 1e-9 * dt and status != "reached":
             status = "stuck"
             break
-        if k < steps:
-            q = pin.integrate(model, q, u * dt)
+        q, t, k = q_next, t + h, k + 1
     final = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else float("nan")
     return Trajectory(
         t=np.array(T), q=np.array(Q), u=np.array(U), u_nominal=np.array(UD), D=np.array(DD),
         min_distance=np.array(MD), closest=CL, filter_status=FS, status=status, time_to_goal=t_goal,
         final_error=final, wall_time=time.perf_counter() - start, goal=goal,
     )
+
+
+def _guarded_step(controller, model, q, u, info, h: float, h_min: float):
+    """One Euler step q ⊕ u·h, halved while it would cross into D < min(D(q), 0)."""
+    q_next = pin.integrate(model, q, u * h)
+    D0 = info.D
+    gnorm = float(np.linalg.norm(info.evaluation.gradient)) if info.evaluation is not None else 0.0
+    if not (np.isfinite(D0) and D0 < 4.0 * gnorm * float(np.linalg.norm(u)) * h):
+        return q_next, h
+    while h > h_min * (1 + 1e-9):
+        D1 = controller.field.evaluate(q_next, full_jacobian=False).D
+        if not (D1 < 0.0 and D1 < D0):
+            break
+        h *= 0.5
+        q_next = pin.integrate(model, q, u * h)
+    return q_next, h

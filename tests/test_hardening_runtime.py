@@ -508,10 +508,19 @@ def test_small_step_keeps_the_crease_scenario_safe(arm):
     assert traj.D.min() > 0 and traj.min_distance.min() > 0
 
 
-@pytest.mark.xfail(strict=False, reason="known: at dt = 0.01 the CCBF chatters across a softmin crease "
-                   "(N alternates between the link3-sphere and joint2-limit normals each step) "
-                   "and Euler drifts D below 0 (-0.05 in 3 s)")
-def test_euler_dt_001_crease_scenario(arm):
+@pytest.mark.xfail(strict=True, reason="plain fixed-step Euler (max_halvings=0) at dt = 0.01: the CCBF "
+                   "chatters across a softmin crease (N alternates between the link3-sphere and "
+                   "joint2-limit normals each step) and D drifts below 0 (-0.05 in 3 s)")
+def test_plain_euler_dt_001_crease_scenario(arm):
+    c, nominal, q0 = _crease_scenario(arm)
+    traj = cm.simulate(c, nominal, q0, dt=0.01, duration=3.0, stop_at_goal=False, max_halvings=0)
+    assert traj.D.min() >= -EPS
+
+
+def test_guarded_euler_dt_001_crease_scenario(arm):
+    """The default guarded step (halving where a step would cross D = 0) keeps the same
+    run safe at dt = 0.01."""
     c, nominal, q0 = _crease_scenario(arm)
     traj = cm.simulate(c, nominal, q0, dt=0.01, duration=3.0, stop_at_goal=False)
-    assert traj.D.min() >= -EPS
+    assert traj.D.min() >= -EPS and traj.min_distance.min() > 0
+    assert np.any(np.diff(traj.t) < 0.01 - 1e-12)  # the guard did halve some steps

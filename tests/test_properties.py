@@ -270,26 +270,20 @@ planar_kinds = st.sampled_from(["sphere", "box", "rounded", "cylinder"])
 def _run_invariance(robot, scene, q0, nominal, circulation, *, duration=3.0):
     """Roll out from q0 (D > 0): D ≥ −ε(dt) and the true distance ≥ 0 throughout.
 
-    The margin is δ = h ln m + ε(DT), so that D ≥ −ε ⇒ min F ≥ 0. At dt = 0.01 the CCBF
-    (β(0) = 0.6) can chatter across a softmin crease — N alternating every step between the
-    normals of two nearly active terms (an obstacle pair and a joint limit), each Euler step
-    losing D to curvature — and leave the safe set (hypothesis found −0.05 on the planar
-    arm; see test_hardening_runtime.py::test_euler_dt_001_crease_scenario). That is an integration artifact: if it
-    happens the rollout is repeated at dt/4, which must then satisfy the bound.
+    The margin is δ = h ln m + ε(DT), so that D ≥ −ε ⇒ min F ≥ 0. At dt = 0.01 a plain
+    Euler step can cross a softmin crease (N alternating every step between two nearly
+    active terms; see test_hardening_runtime.py::test_plain_euler_dt_001_crease_scenario);
+    ``simulate``'s default guarded step halves such steps, so the bound must hold at DT.
     """
     probe = cm.DistanceField(robot, scene)
     margin = probe.h * math.log(probe.m) + EPS  # D ≥ −ε ⇒ min F ≥ 0
     field = cm.DistanceField(robot, scene, margin=margin)
     assume(field(q0).D > 0.0)
     c = cm.CCBFController(field, circulation=circulation)
-    for dt in (DT, DT / 4):
-        traj = cm.simulate(c, nominal, q0, dt=dt, duration=duration, stop_at_goal=False)
-        assert np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.D))
-        q_next = robot.integrate(traj.q[-1], traj.u[-1] * dt)  # the state after the last sample
-        ok = traj.D.min() >= -eps(dt) and traj.min_distance.min() >= 0.0 and field(q_next).D >= -eps(dt)
-        if ok:
-            break
-        event(f"dt = {dt}: left the safe set (min D = {traj.D.min():.2g}); retried at dt/4")
+    dt = DT
+    traj = cm.simulate(c, nominal, q0, dt=dt, duration=duration, stop_at_goal=False)
+    assert np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.D))
+    q_next = robot.integrate(traj.q[-1], traj.u[-1] * dt)  # the state after the last sample
     assert traj.D.min() >= -eps(dt), (dt, traj.D.min(), traj.summary())
     assert traj.min_distance.min() >= 0.0, (dt, traj.min_distance.min(), traj.summary())
     assert field(q_next).D >= -eps(dt)
