@@ -209,20 +209,26 @@ def plot_vector_fields(panels: Sequence[Mapping], *, goal: Sequence[float], regi
         with np.errstate(invalid="ignore", divide="ignore"):
             Un, Vn = U / sp, V / sp
         q = ax.quiver(p["X"], p["Y"], Un, Vn, sp, cmap="viridis", scale=32, width=0.004, clim=(0.0, 1.0))
-        sp_pts = np.asarray(p.get("spurious", np.zeros((0, 2)))).reshape(-1, 2)
-        if sp_pts.size:
-            ax.plot(sp_pts[:, 0], sp_pts[:, 1], "o", color="cyan", mec="k", ms=7, label="spurious attractive point")
-        ax.plot(goal[0], goal[1], "o", color="limegreen", mec="k", ms=9, label="goal")
-        ax.set_aspect("equal")
-        if extent is not None:
-            ax.set_xlim(extent[0], extent[1])
-            ax.set_ylim(extent[2], extent[3])
-        ax.set_title(p["title"], fontsize=10)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.legend(loc="lower right", fontsize=7)
+        _finish_plane_axes(ax, p, goal, extent, labels=True)
     fig.colorbar(q, ax=axes[0].tolist(), shrink=0.8, label="‖u‖ (m/s)")
     return fig
+
+
+def _finish_plane_axes(ax, panel: Mapping, goal: Sequence[float], extent, *, labels: bool) -> None:
+    """Spurious points (cyan), goal (green), equal aspect, limits, title, axis labels, legend."""
+    sp_pts = np.asarray(panel.get("spurious", np.zeros((0, 2)))).reshape(-1, 2)
+    if sp_pts.size:
+        ax.plot(sp_pts[:, 0], sp_pts[:, 1], "o", color="cyan", mec="k", ms=7,
+                label="spurious attractive point" if labels else None)
+    ax.plot(goal[0], goal[1], "o", color="limegreen", mec="k", ms=9, label="goal" if labels else None)
+    ax.set_aspect("equal")
+    if extent is not None:
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+    ax.set_title(panel["title"], fontsize=10)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="lower right", fontsize=7)
 
 
 def plot_start_grid(panels: Sequence[Mapping], *, goal: Sequence[float], region=None, extent=None):
@@ -245,18 +251,7 @@ def plot_start_grid(panels: Sequence[Mapping], *, goal: Sequence[float], region=
             sel = status == st
             if np.any(sel):
                 ax.plot(starts[sel, 0], starts[sel, 1], "o", color=col, ms=4, label=f"{st} ({int(sel.sum())})")
-        sp_pts = np.asarray(p.get("spurious", np.zeros((0, 2)))).reshape(-1, 2)
-        if sp_pts.size:
-            ax.plot(sp_pts[:, 0], sp_pts[:, 1], "o", color="cyan", mec="k", ms=7)
-        ax.plot(goal[0], goal[1], "o", color="limegreen", mec="k", ms=9)
-        ax.set_aspect("equal")
-        if extent is not None:
-            ax.set_xlim(extent[0], extent[1])
-            ax.set_ylim(extent[2], extent[3])
-        ax.set_title(p["title"], fontsize=10)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.legend(loc="lower right", fontsize=7)
+        _finish_plane_axes(ax, p, goal, extent, labels=False)
     fig.tight_layout()
     return fig
 
