@@ -53,7 +53,7 @@ _ERD = "example-robot-data"
 _SPECS: dict[str, RobotSpec] = {
     "panda": RobotSpec("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf",
                        locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
-                       description="Franka Panda, 7-DoF arm (fingers locked), mesh collision geometry"),
+                       description="Franka Panda, 7-DoF arm (fingers locked), collision meshes as convex hulls"),
     "panda_collision": RobotSpec("panda_description/urdf/panda_collision.urdf", "panda_description/srdf/panda.srdf",
                                  locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
                                  description="Franka Panda, 7-DoF, primitive (sphere/cylinder) collision model"),
