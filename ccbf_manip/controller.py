@@ -312,8 +312,9 @@ class CCBFController:
         # 0 iterations ("solved") when only l changed and a row had been active (proxsuite
         # 0.8.0; seen: the point robot's CBF-QP kept returning u ≈ 0 from the previous run's
         # spurious equilibrium at every step of the next run, with the barrier row inactive).
-        # These QPs are tiny, so a cold start costs nothing measurable. The duality-gap test
-        # additionally rejects points that violate complementarity.
+        # These QPs are tiny (cold solve ≈ 50–65 µs here). The duality-gap test is needed
+        # even from a cold start: without it the returned point satisfies the residual tests
+        # but not complementarity to 1e-6 (tests/test_controller.py::test_kkt_conditions).
         s.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
         s.check_duality_gap = True
         s.eps_duality_gap_abs = self._eps_abs
