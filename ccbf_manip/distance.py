@@ -332,8 +332,9 @@ class DistanceField:
             return
         if scene.version != self._scene_version:
             gos = self.geometry_model.geometryObjects
-            for obs in scene:
-                gos[self._obstacle_ids[obs.name]].placement = pin.SE3(obs.pose)
+            moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
+            for name in moved:
+                gos[self._obstacle_ids[name]].placement = pin.SE3(scene[name].pose)
             self._scene_version = scene.version
 
     # ------------------------------------------------------------------ evaluation

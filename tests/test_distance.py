@@ -152,6 +152,23 @@ def test_moving_obstacle_is_seen(get_robot):
     assert d1 == pytest.approx(0.5 - 0.2 - 0.01, abs=1e-6)
 
 
+def test_only_moved_obstacles_are_updated_and_all_stay_right(get_robot):
+    robot = get_robot("point_2d")
+    scene = Scene([Sphere("a", 0.2, pose=[1.0, 0.0, 0.0]), Sphere("b", 0.1, pose=[0.0, 2.0, 0.0])])
+    field = DistanceField(robot, scene, joint_limits=False)
+    q = np.zeros(2)
+    field(q)
+    scene.set_pose("b", [0.0, 3.0, 0.0])
+    scene.set_pose("b", [0.0, 1.5, 0.0])  # two moves between evaluations: the last one counts
+    ev = field(q)
+    assert ev.values[field.labels.index("point_0 | a")] == pytest.approx(1.0 - 0.2 - 0.01, abs=1e-6)
+    assert ev.values[field.labels.index("point_0 | b")] == pytest.approx(1.5 - 0.1 - 0.01, abs=1e-6)
+    scene.set_pose("a", [0.4, 0.0, 0.0])
+    ev = field(q)
+    assert ev.values[field.labels.index("point_0 | a")] == pytest.approx(0.4 - 0.2 - 0.01, abs=1e-6)
+    assert ev.values[field.labels.index("point_0 | b")] == pytest.approx(1.5 - 0.1 - 0.01, abs=1e-6)
+
+
 # ---------------------------------------------------------------------------- softmin
 
 
