@@ -80,10 +80,17 @@ class LinearAlpha:
 
 @dataclass(frozen=True)
 class LinearBeta:
-    """β(D) = a − b D (paper Assumption 1-7; a, b > 0). Zero at D = a/b."""
+    """β(D) = a − b D (paper Assumption 1-7; a, b > 0). Zero at D = a/b.
 
-    a: float = 0.6
-    b: float = 4.0
+    The default (a = 0.5, b = 10: circulation only within D < 0.05, in the units of F)
+    suits manipulators with self-collision on, whose D rarely exceeds ~0.1 m (panda: its
+    link5–finger pairs stay within 0.14–0.17 m). A zero crossing beyond the largest D the
+    goal can have breaks β(D(q_g)) < 0: the robot would circulate forever. The paper's
+    examples use 0.6 − 2.25 D (arm, F in m²) and 0.9 − 6 D (drones).
+    """
+
+    a: float = 0.5
+    b: float = 10.0
 
     def __call__(self, D: float) -> float:
         return self.a - self.b * D
@@ -148,7 +155,7 @@ class CCBFController:
         Ω (nv × nv). ``None``: :func:`~ccbf_manip.omega.default_omega`. Validated by
         :func:`~ccbf_manip.omega.check_omega`.
     alpha, beta:
-        Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.6 − 4 D (in the units of F).
+        Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
     velocity_limit:
         ``"urdf"`` (default: the URDF's velocity limits), a scalar or a vector (|u_i| ≤ r_i),
         or ``None`` for no box.

@@ -13,6 +13,7 @@ step would cross D = 0; see ``max_halvings``) and classifies the outcome:
 from __future__ import annotations
 
 import time
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable
@@ -121,6 +122,11 @@ def simulate(
     model = robot.model
     q = robot.check_configuration(q0, name="q0").copy()
     goal = getattr(nominal, "goal", None) if goal is None else np.asarray(goal, dtype=float)
+    if goal is not None and getattr(controller, "circulation", False):
+        try:
+            controller.check_assumptions(goal=goal)
+        except ValueError as exc:
+            warnings.warn(f"simulate: {exc}", RuntimeWarning, stacklevel=2)
     T, Q, U, UD, DD, MD, CL, FS = [], [], [], [], [], [], [], []
     status, t_goal = "timeout", None
     slow_time, t, k = 0.0, 0.0, 0

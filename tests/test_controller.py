@@ -37,7 +37,8 @@ def test_solution_satisfies_every_constraint(get_robot, sample_free, name, count
     active = {"barrier": 0, "circulation": 0, "box": 0}
     n_solved = 0
     for q, field in _samples(robot, sample_free, rng, count):
-        ctrl = CCBFController(field)
+        # a wide circulation band (zero of β at D = 0.15) so that the draw activates every row type
+        ctrl = CCBFController(field, beta=LinearBeta(0.6, 4.0))
         r = ctrl.box
         for _ in range(8):
             ud = rng.normal(size=robot.nv) * rng.choice([0.1, 1.0, 5.0])
@@ -236,7 +237,7 @@ def test_circulation_moves_along_tangent_at_equilibrium(get_robot):
     q = np.array([-0.25, 0.0])  # 4 cm from the wall face: β(D) ≈ 0.44
     ud = np.array([1.0, 0.0])  # straight into the wall
     cbf = CCBFController(field, circulation=False)
-    ccbf = CCBFController(field)
+    ccbf = CCBFController(field, beta=LinearBeta(0.6, 4.0))
     u_cbf, i_cbf = cbf.filter(q, ud)
     u_ccbf, i_ccbf = ccbf.filter(q, ud)
     assert abs(u_cbf[1]) < 1e-6  # pushed back along N only

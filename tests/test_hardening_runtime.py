@@ -166,7 +166,8 @@ def test_odd_n_normal_in_kernel(point3, omega_kind, normalize):
     k = omega_kernel(omega)
     term = cm.CustomTerm(("kernel plane",), lambda q: (np.array([k @ q + 0.05]), k[None, :]))
     field = cm.DistanceField(point3, None, joint_limits=False, terms=[term])
-    c = cm.CCBFController(field, omega=omega, normalize_tangent=normalize)
+    # β(D) = 0.6 − 4 D > 0 at D ≈ 0.05: the circulation row is wanted but T = 0
+    c = cm.CCBFController(field, omega=omega, normalize_tangent=normalize, beta=cm.LinearBeta(0.6, 4.0))
     u_d = np.array([0.3, 0.2, -1.0])
     u, info = c.filter(np.zeros(3), u_d)
     assert_finite(u, info)

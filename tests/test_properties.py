@@ -16,6 +16,7 @@ minute on one core; raise them with ``HYPOTHESIS_SCALE=10`` for a longer search.
 from __future__ import annotations
 
 import math
+import warnings
 import os
 
 import numpy as np
@@ -279,9 +280,13 @@ def _run_invariance(robot, scene, q0, nominal, circulation, *, duration=3.0):
     margin = probe.h * math.log(probe.m) + EPS  # D ≥ −ε ⇒ min F ≥ 0
     field = cm.DistanceField(robot, scene, margin=margin)
     assume(field(q0).D > 0.0)
-    c = cm.CCBFController(field, circulation=circulation)
+    # wide circulation band (β(0) = 0.6, zero at D = 0.15) as the sterner case for invariance
+    c = cm.CCBFController(field, circulation=circulation, beta=cm.LinearBeta(0.6, 4.0))
     dt = DT
-    traj = cm.simulate(c, nominal, q0, dt=dt, duration=duration, stop_at_goal=False)
+    with warnings.catch_warnings():
+        # random goals may sit where β(D(q_g)) ≥ 0 (simulate warns); invariance is the point here
+        warnings.filterwarnings("ignore", message="simulate: beta", category=RuntimeWarning)
+        traj = cm.simulate(c, nominal, q0, dt=dt, duration=duration, stop_at_goal=False)
     assert np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.D))
     q_next = robot.integrate(traj.q[-1], traj.u[-1] * dt)  # the state after the last sample
     assert traj.D.min() >= -eps(dt), (dt, traj.D.min(), traj.summary())

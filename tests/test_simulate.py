@@ -3,10 +3,12 @@ goes around it (paper Fig. 1, Theorem 3)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
-from ccbf_manip import CCBFController, DistanceField, GoalPotential, simulate
+from ccbf_manip import CCBFController, DistanceField, GoalPotential, LinearBeta, simulate
 from ccbf_manip.scene import Box, Scene
 
 START = np.array([-1.0, 0.05])
@@ -72,3 +74,31 @@ def test_bad_arguments(wall_field):
         simulate(ctrl, GoalPotential(GOAL), START, dt=0.0)
     with pytest.raises(ValueError, match="q0"):
         simulate(ctrl, GoalPotential(GOAL), np.zeros(3))
+
+
+def test_simulate_warns_when_the_goal_breaks_beta_assumption(get_robot):
+    """β(D(q_g)) ≥ 0 means the robot can never stop at its goal (Assumption 1-7)."""
+    robot = get_robot("point_2d")
+    scene = Scene([Box("wall", size=(0.4, 1.6, 0.2), pose=[0.0, 0.0, 0.0], rounding=0.05)])
+    field = DistanceField(robot, scene, joint_limits=False, smoothing=0.01)
+    goal = np.array([0.3, 0.0])  # 10 cm from the wall: inside a wide circulation band
+    nominal = GoalPotential(goal, gain=0.5, power=2)
+    wide = CCBFController(field, velocity_limit=1.0, beta=LinearBeta(0.6, 4.0))
+    with pytest.warns(RuntimeWarning, match=r"beta\(D\(q_goal\)\).*never stop"):
+        simulate(wide, nominal, np.array([1.0, 0.0]), dt=0.05, duration=0.2)
+    default = CCBFController(field, velocity_limit=1.0)  # β = 0.5 − 10 D: zero at D = 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        tr = simulate(default, nominal, np.array([1.0, 0.0]), dt=0.05, duration=10.0)
+    assert tr.status == "reached"
+
+
+def test_default_beta_lets_panda_stop_at_its_reference_posture(get_robot):
+    """Panda's self-collision pairs keep D below ~0.12 everywhere; the default β must be
+    negative there or the arm would circulate forever (it did with β = 0.6 − 4 D)."""
+    robot = get_robot("panda")
+    field = DistanceField(robot, None, self_collision=True)
+    ctrl = CCBFController(field, velocity_limit=1.0)
+    ctrl.check_assumptions(goal=robot.q0)  # raises if β(D(q0)) ≥ 0
+    with pytest.raises(ValueError, match="beta"):
+        CCBFController(field, velocity_limit=1.0, beta=LinearBeta(0.6, 4.0), goal=robot.q0)
