@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -271,8 +272,6 @@ class CCBFController:
             except Exception as exc:  # e.g. sqrt of a negative D
                 a = f"an error ({type(exc).__name__}: {exc})"
             if not (isinstance(a, float) and a > 0):
-                import warnings
-
                 warnings.warn(
                     f"alpha({D}) = {a} is not > 0: from a start in penetration (D < 0) the filter "
                     "cannot drive D back up", stacklevel=3)

@@ -209,6 +209,9 @@ class DistanceField:
         self.cutoff = float(cutoff)
         self._geom_sel = robot_geometries
         self.tolerance = float(tolerance)
+        self._epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
+        # below this |d| the witness points (nearly) coincide: read Coal's normal instead
+        self._coincident = 1e3 * self.tolerance
         self._build_geometry()
         self._build_limits(joint_limits, joint_limit_gain)
         self.labels = self._pair_labels + self._limit_labels + [lab for t in self.terms for lab in t.labels]
@@ -269,7 +272,7 @@ class DistanceField:
         self.geometry_data = pin.GeometryData(gm)
         for req in self.geometry_data.distanceRequests:
             req.gjk_tolerance = self.tolerance
-            req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
+            req.epa_tolerance = self._epa_tolerance
             # Coal's default warm start (cached GJK guess) makes the computed distance
             # depend on the previous query by more than the tolerance (seen: 3e-4 m on
             # UR5 hulls), i.e. D(q) would not be a function of q. Start GJK afresh.
@@ -361,14 +364,14 @@ class DistanceField:
         for k in np.flatnonzero(~(np.abs(d) < _COAL_FAILED)):
             req = reqs[int(k)]
             for tol in (1e-5, 1e-4):
-                if tol <= max(self.tolerance, _EPA_MIN_TOLERANCE):
+                if tol <= self._epa_tolerance:
                     continue
                 req.gjk_tolerance = req.epa_tolerance = tol
                 try:
                     pin.computeDistance(self.geometry_model, self.geometry_data, int(k))
                 finally:
                     req.gjk_tolerance = self.tolerance
-                    req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
+                    req.epa_tolerance = self._epa_tolerance
                 d[k] = self._results[int(k)].min_distance
                 if abs(d[k]) < _COAL_FAILED:
                     break
@@ -445,7 +448,7 @@ class DistanceField:
         pts = np.array([r.getNearestPoint1() for r in sel] + [r.getNearestPoint2() for r in sel])
         # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
         # normal only where the witness points (nearly) coincide.
-        if float(np.abs(d).min()) >= 1e3 * self.tolerance:
+        if float(np.abs(d).min()) >= self._coincident:
             n = (pts[k:] - pts[:k]) / d[:, None]
         else:
             n = np.array([r.normal for r in sel])
@@ -475,7 +478,7 @@ class DistanceField:
         gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
         req = coal.DistanceRequest()
         req.gjk_tolerance = self.tolerance
-        req.epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
+        req.epa_tolerance = self._epa_tolerance
         bad = ~np.isfinite(n).all(axis=1) | ~np.isfinite(pts[:k]).all(axis=1) | ~np.isfinite(pts[k:]).all(axis=1)
         for j in np.flatnonzero(bad):
             ga, gb = (int(x) for x in self._pair_geoms[idx[j]])
@@ -485,7 +488,7 @@ class DistanceField:
                 Tb = coal.Transform3s(Mb.rotation, Mb.translation + shift)
                 coal.distance(gos[gb].geometry, Tb, gos[ga].geometry, coal.Transform3s(Ma.rotation, Ma.translation), req, res)
                 p1, p2 = np.asarray(res.getNearestPoint2()), np.asarray(res.getNearestPoint1()) - shift
-                nn = (p2 - p1) / d[j] if abs(d[j]) >= 1e3 * self.tolerance else -np.asarray(res.normal)
+                nn = (p2 - p1) / d[j] if abs(d[j]) >= self._coincident else -np.asarray(res.normal)
                 if np.all(np.isfinite(nn)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)):
                     n[j], pts[j], pts[k + j] = nn, p1, p2
                     break
