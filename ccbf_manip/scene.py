@@ -120,6 +120,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from .exceptions import ObstacleError, SceneFormatError
+
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
@@ -328,23 +330,6 @@ def _pose_to_dict(pose: pin.SE3) -> dict[str, list[float]]:
 # --------------------------------------------------------------------------
 # Obstacles
 # --------------------------------------------------------------------------
-
-
-class ObstacleError(ValueError):
-    """Invalid obstacle parameter.
-
-    Attributes
-    ----------
-    obstacle : str | None
-        Obstacle name (``None`` if the name itself is invalid).
-    field : str
-        Offending dataclass field (``"radius"``, ``"pose"``, ``"path"``, ...).
-    """
-
-    def __init__(self, message: str, *, obstacle: str | None, field: str) -> None:
-        super().__init__(message)
-        self.obstacle = obstacle
-        self.field = field
 
 
 def _is_number(value: Any) -> bool:
@@ -710,37 +695,6 @@ OBSTACLE_TYPES: dict[str, type[Obstacle]] = {
 # --------------------------------------------------------------------------
 # Dict / TOML parsing
 # --------------------------------------------------------------------------
-
-
-class SceneFormatError(ValueError):
-    """Error in a scene dict / TOML file.
-
-    Attributes
-    ----------
-    path : pathlib.Path | None
-        Scene file (``None`` for :meth:`Scene.from_dict`).
-    line : int | None
-        1-based line in the file, when known.
-    obstacle : str | None
-        Obstacle name (or ``"#k"`` entry number if unnamed).
-    key : str | None
-        Offending key.
-    """
-
-    def __init__(
-        self,
-        message: str,
-        *,
-        path: Path | None = None,
-        line: int | None = None,
-        obstacle: str | None = None,
-        key: str | None = None,
-    ) -> None:
-        super().__init__(message)
-        self.path = path
-        self.line = line
-        self.obstacle = obstacle
-        self.key = key
 
 
 _COMMON_KEYS = ("type", "name", "position", "rpy", "quaternion", "color")

@@ -21,11 +21,9 @@ from typing import Iterable, Sequence
 import yourdfpy
 from lxml import etree
 
+from .exceptions import RobotLoadError
+
 __all__ = ["RobotLoadError", "UrdfReport", "parse_xml", "check_urdf", "parse_srdf", "SrdfInfo"]
-
-
-class RobotLoadError(ValueError):
-    """A robot description (URDF, SRDF, meshes, options) could not be loaded."""
 
 
 @dataclass

@@ -49,6 +49,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import ScenarioFormatError
 from ..controller import CCBFController, LinearAlpha, LinearBeta
 from ..distance import DistanceField
 from ..nominal import GoalPotential
@@ -80,10 +81,6 @@ DEMOS: dict[str, str] = {
 DEFAULT_DEMO = "panda_wall"
 #: Demos that are not goal-reaching scene files (see :func:`teleop`).
 SPECIAL_DEMOS = {"teleop": "filter any velocity: a scripted teleoperation signal through the filter at 100 Hz"}
-
-
-class ScenarioFormatError(ValueError):
-    """A scene file (TOML) is invalid; the message names the file, section and key."""
 
 
 @dataclass
