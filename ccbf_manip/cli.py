@@ -430,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
     sub.add_parser("bench", help="filter-step benchmark (options after 'bench' go to the benchmark; see 'bench --help')",
                    add_help=False)
+    sub.add_parser("escape", help="escape benchmark suites on Dask (see 'escape --help')", add_help=False)
     return ap
 
 
@@ -439,6 +440,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     if argv and argv[0] == "bench":
         return cmd_bench(argparse.Namespace(), argv[1:])
+    if argv and argv[0] == "escape":  # issue 12; imported lazily (OMPL, Dask)
+        from .escape.cli import main as escape_main
+
+        return escape_main(argv[1:])
     args = ap.parse_args(argv)
     if args.command is None:
         ap.print_help()
