@@ -203,8 +203,9 @@ class SwitchingController:
 
     def __init__(self, field: cm.DistanceField, policy: AutoCirculation, **controller_options) -> None:
         self.policy = policy
-        self.controllers = [cm.CCBFController(field, omega=W, circulation=True, **controller_options)
-                            for W in policy.candidates]
+        self.controllers = [
+            cm.CCBFController(field, omega=W, circulation=True, **controller_options) for W in policy.candidates
+        ]
         self.field = field
         self.robot = field.robot
         self.circulation = True
@@ -217,7 +218,7 @@ class SwitchingController:
         """Reset the policy (start of a run)."""
         self.policy.reset()
 
-    def filter(self, q: np.ndarray, u_nominal: np.ndarray):  # noqa: ANN201 - (u, FilterInfo)
+    def filter(self, q: np.ndarray, u_nominal: np.ndarray):
         """u, info of the CCBF-QP with the policy's Ω; ``info.message`` carries the policy state."""
         k = self.policy.state.index
         u, info = self.controllers[k].filter(q, u_nominal)

@@ -90,11 +90,11 @@ class _Validity:
             return bool(d.size == 0 or float(np.min(d)) > self.clearance)
         return bool(self.field.evaluate(q, full_jacobian=False).min_distance > self.clearance)
 
-    def __call__(self, state) -> bool:  # noqa: ANN001 - an OMPL state
+    def __call__(self, state) -> bool:
         return self.q_valid(self.to_q(np.array([state[i] for i in range(self.n)])))
 
 
-def _bounds(prob: Problem, to_v) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+def _bounds(prob: Problem, to_v) -> tuple[np.ndarray, np.ndarray]:
     model = prob.robot.model
     lo, hi = np.full(model.nv, -np.pi), np.full(model.nv, np.pi)
     for j in range(1, model.njoints):
@@ -168,7 +168,7 @@ def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE
 _SEEDED: list[int] = []
 
 
-def _seed_once(ou, seed: int) -> None:  # noqa: ANN001 - the ompl.util module
+def _seed_once(ou, seed: int) -> None:
     if not _SEEDED:
         ou.RNG.setSeed(max(1, seed))
         _SEEDED.append(seed)

@@ -43,8 +43,15 @@ def summarize(result: SuiteResult | dict[str, Any]) -> dict[str, Any]:
     scenes = data["scenes"]
     unsolvable = [int(s["spec"]["index"]) for s in scenes if s.get("oracle") and not s["oracle"]["found"]]
     counted = {int(s["spec"]["index"]) for s in scenes} - set(unsolvable)
-    out: dict[str, Any] = {"robot": data["robot"], "suite": data["suite"], "seed": data["seed"],
-                           "scenes": len(scenes), "counted": len(counted), "unsolvable": unsolvable, "controllers": {}}
+    out: dict[str, Any] = {
+        "robot": data["robot"],
+        "suite": data["suite"],
+        "seed": data["seed"],
+        "scenes": len(scenes),
+        "counted": len(counted),
+        "unsolvable": unsolvable,
+        "controllers": {},
+    }
     for c in data["controllers"]:
         rows = [r for r in data["rollouts"] if r["controller"] == c and int(r["index"]) in counted]
         n = len(rows)
@@ -65,7 +72,8 @@ def summarize(result: SuiteResult | dict[str, Any]) -> dict[str, Any]:
     out["planner"] = {
         "n": len(oracle),
         "found": 100.0 * len(found) / len(oracle) if oracle else math.nan,
-        "median_time": _median(times), "p95_time": _p95(times),
+        "median_time": _median(times),
+        "p95_time": _p95(times),
         "mean_path_length": float(np.mean([o["path_length"] for o in found])) if found else math.nan,
     }
     return out
@@ -78,19 +86,29 @@ def _f(v: float, spec: str = ".1f") -> str:
 def format_table(result: SuiteResult | dict[str, Any], *, summary: dict[str, Any] | None = None) -> str:
     """Markdown table of :func:`summarize` plus a line on unsolvable scenes."""
     s = summary if summary is not None else summarize(result)
-    head = ("| controller | scenes | reached % | stuck % | timeout % | penetration % | median time to goal (s) "
-            "| mean path length (rad) | planner time median / p95 (s) |")
-    lines = [f"{s['robot']} / {s['suite']}, seed {s['seed']}: {s['counted']} of {s['scenes']} scenes counted "
-             f"(OMPL found no path in {len(s['unsolvable'])}: {s['unsolvable']})", "", head,
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    head = (
+        "| controller | scenes | reached % | stuck % | timeout % | penetration % | median time to goal (s) "
+        "| mean path length (rad) | planner time median / p95 (s) |"
+    )
+    lines = [
+        f"{s['robot']} / {s['suite']}, seed {s['seed']}: {s['counted']} of {s['scenes']} scenes counted "
+        f"(OMPL found no path in {len(s['unsolvable'])}: {s['unsolvable']})",
+        "",
+        head,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for c in s["controllers"].values():
-        lines.append(f"| {c['label']} | {c['n']} | {_f(c['reached'])} | {_f(c['stuck'])} | {_f(c['timeout'])} | "
-                     f"{_f(c['penetration'])} | {_f(c['median_time_to_goal'], '.2f')} | "
-                     f"{_f(c['mean_path_length'], '.2f')} | — |")
+        lines.append(
+            f"| {c['label']} | {c['n']} | {_f(c['reached'])} | {_f(c['stuck'])} | {_f(c['timeout'])} | "
+            f"{_f(c['penetration'])} | {_f(c['median_time_to_goal'], '.2f')} | "
+            f"{_f(c['mean_path_length'], '.2f')} | — |"
+        )
     p = s["planner"]
     if p["n"]:
-        lines.append(f"| OMPL RRT-Connect (found %) | {p['n']} | {_f(p['found'])} | — | — | — | — | "
-                     f"{_f(p['mean_path_length'], '.2f')} | {_f(p['median_time'], '.3f')} / {_f(p['p95_time'], '.3f')} |")
+        lines.append(
+            f"| OMPL RRT-Connect (found %) | {p['n']} | {_f(p['found'])} | — | — | — | — | "
+            f"{_f(p['mean_path_length'], '.2f')} | {_f(p['median_time'], '.3f')} / {_f(p['p95_time'], '.3f')} |"
+        )
     return "\n".join(lines)
 
 
@@ -132,8 +150,14 @@ def plot(result: SuiteResult | dict[str, Any], path: str | Path) -> Path:
     ax1.set_title(f"{s['robot']} / {s['suite']} ({s['counted']} scenes)")
     ax1.legend(loc="lower right")
     counted = {int(sc["spec"]["index"]) for sc in data["scenes"]} - set(s["unsolvable"])
-    series = [[r["time_to_goal"] for r in data["rollouts"]
-               if r["controller"] == c and r["status"] == "reached" and int(r["index"]) in counted] for c in ctrls]
+    series = [
+        [
+            r["time_to_goal"]
+            for r in data["rollouts"]
+            if r["controller"] == c and r["status"] == "reached" and int(r["index"]) in counted
+        ]
+        for c in ctrls
+    ]
     names = list(labels)
     planner = [sc["oracle"]["time"] for sc in data["scenes"] if sc.get("oracle") and sc["oracle"]["found"]]
     if planner:

@@ -37,7 +37,7 @@ def _nominal(prob: Problem) -> cm.GoalPotential:
     return cm.GoalPotential(prob.goal, gain=0.5, power=2.0, saturation=1.0, robot=prob.robot)
 
 
-def make_controller(name: str, prob: Problem, nominal: cm.GoalPotential):  # noqa: ANN201 - a controller
+def make_controller(name: str, prob: Problem, nominal: cm.GoalPotential):
     """The controller ``name`` (see :data:`CONTROLLERS`) on the scene's field."""
     opts: dict[str, Any] = {"alpha": ALPHA, "beta": BETA, "velocity_limit": "urdf"}
     n = prob.robot.nv
@@ -68,8 +68,17 @@ def run_rollout(spec: SceneSpec | dict[str, Any], controller: str, *, duration: 
     prob = build_problem(spec)
     nominal = _nominal(prob)
     ctrl = make_controller(controller, prob, nominal)
-    traj = cm.simulate(ctrl, nominal, prob.start, dt=DT, duration=spec.duration if duration is None else duration,
-                       goal=prob.goal, goal_tolerance=0.02, stuck_speed=1e-3, stuck_time=1.0)
+    traj = cm.simulate(
+        ctrl,
+        nominal,
+        prob.start,
+        dt=DT,
+        duration=spec.duration if duration is None else duration,
+        goal=prob.goal,
+        goal_tolerance=0.02,
+        stuck_speed=1e-3,
+        stuck_time=1.0,
+    )
     md = float(np.nanmin(traj.min_distance)) if traj.min_distance.size else math.nan
     policy = getattr(ctrl, "policy", None)
     return {

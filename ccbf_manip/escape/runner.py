@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,9 +60,16 @@ class SuiteResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict."""
         return {
-            "robot": self.robot, "suite": self.suite, "seed": self.seed, "controllers": list(self.controllers),
-            "scenes": self.scenes, "rollouts": self.rollouts, "workers": self.workers, "scheduler": self.scheduler,
-            "wall_time": self.wall_time, "options": self.options,
+            "robot": self.robot,
+            "suite": self.suite,
+            "seed": self.seed,
+            "controllers": list(self.controllers),
+            "scenes": self.scenes,
+            "rollouts": self.rollouts,
+            "workers": self.workers,
+            "scheduler": self.scheduler,
+            "wall_time": self.wall_time,
+            "options": self.options,
         }
 
     def outcomes(self) -> list[tuple[Any, ...]]:
@@ -70,8 +77,9 @@ class SuiteResult:
         return [(r["index"], r["controller"], r["status"], r["penetration"], r["steps"]) for r in self.rollouts]
 
 
-def scene_task(robot: str, suite: str, seed: int, index: int, duration: float | None, oracle_time: float | None
-               ) -> dict[str, Any]:
+def scene_task(
+    robot: str, suite: str, seed: int, index: int, duration: float | None, oracle_time: float | None
+) -> dict[str, Any]:
     """Generate scene ``index`` and (if ``oracle_time``) plan it: ``{"spec": ..., "oracle": ...}``."""
     spec = generate_scene(robot, suite, seed=seed, index=index, duration=duration)
     result: dict[str, Any] = {"spec": spec.to_dict(), "oracle": None}
@@ -101,7 +109,7 @@ def _check(robot: str, suite: str, scenes: int, controllers: Sequence[str]) -> N
         raise ValueError(f"controllers must be a non-empty subset of {sorted(CONTROLLERS)}, got {list(controllers)!r}")
 
 
-def _bar(total: int, progress: bool, desc: str):  # noqa: ANN202 - a tqdm bar or None
+def _bar(total: int, progress: bool, desc: str):
     if not progress:
         return None
     from tqdm import tqdm
@@ -145,27 +153,61 @@ def run_suite(
     controllers = tuple(controllers)
     _check(robot, suite, scenes, controllers)
     t0 = time.perf_counter()
-    res = SuiteResult(robot, suite, int(seed), controllers, scheduler=scheduler,
-                      options={"duration": duration, "oracle_time": oracle_time})
+    res = SuiteResult(
+        robot,
+        suite,
+        int(seed),
+        controllers,
+        scheduler=scheduler,
+        options={"duration": duration, "oracle_time": oracle_time},
+    )
     desc = f"escape {robot}/{suite}"
     if scheduler is None and workers == 0:
-        res.scenes, res.rollouts = _run_local(robot, suite, scenes, seed, controllers, duration, oracle_time,
-                                              _bar(scenes * (1 + len(controllers)), progress, desc))
+        res.scenes, res.rollouts = _run_local(
+            robot,
+            suite,
+            scenes,
+            seed,
+            controllers,
+            duration,
+            oracle_time,
+            _bar(scenes * (1 + len(controllers)), progress, desc),
+        )
     else:
         n = workers if workers is not None else (os.cpu_count() or 1)
         if n < 1 and scheduler is None:
             raise ValueError(f"workers must be >= 0, got {workers}")
         res.workers = n if scheduler is None else 0
-        res.scenes, res.rollouts = _run_dask(robot, suite, scenes, seed, controllers, duration, oracle_time,
-                                             n, scheduler, _bar(scenes * (1 + len(controllers)), progress, desc))
+        res.scenes, res.rollouts = _run_dask(
+            robot,
+            suite,
+            scenes,
+            seed,
+            controllers,
+            duration,
+            oracle_time,
+            n,
+            scheduler,
+            _bar(scenes * (1 + len(controllers)), progress, desc),
+        )
     order = {c: k for k, c in enumerate(controllers)}
     res.rollouts.sort(key=lambda r: (r["index"], order[r["controller"]]))
     res.wall_time = time.perf_counter() - t0
     return res
 
 
-def _run_local(robot, suite, scenes, seed, controllers, duration, oracle_time, bar):  # noqa: ANN001, ANN202
-    out_scenes, rows = [], []
+def _run_local(
+    robot: str,
+    suite: str,
+    scenes: int,
+    seed: int,
+    controllers: Sequence[str],
+    duration: float | None,
+    oracle_time: float | None,
+    bar: Any,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    out_scenes: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = []
     for i in range(scenes):
         sc = scene_task(robot, suite, seed, i, duration, oracle_time)
         out_scenes.append(sc)
@@ -177,30 +219,44 @@ def _run_local(robot, suite, scenes, seed, controllers, duration, oracle_time, b
     return out_scenes, rows
 
 
-def _tick(bar) -> None:  # noqa: ANN001
+def _tick(bar) -> None:
     if bar is not None:
         bar.update(1)
 
 
-def _close(bar) -> None:  # noqa: ANN001
+def _close(bar) -> None:
     if bar is not None:
         bar.close()
 
 
-def _run_dask(robot, suite, scenes, seed, controllers, duration, oracle_time, n, scheduler, bar):  # noqa: ANN001, ANN202
+def _run_dask(
+    robot: str,
+    suite: str,
+    scenes: int,
+    seed: int,
+    controllers: Sequence[str],
+    duration: float | None,
+    oracle_time: float | None,
+    n: int,
+    scheduler: str | None,
+    bar: Any,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
         client = Client(cluster)
     else:
         client = Client(scheduler)
     try:
         tag = f"{robot}-{suite}-{seed}"
-        futures = [client.submit(scene_task, robot, suite, seed, i, duration, oracle_time, key=f"scene-{tag}-{i}",
-                                 pure=False) for i in range(scenes)]
+        futures = [
+            client.submit(scene_task, robot, suite, seed, i, duration, oracle_time, key=f"scene-{tag}-{i}", pure=False)
+            for i in range(scenes)
+        ]
         by_index: dict[int, dict[str, Any]] = {}
         rows: list[dict[str, Any]] = []
         ac = as_completed(futures)
@@ -210,8 +266,11 @@ def _run_dask(robot, suite, scenes, seed, controllers, duration, oracle_time, n,
                 i = int(value["spec"]["index"])
                 by_index[i] = value
                 for c in controllers:
-                    ac.add(client.submit(rollout_task, value["spec"], c, duration, key=f"rollout-{tag}-{i}-{c}",
-                                         pure=False))
+                    ac.add(
+                        client.submit(
+                            rollout_task, value["spec"], c, duration, key=f"rollout-{tag}-{i}-{c}", pure=False
+                        )
+                    )
             else:
                 rows.append(value)
             _tick(bar)
@@ -222,7 +281,3 @@ def _run_dask(robot, suite, scenes, seed, controllers, duration, oracle_time, n,
         client.close()
         if cluster is not None:
             cluster.close()
-
-
-def _iter(x: Iterable[Any]) -> list[Any]:
-    return list(x)

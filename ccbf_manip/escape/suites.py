@@ -43,8 +43,20 @@ import ccbf_manip as cm
 from ..exceptions import ConfigurationError, SceneError
 
 __all__ = [
-    "GOAL_MIN_D", "MAX_ATTEMPTS", "MIN_HAND_TRAVEL", "ROBOTS", "START_MIN_D", "SUITES", "Problem", "RobotSetup",
-    "SceneSpec", "build_problem", "generate_scene", "generate_suite", "robot_for", "straight_path_min_D",
+    "GOAL_MIN_D",
+    "MAX_ATTEMPTS",
+    "MIN_HAND_TRAVEL",
+    "ROBOTS",
+    "START_MIN_D",
+    "SUITES",
+    "Problem",
+    "RobotSetup",
+    "SceneSpec",
+    "build_problem",
+    "generate_scene",
+    "generate_suite",
+    "robot_for",
+    "straight_path_min_D",
 ]
 
 #: Suites and what they test (see the module docstring).
@@ -123,16 +135,39 @@ ROBOTS: dict[str, RobotSetup] = {
     # the demos' postures (scenarios/*.toml) with base yaw 0
     "ur5": RobotSetup((0.0, -1.2, 1.5, -1.9, -1.57, 0.0), (("wrist_1_link", "ee_link"),), hand_frame="tool0"),
     "panda": RobotSetup((0.0, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785), hand_frame="panda_hand_tcp", approach_axis="z"),
-    "z1": RobotSetup((0.0, 1.5, -0.8, -0.5, 0.0, 0.0),
-                     (("link04", "link06"), ("link00", "link02"), ("link04", "gripperStator"), ("link03", "link06")),
-                     cell_back=0.3),
+    "z1": RobotSetup(
+        (0.0, 1.5, -0.8, -0.5, 0.0, 0.0),
+        (("link04", "link06"), ("link00", "link02"), ("link04", "gripperStator"), ("link03", "link06")),
+        cell_back=0.3,
+    ),
     "xarm7": RobotSetup((0.0, 0.3, 0.0, 1.4, 0.0, 1.1, 0.0), (("link2", "link4"),), hand_frame="link_eef"),
-    "kinova": RobotSetup(None, (("j2s6s200_link_3", "j2s6s200_link_5"), ("j2s6s200_link_4", "j2s6s200_link_6"),
-                                ("j2s6s200_link_base", "j2s6s200_link_2"))),
-    "planar_4dof": RobotSetup((0.0, 0.0, 0.0, 0.0), hand_frame="tip", yaw_range=math.pi, amplitude=1.2,
-                              self_collision=False, planar=True, size_scale=2.5, slot=(0.1, 0.25)),
-    "point_2d": RobotSetup(None, hand_frame="point", self_collision=False, planar=True, size_scale=4.0,
-                           free_sampling=2.0, slot=(0.02, 0.05)),
+    "kinova": RobotSetup(
+        None,
+        (
+            ("j2s6s200_link_3", "j2s6s200_link_5"),
+            ("j2s6s200_link_4", "j2s6s200_link_6"),
+            ("j2s6s200_link_base", "j2s6s200_link_2"),
+        ),
+    ),
+    "planar_4dof": RobotSetup(
+        (0.0, 0.0, 0.0, 0.0),
+        hand_frame="tip",
+        yaw_range=math.pi,
+        amplitude=1.2,
+        self_collision=False,
+        planar=True,
+        size_scale=2.5,
+        slot=(0.1, 0.25),
+    ),
+    "point_2d": RobotSetup(
+        None,
+        hand_frame="point",
+        self_collision=False,
+        planar=True,
+        size_scale=4.0,
+        free_sampling=2.0,
+        slot=(0.02, 0.05),
+    ),
 }
 
 
@@ -201,7 +236,7 @@ def _setup(robot: str) -> RobotSetup:
     return ROBOTS[robot]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def robot_for(name: str) -> cm.Robot:
     """The robot with the suite's extra disabled pairs, loaded once per process."""
     setup = _setup(name)
@@ -223,8 +258,8 @@ def build_problem(spec: SceneSpec) -> Problem:
     robot = robot_for(spec.robot)
     scene = cm.Scene.from_dict({"obstacle": spec.obstacles}) if spec.obstacles else cm.Scene()
     dfield = benchmark_field(robot, scene, self_collision=_setup(spec.robot).self_collision)
-    start = robot.check_configuration(spec.start, name="spec.start")
-    goal = robot.check_configuration(spec.goal, name="spec.goal")
+    start = robot.check_configuration(np.asarray(spec.start, dtype=float), name="spec.start")
+    goal = robot.check_configuration(np.asarray(spec.goal, dtype=float), name="spec.goal")
     return Problem(spec, robot, scene, dfield, start, goal)
 
 
@@ -318,8 +353,13 @@ def _blob(name: str, p: np.ndarray, rng: np.random.Generator, size: float, plana
         return {"type": "sphere", "name": name, "radius": _r(size), "position": pos}
     if kind == "box":
         h = 2.0 if planar else 2 * size * rng.uniform(0.8, 1.4)
-        return {"type": "box", "name": name, "size": _vec((1.6 * size, 1.6 * size, h)), "position": pos,
-                "rpy": [0.0, 0.0, _r(yaw)]}
+        return {
+            "type": "box",
+            "name": name,
+            "size": _vec((1.6 * size, 1.6 * size, h)),
+            "position": pos,
+            "rpy": [0.0, 0.0, _r(yaw)],
+        }
     length = 2.0 if planar else 2 * size * rng.uniform(1.0, 2.0)
     return {"type": "cylinder", "name": name, "radius": _r(size), "length": _r(length), "position": pos}
 
@@ -339,8 +379,9 @@ def _frame(x: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.column_stack((x, np.cross(z, x), z))
 
 
-def _cell(prefix: str, p: np.ndarray, approach: np.ndarray, rng: np.random.Generator, scale: float,
-          planar: bool, back: float) -> list[dict[str, Any]]:
+def _cell(
+    prefix: str, p: np.ndarray, approach: np.ndarray, rng: np.random.Generator, scale: float, planar: bool, back: float
+) -> list[dict[str, Any]]:
     """An open box cell around the hand position p, open against the ``approach`` direction.
 
     Back plate ``back`` (× scale) beyond p along ``approach``; four side plates (two in the plane
@@ -371,8 +412,9 @@ def _cell(prefix: str, p: np.ndarray, approach: np.ndarray, rng: np.random.Gener
     return plates
 
 
-def _wall(p: np.ndarray, normal: np.ndarray, rng: np.random.Generator, scale: float, planar: bool,
-          slot: tuple[float, float]) -> list[dict[str, Any]]:
+def _wall(
+    p: np.ndarray, normal: np.ndarray, rng: np.random.Generator, scale: float, planar: bool, slot: tuple[float, float]
+) -> list[dict[str, Any]]:
     """Two plates across ``normal`` at p leaving a slot centred at p, of width U(*slot) (m)."""
     up = np.array([0.0, 0.0, 1.0])
     n = normal.copy()
@@ -394,8 +436,9 @@ def _wall(p: np.ndarray, normal: np.ndarray, rng: np.random.Generator, scale: fl
     ]
 
 
-def _obstacles(suite: str, kin: _Kinematics, start: np.ndarray, goal: np.ndarray, setup: RobotSetup,
-               rng: np.random.Generator) -> list[dict[str, Any]]:
+def _obstacles(
+    suite: str, kin: _Kinematics, start: np.ndarray, goal: np.ndarray, setup: RobotSetup, rng: np.random.Generator
+) -> list[dict[str, Any]]:
     sc, planar = setup.size_scale, setup.planar
     if suite == "single":
         p, _ = kin.along(start, goal, rng.uniform(0.35, 0.65))
@@ -427,7 +470,9 @@ def default_duration(suite: str) -> float:
     return 20.0 if suite == "single" else 30.0
 
 
-def generate_scene(robot: str, suite: str, *, seed: int = 0, index: int = 0, duration: float | None = None) -> SceneSpec:
+def generate_scene(
+    robot: str, suite: str, *, seed: int = 0, index: int = 0, duration: float | None = None
+) -> SceneSpec:
     """Scene ``index`` of ``(robot, suite, seed)`` (see the module docstring).
 
     Raises
@@ -453,18 +498,31 @@ def generate_scene(robot: str, suite: str, *, seed: int = 0, index: int = 0, dur
         if np.linalg.norm(kin.hand(goal) - kin.hand(start)) < MIN_HAND_TRAVEL * setup.size_scale:
             continue
         obstacles = _obstacles(suite, kin, start, goal, setup, rng)
-        spec = SceneSpec(robot, suite, int(index), int(seed), _vec(start), _vec(goal), obstacles,
-                         default_duration(suite) if duration is None else float(duration), attempt)
+        spec = SceneSpec(
+            robot,
+            suite,
+            int(index),
+            int(seed),
+            _vec(start),
+            _vec(goal),
+            obstacles,
+            default_duration(suite) if duration is None else float(duration),
+            attempt,
+        )
         prob = build_problem(spec)
         if prob.field(prob.start).D < START_MIN_D or prob.field(prob.goal).D < GOAL_MIN_D:
             continue
         if straight_path_min_D(prob.field, prob.start, prob.goal) >= 0.0:
             continue
         return spec
-    raise SceneError(f"no valid {suite!r} scene for robot {robot!r} (seed {seed}, index {index}) in {MAX_ATTEMPTS} draws")
+    raise SceneError(
+        f"no valid {suite!r} scene for robot {robot!r} (seed {seed}, index {index}) in {MAX_ATTEMPTS} draws"
+    )
 
 
-def generate_suite(robot: str, suite: str, scenes: int, *, seed: int = 0, duration: float | None = None) -> list[SceneSpec]:
+def generate_suite(
+    robot: str, suite: str, scenes: int, *, seed: int = 0, duration: float | None = None
+) -> list[SceneSpec]:
     """Scenes 0 … ``scenes`` − 1 of ``(robot, suite, seed)`` (each independently seeded)."""
     if scenes < 1:
         raise ValueError(f"scenes must be >= 1, got {scenes}")
