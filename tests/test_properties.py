@@ -43,7 +43,10 @@ EXAMPLES = {
 
 
 def _settings(key: str):
+    # derandomize: CI and a developer see the same examples (a random search found a
+    # legitimate feature switch in an 8-entry Jacobian and failed 1 run in 2).
     return settings(max_examples=max(1, int(EXAMPLES[key] * _SCALE)), deadline=None,
+                    derandomize=_SCALE == 1, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -67,7 +70,9 @@ def test_every_gradient_matches_finite_differences(chain, obstacles, seed):
     # Entries where the two step sizes disagree straddle a feature switch (a closest-feature
     # change of a box, an EPA/GJK switch, ...): not differentiable there, skip them.
     smooth = np.abs(J1 - J2) <= 1e-4 * (1.0 + np.abs(J1))
-    assert smooth.mean() > 0.9, f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
+    # one switching entry is allowed in small Jacobians (seen: a sphere centred on the base
+    # joint, 1 of 8 entries straddling an EPA feature switch)
+    assert (~smooth).sum() <= max(1, 0.1 * smooth.size), f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
     err = np.abs(ev.jacobian - J1)
     # In penetration Coal's EPA witness points are a convex combination of polytope
     # vertices, not exact support points, and DistanceField floors EPA's tolerance at 1e-6

@@ -1,0 +1,314 @@
+r"""Collision-pair terms: signed Coal distances between robot geometries and obstacles, and
+between two robot geometries (self-collision).
+
+F = s·d (or the signed square s·d|d|, as in the paper's arm example), d being the signed
+distance Coal computes (negative in penetration) and s = ``distance_scale``.
+
+Gradient of a pair. Coal returns the witness points p₁ (on geometry 1, attached to joint a)
+and p₂ (on geometry 2, joint b), and the normal n pointing from geometry 1 to geometry 2
+(also when penetrating, with d < 0). With Pinocchio's WORLD-frame joint Jacobian
+J_j = [J_v; J_ω] (velocity of the point at the world origin), the velocity of a point p is
+J_v q̇ + J_ω q̇ × p, hence
+
+.. math::
+
+    \nabla d = \big(n^T J_v + (p \times n)^T J_\omega\big)\odot (s_b - s_a),
+
+where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
+columns that move joint j. All rows are computed at once with NumPy.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import warnings
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .term import KinematicState
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+__all__ = ["CollisionPairs", "support_masks"]
+
+_get_distance = operator.attrgetter("min_distance")
+#: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
+COAL_FAILED = 1e300
+#: Floor on Coal's EPA (penetration) tolerance. Below 1e-6, EPA on curved shapes fails
+#: often (cylinder–cylinder at 1e-10: ~10 % of penetrating poses report -DBL_MAX, ~3 %
+#: a finite but wrong depth, e.g. -0.18 instead of -0.009) — silently, in the second case.
+EPA_MIN_TOLERANCE = 1e-6
+
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (k, 3) arrays (np.cross is slow for small k)."""
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
+def support_masks(model: pin.Model) -> np.ndarray:
+    """masks[j, k] = 1 when velocity k moves joint j (k is in j's support); row 0 = universe."""
+    masks = np.zeros((model.njoints, model.nv))
+    for j in range(1, model.njoints):
+        for s in model.supports[j][1:]:
+            masks[j, model.idx_vs[s] : model.idx_vs[s] + model.nvs[s]] = 1.0
+    return masks
+
+
+class CollisionPairs:
+    """Robot–obstacle and self-collision pairs, evaluated with Coal (see module doc).
+
+    Parameters
+    ----------
+    robot:
+        The robot (its collision model is copied; the robot is not modified).
+    scene:
+        Obstacles; each selected robot geometry is paired with each obstacle. ``None``: none.
+    self_collision:
+        Add robot–robot pairs (all pairs minus adjacent links and SRDF-disabled pairs).
+    squared, distance_scale:
+        F = s·d|d| (``squared``) or F = s·d.
+    robot_geometries:
+        Indices (or names) of robot collision geometries to use (default: all).
+    tolerance:
+        Coal's GJK tolerance (metres); EPA uses max(tolerance, 1e-6).
+    """
+
+    geometric = True
+    sparse = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Any = None,
+        *,
+        self_collision: bool = False,
+        squared: bool = False,
+        distance_scale: float = 1.0,
+        robot_geometries: Sequence[int | str] | None = None,
+        tolerance: float = 1e-6,
+    ) -> None:
+        self.robot = robot
+        self.scene = scene
+        self.self_collision = bool(self_collision)
+        self.squared = bool(squared)
+        self.distance_scale = float(distance_scale)
+        self.tolerance = float(tolerance)
+        self.epa_tolerance = max(self.tolerance, EPA_MIN_TOLERANCE)
+        # below this |d| the witness points (nearly) coincide: read Coal's normal instead
+        self.coincident = 1e3 * self.tolerance
+        self._geom_sel = robot_geometries
+        self.masks = support_masks(robot.model)
+        self.build()
+        self._d = np.zeros(len(self.labels))
+        self._witness = np.zeros((0, 2, 3))
+
+    # ------------------------------------------------------------------ building
+    def _select_geometries(self) -> list[int]:
+        gos = self.robot.collision_model.geometryObjects
+        if self._geom_sel is None:
+            return list(range(len(gos)))
+        names = [g.name for g in gos]
+        out = []
+        for s in self._geom_sel:
+            if isinstance(s, str):
+                if s not in names:
+                    raise ValueError(f"robot_geometries: unknown geometry '{s}'; known: {names}")
+                out.append(names.index(s))
+            else:
+                out.append(int(s))
+        return out
+
+    def build(self) -> None:
+        """(Re)build the geometry model: robot geometries + obstacles, and the pairs."""
+        robot = self.robot
+        gm = robot.collision_model.copy()
+        robot_ids = self._select_geometries()
+        self.obstacle_ids: dict[str, int] = {}
+        pairs: list[tuple[int, int]] = []
+        obstacles = list(self.scene) if self.scene is not None else []
+        for obs in obstacles:
+            go = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose), obs.geometry())
+            self.obstacle_ids[obs.name] = gm.addGeometryObject(go)
+        for i in robot_ids:
+            for oid in self.obstacle_ids.values():
+                pairs.append((i, oid))
+        if self.self_collision:
+            sel = set(robot_ids)
+            pairs += [(i, j) for i, j in robot.self_collision_pairs() if i in sel and j in sel]
+        for i, j in pairs:
+            gm.addCollisionPair(pin.CollisionPair(i, j))
+        self.geometry_model = gm
+        self.geometry_data = pin.GeometryData(gm)
+        self._configure_requests()
+        self._results = list(self.geometry_data.distanceResults)
+        gos = gm.geometryObjects
+        self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
+        self.pair_joints = np.array(
+            [[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int
+        ).reshape(-1, 2)
+        self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
+        self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
+        self._scene_version = getattr(self.scene, "version", 0)
+        self._scene_structure = getattr(self.scene, "structure_version", 0)
+
+    def _configure_requests(self) -> None:
+        for req in self.geometry_data.distanceRequests:
+            req.gjk_tolerance = self.tolerance
+            req.epa_tolerance = self.epa_tolerance
+            # Coal's default warm start (cached GJK guess) makes the computed distance
+            # depend on the previous query by more than the tolerance (seen: 3e-4 m on
+            # UR5 hulls), i.e. D(q) would not be a function of q. Start GJK afresh.
+            req.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+            # Pinocchio sets this deprecated flag to True and Coal still honours it; the
+            # setter warns (a SystemError under -W error), hence the local filter.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                req.enable_cached_gjk_guess = False
+
+    # ------------------------------------------------------------------ scene sync
+    def sync_scene(self) -> bool:
+        """Follow the scene: move obstacles that moved; rebuild when obstacles were
+        replaced. Returns True when the pairs were rebuilt (labels may have changed)."""
+        scene = self.scene
+        if scene is None:
+            return False
+        if getattr(scene, "structure_version", 0) != self._scene_structure:
+            self.build()
+            return True
+        if scene.version != self._scene_version:
+            gos = self.geometry_model.geometryObjects
+            moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
+            for name in moved:
+                gos[self.obstacle_ids[name]].placement = pin.SE3(scene[name].pose)
+            self._scene_version = scene.version
+        return False
+
+    # ------------------------------------------------------------------ evaluation
+    def pair_distances(self, state: KinematicState) -> np.ndarray:
+        """Signed Coal distances (metres) of every pair at ``state``."""
+        pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
+        if self._results:
+            pin.computeDistances(self.geometry_model, self.geometry_data)
+        d = np.fromiter(map(_get_distance, self._results), float, len(self._results))
+        return d if np.all(np.abs(d) < COAL_FAILED) else self._retry_failed_pairs(d)
+
+    def values(self, state: KinematicState) -> np.ndarray:
+        """F = s·d or s·d|d| for every pair."""
+        d = self.pair_distances(state)
+        self._d = d
+        f = d * np.abs(d) if self.squared else d
+        if self.distance_scale != 1.0:
+            f = self.distance_scale * f
+        return f
+
+    def distances(self) -> np.ndarray:
+        """Signed distances (metres) of the last :meth:`values` call."""
+        return self._d
+
+    def _retry_failed_pairs(self, d: np.ndarray) -> np.ndarray:
+        """Re-run pairs whose Coal query failed (hardening, issue 5).
+
+        EPA can fail in penetration (seen: cylinder–cylinder, mostly at tolerances below
+        1e-6) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
+        recomputed with looser GJK/EPA tolerances (1e-5, 1e-4); a pair that still fails
+        becomes NaN, so that D is NaN and the controller returns its fallback.
+        """
+        reqs = self.geometry_data.distanceRequests
+        for k in np.flatnonzero(~(np.abs(d) < COAL_FAILED)):
+            req = reqs[int(k)]
+            for tol in (1e-5, 1e-4):
+                if tol <= self.epa_tolerance:
+                    continue
+                req.gjk_tolerance = req.epa_tolerance = tol
+                try:
+                    pin.computeDistance(self.geometry_model, self.geometry_data, int(k))
+                finally:
+                    req.gjk_tolerance = self.tolerance
+                    req.epa_tolerance = self.epa_tolerance
+                d[k] = self._results[int(k)].min_distance
+                if abs(d[k]) < COAL_FAILED:
+                    break
+            if not abs(d[k]) < COAL_FAILED:
+                d[k] = math.nan
+        return d
+
+    def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
+        """∇F rows of the pairs ``idx`` (vectorised chain rule, see module doc).
+
+        One (2K, 3) array of witness points [p₁; p₂] gives the normals, and one matrix
+        product gives all K rows at once.
+        """
+        k = idx.size
+        nv = state.model.nv
+        if k == 0:
+            self._witness = np.zeros((0, 2, 3))
+            return np.zeros((0, nv))
+        d = self._d[idx]
+        res = self._results
+        sel = [res[i] for i in idx]
+        pts = np.array([r.getNearestPoint1() for r in sel] + [r.getNearestPoint2() for r in sel])
+        # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
+        # normal only where the witness points (nearly) coincide.
+        if float(np.abs(d).min()) >= self.coincident:
+            n = (pts[k:] - pts[:k]) / d[:, None]
+        else:
+            n = np.array([r.normal for r in sel])
+        if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
+            n, pts = self._repair_witnesses(idx, d, n, pts)
+        self._witness = np.stack((pts[:k], pts[k:]), axis=1)
+        # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
+        # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
+        p1 = pts[:k]
+        rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        if self.squared:
+            rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
+        elif self.distance_scale != 1.0:
+            rows *= self.distance_scale
+        return rows
+
+    def witnesses(self, idx: np.ndarray) -> np.ndarray:
+        """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,
+        in the order of that call's ``idx`` (``idx`` must be those rows)."""
+        if idx.size != self._witness.shape[0]:
+            raise ValueError("witnesses(idx) must be called with the rows of the last rows() call")
+        return self._witness
+
+    def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
+        """Recompute pairs whose witness points / normal came back non-finite (hardening).
+
+        Seen with Coal 3: a box (geometry 1) and a sphere whose centre lies exactly on a
+        box face give a finite penetration depth but NaN witness points and normal. The
+        pair is queried again with the geometries swapped (sphere–box works), then with
+        the second body shifted by 1e-9 m; a pair that still fails keeps NaN rows, so ∇D
+        is NaN and the controller returns its fallback.
+        """
+        k = idx.size
+        n, pts = n.copy(), pts.copy()
+        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
+        req = coal.DistanceRequest()
+        req.gjk_tolerance = self.tolerance
+        req.epa_tolerance = self.epa_tolerance
+        bad = ~np.isfinite(n).all(axis=1) | ~np.isfinite(pts[:k]).all(axis=1) | ~np.isfinite(pts[k:]).all(axis=1)
+        for j in np.flatnonzero(bad):
+            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
+            Ma, Mb = oMg[ga], oMg[gb]
+            for shift in (0.0, 1e-9):
+                res = coal.DistanceResult()
+                Tb = coal.Transform3s(Mb.rotation, Mb.translation + shift)
+                coal.distance(
+                    gos[gb].geometry, Tb, gos[ga].geometry, coal.Transform3s(Ma.rotation, Ma.translation), req, res
+                )
+                p1, p2 = np.asarray(res.getNearestPoint2()), np.asarray(res.getNearestPoint1()) - shift
+                nn = (p2 - p1) / d[j] if abs(d[j]) >= self.coincident else -np.asarray(res.normal)
+                if np.all(np.isfinite(nn)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)):
+                    n[j], pts[j], pts[k + j] = nn, p1, p2
+                    break
+        return n, pts

@@ -1,0 +1,85 @@
+r"""Joint-limit terms F = g·(q_i − q_min,i) and F = g·(q_max,i − q_i) (paper §IV-A).
+
+One pair of rows per 1-DoF joint with finite limits; ∇F is constant (±g on the joint's
+velocity column), so every row is always computed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .term import KinematicState
+
+__all__ = ["JointLimits"]
+
+_NAN_WITNESS = np.full((2, 3), np.nan)
+
+
+class JointLimits:
+    """Lower and upper position-limit rows of every 1-DoF joint with finite limits.
+
+    Parameters
+    ----------
+    model:
+        The robot's Pinocchio model.
+    gain:
+        g in g·(q − q_min); a scalar or one value per limited joint (> 0, finite).
+    enabled:
+        ``False`` gives an empty term.
+    """
+
+    geometric = False
+    sparse = False
+
+    def __init__(self, model: pin.Model, *, gain: float | Sequence[float] = 1.0, enabled: bool = True) -> None:
+        self.nv = model.nv
+        rows_q: list[int] = []
+        rows_v: list[int] = []
+        signs: list[float] = []
+        labels: list[str] = []
+        if enabled:
+            for j in range(1, model.njoints):
+                if model.nqs[j] != 1 or model.nvs[j] != 1:
+                    continue
+                iq, iv = model.idx_qs[j], model.idx_vs[j]
+                lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+                if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > 1e9:
+                    continue
+                for sign, which in ((1.0, "lower"), (-1.0, "upper")):
+                    rows_q.append(iq)
+                    rows_v.append(iv)
+                    signs.append(sign)
+                    labels.append(f"{model.names[j]} {which}")
+        self.q_index = np.array(rows_q, dtype=int)
+        self.v_index = np.array(rows_v, dtype=int)
+        sign = np.array(signs)
+        lo = np.asarray(model.lowerPositionLimit)[self.q_index]
+        hi = np.asarray(model.upperPositionLimit)[self.q_index]
+        self.reference = np.where(sign > 0, lo, hi)
+        g = np.broadcast_to(np.asarray(gain, dtype=float), (len(rows_q) // 2,)) if rows_q else np.zeros(0)
+        if np.any(~np.isfinite(g)) or np.any(g <= 0):
+            raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
+        #: dF/dq of each row: +g (lower) or −g (upper)
+        self.coefficient = np.repeat(g, 2) * sign
+        self.labels = labels
+
+    def values(self, state: KinematicState) -> np.ndarray:
+        """g·(q − q_min) and g·(q_max − q) per row."""
+        return self.coefficient * (state.q[self.q_index] - self.reference)
+
+    def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
+        """Constant rows: ±g on the joint's velocity column."""
+        out = np.zeros((idx.size, self.nv))
+        out[np.arange(idx.size), self.v_index[idx]] = self.coefficient[idx]
+        return out
+
+    def distances(self) -> None:
+        """Not geometric."""
+        return None
+
+    def witnesses(self, idx: np.ndarray) -> np.ndarray:
+        """No witness points (NaN)."""
+        return np.broadcast_to(_NAN_WITNESS, (idx.size, 2, 3)).copy()

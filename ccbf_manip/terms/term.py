@@ -1,0 +1,82 @@
+r"""The :class:`Term` protocol: a family of scalar constraint functions F_i(q) ≥ 0.
+
+The paper's D(q) folds m scalar constraints F_i(q) ≥ 0 into one function (§IV-A). A
+*term* supplies a block of k of them — a batch of collision pairs, the joint-limit rows, a
+user callable — evaluated on one shared :class:`KinematicState` (forward kinematics and the
+WORLD-frame joint Jacobians, computed once per q by the field).
+
+A term answers four questions, in this order on one state:
+
+1. ``values(state)`` — F (size k);
+2. ``rows(state, idx)`` — ∇F_i for the local rows ``idx`` (``len(idx) × nv``), so that the
+   field can skip rows whose softmin weight is negligible;
+3. ``distances()`` — for geometric terms, the true distances (metres) of the last
+   ``values`` call (what "min distance" reports), else ``None``;
+4. ``witnesses(idx)`` — world witness points [p₁, p₂] of the rows ``idx`` computed by the
+   last ``rows`` call (``len(idx) × 2 × 3``; NaN where a term has none).
+
+A new kind of F_i is one class implementing this protocol, passed to
+:class:`~ccbf_manip.field.DistanceField` with ``terms=[...]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["KinematicState", "Term"]
+
+
+@dataclass
+class KinematicState:
+    """The kinematics shared by every term at one configuration.
+
+    Attributes
+    ----------
+    q:
+        The configuration (size nq).
+    model, data:
+        The Pinocchio model and its data after ``computeJointJacobians(model, data, q)``:
+        joint placements ``data.oMi`` and WORLD-frame joint Jacobians ``data.J``.
+    """
+
+    q: np.ndarray
+    model: pin.Model
+    data: pin.Data
+
+    @classmethod
+    def compute(cls, model: pin.Model, data: pin.Data, q: np.ndarray) -> KinematicState:
+        """Run ``computeJointJacobians`` (forward kinematics included) once at q."""
+        pin.computeJointJacobians(model, data, q)
+        return cls(q, model, data)
+
+
+@runtime_checkable
+class Term(Protocol):
+    """A block of constraint functions F_i(q) ≥ 0 with their gradients (see module doc)."""
+
+    #: One label per row, e.g. ``"panda_link3_0 | wall"`` or ``"joint2 lower"``.
+    labels: list[str]
+    #: Whether the rows are geometric distances in metres (count in the minimum distance).
+    geometric: bool
+    #: Whether :meth:`rows` is costly enough per row for the field to skip negligible rows.
+    sparse: bool
+
+    def values(self, state: KinematicState) -> np.ndarray:
+        """F_i at ``state`` (size ``len(labels)``)."""
+        ...
+
+    def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
+        """∇F_i (``len(idx) × nv``) of the local rows ``idx`` at ``state``."""
+        ...
+
+    def distances(self) -> np.ndarray | None:
+        """True distances (metres) of the last :meth:`values` call, or ``None``."""
+        ...
+
+    def witnesses(self, idx: np.ndarray) -> np.ndarray:
+        """World witness points (``len(idx) × 2 × 3``) of the last :meth:`rows` call."""
+        ...
