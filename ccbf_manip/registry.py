@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RobotSpec", "robot_names", "robot_spec", "is_registered", "load_registered", "erd_share_dir", "own_robots_dir"]
+__all__ = ["RobotSpec", "erd_share_dir", "is_registered", "own_robots_dir", "resolve_paths", "robot_names", "robot_spec"]
 
 
 @dataclass(frozen=True)
@@ -127,25 +127,3 @@ def resolve_paths(name: str) -> tuple[Path, Path | None, tuple[Path, ...]]:
         root = own_robots_dir()
         pkgs = (root,)
     return root / spec.urdf, (root / spec.srdf if spec.srdf else None), pkgs
-
-
-def load_registered(name: str, *, locked_joints=None, collision="convex", posture=None, srdf=None, package_dirs=()):
-    """Load a registered robot (see :func:`ccbf_manip.robot.load_robot` for options).
-
-    ``locked_joints=None`` uses the registry default (grippers locked); pass ``()`` to
-    keep every joint.
-    """
-    from .robot import load_robot
-
-    spec = robot_spec(name)
-    urdf, srdf_default, pkgs = resolve_paths(name)
-    return load_robot(
-        urdf,
-        srdf=srdf if srdf is not None else srdf_default,
-        package_dirs=tuple(pkgs) + tuple(package_dirs),
-        locked_joints=spec.locked_joints if locked_joints is None else locked_joints,
-        collision=collision,
-        posture=posture,
-        srdf_strict=spec.srdf_strict,
-        name=name,
-    )

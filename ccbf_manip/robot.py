@@ -19,6 +19,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from . import registry
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, parse_srdf
 
 __all__ = ["Robot", "load_robot", "RobotLoadError"]
@@ -238,17 +239,19 @@ def load_robot(
     srdf_strict:
         Raise on SRDF entries that name links the robot does not have.
     """
-    from . import registry
-
     key = str(name_or_urdf)
     if registry.is_registered(key):
-        return registry.load_registered(
-            key,
-            locked_joints=locked_joints,
+        spec = registry.robot_spec(key)
+        urdf, srdf_default, pkgs_default = registry.resolve_paths(key)
+        return load_robot(
+            urdf,
+            srdf=srdf if srdf is not None else srdf_default,
+            package_dirs=tuple(pkgs_default) + tuple(package_dirs),
+            locked_joints=spec.locked_joints if locked_joints is None else locked_joints,
             collision=collision,
             posture=posture,
-            srdf=srdf,
-            package_dirs=package_dirs,
+            srdf_strict=spec.srdf_strict,
+            name=key,
         )
     path = Path(name_or_urdf)
     if not path.suffix and not path.exists():
