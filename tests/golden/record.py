@@ -5,6 +5,10 @@ fixed seed around each scenario's start/goal segment. Outputs per input: D, ∇D
 command u of the CCBF-QP and of the CBF-QP, and both statuses. The restructure is a pure move:
 ``tests/test_golden.py`` recomputes these and compares to 1e-12.
 
+Coal's results depend on the process's history at the 1e-11 level (seen: loading the
+registry robots first moves panda_wall's D by 1.5e-11), so the check runs in a fresh
+process: ``python tests/golden/record.py --check``.
+
 Run ``python tests/golden/record.py`` to (re)write ``tests/golden/golden.npz``; only do so
 in a commit that changes behaviour on purpose, and say why in its message.
 """
@@ -77,7 +81,27 @@ def compute() -> dict[str, np.ndarray]:
     return out
 
 
+def check(atol: float = 1e-12) -> list[str]:
+    """Differences between a fresh computation and the golden file (empty: identical)."""
+    old = dict(np.load(GOLDEN))
+    new = compute()
+    problems = []
+    for key, ref in old.items():
+        got = new[key]
+        if ref.dtype.kind in "US":
+            if list(got) != list(ref):
+                problems.append(f"{key}: statuses differ")
+        elif got.shape != ref.shape or not np.all(np.abs(got - ref) <= atol):
+            diff = np.abs(got - ref).max() if got.shape == ref.shape else "shape"
+            problems.append(f"{key}: max |difference| {diff}")
+    return problems
+
+
 if __name__ == "__main__":
+    if "--check" in sys.argv:
+        found = check()
+        print("\n".join(found) if found else "golden: identical to 1e-12")
+        sys.exit(1 if found else 0)
     data = compute()
     np.savez_compressed(GOLDEN, **data)
     n = sum(v.shape[0] for k, v in data.items() if k.endswith("/q"))
