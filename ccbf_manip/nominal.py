@@ -12,7 +12,7 @@ robot is given, so continuous joints and other Lie groups are handled.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin

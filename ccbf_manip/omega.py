@@ -81,14 +81,14 @@ from collections.abc import Sequence
 import numpy as np
 
 __all__ = [
-    "omega_from_pairs",
     "cayley",
-    "random_omega",
-    "paper_arm_omega",
-    "drone_omega",
     "check_omega",
-    "omega_kernel",
     "default_omega",
+    "drone_omega",
+    "omega_from_pairs",
+    "omega_kernel",
+    "paper_arm_omega",
+    "random_omega",
 ]
 
 
@@ -160,8 +160,7 @@ def _validate_pairs(n: int, pairs: Sequence[tuple[int, int]]) -> tuple[list[tupl
         raise ValueError(f"for even n = {n} every index must be paired, but indices {unpaired} are unpaired")
     if n % 2 == 1 and len(unpaired) != 1:
         raise ValueError(
-            f"for odd n = {n} exactly one index must be left unpaired (§IV-C), "
-            f"but indices {unpaired} are unpaired"
+            f"for odd n = {n} exactly one index must be left unpaired (§IV-C), but indices {unpaired} are unpaired"
         )
     return out, unpaired
 
@@ -468,9 +467,7 @@ def check_omega(omega: np.ndarray, n: int | None = None, *, atol: float = 1e-9) 
     bad = ~np.isfinite(w)
     if bad.any():
         where = tuple(int(x) for x in np.argwhere(bad)[0])
-        raise ValueError(
-            f"omega has {int(bad.sum())} non-finite entries (NaN or inf), first at index {where}"
-        )
+        raise ValueError(f"omega has {int(bad.sum())} non-finite entries (NaN or inf), first at index {where}")
 
     skew_dev = float(np.max(np.abs(w + w.T)))
     if skew_dev > atol:
@@ -493,8 +490,7 @@ def check_omega(omega: np.ndarray, n: int | None = None, *, atol: float = 1e-9) 
         sv = np.linalg.svd(w, compute_uv=False)
         rank = int(np.sum(sv > max(atol, sv.max() * m * np.finfo(float).eps)))
         detail = (
-            f"max |ΩᵀΩ − (I − k kᵀ)| = {proj_dev:.3g} > {atol:g}, "
-            f"singular values in [{sv.min():.3g}, {sv.max():.3g}]"
+            f"max |ΩᵀΩ − (I − k kᵀ)| = {proj_dev:.3g} > {atol:g}, singular values in [{sv.min():.3g}, {sv.max():.3g}]"
         )
         if rank != m - 1:
             raise ValueError(

@@ -19,7 +19,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RobotSpec", "erd_share_dir", "is_registered", "own_robots_dir", "resolve_paths", "robot_names", "robot_spec"]
+__all__ = [
+    "RobotSpec",
+    "erd_share_dir",
+    "is_registered",
+    "own_robots_dir",
+    "resolve_paths",
+    "robot_names",
+    "robot_spec",
+]
 
 
 @dataclass(frozen=True)
@@ -51,29 +59,60 @@ class RobotSpec:
 
 _ERD = "example-robot-data"
 _SPECS: dict[str, RobotSpec] = {
-    "panda": RobotSpec("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf",
-                       locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
-                       description="Franka Panda, 7-DoF arm (fingers locked), collision meshes as convex hulls"),
-    "panda_collision": RobotSpec("panda_description/urdf/panda_collision.urdf", "panda_description/srdf/panda.srdf",
-                                 locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
-                                 description="Franka Panda, 7-DoF, primitive (sphere/cylinder) collision model"),
+    "panda": RobotSpec(
+        "panda_description/urdf/panda.urdf",
+        "panda_description/srdf/panda.srdf",
+        locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
+        description="Franka Panda, 7-DoF arm (fingers locked), collision meshes as convex hulls",
+    ),
+    "panda_collision": RobotSpec(
+        "panda_description/urdf/panda_collision.urdf",
+        "panda_description/srdf/panda.srdf",
+        locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
+        description="Franka Panda, 7-DoF, primitive (sphere/cylinder) collision model",
+    ),
     "ur3": RobotSpec("ur_description/urdf/ur3_robot.urdf", description="Universal Robots UR3, 6-DoF"),
-    "ur5": RobotSpec("ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", description="Universal Robots UR5, 6-DoF"),
+    "ur5": RobotSpec(
+        "ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", description="Universal Robots UR5, 6-DoF"
+    ),
     "ur10": RobotSpec("ur_description/urdf/ur10_robot.urdf", description="Universal Robots UR10, 6-DoF"),
-    "kinova": RobotSpec("kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf",
-                        description="Kinova Jaco2 j2s6s200, 6-DoF (three continuous joints)"),
-    "z1": RobotSpec("z1_description/urdf/z1.urdf", "z1_description/srdf/z1.srdf", locked_joints=("jointGripper",),
-                    description="Unitree Z1, 6-DoF (gripper locked)"),
-    "so100": RobotSpec("so_arm_description/urdf/so100.urdf",
-                       description="SO-100 arm, 6-DoF incl. gripper (Pinocchio cannot lock it: link and joint are both 'gripper')"),
-    "so101": RobotSpec("so_arm_description/urdf/so101.urdf", locked_joints=("gripper",), description="SO-101 arm, 5-DoF (gripper locked)"),
-    "xarm7": RobotSpec("xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf", description="UFactory xArm7, 7-DoF"),
-    "talos_left_arm": RobotSpec("talos_data/robots/talos_left_arm.urdf", "talos_data/srdf/talos.srdf",
-                                locked_joints=("gripper_left_joint",), srdf_strict=False,
-                                description="TALOS left arm, 6-DoF (gripper locked; full-robot SRDF filtered)"),
-    "point_2d": RobotSpec("point_2d.urdf", source="ccbf_manip", description="Planar point robot (paper Fig. 1), 2 prismatic joints"),
+    "kinova": RobotSpec(
+        "kinova_description/robots/kinova.urdf",
+        "kinova_description/srdf/kinova.srdf",
+        description="Kinova Jaco2 j2s6s200, 6-DoF (three continuous joints)",
+    ),
+    "z1": RobotSpec(
+        "z1_description/urdf/z1.urdf",
+        "z1_description/srdf/z1.srdf",
+        locked_joints=("jointGripper",),
+        description="Unitree Z1, 6-DoF (gripper locked)",
+    ),
+    "so100": RobotSpec(
+        "so_arm_description/urdf/so100.urdf",
+        description="SO-100 arm, 6-DoF incl. gripper (Pinocchio cannot lock it: link and joint are both 'gripper')",
+    ),
+    "so101": RobotSpec(
+        "so_arm_description/urdf/so101.urdf",
+        locked_joints=("gripper",),
+        description="SO-101 arm, 5-DoF (gripper locked)",
+    ),
+    "xarm7": RobotSpec(
+        "xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf", description="UFactory xArm7, 7-DoF"
+    ),
+    "talos_left_arm": RobotSpec(
+        "talos_data/robots/talos_left_arm.urdf",
+        "talos_data/srdf/talos.srdf",
+        locked_joints=("gripper_left_joint",),
+        srdf_strict=False,
+        description="TALOS left arm, 6-DoF (gripper locked; full-robot SRDF filtered)",
+    ),
+    "point_2d": RobotSpec(
+        "point_2d.urdf", source="ccbf_manip", description="Planar point robot (paper Fig. 1), 2 prismatic joints"
+    ),
     "planar_4dof": RobotSpec("planar_4dof.urdf", source="ccbf_manip", description="4-DoF planar arm (paper Sec. V-A)"),
-    "drones5": RobotSpec("drones5.urdf", source="ccbf_manip", description="Five point drones in 3-D (paper Sec. V-B), n = 15"),
+    "drones5": RobotSpec(
+        "drones5.urdf", source="ccbf_manip", description="Five point drones in 3-D (paper Sec. V-B), n = 15"
+    ),
 }
 
 

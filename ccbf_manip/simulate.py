@@ -15,8 +15,8 @@ from __future__ import annotations
 import time
 import warnings
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -154,7 +154,7 @@ def simulate(
         if t >= duration - 1e-9 * dt:
             break
         h = min(dt, duration - t)
-        q_next, h = _guarded_step(controller, model, q, u, info, h, dt / 2.0**max(0, int(max_halvings)))
+        q_next, h = _guarded_step(controller, model, q, u, info, h, dt / 2.0 ** max(0, int(max_halvings)))
         slow_time = slow_time + h if np.linalg.norm(u) < stuck_speed else 0.0
         if slow_time >= stuck_time - 1e-9 * dt and status != "reached":
             status = "stuck"
@@ -162,9 +162,19 @@ def simulate(
         q, t, k = q_next, t + h, k + 1
     final = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else float("nan")
     return Trajectory(
-        t=np.array(T), q=np.array(Q), u=np.array(U), u_nominal=np.array(UD), D=np.array(DD),
-        min_distance=np.array(MD), closest=CL, filter_status=FS, status=status, time_to_goal=t_goal,
-        final_error=final, wall_time=time.perf_counter() - start, goal=goal,
+        t=np.array(T),
+        q=np.array(Q),
+        u=np.array(U),
+        u_nominal=np.array(UD),
+        D=np.array(DD),
+        min_distance=np.array(MD),
+        closest=CL,
+        filter_status=FS,
+        status=status,
+        time_to_goal=t_goal,
+        final_error=final,
+        wall_time=time.perf_counter() - start,
+        goal=goal,
     )
 
 

@@ -14,16 +14,16 @@ resolved to, is what Pinocchio then builds: validation and model cannot disagree
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import yourdfpy
 from lxml import etree
 
 from .exceptions import RobotLoadError
 
-__all__ = ["RobotLoadError", "UrdfReport", "parse_xml", "check_urdf", "parse_srdf", "SrdfInfo"]
+__all__ = ["RobotLoadError", "SrdfInfo", "UrdfReport", "check_urdf", "parse_srdf", "parse_xml"]
 
 
 @dataclass
@@ -85,7 +85,7 @@ def parse_xml(source: str | Path, *, what: str = "URDF") -> tuple[etree._Element
     """
     text_given = isinstance(source, str) and source.lstrip().startswith("<")
     label = "<string>" if text_given else str(source)
-    if text_given:
+    if isinstance(source, str) and text_given:
         data = source.encode()
     else:
         path = Path(source)

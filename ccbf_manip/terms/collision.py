@@ -151,9 +151,9 @@ class CollisionPairs:
         self._results = list(self.geometry_data.distanceResults)
         gos = gm.geometryObjects
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
-        self.pair_joints = np.array(
-            [[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int
-        ).reshape(-1, 2)
+        self.pair_joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int).reshape(
+            -1, 2
+        )
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
         self._scene_version = getattr(self.scene, "version", 0)

@@ -55,15 +55,15 @@ class JointLimits:
                     labels.append(f"{model.names[j]} {which}")
         self.q_index = np.array(rows_q, dtype=int)
         self.v_index = np.array(rows_v, dtype=int)
-        sign = np.array(signs)
+        sign_arr = np.array(signs)
         lo = np.asarray(model.lowerPositionLimit)[self.q_index]
         hi = np.asarray(model.upperPositionLimit)[self.q_index]
-        self.reference = np.where(sign > 0, lo, hi)
+        self.reference = np.where(sign_arr > 0, lo, hi)
         g = np.broadcast_to(np.asarray(gain, dtype=float), (len(rows_q) // 2,)) if rows_q else np.zeros(0)
         if np.any(~np.isfinite(g)) or np.any(g <= 0):
             raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
         #: dF/dq of each row: +g (lower) or −g (upper)
-        self.coefficient = np.repeat(g, 2) * sign
+        self.coefficient = np.repeat(g, 2) * sign_arr
         self.labels = labels
 
     def values(self, state: KinematicState) -> np.ndarray:
