@@ -1,0 +1,128 @@
+"""Contract tests of the Term protocol (ccbf_manip.terms): every kind of term passes one
+finite-difference test of its rows, and a user-written Term plugs into DistanceField.
+
+Coal tolerance 1e-10 and central differences with step 1e-5 (see tests/test_field.py for
+the error budget: ≤ 3e-9 on polytopes/spheres/capsules, ~√tol on cylinders).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ccbf_manip import DistanceField, load_robot
+from ccbf_manip.scene import Box, Capsule, Scene, Sphere
+from ccbf_manip.scenarios.drones import interdrone_term
+from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, Term
+
+STEP = 1e-5
+
+
+def fd_rows(term, model, q: np.ndarray) -> np.ndarray:
+    """Central differences of term.values along every tangent direction (k × nv)."""
+    data = model.createData()
+    cols = []
+    for k in range(model.nv):
+        e = np.zeros(model.nv)
+        e[k] = STEP
+        plus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, e))).copy()
+        minus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, -e))).copy()
+        cols.append((plus - minus) / (2 * STEP))
+    return np.array(cols).T
+
+
+def check_contract(term, model, q: np.ndarray, atol: float) -> None:
+    assert isinstance(term, Term)
+    state = KinematicState.compute(model, model.createData(), q)
+    values = term.values(state)
+    assert values.shape == (len(term.labels),)
+    idx = np.arange(values.size)
+    rows = term.rows(state, idx)
+    assert rows.shape == (values.size, model.nv)
+    assert term.witnesses(idx).shape == (values.size, 2, 3)
+    if term.geometric:
+        assert term.distances() is not None and term.distances().shape == values.shape
+    fd = fd_rows(term, model, q)
+    np.testing.assert_allclose(rows, fd, atol=atol, rtol=0)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+def test_collision_pairs_rows_match_finite_differences(panda):
+    scene = Scene([
+        Sphere("ball", radius=0.08, pose=[0.45, 0.25, 0.45]),
+        Box("crate", size=(0.2, 0.3, 0.2), pose=[0.5, -0.3, 0.3]),
+        Capsule("bar", radius=0.03, length=0.4, pose=[0.3, 0.0, 0.8]),
+    ])
+    term = CollisionPairs(panda, scene, self_collision=True, tolerance=1e-10)
+    assert len(term.labels) > 27  # 9 geometries × 3 obstacles, plus self pairs
+    check_contract(term, panda.model, panda.q0, atol=1e-6)
+    # the witness points are on the pair: |p2 - p1| = |d|
+    state = KinematicState.compute(panda.model, panda.model.createData(), panda.q0)
+    d = term.values(state)
+    idx = np.arange(d.size)
+    term.rows(state, idx)
+    w = term.witnesses(idx)
+    np.testing.assert_allclose(np.linalg.norm(w[:, 1] - w[:, 0], axis=1), np.abs(d), atol=1e-8)
+
+
+def test_squared_scaled_collision_rows(panda):
+    scene = Scene([Sphere("ball", radius=0.1, pose=[0.4, 0.2, 0.5])])
+    term = CollisionPairs(panda, scene, squared=True, distance_scale=3.0, tolerance=1e-10)
+    check_contract(term, panda.model, panda.q0, atol=1e-6)
+
+
+def test_joint_limit_rows(panda):
+    term = JointLimits(panda.model, gain=[0.5, 1, 2, 3, 4, 5, 6])
+    assert len(term.labels) == 14
+    check_contract(term, panda.model, panda.q0, atol=1e-7)
+
+
+def test_callable_term_rows():
+    robot = load_robot("drones5")
+    term = CallableTerm(interdrone_term(), robot.nv)
+    q = robot.q0 + np.random.default_rng(0).normal(0, 0.3, robot.nq)
+    check_contract(term, robot.model, q, atol=1e-6)
+
+
+class HandAbovePlane:
+    """A user-written Term: the hand's height above z = 0.2 (one row)."""
+
+    geometric = True
+    sparse = False
+
+    def __init__(self, robot, frame: str) -> None:
+        self.model = robot.model
+        self.frame = robot.model.getFrameId(frame)
+        self.labels = [f"{frame} above z=0.2"]
+        self._d = np.zeros(1)
+
+    def values(self, state):
+        pin.updateFramePlacement(state.model, state.data, self.frame)
+        self._d = np.array([state.data.oMf[self.frame].translation[2] - 0.2])
+        return self._d
+
+    def rows(self, state, idx):
+        J = pin.getFrameJacobian(state.model, state.data, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        return J[2:3][idx]
+
+    def distances(self):
+        return self._d
+
+    def witnesses(self, idx):
+        return np.full((idx.size, 2, 3), np.nan)
+
+
+def test_a_user_term_is_one_class(panda):
+    term = HandAbovePlane(panda, "panda_hand")
+    check_contract(term, panda.model, panda.q0, atol=1e-6)
+    field = DistanceField(panda, None, terms=[term])
+    ev = field.evaluate(panda.q0)
+    assert field.labels[-1] == "panda_hand above z=0.2"
+    assert ev.values[-1] == pytest.approx(term.distances()[0])
+    # geometric user terms count in the reported minimum distance
+    assert ev.min_distance <= ev.values[-1] + 1e-15
