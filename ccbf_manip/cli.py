@@ -15,9 +15,13 @@ with the plain CBF-QP and with the CCBF-QP from the same start and prints the ou
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -433,6 +437,30 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+@contextlib.contextmanager
+def _exit_on_termination() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise ``SystemExit(128 + signal)`` while the command runs.
+
+    Without this, ``timeout``, systemd or a closed terminal kill the process without unwinding:
+    no ``finally``, no ``atexit``, and a viewer's meshcat server is left running (issue 13; the
+    server also exits by itself when its parent dies, see :mod:`ccbf_manip.viewer.server`).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    wanted = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    previous = {s: signal.signal(s, terminate) for s in wanted}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ccbf-manip`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -443,6 +471,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         ap.print_help()
         return 0
+    with _exit_on_termination():
+        return _dispatch(ap, args)
+
+
+def _dispatch(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         if args.command == "robots":
             return cmd_robots(args)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -137,3 +139,57 @@ def test_python_dash_m(tmp_path):
     assert r.returncode == 0
     for cmd in ("robots", "inspect", "demo", "run", "bench"):
         assert cmd in r.stdout
+
+
+# ------------------------------------------------------------------ the viewer demo ends with its server
+def _start_viewer_demo(tmp_path):
+    """Start the real ``python -m ccbf_manip demo ur5_pillar --viewer``; return (process, web port, server pids)."""
+    psutil = pytest.importorskip("psutil")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
+    port = None
+    for line in proc.stdout:  # "meshcat viewer: http://127.0.0.1:7000/static/  (open it in a browser)"
+        if line.startswith("meshcat viewer: http://127.0.0.1:"):
+            port = int(line.split(":")[3].split("/")[0])
+            break
+    assert port is not None, f"no viewer URL printed (exit code {proc.poll()})"
+    with socket.create_connection(("127.0.0.1", port), timeout=10):
+        pass  # the server accepts connections
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert children, "the demo should have started a meshcat server process"
+    return proc, port, children
+
+
+def _assert_server_gone(children, port, timeout=15.0):
+    psutil = pytest.importorskip("psutil")
+    _, alive = psutil.wait_procs(children, timeout=timeout)
+    alive = [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    left = [(p.pid, p.cmdline()) for p in alive]
+    for p in alive:  # do not leak a server into the next tests when this fails
+        p.kill()
+    assert not left, f"left running: {left}"
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=5).close()
+
+
+def test_viewer_demo_sigterm_stops_its_server(tmp_path):
+    proc, port, children = _start_viewer_demo(tmp_path)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    finally:
+        proc.kill()
+        proc.stdout.close()
+    _assert_server_gone(children, port)
+
+
+def test_viewer_demo_sigkill_still_stops_its_server(tmp_path):
+    # SIGKILL cannot be handled: the server notices that its parent is gone (stdin pipe, ppid)
+    proc, port, children = _start_viewer_demo(tmp_path)
+    try:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        proc.stdout.close()
+    _assert_server_gone(children, port)

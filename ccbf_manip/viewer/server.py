@@ -7,6 +7,11 @@ ccbf_manip.viewer`` runs it too) which starts the same server with Tornado's lis
 address forced to ``127.0.0.1``, and answers one extra ZMQ request, ``ccbf_clients`` (how many
 browsers are connected).
 
+The child ends with its parent, however the parent ends (even ``SIGKILL``): :func:`start_server`
+passes ``--parent-pid`` and keeps the write end of the child's stdin; the child exits when that
+pipe reaches end of file or when its parent process id changes (checked every
+:data:`PARENT_POLL` seconds).
+
 The child is started by file path rather than with ``-m`` so that it imports only meshcat and
 Tornado, not ``ccbf_manip`` (measured: 0.25 s and 54 MB against 0.9 s and 190 MB with the
 package's Pinocchio/Coal imports).
@@ -14,13 +19,20 @@ package's Pinocchio/Coal imports).
 
 from __future__ import annotations
 
+import argparse
 import atexit
+import os
+import select
 import subprocess
 import sys
 import threading
 from pathlib import Path
 
-__all__ = ["MeshcatServer", "start_server"]
+__all__ = ["MeshcatServer", "serve", "start_server"]
+
+#: Seconds between the child's checks that its parent is alive (a blocked read on the stdin
+#: pipe notices at once; the poll covers a write end inherited by a forked grandchild).
+PARENT_POLL = 0.5
 
 
 class MeshcatServer:
@@ -48,6 +60,8 @@ class MeshcatServer:
     def stop(self) -> None:
         """Terminate the server process (idempotent)."""
         p = self.process
+        if p.stdin is not None and not p.stdin.closed:
+            p.stdin.close()  # end of file on the child's stdin: it exits by itself too
         if p.poll() is None:
             p.terminate()
             try:
@@ -68,10 +82,10 @@ def start_server(*, timeout: float = 30.0) -> MeshcatServer:
         If the server exits or does not report its URLs within ``timeout`` seconds.
     """
     proc = subprocess.Popen(
-        [sys.executable, "-u", str(Path(__file__).resolve())],
+        [sys.executable, "-u", str(Path(__file__).resolve()), "--parent-pid", str(os.getpid())],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
-        stdin=subprocess.DEVNULL,
+        stdin=subprocess.PIPE,  # never written: its end of file tells the child that we are gone
         start_new_session=True,
     )
     urls: dict[str, str] = {}
@@ -104,11 +118,31 @@ def start_server(*, timeout: float = 30.0) -> MeshcatServer:
 # ----------------------------------------------------------------------------------------
 # the child process
 # ----------------------------------------------------------------------------------------
+def _watch_parent(parent: int) -> None:
+    """Exit the process when ``parent`` is gone: end of file on stdin, or a new parent process id."""
+    fd: int | None = sys.stdin.fileno() if sys.stdin is not None else None
+    while True:
+        if os.getppid() != parent:
+            os._exit(0)
+        if fd is None:
+            threading.Event().wait(PARENT_POLL)
+            continue
+        ready, _, _ = select.select([fd], [], [], PARENT_POLL)
+        if ready and not os.read(fd, 4096):
+            os._exit(0)
+
+
 def serve(argv: list[str] | None = None) -> None:
     """Run meshcat's ZMQ/websocket bridge with every listener on 127.0.0.1 (blocks).
 
-    ``argv`` goes to ``meshcat.servers.zmqserver.main`` (e.g. ``["--zmq-url", ...]``).
+    ``--parent-pid PID``: exit when that process ends (see the module docstring). The other
+    arguments go to ``meshcat.servers.zmqserver.main`` (e.g. ``["--zmq-url", ...]``).
     """
+    ap = argparse.ArgumentParser(add_help=False)
+    ap.add_argument("--parent-pid", type=int, default=None)
+    own, rest = ap.parse_known_args(sys.argv[1:] if argv is None else argv)
+    if own.parent_pid is not None:
+        threading.Thread(target=_watch_parent, args=(own.parent_pid,), daemon=True, name="parent-watch").start()
     # Run by file path, this directory is sys.path[0], and its html.py would shadow the
     # standard library's html (which Tornado imports).
     here = Path(__file__).resolve().parent
@@ -134,7 +168,7 @@ def serve(argv: list[str] | None = None) -> None:
         handle(self, frames)
 
     zmqserver.ZMQWebSocketBridge.handle_zmq = handle_zmq
-    sys.argv = ["ccbf-meshcat-server", *(sys.argv[1:] if argv is None else argv)]
+    sys.argv = ["ccbf-meshcat-server", *rest]
     zmqserver.main()
 
 
