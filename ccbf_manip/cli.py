@@ -347,10 +347,12 @@ def _run_teleop(args: argparse.Namespace) -> int:
             print(f"meshcat viewer: {viewer.url}  (open it in a browser)", flush=True)
             if args.wait_browser > 0:
                 _wait_browser(viewer, args.wait_browser)
+    paced = not args.no_pace
+    loop = "a loop paced at 100 Hz" if paced else "an unpaced loop (--no-pace: as fast as it can, 10 ms time step)"
     print("filter any velocity — panda; a scripted operator commands tool velocities and knows nothing about "
-          f"obstacles; {'CCBF-QP' if circulation else 'CBF-QP'} filter in a fixed-rate 100 Hz loop; a ball swings across")
+          f"obstacles; {'CCBF-QP' if circulation else 'CBF-QP'} filter in {loop}; a ball swings across")
     res = teleop(duration=duration, circulation=circulation, viewer=viewer if args.viewer else None,
-                 progress=not args.quiet, robot=robot, scene=scene, realtime=bool(args.viewer))
+                 progress=not args.quiet, robot=robot, scene=scene, realtime=paced)
     tr = res.trajectory
     du = np.linalg.norm(tr.u - tr.u_nominal, axis=1)
     rows = [(tr.meta["label"], f"{tr.t[-1]:.1f}", f"{res.rate:.0f}", f"{res.achieved_rate:.0f}",
@@ -360,6 +362,10 @@ def _run_teleop(args: argparse.Namespace) -> int:
     print()
     print(_table(rows, ("run", "duration (s)", "rate (Hz)", "achieved (Hz)", "filter mean/max (ms)", "overruns",
                         "steps modified", "max ‖u−u_d‖", "min D", "min distance (m)")))
+    budget = 1e3 / res.rate
+    how = f"paced at {res.rate:g} Hz" if res.paced else f"unpaced (--no-pace: as fast as it can, {budget:g} ms time step)"
+    print(f"\nloop {how}: achieved {res.achieved_rate:.1f} Hz; worst step {res.max_loop_time * 1e3:.2f} ms of the "
+          f"{budget:g} ms budget, {res.overruns} filter calls over it")
     if args.plot:
         from .plots import save_time_series
 
@@ -428,6 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "'ccbf-manip demo --list' lists the demos.")
     p.add_argument("name", nargs="?", metavar="NAME")
     p.add_argument("--list", action="store_true", help="list the demos")
+    p.add_argument("--no-pace", action="store_true",
+                   help="teleop: run the loop as fast as it can instead of pacing it at 100 Hz (same 10 ms time step)")
     _add_run_options(p)
     p = sub.add_parser("run", help="run a scenario from a scene file (robot, obstacles, start, goal, controller)")
     p.add_argument("scene", metavar="SCENE.toml")

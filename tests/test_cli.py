@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -119,9 +120,19 @@ position = [1.5, 1.3, 0.0]
 
 
 def test_teleop_demo(capsys):
-    assert main(["demo", "teleop", "--quiet", "--duration", "4"]) == 0
+    assert main(["demo", "teleop", "--quiet", "--duration", "4", "--no-pace"]) == 0
     out = capsys.readouterr().out
     assert "teleop (CBF-QP)" in out and "achieved (Hz)" in out
+    assert "in an unpaced loop" in out and "loop unpaced (--no-pace" in out and "ms budget" in out
+
+
+def test_teleop_demo_is_paced_at_100_hz_by_default(capsys):
+    assert main(["demo", "teleop", "--quiet", "--duration", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "in a loop paced at 100 Hz" in out
+    m = re.search(r"loop paced at 100 Hz: achieved ([0-9.]+) Hz; worst step ([0-9.]+) ms of the 10 ms budget", out)
+    assert m, out
+    assert 80.0 <= float(m.group(1)) <= 105.0  # behaviour, not a benchmark: paced, not 1700-2200 Hz
 
 
 def test_bench_is_forwarded(capsys):

@@ -64,6 +64,14 @@ def test_teleop_filter_any_velocity():
     assert len(poses) == len(tr.t) and not np.allclose(poses[0]["ball"], poses[-300]["ball"])
 
 
+def test_teleop_paced_runs_at_its_rate():
+    res = demos.teleop(duration=1.0, realtime=True)
+    assert res.paced and len(res.trajectory.t) == 101
+    assert 80.0 <= res.achieved_rate <= 105.0  # behaviour, not a benchmark (headless unpaced: ~1000-2000 Hz)
+    assert res.max_step_time <= res.max_loop_time < 1.0  # the whole step includes the filter call
+    assert not demos.teleop(duration=0.2).paced  # no viewer: unpaced by default
+
+
 def test_load_scenario_errors(tmp_path):
     base = demos.demo_path("ur5_pillar").read_text()
     bad = tmp_path / "bad.toml"

@@ -397,9 +397,14 @@ class TeleopResult:
     rate:
         Loop rate (Hz); ``achieved_rate``: steps per second of wall time.
     max_step_time:
-        Longest ``filter`` call (s); ``overruns``: steps that took longer than 1/rate.
+        Longest ``filter`` call (s); ``overruns``: ``filter`` calls that took longer than 1/rate.
     modified:
         Fraction of steps where the filter changed the command (‖u − u_d‖ > 1e-6).
+    max_loop_time:
+        Longest whole step (s): operator, ``filter``, viewer, integration; the sleep excluded.
+        The budget is 1/rate.
+    paced:
+        Whether the loop slept to each 1/rate tick (``realtime``); unpaced it runs as fast as it can.
     """
 
     trajectory: Trajectory
@@ -409,6 +414,8 @@ class TeleopResult:
     mean_step_time: float
     overruns: int
     modified: float
+    max_loop_time: float = float("nan")
+    paced: bool = False
 
 
 #: The operator's tool-position reference (m) at t = 0, 2, 4, ... s (linear in between):
@@ -473,9 +480,9 @@ def teleop(
     """"Filter any velocity": wrap a controller that knows nothing about obstacles.
 
     A scripted operator commands a tool velocity (:func:`teleop_signal`), turned into joint
-    velocities by damped least squares, u_d = Jᵀ(JJᵀ + λ²I)⁻¹ v. The loop runs at a fixed
-    ``rate`` (100 Hz): read q, compute u_d, ``u, info = controller.filter(q, u_d)``, send u
-    (here: integrate q ⊕ u/rate), stream to the viewer. A ball moves with
+    velocities by damped least squares, u_d = Jᵀ(JJᵀ + λ²I)⁻¹ v. Each step of 1/``rate``
+    (100 Hz): read q, compute u_d, ``u, info = controller.filter(q, u_d)``, send u (here:
+    integrate q ⊕ u/rate), stream to the viewer. A ball moves with
     :meth:`Scene.set_pose` at each step; the distance field and the viewer follow it.
 
     ``scene`` (default :func:`teleop_scene`) may be shared with a :class:`~ccbf_manip.viewer.Viewer`:
@@ -484,7 +491,10 @@ def teleop(
     ``circulation=False`` (default) is the plain CBF-QP safety filter: with no goal there is
     no spurious equilibrium to escape, and with circulation on the robot keeps moving along
     T while β(D) > 0 even when the operator lets go. ``realtime`` (default: when a viewer is
-    given) paces the loop to wall-clock time.
+    given) paces the loop at ``rate``: each step sleeps to the next 1/rate tick of wall time
+    (absolute ticks, so late steps do not accumulate drift); unpaced, the loop runs as fast as
+    it can with the same time step. :class:`TeleopResult` reports the achieved rate and the
+    worst step time against the 1/rate budget.
     """
     robot = robot or load_robot("panda")
     scene = teleop_scene() if scene is None else scene  # must contain "ball" (moved each step)
@@ -501,6 +511,7 @@ def teleop(
     realtime = (viewer is not None) if realtime is None else realtime
     T, Q, U, UD, DD, MD, CL, FS, poses = [], [], [], [], [], [], [], [], []
     times = []
+    max_loop = 0.0
     bar = None
     if progress:
         from tqdm import tqdm
@@ -508,6 +519,7 @@ def teleop(
         bar = tqdm(total=steps, desc="teleop loop", unit="step", leave=False, disable=None)
     start = time.perf_counter()
     for k in range(steps + 1):
+        t_step = time.perf_counter()
         t = k * dt
         scene.set_pose("ball", ball_pose(t))
         # operator -> joint velocity (knows nothing about obstacles)
@@ -529,6 +541,7 @@ def teleop(
         if bar is not None and k % 20 == 0:
             bar.update(min(20, steps - bar.n))
         q = pin.integrate(robot.model, q, u * dt)
+        max_loop = max(max_loop, time.perf_counter() - t_step)
         if realtime:
             delay = start + (k + 1) * dt - time.perf_counter()
             if delay > 0:
@@ -546,4 +559,5 @@ def teleop(
     traj.status = "done"
     st = np.array(times)
     modified = float(np.mean(np.linalg.norm(traj.u - traj.u_nominal, axis=1) > 1e-6))
-    return TeleopResult(traj, rate, len(T) / wall, float(st.max()), float(st.mean()), int(np.sum(st > dt)), modified)
+    return TeleopResult(traj, rate, len(T) / wall, float(st.max()), float(st.mean()), int(np.sum(st > dt)), modified,
+                        max_loop_time=max_loop, paced=bool(realtime))
