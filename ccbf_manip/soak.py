@@ -9,7 +9,10 @@ raises and that no NaN leaves ``filter``; measures the memory growth with ``trac
     python -m ccbf_manip.soak                 # 100 000 calls
     python -m ccbf_manip.soak --calls 3000 --robot point_2d
 
-Prints calls, wall time, time per call, memory growth and the status counts. The tests
+While it runs, a progress line goes to stderr every ``--progress-every`` calls (default: every
+5 %; the 100 000-call run takes ~90 s here): calls done, elapsed time, exceptions, NaN outputs,
+traced memory growth and the maximum RSS. ``--quiet`` turns it off. At the end it prints calls,
+wall time, time per call, memory growth and the status counts. The tests
 (tests/test_hardening_runtime.py) run a 3 000-call version.
 """
 
@@ -17,12 +20,13 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
 import resource
+import sys
 import time
 import tracemalloc
 import warnings
 from collections import Counter
+from typing import TextIO
 
 import numpy as np
 
@@ -31,20 +35,37 @@ def _scene(robot_name: str):
     import ccbf_manip as cm
 
     if robot_name == "point_2d":
-        return cm.Scene([
-            cm.Sphere("ball", 0.5, pose=[1.0, 0.0, 0.0]),
-            cm.Box("crate", (0.4, 0.6, 0.2), rounding=0.05, pose={"position": [-0.8, 0.5, 0.0], "rpy": [0, 0, 0.4]}),
-            cm.Cylinder("pole", 0.2, 1.0, pose=[0.0, -1.0, 0.0]),
-        ])
-    return cm.Scene([
-        cm.Cylinder("circle", 0.25, 1.0, pose=[1.2, 0.9, 0.0]),
-        cm.Box("crate", (0.3, 0.3, 0.3), pose={"position": [-0.9, -1.2, 0.0], "rpy": [0, 0, 0.3]}),
-        cm.Sphere("ball", 0.2, pose=[0.3, -1.6, 0.0]),
-    ])
+        return cm.Scene(
+            [
+                cm.Sphere("ball", 0.5, pose=[1.0, 0.0, 0.0]),
+                cm.Box(
+                    "crate", (0.4, 0.6, 0.2), rounding=0.05, pose={"position": [-0.8, 0.5, 0.0], "rpy": [0, 0, 0.4]}
+                ),
+                cm.Cylinder("pole", 0.2, 1.0, pose=[0.0, -1.0, 0.0]),
+            ]
+        )
+    return cm.Scene(
+        [
+            cm.Cylinder("circle", 0.25, 1.0, pose=[1.2, 0.9, 0.0]),
+            cm.Box("crate", (0.3, 0.3, 0.3), pose={"position": [-0.9, -1.2, 0.0], "rpy": [0, 0, 0.3]}),
+            cm.Sphere("ball", 0.2, pose=[0.3, -1.6, 0.0]),
+        ]
+    )
 
 
-def soak(calls: int = 100_000, *, seed: int = 0, robot=None, robot_name: str = "planar_4dof",
-         restart: int = 500, warmup: int = 200, dt: float = 0.01, circulation: bool = True) -> dict:
+def soak(
+    calls: int = 100_000,
+    *,
+    seed: int = 0,
+    robot=None,
+    robot_name: str = "planar_4dof",
+    restart: int = 500,
+    warmup: int = 200,
+    dt: float = 0.01,
+    circulation: bool = True,
+    progress_every: int = 0,
+    progress_stream: TextIO | None = None,
+) -> dict:
     """Run ``calls`` filter calls; return a dict of figures (see the module docstring).
 
     Parameters
@@ -57,7 +78,13 @@ def soak(calls: int = 100_000, *, seed: int = 0, robot=None, robot_name: str = "
         penetration).
     warmup:
         Calls made before tracemalloc's baseline (they fill caches, solver workspaces).
+    progress_every:
+        If > 0, write a progress line (:func:`_progress_line`) to ``progress_stream`` (default
+        stderr) after every ``progress_every`` calls and after the last one.
     """
+    if progress_every < 0:
+        raise ValueError(f"progress_every must be >= 0, got {progress_every}")
+    stream = sys.stderr if progress_stream is None else progress_stream
     import ccbf_manip as cm
 
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -88,6 +115,9 @@ def soak(calls: int = 100_000, *, seed: int = 0, robot=None, robot_name: str = "
     t_start = 0.0
     gc.collect()
     for k in range(warmup + calls):
+        done = k - warmup
+        if progress_every and done > 0 and done % progress_every == 0:
+            print(_progress_line(done, calls, t_start, len(exceptions), nan_outputs, baseline), file=stream, flush=True)
         if k == warmup:
             gc.collect()
             tracemalloc.start()
@@ -114,6 +144,8 @@ def soak(calls: int = 100_000, *, seed: int = 0, robot=None, robot_name: str = "
         if k >= warmup and (k - warmup) % max(1, calls // 10) == 0:
             growth_samples.append(tracemalloc.get_traced_memory()[0] - baseline)
     wall = time.perf_counter() - t_start
+    if progress_every and calls > 0:
+        print(_progress_line(calls, calls, t_start, len(exceptions), nan_outputs, baseline), file=stream, flush=True)
     gc.collect()
     current, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -136,20 +168,47 @@ def soak(calls: int = 100_000, *, seed: int = 0, robot=None, robot_name: str = "
     }
 
 
+def _progress_line(done: int, calls: int, t_start: float, exceptions: int, nan_outputs: int, baseline: int) -> str:
+    """``soak: 5000/100000 calls (5%), 4.6 s, 0 exceptions, 0 NaN, traced +1.2 KiB, max RSS 210 MiB``."""
+    traced = (tracemalloc.get_traced_memory()[0] - baseline) / 1024 if tracemalloc.is_tracing() else float("nan")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    return (
+        f"soak: {done}/{calls} calls ({100 * done / max(calls, 1):.0f}%), {time.perf_counter() - t_start:.1f} s, "
+        f"{exceptions} exceptions, {nan_outputs} NaN, traced {traced:+.1f} KiB, max RSS {rss:.0f} MiB"
+    )
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--calls", type=int, default=100_000)
     p.add_argument("--robot", default="planar_4dof", choices=["planar_4dof", "point_2d"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cbf", action="store_true", help="CBF-QP (no circulation row)")
+    p.add_argument(
+        "--progress-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a progress line on stderr every N calls (default: every 5%% of --calls)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
     a = p.parse_args(argv)
-    s = soak(a.calls, seed=a.seed, robot_name=a.robot, circulation=not a.cbf)
+    if a.calls < 1:
+        p.error(f"--calls must be >= 1, got {a.calls}")
+    every = 0 if a.quiet else (a.progress_every if a.progress_every is not None else max(1, a.calls // 20))
+    if every < 0:
+        p.error(f"--progress-every must be >= 0, got {every}")
+    s = soak(a.calls, seed=a.seed, robot_name=a.robot, circulation=not a.cbf, progress_every=every)
     print(f"robot            {s['robot']}  ({'CBF' if a.cbf else 'CCBF'}-QP)")
     print(f"calls            {s['calls']}")
-    print(f"wall time        {s['wall_time_s']:.2f} s  ({s['time_per_call_us']:.0f} µs/call under tracemalloc,"
-          f" slowest call {s['max_call_ms']:.1f} ms: {s['max_call_status']})")
-    print(f"memory growth    {s['memory_growth_bytes'] / 1024:.1f} KiB traced after warm-up"
-          f" (peak {s['memory_peak_bytes'] / 1024:.1f} KiB; max-RSS growth {s['max_rss_growth_kb']} KiB)")
+    print(
+        f"wall time        {s['wall_time_s']:.2f} s  ({s['time_per_call_us']:.0f} µs/call under tracemalloc,"
+        f" slowest call {s['max_call_ms']:.1f} ms: {s['max_call_status']})"
+    )
+    print(
+        f"memory growth    {s['memory_growth_bytes'] / 1024:.1f} KiB traced after warm-up"
+        f" (peak {s['memory_peak_bytes'] / 1024:.1f} KiB; max-RSS growth {s['max_rss_growth_kb']} KiB)"
+    )
     print(f"growth samples   {[round(b / 1024, 1) for b in s['growth_samples_bytes']]} KiB")
     print(f"exceptions       {s['exceptions']}  {s['exception_messages']}")
     print(f"NaN outputs      {s['nan_outputs']}")

@@ -16,6 +16,7 @@ out of the obstacle; a short soak run has bounded memory growth.
 
 from __future__ import annotations
 
+import re
 import time
 
 import numpy as np
@@ -484,6 +485,21 @@ def test_short_soak_no_exception_bounded_memory(arm):
     assert stats["exceptions"] == 0
     assert stats["nan_outputs"] == 0
     assert stats["memory_growth_bytes"] < 2 * 2**20, stats
+
+
+def test_soak_command_shows_progress_on_stderr(capsys):
+    from ccbf_manip.soak import main
+
+    assert main(["--calls", "200", "--robot", "point_2d"]) == 0  # default: a line every 5 % of the calls
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 20, cap.err
+    assert lines[0].startswith("soak: 10/200 calls (5%), ") and lines[-1].startswith("soak: 200/200 calls (100%), ")
+    for line in lines:
+        assert re.search(r" s, 0 exceptions, 0 NaN, traced [+-][0-9.]+ KiB, max RSS [0-9]+ MiB$", line), line
+    assert "calls            200" in cap.out  # the summary stays on stdout
+    assert main(["--calls", "30", "--robot", "point_2d", "--progress-every", "10", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
 
 
 # ------------------------------------------------------------------ Euler chattering (known limitation)
