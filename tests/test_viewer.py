@@ -229,3 +229,24 @@ def test_server_binds_localhost_only_and_attach(arm):
     finally:
         v.close()
     assert not v.server.alive
+
+
+def test_closest_pair_comes_from_the_evaluation_witnesses():
+    """The viewer draws the closest pair from Evaluation.witnesses (no second Coal query),
+    and those agree with a fresh Coal query of the same pair."""
+    import ccbf_manip as cm
+    from ccbf_manip.viewer.drawing import evaluation_pair, witness_pair
+
+    robot = cm.load_robot("planar_4dof")
+    scene = cm.Scene([cm.Sphere("ball", radius=0.2, pose=[1.0, 0.6, 0.0])])
+    field = cm.DistanceField(robot, scene)
+    q = np.array([0.3, 0.2, -0.1, 0.0])
+    ev = field.evaluate(q, full_jacobian=False)
+    label, p1, p2, d = evaluation_pair(ev)
+    assert label == ev.min_label and d == ev.min_distance
+    assert np.linalg.norm(p2 - p1) == pytest.approx(abs(d), abs=1e-8)
+    viewer = cm.Viewer(robot, scene, server=False)
+    viewer.main.display(q)
+    again = witness_pair(viewer.main, label, scene, viewer._obstacle_geometry)
+    np.testing.assert_allclose(again[1], p1, atol=1e-6)
+    np.testing.assert_allclose(again[2], p2, atol=1e-6)

@@ -309,7 +309,9 @@ class RobotDrawing:
                 ev = getattr(info, "evaluation", None) if info is not None else None
                 if ev is not None:
                     label = ev.min_label
-                closest = self.viewer._closest_pair(self, q, label)
+                    closest = evaluation_pair(ev)
+                if closest is None:
+                    closest = self.viewer._closest_pair(self, q, label)
             if self.closest_enabled:
                 self._draw_closest(closest)
             if self.label_enabled and now - self._last_label_send >= 0.2:
@@ -371,6 +373,19 @@ class RobotDrawing:
 # ----------------------------------------------------------------------------------------
 # the closest pair's witness points
 # ----------------------------------------------------------------------------------------
+def evaluation_pair(ev: Any) -> tuple[str, np.ndarray, np.ndarray, float] | None:
+    """(label, p1, p2, distance) of the closest pair from an
+    :class:`~ccbf_manip.field.Evaluation`'s own witness points, or None when it has none
+    for that pair (then :func:`witness_pair` re-runs the query)."""
+    label, witnesses = ev.min_label, getattr(ev, "witnesses", None)
+    if label is None or witnesses is None or label not in ev.labels:
+        return None
+    p1, p2 = witnesses[ev.labels.index(label)]
+    if not (np.all(np.isfinite(p1)) and np.all(np.isfinite(p2))):
+        return None
+    return label, p1.copy(), p2.copy(), float(ev.min_distance)
+
+
 def witness_pair(
     drawing: RobotDrawing, label: str, scene: Any, obstacle_geometry: Callable[[str], Any]
 ) -> tuple[str, np.ndarray, np.ndarray, float] | None:
@@ -378,8 +393,8 @@ def witness_pair(
 
     The one place where the viewer re-runs a Coal distance query (world witness points p1 on
     ``a``, p2 on ``b``); it reads the placements of the last ``drawing.viz.display(q)``. To be
-    replaced by the witness points of the :class:`~ccbf_manip.distance.Evaluation` once it
-    carries them. ``obstacle_geometry(name)`` returns the (cached) Coal geometry of an obstacle.
+    used when no :class:`~ccbf_manip.field.Evaluation` with witness points is at hand (replay
+    of a recorded trajectory, self pairs of a user term). ``obstacle_geometry(name)`` returns the (cached) Coal geometry of an obstacle.
     """
     try:
         a, b = label.split(" | ", 1)
