@@ -50,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from .robot import Robot
+from .terms import checks as _checks
 
 __all__ = ["DistanceField", "Evaluation", "CustomTerm", "softmin"]
 
@@ -212,6 +213,8 @@ class DistanceField:
         self._epa_tolerance = max(self.tolerance, _EPA_MIN_TOLERANCE)
         # below this |d| the witness points (nearly) coincide: read Coal's normal instead
         self._coincident = 1e3 * self.tolerance
+        self._pair_check = _checks.PairCheck.for_tolerance(self.tolerance)  # issue 9: checked Coal results
+        self._manifold = _checks.manifold_blocks(robot.model)
         self._build_geometry()
         self._build_limits(joint_limits, joint_limit_gain)
         self.labels = self._pair_labels + self._limit_labels + [lab for t in self.terms for lab in t.labels]
@@ -345,6 +348,7 @@ class DistanceField:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
         self._sync_scene()
         model, data = self.robot.model, self.data
+        _checks.check_manifold(np.asarray(q, dtype=float), self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         pin.computeJointJacobians(model, data, q)
         pin.updateGeometryPlacements(model, data, self.geometry_model, self.geometry_data)
         if self._results:
@@ -408,7 +412,12 @@ class DistanceField:
                 active = f_pair <= values.min() + self.cutoff * self.h
                 computed[:npair] = active
                 idx = np.flatnonzero(active)
-            jac[idx] = self._pair_rows(idx, d[idx])
+            dk = d[idx]
+            jac[idx] = self._pair_rows(idx, dk)  # repairs dk in place (issue 9)
+            if not np.array_equal(dk, d[idx], equal_nan=True):  # a re-queried pair changed F_i: softmin again
+                d[idx] = dk
+                values[idx] = dk * np.abs(dk) * self.distance_scale if self.squared else dk * self.distance_scale
+                smin, w = softmin(values, self.h)
         if nlim:
             jac[self._lim_rows, self._lim_v] = self._lim_coef
         row = npair + nlim
@@ -454,6 +463,7 @@ class DistanceField:
             n = np.array([r.normal for r in sel])
         if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
             n, pts = self._repair_witnesses(idx, d, n, pts)
+        n, pts = _checks.checked(self, idx, d, n, pts)  # issue 9: contradictory results re-queried or NaN
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
