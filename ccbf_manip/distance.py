@@ -194,7 +194,7 @@ class DistanceField:
         terms: Sequence[CustomTerm] = (),
         robot_geometries: Sequence[int | str] | None = None,
         cutoff: float = 30.0,
-        tolerance: float = 1e-6,
+        tolerance: float = 1e-10,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
