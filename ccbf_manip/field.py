@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
+from .terms import checks
 from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
@@ -141,9 +142,13 @@ class DistanceField:
         Pair rows with (F_i − F_min)/h > cutoff (weight < e^-cutoff relative to the
         largest, 1e-13 by default) are skipped when only ∇D is needed.
     tolerance:
-        Coal's GJK/EPA tolerance (metres). Distances, and so finite-difference checks of
-        the gradients, are only as accurate as this. EPA (penetration depth) never uses
-        less than 1e-6: tighter EPA tolerances make Coal return wrong depths.
+        Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by
+        the tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst
+        relative ∇F error of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots,
+        at 1e-10 ≤ 1.9e-5 (so101 2.7e-6, panda 2.3e-7), at no measurable cost on the panda
+        bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs stay at
+        1e-4–4e-3 (Coal's curved support). EPA (penetration depth) never uses less than
+        1e-6: tighter EPA tolerances make Coal return wrong depths.
     """
 
     def __init__(
@@ -161,7 +166,7 @@ class DistanceField:
         terms: Sequence[CustomTerm | Term] = (),
         robot_geometries: Sequence[int | str] | None = None,
         cutoff: float = 30.0,
-        tolerance: float = 1e-6,
+        tolerance: float = 1e-10,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -186,6 +191,7 @@ class DistanceField:
             robot_geometries=robot_geometries,
             tolerance=tolerance,
         )
+        self._manifold = checks.manifold_blocks(robot.model)
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
         #: every term, in row order: collision pairs, joint limits, user terms
@@ -236,7 +242,9 @@ class DistanceField:
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
         self._sync_scene()
-        state = KinematicState.compute(self.robot.model, self.data, np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
@@ -251,6 +259,7 @@ class DistanceField:
         """
         q = np.asarray(q, dtype=float)
         self._sync_scene()
+        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         blocks = [t.values(state) for t in self.term_list]
         values = np.concatenate(blocks)
@@ -269,8 +278,12 @@ class DistanceField:
             else:
                 idx = np.arange(vals.size)
             jac[start + idx] = term.rows(state, idx)
-            if term.geometric and term is self.pairs:
+            if term is self.pairs:
                 witnesses[start + idx] = term.witnesses(idx)
+                if term.revised:  # a re-queried pair changed its F_i (issue 9): fold again
+                    term.revised = False
+                    values[start : start + vals.size] = term.last_values()
+                    smin, w = softmin(values, self.h)
         grad = w @ jac
         dmin, dlabel = self._min_distance()
         return Evaluation(

@@ -30,6 +30,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from . import checks
 from .term import KinematicState
 
 if TYPE_CHECKING:
@@ -93,7 +94,7 @@ class CollisionPairs:
         squared: bool = False,
         distance_scale: float = 1.0,
         robot_geometries: Sequence[int | str] | None = None,
-        tolerance: float = 1e-6,
+        tolerance: float = 1e-10,
     ) -> None:
         self.robot = robot
         self.scene = scene
@@ -104,6 +105,11 @@ class CollisionPairs:
         self.epa_tolerance = max(self.tolerance, EPA_MIN_TOLERANCE)
         # below this |d| the witness points (nearly) coincide: read Coal's normal instead
         self.coincident = 1e3 * self.tolerance
+        # issue 9: every computed pair is checked for self-consistency (checks.py)
+        self.pair_check = checks.PairCheck.for_tolerance(self.tolerance)
+        #: set by :meth:`rows` when a re-queried pair changed its distance (the field then
+        #: re-folds the softmin with :meth:`last_values`)
+        self.revised = False
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
         self.build()
@@ -202,8 +208,12 @@ class CollisionPairs:
 
     def values(self, state: KinematicState) -> np.ndarray:
         """F = s·d or s·d|d| for every pair."""
-        d = self.pair_distances(state)
-        self._d = d
+        self._d = self.pair_distances(state)
+        return self.last_values()
+
+    def last_values(self) -> np.ndarray:
+        """F of the last distances (after any repair by :meth:`rows`)."""
+        d = self._d
         f = d * np.abs(d) if self.squared else d
         if self.distance_scale != 1.0:
             f = self.distance_scale * f
@@ -263,6 +273,11 @@ class CollisionPairs:
             n = np.array([r.normal for r in sel])
         if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
             n, pts = self._repair_witnesses(idx, d, n, pts)
+        d_before = d.copy()
+        n, pts = checks.checked(self, idx, d, n, pts)  # issue 9: contradictory results re-queried or NaN
+        if not np.array_equal(d, d_before, equal_nan=True):
+            self._d[idx] = d
+            self.revised = True
         self._witness = np.stack((pts[:k], pts[k:]), axis=1)
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
