@@ -8,14 +8,15 @@ snapshots, configuration-space slices, drone paths).
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import matplotlib
 
 if not os.environ.get("DISPLAY") and os.environ.get("MPLBACKEND") is None:
     matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 __all__: list[str] = []
 
@@ -55,8 +56,7 @@ def plot_time_series(runs, *, title: str | None = None, max_terms: int = 8):
 
     if not isinstance(runs, _Mapping):
         runs = {runs.meta.get("label", "run") if getattr(runs, "meta", None) else "run": runs}
-    fig, axes = plt.subplots(4, 1, figsize=(8.0, 9.0), sharex=True,
-                             gridspec_kw={"height_ratios": [1.0, 1.0, 1.0, 1.3]})
+    fig, axes = plt.subplots(4, 1, figsize=(8.0, 9.0), sharex=True, gridspec_kw={"height_ratios": [1.0, 1.0, 1.0, 1.3]})
     ax_D, ax_d, ax_u, ax_c = axes
     counts: dict[str, int] = {}
     for tr in runs.values():
@@ -118,8 +118,17 @@ from matplotlib.patches import Circle as _Circle  # noqa: E402
 from matplotlib.patches import Polygon as _Polygon  # noqa: E402
 
 __all__ += [
-    "snapshot_indices", "save_figure", "plot_D_runs", "field_grid", "plot_vector_fields", "plot_start_grid",
-    "plot_arm_snapshots", "cspace_slice", "plot_cspace_slices", "obstacle_outline", "plot_drone_views",
+    "cspace_slice",
+    "field_grid",
+    "obstacle_outline",
+    "plot_D_runs",
+    "plot_arm_snapshots",
+    "plot_cspace_slices",
+    "plot_drone_views",
+    "plot_start_grid",
+    "plot_vector_fields",
+    "save_figure",
+    "snapshot_indices",
 ]
 
 _OUTCOME_COLORS = {"reached": "tab:green", "stuck": "tab:red", "timeout": "tab:orange", "collision": "0.6"}
@@ -149,8 +158,13 @@ def save_figure(fig, path: str | Path, *, dpi: int = 90) -> Path:
     return path
 
 
-def plot_D_runs(runs: Mapping[str, object], *, title: str | None = None, marks: Mapping[str, Sequence[float]] | None = None,
-                ylabel: str = "D(q(t))"):
+def plot_D_runs(
+    runs: Mapping[str, Any],
+    *,
+    title: str | None = None,
+    marks: Mapping[str, Sequence[float]] | None = None,
+    ylabel: str = "D(q(t))",
+):
     """D(t) of several trajectories on one axis, with the line D = 0; ``marks`` adds dots at
     given times of a run (e.g. the snapshot instants)."""
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
@@ -201,7 +215,7 @@ def plot_vector_fields(panels: Sequence[Mapping], *, goal: Sequence[float], regi
     normalised (direction only); their colour is the speed ‖u‖.
     """
     fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.6), squeeze=False)
-    for ax, p in zip(axes[0], panels):
+    for ax, p in zip(axes[0], panels, strict=False):
         if region is not None:
             _draw_region(ax, *region)
         U, V = np.asarray(p["U"]), np.asarray(p["V"])
@@ -218,8 +232,15 @@ def _finish_plane_axes(ax, panel: Mapping, goal: Sequence[float], extent, *, lab
     """Spurious points (cyan), goal (green), equal aspect, limits, title, axis labels, legend."""
     sp_pts = np.asarray(panel.get("spurious", np.zeros((0, 2)))).reshape(-1, 2)
     if sp_pts.size:
-        ax.plot(sp_pts[:, 0], sp_pts[:, 1], "o", color="cyan", mec="k", ms=7,
-                label="spurious attractive point" if labels else None)
+        ax.plot(
+            sp_pts[:, 0],
+            sp_pts[:, 1],
+            "o",
+            color="cyan",
+            mec="k",
+            ms=7,
+            label="spurious attractive point" if labels else None,
+        )
     ax.plot(goal[0], goal[1], "o", color="limegreen", mec="k", ms=9, label="goal" if labels else None)
     ax.set_aspect("equal")
     if extent is not None:
@@ -238,10 +259,10 @@ def plot_start_grid(panels: Sequence[Mapping], *, goal: Sequence[float], region=
     ``paths`` (list of (K, 2) arrays, drawn faintly).
     """
     fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 4.4), squeeze=False)
-    for ax, p in zip(axes[0], panels):
+    for ax, p in zip(axes[0], panels, strict=False):
         if region is not None:
             _draw_region(ax, *region)
-        for path, st in zip(p.get("paths", []), p["status"]):
+        for path, st in zip(p.get("paths", []), p["status"], strict=False):
             if path is not None and len(path):
                 sub = np.vstack([path[::4], path[-1:]])  # decimated: keeps the PNG small
                 ax.plot(sub[:, 0], sub[:, 1], color=_OUTCOME_COLORS.get(st, "k"), lw=0.5, alpha=0.35)
@@ -261,9 +282,15 @@ def _time_colors(k: int):
     return [plt.cm.coolwarm_r(v) for v in np.linspace(0.0, 1.0, k)] if k > 1 else ["tab:red"]
 
 
-def plot_arm_snapshots(runs: Mapping[str, object], points_fn: Callable[[np.ndarray], np.ndarray], *,
-                       circles: Sequence[tuple[Sequence[float], float]] = (), indices: Mapping[str, Sequence[int]],
-                       link_width: float = 6.0, lim=(-1.0, 3.0, -1.0, 3.0)):
+def plot_arm_snapshots(
+    runs: Mapping[str, Any],
+    points_fn: Callable[[np.ndarray], np.ndarray],
+    *,
+    circles: Sequence[tuple[Sequence[float], float]] = (),
+    indices: Mapping[str, Sequence[int]],
+    link_width: float = 6.0,
+    lim=(-1.0, 3.0, -1.0, 3.0),
+):
     """Planar-arm snapshots (top row) and the path of the joint centres (bottom row), one
     column per run (paper Fig. 2). ``points_fn(q)`` gives the (k × 2) chain points."""
     names = list(runs)
@@ -275,20 +302,30 @@ def plot_arm_snapshots(runs: Mapping[str, object], points_fn: Callable[[np.ndarr
         for r in range(2):
             ax = axes[r, c]
             for centre, radius in circles:
-                ax.add_patch(_Circle(centre, radius, color="0.2", zorder=1))
+                ax.add_patch(_Circle((centre[0], centre[1]), radius, color="0.2", zorder=1))
             ax.set_aspect("equal")
             ax.set_xlim(lim[0], lim[1])
             ax.set_ylim(lim[2], lim[3])
             ax.grid(alpha=0.3)
-        for k, col in zip(idx, cols):
+        for k, col in zip(idx, cols, strict=False):
             pts = points_fn(tr.q[k])
-            axes[0, c].plot(pts[:, 0], pts[:, 1], "-", color=col, lw=link_width, alpha=0.75, solid_capstyle="butt",
-                            label=f"t = {tr.t[k]:.1f} s")
+            axes[0, c].plot(
+                pts[:, 0],
+                pts[:, 1],
+                "-",
+                color=col,
+                lw=link_width,
+                alpha=0.75,
+                solid_capstyle="butt",
+                label=f"t = {tr.t[k]:.1f} s",
+            )
             axes[0, c].plot(pts[:-1, 0], pts[:-1, 1], "o", color="k", ms=3)
         allpts = np.array([points_fn(q) for q in tr.q[: idx[-1] + 1]])
         for j in range(1, allpts.shape[1]):
-            axes[1, c].plot(allpts[:, j, 0], allpts[:, j, 1], lw=1.2, label="tip" if j == allpts.shape[1] - 1 else f"joint {j + 1}")
-        for k, col in zip(idx, cols):
+            axes[1, c].plot(
+                allpts[:, j, 0], allpts[:, j, 1], lw=1.2, label="tip" if j == allpts.shape[1] - 1 else f"joint {j + 1}"
+            )
+        for k, col in zip(idx, cols, strict=False):
             pts = points_fn(tr.q[k])
             axes[1, c].plot(pts[1:, 0], pts[1:, 1], "o", color=col, ms=4)
         axes[0, c].set_title(f"{name}: {tr.status}", fontsize=10)
@@ -311,8 +348,17 @@ def cspace_slice(field, q_fixed: np.ndarray, i: int, j: int, xs: np.ndarray, ys:
     return field_grid(field, xs, ys, q_of)
 
 
-def plot_cspace_slices(slices: Sequence[Mapping], *, xs: np.ndarray, ys: np.ndarray, xlabel: str, ylabel: str,
-                       goal_xy: Sequence[float] | None = None, ncols: int = 3, title: str | None = None):
+def plot_cspace_slices(
+    slices: Sequence[Mapping],
+    *,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    xlabel: str,
+    ylabel: str,
+    goal_xy: Sequence[float] | None = None,
+    ncols: int = 3,
+    title: str | None = None,
+):
     """Configuration-space slices (paper Fig. 3). Each slice: ``title``, ``D``, ``F`` (grids),
     ``point`` (current (x, y)) and optionally ``path`` (K × 2 projected path so far).
     Light gray: D < 0; dark gray: min F < 0 (collision or joint limit)."""
@@ -320,7 +366,7 @@ def plot_cspace_slices(slices: Sequence[Mapping], *, xs: np.ndarray, ys: np.ndar
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 3.3 * nrows), squeeze=False)
     cols = _time_colors(n)
-    for k, (ax, s) in enumerate(zip(axes.flat, slices)):
+    for k, (ax, s) in enumerate(zip(axes.flat, slices, strict=False)):
         _draw_region(ax, xs, ys, s["D"], s.get("F"))
         if s.get("path") is not None:
             ax.plot(s["path"][:, 0], s["path"][:, 1], "-", color="k", lw=0.8, alpha=0.6)
@@ -343,56 +389,27 @@ def plot_cspace_slices(slices: Sequence[Mapping], *, xs: np.ndarray, ys: np.ndar
     return fig
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """2-D convex hull (Andrew's monotone chain), counter-clockwise."""
-    pts = sorted(set(map(tuple, np.round(points, 9))))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
 def obstacle_outline(obstacle, axes: tuple[int, int] = (0, 1), *, samples: int = 48) -> np.ndarray:
-    """Outline (k × 2) of the projection of a Sphere, Box, Cylinder or Capsule onto two world
-    axes (0 = x, 1 = y, 2 = z): the convex hull of surface samples."""
-    R = np.asarray(obstacle.pose.rotation)
-    t = np.asarray(obstacle.pose.translation)
-    kind = type(obstacle).__name__
-    th = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    if kind == "Sphere":
-        u = np.stack([np.cos(th), np.sin(th)], 1) * obstacle.radius
-        return u + t[list(axes)]
-    if kind == "Box":
-        h = np.asarray(obstacle.size) / 2.0
-        local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
-    elif kind in ("Cylinder", "Capsule"):
-        ring = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], 1) * obstacle.radius
-        half = obstacle.length / 2.0
-        local = np.vstack([ring + [0, 0, half], ring - [0, 0, half]])
-        if kind == "Capsule":
-            sph = np.stack([np.cos(th), np.zeros_like(th), np.sin(th)], 1) * obstacle.radius
-            sph2 = np.stack([np.zeros_like(th), np.cos(th), np.sin(th)], 1) * obstacle.radius
-            local = np.vstack([local, sph + [0, 0, half], sph - [0, 0, half], sph2 + [0, 0, half], sph2 - [0, 0, half]])
-    else:
-        raise ValueError(f"obstacle_outline: unsupported obstacle type {kind}")
-    world = local @ R.T + t
-    return _hull(world[:, list(axes)])
+    """Outline (k × 2) of the projection of an obstacle onto two world axes (0 = x, 1 = y, 2 = z).
+
+    The shape draws itself: :meth:`~ccbf_manip.scene.Obstacle.outline`.
+    """
+    return obstacle.outline(axes, samples=samples)
 
 
-def plot_drone_views(traj, scene, *, n_drones: int, radius: float, goal: np.ndarray, indices: Sequence[int],
-                     colors: Sequence | None = None, box=None, title: str | None = None, views=("top", "side")):
+def plot_drone_views(
+    traj,
+    scene,
+    *,
+    n_drones: int,
+    radius: float,
+    goal: np.ndarray,
+    indices: Sequence[int],
+    colors: Sequence | None = None,
+    box=None,
+    title: str | None = None,
+    views=("top", "side"),
+):
     """Top (x, y), side (y, z) and front (x, z) views of point drones at several instants
     (paper Figs. 6–7).
 
@@ -409,8 +426,13 @@ def plot_drone_views(traj, scene, *, n_drones: int, radius: float, goal: np.ndar
         ratios = [(hi[axes_of[v][1]] - lo[axes_of[v][1]]) / (hi[axes_of[v][0]] - lo[axes_of[v][0]]) for v in views]
     else:
         ratios = [1.0] * len(views)
-    fig, axes = plt.subplots(len(views), len(idx), figsize=(2.9 * len(idx), 2.9 * sum(ratios) + 0.7), squeeze=False,
-                             gridspec_kw={"height_ratios": ratios})
+    fig, axes = plt.subplots(
+        len(views),
+        len(idx),
+        figsize=(2.9 * len(idx), 2.9 * sum(ratios) + 0.7),
+        squeeze=False,
+        gridspec_kw={"height_ratios": ratios},
+    )
     Q = np.asarray(traj.q).reshape(len(traj.t), n_drones, 3)
     G = np.asarray(goal).reshape(n_drones, 3)
     for r, view in enumerate(views):
@@ -418,7 +440,7 @@ def plot_drone_views(traj, scene, *, n_drones: int, radius: float, goal: np.ndar
         for c, k in enumerate(idx):
             ax = axes[r, c]
             for obs in scene:
-                ax.add_patch(_Polygon(obstacle_outline(obs, (a, b)), closed=True, color="0.1", alpha=0.55, lw=0))
+                ax.add_patch(_Polygon(obs.outline((a, b)), closed=True, color="0.1", alpha=0.55, lw=0))
             for d in range(n_drones):
                 col = colors[d % len(colors)]
                 ax.plot(Q[: k + 1, d, a], Q[: k + 1, d, b], "-", color=col, lw=1.0)
@@ -434,8 +456,10 @@ def plot_drone_views(traj, scene, *, n_drones: int, radius: float, goal: np.ndar
             ax.set_ylabel(labels[b], fontsize=7)
             if r == 0:
                 ax.set_title(f"t = {traj.t[k]:.1f} s", fontsize=9)
-    handles = [plt.Line2D([], [], marker="o", ls="", color=colors[d % len(colors)], mec="k", label=f"drone {d}")
-               for d in range(n_drones)]
+    handles = [
+        plt.Line2D([], [], marker="o", ls="", color=colors[d % len(colors)], mec="k", label=f"drone {d}")
+        for d in range(n_drones)
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=n_drones, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)

@@ -11,8 +11,11 @@ and CCBF-QP controllers, the nominal controller, start and goal) and exposes
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Sequence
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +26,7 @@ from ..robot import Robot
 from ..scene import Scene
 from ..simulate import Trajectory, simulate
 
-__all__ = ["PaperScenario", "outcome_row", "outcome_table"]
+__all__ = ["DemoScenario", "PaperScenario", "outcome_row", "outcome_table"]
 
 
 @dataclass
@@ -63,8 +66,8 @@ class PaperScenario:
     goal: np.ndarray
     dt: float
     duration: float
-    sim_options: dict[str, Any] = field(default_factory=dict)
-    notes: dict[str, Any] = field(default_factory=dict)
+    sim_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    notes: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def controller(self, circulation: bool = True) -> CCBFController:
         """The CCBF-QP controller (``circulation=True``) or the CBF-QP one."""
@@ -97,6 +100,54 @@ class PaperScenario:
             **opts,
         )
         traj.meta.update({"scenario": self.name, "circulation": bool(circulation)})
+        return traj
+
+
+@dataclass
+class DemoScenario(PaperScenario):
+    """A goal-reaching scenario built from a scene file (see the module docstring).
+
+    Adds to :class:`PaperScenario`: ``title``, ``description``,
+    ``viewer_options`` (camera, frame) and ``source`` (the file).
+    """
+
+    title: str = ""
+    description: str = ""
+    viewer_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    source: Path | None = None
+
+    def run(
+        self, circulation: bool = True, *, progress: bool = False, callback: Callable | None = None, **options: Any
+    ) -> Trajectory:
+        """Simulate from the start; ``progress=True`` shows a tqdm bar (simulated time)."""
+        bar = None
+        cb = callback
+        if progress:
+            from tqdm import tqdm
+
+            duration = options.get("duration") or self.duration
+            bar = tqdm(
+                total=round(duration, 2),
+                desc=("CCBF-QP" if circulation else "CBF-QP ") + f" {self.name}",
+                unit="s",
+                leave=False,
+                disable=None,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s sim [{elapsed}]",
+            )
+
+            def cb(k, t, q, u, info):
+                if k % 25 == 0:
+                    bar.n = round(t, 2)
+                    bar.refresh()
+                if callback is not None:
+                    callback(k, t, q, u, info)
+
+        try:
+            traj = super().run(circulation, callback=cb, **options)
+        finally:
+            if bar is not None:
+                bar.close()
+        traj.meta["label"] = "CCBF-QP" if circulation else "CBF-QP"
         return traj
 
 
