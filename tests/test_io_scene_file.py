@@ -153,3 +153,35 @@ def test_from_dict_accepts_tuples_and_arrays():
     box = Scene.from_dict(d)["b"]
     assert box.size == (1.0, 2.0, 3.0)
     np.testing.assert_array_equal(box.pose.translation, [0.0, 1.0, 0.0])
+
+
+def test_velocity_in_a_file(tmp_path):
+    path = tmp_path / "scene.toml"
+    path.write_text(
+        '[[obstacle]]\ntype = "sphere"\nname = "ball"\nradius = 0.06\nvelocity = [0.0, -0.6, 0.0]\n\n'
+        '[[obstacle]]\ntype = "box"\nname = "belt"\nsize = [1, 1, 1]\nvelocity = [0.2, 0, 0, 0, 0, 0.1]\n\n'
+        '[[obstacle]]\ntype = "box"\nname = "still"\nsize = [1, 1, 1]\n'
+    )
+    scene = Scene.from_file(path)
+    np.testing.assert_array_equal(scene["ball"].velocity, [0.0, -0.6, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(scene["belt"].velocity, [0.2, 0.0, 0.0, 0.0, 0.0, 0.1])
+    np.testing.assert_array_equal(scene["still"].velocity, np.zeros(6))
+    again = Scene.from_dict(scene.to_dict())
+    for name in scene.names:
+        np.testing.assert_array_equal(again[name].velocity, scene[name].velocity)
+
+
+@pytest.mark.parametrize(
+    "value, pattern",
+    [
+        ("[1.0, 2.0]", r"key 'velocity' must be an array of 3 or 6 numbers, got array \[1\.0, 2\.0\]"),
+        ('"fast"', r"key 'velocity' must be an array of 3 or 6 numbers, got string 'fast'"),
+        ("[0.0, nan, 0.0]", r"velocity contains non-finite values"),
+    ],
+)
+def test_bad_velocity_in_a_file_reports_key_and_line(tmp_path, value, pattern):
+    path = tmp_path / "scene.toml"
+    path.write_text(f'[[obstacle]]\ntype = "sphere"\nname = "ball"\n\nvelocity = {value}\nradius = 0.1\n')
+    with pytest.raises(SceneFormatError, match=rf"line 5: obstacle 'ball' \(entry #1\): {pattern}") as info:
+        Scene.from_file(path)
+    assert info.value.line == 5 and info.value.key == "velocity" and info.value.obstacle == "ball"

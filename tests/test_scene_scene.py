@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scene_helpers import PROBE_R, probe_distance
 
-from ccbf_manip.scene import Box, Capsule, Scene, Sphere
+from ccbf_manip.scene import Box, Capsule, ObstacleError, Scene, Sphere
 
 
 def test_scene_container():
@@ -60,3 +60,40 @@ def test_set_pose_versions():
         scene.set_pose("ball", [math.nan, 0, 0])
     with pytest.raises(KeyError):
         scene.set_pose("nope", [0, 0, 0])
+
+
+def test_set_pose_with_velocity_and_set_velocity():
+    scene = Scene([Sphere("ball", 0.1), Box("box", (1, 1, 1))])
+    ball = scene["ball"]
+    v0 = scene.version
+    scene.set_pose("ball", [1.0, 0.0, 0.0], velocity=[0.0, -0.6, 0.0])
+    np.testing.assert_array_equal(ball.velocity, [0.0, -0.6, 0.0, 0.0, 0.0, 0.0])
+    assert scene.version == v0 + 1 and scene.changed_since(v0) == ["ball"]
+    scene.set_pose("ball", [1.0, -0.1, 0.0])  # velocity=None keeps the twist
+    np.testing.assert_array_equal(ball.velocity, [0.0, -0.6, 0.0, 0.0, 0.0, 0.0])
+    scene.set_pose("ball", [1.0, -0.1, 0.0], velocity=np.arange(6.0))
+    np.testing.assert_array_equal(ball.velocity, np.arange(6.0))
+
+    v1 = scene.version
+    scene.set_velocity("box", [0.1, 0.0, 0.0], angular=[0.0, 0.0, 0.5])
+    np.testing.assert_array_equal(scene["box"].velocity, [0.1, 0.0, 0.0, 0.0, 0.0, 0.5])
+    assert scene.version == v1 + 1 and scene.changed_since(v1) == []  # the pose did not change
+    scene.set_velocity("box", (0.0, 0.0, 0.0))
+    np.testing.assert_array_equal(scene["box"].velocity, np.zeros(6))
+
+
+def test_bad_velocity_changes_nothing_and_names_obstacle():
+    scene = Scene([Sphere("ball", 0.1, pose=[0.5, 0.0, 0.0])])
+    v0 = scene.version
+    with pytest.raises(ObstacleError, match=re.escape("obstacle 'ball' velocity must be 3 linear components")) as info:
+        scene.set_pose("ball", [1.0, 0.0, 0.0], velocity=[1.0, 2.0, 3.0, 4.0])
+    assert info.value.obstacle == "ball" and info.value.field == "velocity"
+    np.testing.assert_array_equal(scene["ball"].pose.translation, [0.5, 0.0, 0.0])  # pose unchanged too
+    with pytest.raises(ObstacleError, match=re.escape("obstacle 'ball' velocity: linear must have shape (3,)")):
+        scene.set_velocity("ball", [1.0, 2.0])
+    with pytest.raises(ObstacleError, match=re.escape("obstacle 'ball' velocity: angular contains non-finite values")):
+        scene.set_velocity("ball", [1.0, 2.0, 3.0], angular=[0.0, math.inf, 0.0])
+    with pytest.raises(KeyError):
+        scene.set_velocity("nope", [0.0, 0.0, 0.0])
+    assert scene.version == v0
+    np.testing.assert_array_equal(scene["ball"].velocity, np.zeros(6))

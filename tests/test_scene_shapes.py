@@ -295,3 +295,35 @@ def test_a_new_shape_is_one_class(monkeypatch):
     spec = t.drawing()  # the default: the convex hull of the surface points as a mesh
     assert spec.primitive == "mesh" and spec.params["faces"].shape == (4, 3)
     assert probe_distance(t, [3.0, 0.0, 0.0]) == pytest.approx(2.0 - 0.5 / math.sqrt(3.0) - PROBE_R, abs=1e-9)
+
+
+# --------------------------------------------------------------------------
+# Velocity (a world-frame twist [v; ω], issue 11)
+# --------------------------------------------------------------------------
+
+
+def test_velocity_defaults_to_zero_and_is_read_only():
+    s = Sphere("s", 0.1)
+    np.testing.assert_array_equal(s.velocity, np.zeros(6))
+    assert "velocity" not in s.to_dict()  # a static obstacle serialises as before
+    with pytest.raises(ValueError, match="read-only"):
+        s.velocity[0] = 1.0
+    b = Box("b", (1, 1, 1), velocity=[0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(b.velocity, [0.1, 0.2, 0.3, 0.0, 0.0, 0.0])
+    c = Cylinder("c", 0.1, 1.0, velocity=(1, 2, 3, 4, 5, 6))
+    np.testing.assert_array_equal(c.velocity, [1, 2, 3, 4, 5, 6])
+    assert c.to_dict()["velocity"] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+
+
+@pytest.mark.parametrize(
+    "velocity, message",
+    [
+        ([1.0, 2.0], "Sphere 's': velocity must be 3 linear components or a 6-vector twist [v; ω], got shape (2,)"),
+        ([0.0, math.nan, 0.0], "Sphere 's': velocity contains non-finite values"),
+        ("fast", "Sphere 's': velocity must be 3 linear components or a 6-vector twist [v; ω], got 'fast'"),
+    ],
+)
+def test_invalid_velocity_names_obstacle_and_field(velocity, message):
+    with pytest.raises(ObstacleError, match=re.escape(message)) as info:
+        Sphere("s", 0.1, velocity=velocity)
+    assert info.value.obstacle == "s" and info.value.field == "velocity"

@@ -11,6 +11,7 @@ tables; all other top-level keys/tables (``[robot]``, ``[controller]``, ``[start
     position = [0.5, 0.0, 0.4]      # optional, default [0, 0, 0]
     rpy = [0.0, 0.0, 0.0]           # optional (or quaternion = [x, y, z, w])
     color = [1.0, 0.0, 0.0, 0.8]    # optional, RGB or RGBA in [0, 1]
+    velocity = [0.0, -0.6, 0.0]     # optional, world-frame m/s; or 6 numbers [v; ω] (ω in rad/s)
 
 Type-specific keys: box ``size = [lx, ly, lz]``, optional ``rounding``;
 cylinder / capsule ``radius``, ``length``; mesh ``path`` (relative to the TOML
@@ -123,6 +124,8 @@ def _parse_obstacle(
     common: dict[str, Any] = {"pose": pose}
     if "color" in entry:
         common["color"] = tuple(entry["color"])
+    if "velocity" in entry:
+        common["velocity"] = entry["velocity"]
     try:
         return cls.from_entry(entry, base_dir=base_dir, **common)
     except ObstacleError as exc:

@@ -20,7 +20,15 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["QUATERNION_TOL", "ROTATION_TOL", "as_se3", "pose_to_dict", "se3_to_transform"]
+__all__ = [
+    "QUATERNION_TOL",
+    "ROTATION_TOL",
+    "as_se3",
+    "as_twist",
+    "linear_angular_twist",
+    "pose_to_dict",
+    "se3_to_transform",
+]
 
 #: Tolerance on ``max |R^T R - I|`` and ``|det R - 1|`` for rotation matrices.
 ROTATION_TOL = 1e-6
@@ -166,6 +174,42 @@ def as_se3(pose: Any, *, what: str = "pose", tol: float = ROTATION_TOL) -> pin.S
         f"{what} must be a pinocchio.SE3, a 4x4 matrix, a 3-vector, a mapping or a "
         f"(position, rotation) pair, got an array of shape {arr.shape}"
     )
+
+
+def as_twist(value: Any, *, what: str = "velocity") -> np.ndarray:
+    """A world-frame twist ``[v; ω]`` (6,) from 3 linear components (ω = 0) or 6 numbers.
+
+    ``v`` (m/s) is the velocity of the point of the obstacle at its frame origin, ``ω`` (rad/s)
+    its angular velocity, both in world coordinates, so a point ``p`` of the obstacle moves at
+    ``v + ω × (p − c)`` with ``c`` the frame origin. ``None`` gives zeros. Returns a new,
+    read-only array.
+
+    Raises
+    ------
+    ValueError
+        Non-numeric or non-finite values, or a size other than 3 or 6 (the message starts with ``what``).
+    """
+    if value is None:
+        out = np.zeros(6)
+    else:
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what} must be 3 linear components or a 6-vector twist [v; ω], got {value!r}") from None
+        if arr.shape not in ((3,), (6,)):
+            raise ValueError(f"{what} must be 3 linear components or a 6-vector twist [v; ω], got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{what} contains non-finite values")
+        out = np.concatenate([arr, np.zeros(3)]) if arr.shape == (3,) else arr
+    out.flags.writeable = False
+    return out
+
+
+def linear_angular_twist(linear: Any, angular: Any, *, what: str = "velocity") -> np.ndarray:
+    """``[linear; angular]`` (6,), each part 3 finite numbers (errors name ``what: linear`` / ``angular``)."""
+    v = _finite_array(linear, f"{what}: linear", (3,))
+    w = _finite_array(angular, f"{what}: angular", (3,))
+    return as_twist(np.concatenate([v, w]), what=what)
 
 
 def se3_to_transform(pose: pin.SE3) -> coal.Transform3s:

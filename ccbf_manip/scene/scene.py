@@ -7,7 +7,7 @@ that let consumers (distance evaluators, visualisers, ...) keep cached coal
 objects in sync cheaply:
 
 * ``scene.version`` -- incremented by **every** change (``add``, ``remove``,
-  ``set_pose``).
+  ``set_pose``, ``set_velocity``).
 * ``scene.structure_version`` -- incremented by ``add`` / ``remove`` only.
   When it differs from the value a consumer built with, the consumer must
   rebuild (the set of geometries changed).
@@ -29,6 +29,13 @@ Typical consumer loop::
 Always move obstacles through :meth:`Scene.set_pose`; assigning
 ``obstacle.pose`` directly bypasses the counters.
 
+Velocities
+----------
+Every obstacle carries a world-frame twist ``obstacle.velocity = [v; ω]`` (6,), zero by
+default (:func:`~ccbf_manip.scene.poses.as_twist`). Set it with ``set_pose(name, pose,
+velocity=...)`` (3 linear components or 6 numbers) or ``set_velocity(name, linear, angular)``.
+A zero velocity changes nothing: the scene is static as before.
+
 Files and dicts are read by :mod:`ccbf_manip.io.scene_file` (:meth:`Scene.from_file` and
 :meth:`Scene.from_dict` delegate there).
 """
@@ -39,7 +46,8 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .poses import as_se3
+from ..exceptions import ObstacleError
+from .poses import as_se3, as_twist, linear_angular_twist
 from .shapes import Obstacle
 
 __all__ = ["Scene"]
@@ -56,7 +64,7 @@ class Scene:
     Attributes
     ----------
     version : int
-        Incremented by every ``add``, ``remove`` and ``set_pose``.
+        Incremented by every ``add``, ``remove``, ``set_pose`` and ``set_velocity``.
     structure_version : int
         Incremented by ``add`` and ``remove`` (consumers must rebuild).
     pose_version : dict[str, int]
@@ -122,16 +130,57 @@ class Scene:
         self.structure_version += 1
         return obst
 
-    def set_pose(self, name: str, pose: Any) -> None:
+    def set_pose(self, name: str, pose: Any, *, velocity: Any = None) -> None:
         """Move obstacle ``name`` to ``pose`` (anything :func:`as_se3` accepts).
 
-        Geometry is untouched; ``version`` is incremented and
-        ``pose_version[name]`` set to the new ``version``.
+        ``velocity`` (optional): its new world-frame twist, 3 linear components (ω = 0) or a
+        6-vector ``[v; ω]``; ``None`` keeps the current one. Both are validated before anything
+        changes. Geometry is untouched; ``version`` is incremented and ``pose_version[name]``
+        set to the new ``version``.
+
+        Raises
+        ------
+        KeyError
+            Unknown ``name``.
+        ValueError
+            Invalid ``pose``; :class:`~ccbf_manip.exceptions.ObstacleError` for an invalid ``velocity``.
         """
         obst = self[name]
-        obst.pose = as_se3(pose, what=f"obstacle '{name}' pose")
+        new_pose = as_se3(pose, what=f"obstacle '{name}' pose")
+        twist = None if velocity is None else self._twist(name, velocity)
+        obst.pose = new_pose
+        if twist is not None:
+            obst.velocity = twist
         self.version += 1
         self.pose_version[name] = self.version
+
+    def set_velocity(self, name: str, linear: Any, angular: Any = (0.0, 0.0, 0.0)) -> None:
+        """Set the world-frame twist of obstacle ``name``: ``[linear; angular]`` (m/s, rad/s).
+
+        ``linear`` is the velocity of the obstacle frame's origin. The pose is untouched:
+        ``version`` is incremented (every change does), ``pose_version`` is not.
+
+        Raises
+        ------
+        KeyError
+            Unknown ``name``.
+        ObstacleError
+            ``linear`` or ``angular`` is not 3 finite numbers.
+        """
+        obst = self[name]
+        try:
+            twist = linear_angular_twist(linear, angular, what=f"obstacle '{name}' velocity")
+        except ValueError as exc:
+            raise ObstacleError(str(exc), obstacle=name, field="velocity") from None
+        obst.velocity = twist
+        self.version += 1
+
+    @staticmethod
+    def _twist(name: str, velocity: Any) -> Any:
+        try:
+            return as_twist(velocity, what=f"obstacle '{name}' velocity")
+        except ValueError as exc:
+            raise ObstacleError(str(exc), obstacle=name, field="velocity") from None
 
     def changed_since(self, version: int) -> list[str]:
         """Names whose pose changed (or that were added) after ``version``."""

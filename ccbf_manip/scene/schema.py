@@ -59,4 +59,8 @@ COMMON_KEYS: dict[str, KeyType] = {
         lambda v: is_seq(v) and len(v) in (3, 4) and all(is_number(x) for x in v),
         "an array of 3 or 4 numbers",
     ),
+    "velocity": (
+        lambda v: is_seq(v) and len(v) in (3, 6) and all(is_number(x) for x in v),
+        "an array of 3 or 6 numbers",
+    ),
 }

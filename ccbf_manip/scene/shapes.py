@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from ..exceptions import ObstacleError
 from .geometry import DrawingSpec, circle, convex_hull, hull_2d, load_vertices, rings
-from .poses import as_se3, pose_to_dict, se3_to_transform
+from .poses import as_se3, as_twist, pose_to_dict, se3_to_transform
 from .schema import COMMON_KEYS, NUMBER, PATH, POINTS, SCALE, KeyType, is_number, vector_of
 
 __all__ = [
@@ -65,6 +65,10 @@ class Obstacle:
         Stored as a :class:`pinocchio.SE3`.
     color
         Optional RGBA (or RGB, alpha = 1) color with components in ``[0, 1]``.
+    velocity
+        World-frame twist ``[v; ω]`` (6,) of the obstacle frame (3 numbers: linear only);
+        default zeros. Stored read-only (:func:`~ccbf_manip.scene.poses.as_twist`); change it
+        with :meth:`Scene.set_velocity` or :meth:`Scene.set_pose`.
     """
 
     #: The file's ``type`` value.
@@ -77,6 +81,7 @@ class Obstacle:
     name: str
     pose: pin.SE3 = field(default_factory=pin.SE3.Identity, kw_only=True)
     color: Color | None = field(default=None, kw_only=True)
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(6), kw_only=True, repr=False)
 
     # -- validation helpers ---------------------------------------------------
     def _label(self) -> str:
@@ -125,6 +130,10 @@ class Obstacle:
                 raise self._fail("color", f"color must be 3 or 4 numbers in [0, 1], got {c!r}")
             vals = [float(v) for v in c]
             self.color = (vals[0], vals[1], vals[2], vals[3] if len(vals) == 4 else 1.0)
+        try:
+            self.velocity = as_twist(self.velocity, what="velocity")
+        except ValueError as exc:
+            raise self._fail("velocity", str(exc)) from None
         self._validate()
 
     def _validate(self) -> None:  # overridden by subclasses
@@ -168,6 +177,8 @@ class Obstacle:
         out.update(pose_to_dict(self.pose))
         if self.color is not None:
             out["color"] = list(self.color)
+        if np.any(self.velocity):
+            out["velocity"] = [float(v) for v in self.velocity]
         return out
 
     # -- drawing data -----------------------------------------------------------
