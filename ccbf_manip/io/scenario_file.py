@@ -29,6 +29,7 @@ obstacle errors come from :mod:`ccbf_manip.io.scene_file` with a line number.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ from ..robot import Robot, load_robot
 from ..scenarios.paper import DemoScenario
 from ..scene import Scene
 from .scene_file import scene_from_dict, scene_from_toml_data
+from .toml_locator import TomlLocator
 
 try:  # Python >= 3.11
     import tomllib
@@ -66,13 +68,62 @@ _SECTIONS = {
 }
 
 
-def _fail(src: str, section: str, key: str | None, msg: str) -> ScenarioFormatError:
+class _Source:
+    """The scenario's name in messages and the lines of its keys (a file's; none for a mapping)."""
+
+    def __init__(self, name: str, *, path: Path | None = None, locator: TomlLocator | None = None) -> None:
+        self.name, self.path, self.locator = name, path, locator
+        self.overridden: set[tuple[str, str]] = set()  # section__key overrides: not in the file
+
+    def __str__(self) -> str:
+        return self.name
+
+    def line(self, section: str, key: str | None = None) -> int | None:
+        """Line of ``[section] key`` (of the header if the key is absent) in the file, if known."""
+        if self.locator is None or (key is not None and (section, key) in self.overridden):
+            return None
+        return self.locator.table(section, key)
+
+    def where(self, section: str, key: str | None = None) -> str:
+        """``"<file>, line <n>"`` (or ``"<file>"`` when the line is unknown)."""
+        line = self.line(section, key)
+        return f"{self.name}, line {line}" if line is not None else self.name
+
+    def error(self, message: str, *, section: str | None = None, key: str | None = None) -> ScenarioFormatError:
+        """``"<where>: <message>"`` with the file, line and key attached."""
+        line = self.line(section, key) if section is not None else None
+        prefix = f"{self.name}, line {line}" if line is not None else self.name
+        return ScenarioFormatError(f"{prefix}: {message}", path=self.path, line=line, key=key)
+
+
+def _fail(src: _Source, section: str, key: str | None, msg: str) -> ScenarioFormatError:
     where = f"[{section}]" + (f" {key}" if key else "")
-    return ScenarioFormatError(f"{src}: {where}: {msg}")
+    return src.error(f"{where}: {msg}", section=section, key=key)
 
 
-def _vector(src, section, key, value, n: int | None = None) -> np.ndarray:
+def _flag(src: _Source, section: str, key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(src, section, key, f"must be true or false, got {value!r}")
+    return value
+
+
+def _text(src: _Source, section: str, key: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise _fail(src, section, key, f"must be a string, got {value!r}")
+    return value
+
+
+def _texts(src: _Source, section: str, key: str, value: Any) -> list[str]:
+    if not (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
+        raise _fail(src, section, key, f"must be a list of strings, got {value!r}")
+    return list(value)
+
+
+def _vector(src: _Source, section: str, key: str, value: Any, n: int | None = None) -> np.ndarray:
+    flat = value if isinstance(value, (list, tuple)) else []
     try:
+        if isinstance(value, (str, bytes)) or any(isinstance(v, (bool, str)) for v in flat):
+            raise TypeError  # np.asarray would turn true into 1.0 and "1" into 1.0
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise _fail(src, section, key, f"must be a list of numbers, got {value!r}") from None
@@ -82,7 +133,7 @@ def _vector(src, section, key, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
-def _number(src, section, key, value, *, positive: bool = True) -> float:
+def _number(src: _Source, section: str, key: str, value: Any, *, positive: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _fail(src, section, key, f"must be a number, got {value!r}")
     if positive and not value > 0:
@@ -121,7 +172,7 @@ def load_scenario(
     """
     if isinstance(source, Mapping):
         data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in source.items()}
-        src = "<scenario>"
+        src = _Source("<scenario>")
         base = Path(base_dir) if base_dir is not None else Path.cwd()
         scene = scene_from_dict(data, base_dir=base) if data.get("obstacle") else Scene()
         path = None
@@ -129,12 +180,17 @@ def load_scenario(
         path = Path(source)
         if not path.is_file():
             raise FileNotFoundError(f"scene file not found: {path}")
-        src = str(path)
         text = path.read_text(encoding="utf-8")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise ScenarioFormatError(f"{src}: invalid TOML: {exc}") from None
+            m = re.search(r"line (\d+)", str(exc))
+            line = int(m.group(1)) if m else None
+            raise ScenarioFormatError(f"{path}: invalid TOML: {exc}", path=path, line=line) from None
+        entries = data.get("obstacle", [])
+        src = _Source(
+            str(path), path=path, locator=TomlLocator(text, len(entries) if isinstance(entries, list) else -1)
+        )
         base = path.parent
         scene = scene_from_toml_data(data, text=text, path=path) if data.get("obstacle") else Scene()
     for key, value in overrides.items():
@@ -142,34 +198,35 @@ def load_scenario(
             raise TypeError(f"unexpected override {key!r}; use section__key=value")
         sec, k = key.split("__", 1)
         data.setdefault(sec, {})[k] = value
+        src.overridden.add((sec, k))
     for sec, value in data.items():
         if sec not in _SECTIONS:
-            raise ScenarioFormatError(f"{src}: unknown section [{sec}]; known: {', '.join(sorted(_SECTIONS))}")
+            raise src.error(f"unknown section [{sec}]; known: {', '.join(sorted(_SECTIONS))}", section=sec)
         allowed = _SECTIONS[sec]
         if allowed is None:
             continue
         if not isinstance(value, Mapping):
-            raise ScenarioFormatError(f"{src}: [{sec}] must be a table")
+            raise src.error(f"[{sec}] must be a table", section=sec)
         bad = sorted(set(value) - allowed)
         if bad:
             raise _fail(src, sec, bad[0], f"unknown key; allowed: {', '.join(sorted(allowed))}")
     for sec in ("robot", "start", "goal"):
         if sec not in data:
-            raise ScenarioFormatError(f"{src}: missing required section [{sec}]")
+            raise src.error(f"missing required section [{sec}]")
 
     robot = _load_robot(src, data["robot"], base)
     q0 = _vector(src, "start", "q", data["start"].get("q"), robot.nq)
     goal = _vector(src, "goal", "q", data["goal"].get("q"), robot.nq)
-    q0 = robot.check_configuration(q0, name=f"{src}: [start] q")
-    goal = robot.check_configuration(goal, name=f"{src}: [goal] q")
+    q0 = robot.check_configuration(q0, name=f"{src.where('start', 'q')}: [start] q")
+    goal = robot.check_configuration(goal, name=f"{src.where('goal', 'q')}: [goal] q")
 
     fopt = dict(data.get("field", {}))
     h = _number(src, "field", "smoothing", fopt.get("smoothing", 0.01))
     field_kw: dict[str, Any] = dict(
         smoothing=h,
-        self_collision=bool(fopt.get("self_collision", True)),
-        joint_limits=bool(fopt.get("joint_limits", True)),
-        squared=bool(fopt.get("squared", False)),
+        self_collision=_flag(src, "field", "self_collision", fopt.get("self_collision", True)),
+        joint_limits=_flag(src, "field", "joint_limits", fopt.get("joint_limits", True)),
+        squared=_flag(src, "field", "squared", fopt.get("squared", False)),
     )
     if "joint_limit_gain" in fopt:
         field_kw["joint_limit_gain"] = _number(src, "field", "joint_limit_gain", fopt["joint_limit_gain"])
@@ -178,7 +235,7 @@ def load_scenario(
     dfield = DistanceField(robot, scene, **field_kw)  # δ = h ln m by default
     if "margin" in fopt or "clearance" in fopt:
         margin = (
-            float(fopt["margin"])
+            _number(src, "field", "margin", fopt["margin"], positive=False)
             if "margin" in fopt
             else h * math.log(dfield.m) + _number(src, "field", "clearance", fopt["clearance"], positive=False)
         )
@@ -197,6 +254,8 @@ def load_scenario(
     vlim = copt.get("velocity_limit", "urdf")
     if isinstance(vlim, list):
         vlim = _vector(src, "controller", "velocity_limit", vlim, robot.nv)
+    elif vlim != "urdf":
+        vlim = _number(src, "controller", "velocity_limit", vlim)
     if "omega_pairs" in copt:
         try:
             omega = omega_from_pairs(robot.nv, [tuple(p) for p in copt["omega_pairs"]])
@@ -205,7 +264,7 @@ def load_scenario(
     else:
         omega = default_omega(robot.nv)
     sign = copt.get("omega_sign", 1)
-    if sign not in (1, -1):
+    if isinstance(sign, bool) or sign not in (1, -1):
         raise _fail(src, "controller", "omega_sign", f"must be 1 or -1, got {sign!r}")
     omega = sign * omega
     ctrl_kw = dict(omega=omega, alpha=LinearAlpha(eta), beta=LinearBeta(a, b), velocity_limit=vlim)
@@ -228,7 +287,14 @@ def load_scenario(
     sim_options.setdefault("goal_tolerance", 0.02)
 
     demo = dict(data.get("demo", {}))
+    if "circulation" in copt:
+        _flag(src, "controller", "circulation", copt["circulation"])
+    for key in ("name", "title", "description"):
+        if key in demo:
+            _text(src, "demo", key, demo[key])
     vopt = dict(data.get("viewer", {}))
+    if "frame" in vopt:
+        _text(src, "viewer", "frame", vopt["frame"])
     if "camera" in vopt:
         vopt["camera"] = _vector(src, "viewer", "camera", vopt["camera"], 3).tolist()
     name = str(demo.get("name", path.stem if path else "scenario"))
@@ -265,9 +331,19 @@ def load_scenario(
     )
 
 
-def _load_robot(src: str, ropt: Mapping[str, Any], base: Path) -> Robot:
+def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
     if ("name" in ropt) == ("urdf" in ropt):
         raise _fail(src, "robot", None, "give exactly one of name (a registered robot) and urdf (a file)")
+    for key in ("name", "urdf", "srdf", "collision"):
+        if key in ropt:
+            _text(src, "robot", key, ropt[key])
+    for key in ("package_dirs", "locked_joints"):
+        if key in ropt and not isinstance(ropt[key], Mapping):
+            _texts(src, "robot", key, ropt[key])
+    if not isinstance(ropt.get("disable_collisions", []), list):
+        raise _fail(
+            src, "robot", "disable_collisions", f"must be a list of [link, link], got {ropt['disable_collisions']!r}"
+        )
     kw: dict[str, Any] = {}
     for key in ("locked_joints", "collision", "posture"):
         if key in ropt:

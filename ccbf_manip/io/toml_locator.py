@@ -85,12 +85,18 @@ def statement_lines(text: str) -> list[tuple[int, str]]:
 
 
 class TomlLocator:
-    """Map (obstacle index, key) -> line number in the TOML source (see the module docstring)."""
+    """Map (obstacle index, key) -> line number in the TOML source (see the module docstring).
+
+    :meth:`table` does the same for the other tables (``[field]``, ``[controller]``, ...): the
+    line of a key inside the first ``[section]`` header, else of the header itself.
+    """
 
     def __init__(self, text: str, n_obstacles: int) -> None:
         self.blocks: list[tuple[int, dict[str, int]]] = []  # (header line, key -> line)
+        self.tables: dict[tuple[str, ...], tuple[int, dict[str, int]]] = {}  # other tables, same
         self.root_line: int | None = None
         current: tuple[int, dict[str, int]] | None = None
+        table: tuple[int, dict[str, int]] | None = None
         in_root = True
         for lineno, stmt in statement_lines(text):
             m = _HEADER_RE.match(stmt)
@@ -99,6 +105,7 @@ class TomlLocator:
                 in_root = False
                 if parts[0] == "obstacle" and self.root_line is None:
                     self.root_line = lineno
+                table = None if parts[0] == "obstacle" else self.tables.setdefault(parts, (lineno, {}))
                 if stmt.startswith("[[") and parts == ("obstacle",):
                     current = (lineno, {})
                     self.blocks.append(current)
@@ -113,6 +120,8 @@ class TomlLocator:
             key = km.group("dq") or km.group("sq") or km.group("bare")
             if current is not None:
                 current[1].setdefault(key, lineno)
+            elif table is not None:
+                table[1].setdefault(key, lineno)
             elif in_root and key == "obstacle" and self.root_line is None:
                 self.root_line = lineno
         if len(self.blocks) != n_obstacles:
@@ -125,3 +134,11 @@ class TomlLocator:
         if key is not None and key in keys:
             return keys[key]
         return header
+
+    def table(self, section: str, key: str | None = None) -> int | None:
+        """Line of ``key`` in the table ``[section]`` (of its header if the key is absent; ``None``: no such table)."""
+        entry = self.tables.get((section,))
+        if entry is None:
+            return None
+        header, keys = entry
+        return keys.get(key, header) if key is not None else header
