@@ -177,7 +177,7 @@ def plot_D_runs(
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     if title:
         ax.set_title(title)
     fig.tight_layout()
@@ -397,6 +397,14 @@ def obstacle_outline(obstacle, axes: tuple[int, int] = (0, 1), *, samples: int =
     return obstacle.outline(axes, samples=samples)
 
 
+#: Font sizes (pt) of the drone views (paper Figs. 6–7). The first release used 6 pt ticks and
+#: 7 pt labels: at the 90 dpi of save_figure that is a 7.5 px em (6/72 × 90), too small to read
+#: (issue 13). 9 pt ticks / 10 pt labels give an 11 / 12.5 px em; the panels grew from 2.9 to
+#: 3.1 in to make room for them (tests/test_plots.py checks the sizes and that tick labels do not overlap).
+DRONE_TICK_PT = 9
+DRONE_LABEL_PT = 10
+
+
 def plot_drone_views(
     traj,
     scene,
@@ -429,7 +437,7 @@ def plot_drone_views(
     fig, axes = plt.subplots(
         len(views),
         len(idx),
-        figsize=(2.9 * len(idx), 2.9 * sum(ratios) + 0.7),
+        figsize=(3.1 * len(idx), 3.1 * sum(ratios) + 1.2),
         squeeze=False,
         gridspec_kw={"height_ratios": ratios},
     )
@@ -451,17 +459,17 @@ def plot_drone_views(
                 ax.set_xlim(lo[a], hi[a])
                 ax.set_ylim(lo[b], hi[b])
             ax.set_aspect("equal")
-            ax.tick_params(labelsize=6)
-            ax.set_xlabel(labels[a], fontsize=7)
-            ax.set_ylabel(labels[b], fontsize=7)
+            ax.tick_params(labelsize=DRONE_TICK_PT)
+            ax.set_xlabel(labels[a], fontsize=DRONE_LABEL_PT)
+            ax.set_ylabel(labels[b], fontsize=DRONE_LABEL_PT)
             if r == 0:
-                ax.set_title(f"t = {traj.t[k]:.1f} s", fontsize=9)
+                ax.set_title(f"t = {traj.t[k]:.1f} s", fontsize=DRONE_LABEL_PT + 1)
     handles = [
         plt.Line2D([], [], marker="o", ls="", color=colors[d % len(colors)], mec="k", label=f"drone {d}")
         for d in range(n_drones)
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=n_drones, fontsize=7, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=n_drones, fontsize=DRONE_LABEL_PT, frameon=False)
     if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0.0, 0.04, 1.0, 1.0))
+        fig.suptitle(title, fontsize=DRONE_LABEL_PT + 2)
+    fig.tight_layout(rect=(0.0, 0.4 / fig.get_figheight(), 1.0, 1.0), h_pad=1.0)  # 0.4 in for the legend row
     return fig
