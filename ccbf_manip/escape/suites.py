@@ -9,7 +9,8 @@ Every scene of every suite is a reaching motion whose *straight joint-space path
 to goal q(s) = q_s ⊕ s (q_g ⊖ q_s) runs the robot into the obstacles, built from the hand
 positions p(s) along that path:
 
-* ``single`` — one obstacle (sphere, box or vertical cylinder) centred at p(s), s ~ U(0.35, 0.65);
+* ``single`` — one obstacle across the path at p(s), s ~ U(0.35, 0.65): a wall segment across
+  dp/ds, a pillar from the floor or a sphere (sizes of the demos' wall and pillar);
 * ``clutter`` — three smaller obstacles at p(0.3), p(0.5), p(0.7) (jittered);
 * ``shelf`` — two open box cells (bottom, top, two sides, back; the opening faces the robot
   base), one around the start hand position and one around the goal hand position: reach out
@@ -364,6 +365,44 @@ def _blob(name: str, p: np.ndarray, rng: np.random.Generator, size: float, plana
     return {"type": "cylinder", "name": name, "radius": _r(size), "length": _r(length), "position": pos}
 
 
+def _across(
+    name: str, p: np.ndarray, d: np.ndarray, rng: np.random.Generator, scale: float, planar: bool
+) -> dict[str, Any]:
+    """One obstacle across the hand's motion ``d`` at p, like the demos' wall and pillar.
+
+    A wall segment (thickness 4–10 cm, width 30–50 cm across d, height 30–60 cm), a pillar
+    (vertical cylinder, radius 8–15 cm, from the floor to 10–30 cm above p) or a sphere
+    (radius 12–20 cm), all × scale (planar robots: wall or cylinder, long in z).
+    """
+    kinds = ("wall", "pillar") if planar else ("wall", "pillar", "sphere")
+    kind = kinds[int(rng.integers(len(kinds)))]
+    if kind == "sphere":
+        return {"type": "sphere", "name": name, "radius": _r(scale * rng.uniform(0.12, 0.2)), "position": _vec(p)}
+    if kind == "pillar":
+        r = scale * rng.uniform(0.08, 0.15)
+        if planar:
+            return {"type": "cylinder", "name": name, "radius": _r(r), "length": 2.0, "position": _vec((p[0], p[1], 0))}
+        top = max(p[2], 0.0) + scale * rng.uniform(0.1, 0.3)
+        return {
+            "type": "cylinder",
+            "name": name,
+            "radius": _r(r),
+            "length": _r(top),
+            "position": _vec((p[0], p[1], top / 2)),
+        }
+    n = d.copy()
+    n[2] = 0.0
+    if np.linalg.norm(n) < 1e-9:
+        n = np.array([1.0, 0.0, 0.0])
+    R = _frame(n, np.array([0.0, 0.0, 1.0]))
+    size = (
+        scale * rng.uniform(0.04, 0.1),
+        scale * rng.uniform(0.3, 0.5),
+        2.0 if planar else scale * rng.uniform(0.3, 0.6),
+    )
+    return _plate(name, np.array([p[0], p[1], 0.0]) if planar else p, R, size)
+
+
 def _plate(name: str, center: np.ndarray, R: np.ndarray, size: tuple[float, float, float]) -> dict[str, Any]:
     rpy = pin.rpy.matrixToRpy(R)
     return {"type": "box", "name": name, "size": _vec(size), "position": _vec(center), "rpy": _vec(rpy)}
@@ -441,14 +480,14 @@ def _obstacles(
 ) -> list[dict[str, Any]]:
     sc, planar = setup.size_scale, setup.planar
     if suite == "single":
-        p, _ = kin.along(start, goal, rng.uniform(0.35, 0.65))
-        return [_blob("obstacle", p, rng, sc * rng.uniform(0.06, 0.12), planar)]
+        p, d = kin.along(start, goal, rng.uniform(0.35, 0.65))
+        return [_across("obstacle", p, d, rng, sc, planar)]
     if suite == "clutter":
         out = []
         for k, s in enumerate((0.3, 0.5, 0.7)):
             p, _ = kin.along(start, goal, s + rng.uniform(-0.04, 0.04))
             p = p + sc * rng.normal(0.0, 0.03, 3) * (np.array([1, 1, 0]) if planar else 1.0)
-            out.append(_blob(f"obstacle{k}", p, rng, sc * rng.uniform(0.05, 0.09), planar))
+            out.append(_blob(f"obstacle{k}", p, rng, sc * rng.uniform(0.08, 0.13), planar))
         return out
     if suite == "shelf":
         cells = []
