@@ -311,12 +311,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _list_demos(stream=None) -> None:
+    from .io.scenario_file import tomllib as _toml
     from .scenarios import demos
 
     stream = sys.stdout if stream is None else stream
     for name in demos.DEMOS:
         with open(demos.demo_path(name), "rb") as f:
-            title = demos.tomllib.load(f).get("demo", {}).get("title", "")
+            title = _toml.load(f).get("demo", {}).get("title", "")
         print(f"  {name:12s} {title}", file=stream)
     for name, desc in demos.SPECIAL_DEMOS.items():
         print(f"  {name:12s} {desc}", file=stream)
