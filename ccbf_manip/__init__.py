@@ -6,7 +6,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 >>> robot = cm.load_robot("planar_4dof")
 """
 
-from .controller import CCBFController, FilterInfo, LinearAlpha, LinearBeta
+from .control import CCBFController, CirculationPolicy, FilterInfo, FixedOmega, LinearAlpha, LinearBeta, Status
 from .distance import CustomTerm, DistanceField, Evaluation, softmin
 from .nominal import GoalPotential
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
@@ -28,8 +28,33 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "Box", "CCBFController", "Capsule", "ConvexMesh", "CustomTerm", "Cylinder", "DistanceField",
-    "Evaluation", "FilterInfo", "GoalPotential", "LinearAlpha", "LinearBeta", "Robot", "RobotLoadError",
-    "Scene", "Sphere", "Trajectory", "Viewer", "check_omega", "default_omega", "load_robot", "omega_from_pairs",
-    "random_omega", "robot_names", "simulate", "softmin",
+    "Box",
+    "CCBFController",
+    "Capsule",
+    "CirculationPolicy",
+    "ConvexMesh",
+    "CustomTerm",
+    "Cylinder",
+    "DistanceField",
+    "Evaluation",
+    "FilterInfo",
+    "FixedOmega",
+    "GoalPotential",
+    "LinearAlpha",
+    "LinearBeta",
+    "Robot",
+    "RobotLoadError",
+    "Scene",
+    "Sphere",
+    "Status",
+    "Trajectory",
+    "Viewer",
+    "check_omega",
+    "default_omega",
+    "load_robot",
+    "omega_from_pairs",
+    "random_omega",
+    "robot_names",
+    "simulate",
+    "softmin",
 ]

@@ -15,8 +15,9 @@ At every step, at the same q and obstacle pose, the benchmark times
   the QP (``FilterInfo.solve_time``: update + solve) and the rest (Python glue);
 * the **floor**: ``pinocchio.computeJointJacobians`` (kinematics with the joint
   Jacobians the gradient needs) + ``updateGeometryPlacements`` + ``computeDistances`` on
-  the field's own geometry model/data (the same pairs) + one warm-started proxsuite dense
-  QP (update + solve) of the same size with the same data.
+  the field's own geometry model/data (the same pairs) + one solve of the same QP (same
+  rows, same data) by a second instance of the controller's QP backend
+  (:mod:`ccbf_manip.control.backends`, same settings).
 
 It prints median / p95 / p99 in µs and the ratio median(filter) / median(floor)
 (target ≤ 3). Timings use ``time.perf_counter_ns`` after a warm-up.
@@ -28,17 +29,19 @@ import argparse
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
 
-from .controller import CCBFController
+from .control import CCBFController
+from .control.backends import make_solver
+from .control.qp import QPRows
 from .distance import DistanceField
 from .robot import Robot, load_robot
 from .scene import Box, Cylinder, Scene, Sphere
 
-__all__ = ["main", "run", "BenchSetup", "make_setup"]
+__all__ = ["BenchSetup", "main", "make_setup", "run"]
 
 _NS = 1e-3  # ns → µs
 
@@ -88,8 +91,15 @@ def _workspace(robot: Robot) -> tuple[np.ndarray, float, bool]:
     return centre, radius, planar
 
 
-def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: bool = True,
-               dt: float = 0.005, seed: int = 0, clearance: float = 0.02) -> BenchSetup:
+def make_setup(
+    robot_name: str = "panda",
+    *,
+    steps: int = 3000,
+    self_collision: bool = True,
+    dt: float = 0.005,
+    seed: int = 0,
+    clearance: float = 0.02,
+) -> BenchSetup:
     """Build the benchmark scene and a collision-free moving reference path."""
     robot = load_robot(robot_name)
     rng = np.random.default_rng(seed)
@@ -97,7 +107,11 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
     s = radius
     # three obstacles around the arm, pushed outwards until the whole path is clear
     # (in the plane of motion for a planar robot: an obstacle above it gives ∇D = 0)
-    dirs = {"sphere": np.array([0.6, 0.6, 0.0]), "box": np.array([0.6, -0.6, -0.3]), "cylinder": np.array([-0.7, 0.0, 0.2])}
+    dirs = {
+        "sphere": np.array([0.6, 0.6, 0.0]),
+        "box": np.array([0.6, -0.6, -0.3]),
+        "cylinder": np.array([-0.7, 0.0, 0.2]),
+    }
     if planar:
         dirs = {k: v * [1.0, 1.0, 0.0] for k, v in dirs.items()}
     dirs = {k: v / np.linalg.norm(v) for k, v in dirs.items()}
@@ -108,11 +122,13 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
         offsets = {k: 0.35 * s for k in dirs}
         ok = False
         for _ in range(25):
-            scene = Scene([
-                Sphere("sphere", 0.12 * s, pose=centre + dirs["sphere"] * offsets["sphere"]),
-                Box("box", (0.25 * s, 0.25 * s, 0.25 * s), pose=centre + dirs["box"] * offsets["box"]),
-                Cylinder("cylinder", 0.08 * s, 0.6 * s, pose=centre + dirs["cylinder"] * offsets["cylinder"]),
-            ])
+            scene = Scene(
+                [
+                    Sphere("sphere", 0.12 * s, pose=centre + dirs["sphere"] * offsets["sphere"]),
+                    Box("box", (0.25 * s, 0.25 * s, 0.25 * s), pose=centre + dirs["box"] * offsets["box"]),
+                    Cylinder("cylinder", 0.08 * s, 0.6 * s, pose=centre + dirs["cylinder"] * offsets["cylinder"]),
+                ]
+            )
             sphere0 = scene["sphere"].pose.translation.copy()
             path = sphere0 + circle * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
             probe = DistanceField(robot, scene, self_collision=self_collision, joint_limits=False)
@@ -121,7 +137,7 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
             for k in range(0, steps, 10):
                 scene.set_pose("sphere", path[k])
                 ev = probe(q_ref[k])
-                for lab, val in zip(probe.labels, ev.values):
+                for lab, val in zip(probe.labels, ev.values, strict=True):
                     obs = lab.rsplit(" | ", 1)[-1]
                     if obs in worst:
                         worst[obs] = min(worst[obs], val)
@@ -129,12 +145,12 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
                         worst_self = min(worst_self, val)
             if worst_self < clearance:
                 break  # the arm hits itself: smaller amplitude
-            near = [k for k, v in worst.items() if v < clearance]
+            near = [name for name, v in worst.items() if v < clearance]
             if not near:
                 ok = True
                 break
-            for k in near:
-                offsets[k] += max(clearance - worst[k], 0.0) + 0.02 * s
+            for name in near:
+                offsets[name] += max(clearance - worst[name], 0.0) + 0.02 * s
         if ok:
             break
     else:
@@ -166,16 +182,9 @@ class _TimedField:
 
 
 def _floor_qp(ctrl: CCBFController):
-    """A warm-started dense proxsuite QP of the controller's size and settings."""
-    n = ctrl.n
-    n_in = 2 + ctrl._n_user
-    qp = proxsuite.proxqp.dense.QP(n, 0, n_in, ctrl.box is not None)
-    st = qp.settings
-    st.eps_abs = ctrl._eps_abs
-    st.eps_rel = 0.0
-    st.verbose = False
-    st.max_iter = 1000
-    st.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    """A second instance of the controller's QP backend (same class, same settings)."""
+    qp = make_solver(ctrl.solver.name, eps_abs=ctrl._eps_abs)
+    qp.setup(ctrl.n, 2 + ctrl._n_user, ctrl.box)
     return qp
 
 
@@ -185,17 +194,13 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     model, data = robot.model, field.data
     gmodel, gdata = field.geometry_model, field.geometry_data
     timed = _TimedField(field)
-    field.evaluate = timed  # instance attribute: the controller calls self.field.evaluate
+    field.evaluate = timed  # type: ignore[method-assign]  # instance attribute: the controller calls self.field.evaluate
     qp = _floor_qp(ctrl)
-    qp_ready = False
-    n_in = 2 + ctrl._n_user
-    C = np.zeros((n_in, ctrl.n))
-    lo = np.full(n_in, -1e20)
-    up = np.full(n_in, 1e20)
-    box = ctrl.box
+    rows = QPRows(ctrl.n, ctrl._n_user)  # user rows (none in this bench) stay free: l = -INF
+    C, lo = rows.C, rows.lower
     K = setup.q_ref.shape[0]
     names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp")
-    out = {k: np.zeros(K, dtype=np.int64) for k in names}
+    out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in names}
     statuses: dict[str, int] = {}
     active = {"barrier": 0, "circulation": 0, "box": 0}
     perf = time.perf_counter_ns
@@ -207,7 +212,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             ud = setup.v_ref[k]
             scene.set_pose("sphere", setup.sphere_path[k])
             t0 = perf()
-            u, info = ctrl.filter(q, ud)
+            _, info = ctrl.filter(q, ud)
             t_filter = perf() - t0
             # ---- floor at the same q (the field's own model/geometry data and pairs)
             t0 = perf()
@@ -217,25 +222,12 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             t2 = perf()
             pin.computeDistances(gmodel, gdata)
             t3 = perf()
-            C[0] = info.N
             nt = float(np.linalg.norm(info.T))
-            if ctrl.circulation and nt > 1e-9:
-                C[1] = info.T / nt
-                lo[1] = info.beta
-            else:
-                C[1] = 0.0
-                lo[1] = -1e20
-            lo[0] = info.alpha
+            rows.set_barrier(info.N, info.alpha)
+            rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
             g = -ud
-            if not qp_ready:
-                if box is not None:
-                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up, -box, box)
-                else:
-                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up)
-                qp_ready = True
             t4 = perf()
-            qp.update(g=g, C=C, l=lo, update_preconditioner=False)
-            qp.solve()
+            qp.solve(g, C, lo)
             t5 = perf()
             if not timing:
                 continue
@@ -246,7 +238,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             out["place"][k] = t2 - t1
             out["dist"][k] = t3 - t2
             out["floor_qp"][k] = t5 - t4
-            statuses[info.status] = statuses.get(info.status, 0) + 1
+            statuses[str(info.status)] = statuses.get(str(info.status), 0) + 1
             for a in active:
                 active[a] += bool(info.active.get(a, False))
     finally:
@@ -265,9 +257,14 @@ def _stats(x: np.ndarray) -> tuple[float, float, float]:
 
 def main(argv=None) -> dict:
     """Command-line entry point; returns the summary figures (µs) as a dict."""
-    ap = argparse.ArgumentParser(prog="python -m ccbf_manip.bench", description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
-                                 "(kinematics + geometry placements + Coal distances + one warm QP solve).")
-    ap.add_argument("--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)")
+    ap = argparse.ArgumentParser(
+        prog="python -m ccbf_manip.bench",
+        description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
+        "(kinematics + geometry placements + Coal distances + one QP solve).",
+    )
+    ap.add_argument(
+        "--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)"
+    )
     ap.add_argument("--robot", default="panda", help="registry name or URDF (default: panda)")
     ap.add_argument("--no-self-collision", action="store_true", help="drop the robot-robot pairs")
     ap.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
@@ -285,13 +282,19 @@ def main(argv=None) -> dict:
     res = run(setup, warmup=args.warmup)
     K = args.steps
 
-    print(f"ccbf_manip.bench — robot {setup.robot.name} (n = {setup.robot.nv}), "
-          f"obstacles: sphere (moving), box, cylinder; self-collision {'off' if args.no_self_collision else 'on'}")
-    print(f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
-          f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
-          f"{2 + setup.controller._n_user} rows + box")
-    print(f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "
-          f"min distance along the path {setup.min_distance * 1e3:.1f} mm")
+    print(
+        f"ccbf_manip.bench — robot {setup.robot.name} (n = {setup.robot.nv}), "
+        f"obstacles: sphere (moving), box, cylinder; self-collision {'off' if args.no_self_collision else 'on'}"
+    )
+    print(
+        f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
+        f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
+        f"{2 + setup.controller._n_user} rows + box"
+    )
+    print(
+        f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "
+        f"min distance along the path {setup.min_distance * 1e3:.1f} mm"
+    )
     act = ", ".join(f"{k} {100 * v / K:.0f}%" for k, v in res["active"].items())
     print(f"  filter status: {res['statuses']}; steps with active rows: {act}")
     rows = [
@@ -303,7 +306,7 @@ def main(argv=None) -> dict:
         ("  computeJointJacobians", "kin"),
         ("  updateGeometryPlacements", "place"),
         (f"  computeDistances ({n_pairs} pairs)", "dist"),
-        ("  QP update + solve (warm)", "floor_qp"),
+        (f"  QP solve ({setup.controller.solver.name})", "floor_qp"),
     ]
     print(f"  {'':34s}{'median':>9s}{'p95':>9s}{'p99':>9s}   [µs]")
     summary: dict = {}
@@ -315,13 +318,21 @@ def main(argv=None) -> dict:
     med_floor = summary["floor"]["median"]
     ratio = med_f / med_floor
     share = {k: 100 * summary[k]["median"] / med_f for k in ("evaluate", "qp", "rest")}
-    print(f"  breakdown of the median filter step: distance evaluation {share['evaluate']:.0f}%, "
-          f"QP {share['qp']:.0f}%, rest {share['rest']:.0f}%")
-    overhead = summary["evaluate"]["median"] - (summary["kin"]["median"] + summary["place"]["median"] + summary["dist"]["median"])
+    print(
+        f"  breakdown of the median filter step: distance evaluation {share['evaluate']:.0f}%, "
+        f"QP {share['qp']:.0f}%, rest {share['rest']:.0f}%"
+    )
+    overhead = summary["evaluate"]["median"] - (
+        summary["kin"]["median"] + summary["place"]["median"] + summary["dist"]["median"]
+    )
     print(f"  distance evaluation beyond its C++ floor (NumPy/Python): {overhead:.1f} µs")
-    print(f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}  "
-          f"(target ≤ 3: {'met' if ratio <= 3 else 'NOT met'})")
-    summary.update(ratio=ratio, steps=K, statuses=res["statuses"], active=res["active"], min_distance=setup.min_distance)
+    print(
+        f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}  "
+        f"(target ≤ 3: {'met' if ratio <= 3 else 'NOT met'})"
+    )
+    summary.update(
+        ratio=ratio, steps=K, statuses=res["statuses"], active=res["active"], min_distance=setup.min_distance
+    )
     return summary
 
 

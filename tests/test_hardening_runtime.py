@@ -94,7 +94,7 @@ def test_infeasible_qp_ccbf_callable_constraints(ball_field):
 
 def test_solver_not_converging_max_iter_1(ball_field):
     c = cm.CCBFController(ball_field)
-    c._qp.settings.max_iter = 1
+    c.solver.settings.max_iter = 1
     for q in ([-0.6, 0.1], [0.2, 0.45], [-3.0, 0.0], [0.7, 0.0]):
         u, info = c.filter(np.array(q), np.array([1.0, 0.0]))
         assert_finite(u, info)
@@ -103,30 +103,33 @@ def test_solver_not_converging_max_iter_1(ball_field):
         if info.D >= 0:
             assert np.all(u == 0)
     # recovers once the solver is given its iterations back
-    c._qp.settings.max_iter = 1000
+    c.solver.settings.max_iter = 1000
     u, info = c.filter(np.array([-0.6, 0.1]), np.array([1.0, 0.0]))
     assert info.status == "ok"
 
 
 class _BrokenQP:
-    """Stands in for proxsuite's QP: every call raises (e.g. a solver crash)."""
+    """A QP backend (QPSolver protocol) whose solve raises (e.g. a solver crash)."""
 
-    def __init__(self, settings):
-        self.settings = settings
+    name = "broken"
 
-    def init(self, *a, **k):
+    def setup(self, n, n_in, box):
+        self.resets = 0
+
+    def reset(self):
+        self.resets += 1
+
+    def solve(self, g, C, lower):
         raise RuntimeError("solver exploded")
-
-    update = solve = init
 
 
 def test_solver_exception_is_a_fallback(ball_field):
-    c = cm.CCBFController(ball_field)
-    c._qp = _BrokenQP(c._qp.settings)
-    c._initialized = False
+    broken = _BrokenQP()
+    c = cm.CCBFController(ball_field, solver=broken)
     u, info = c.filter(np.array([0.7, 0.1]), np.array([1.0, 0.0]))
     assert_finite(u, info)
     assert info.status == "fallback" and info.alpha > 0 and info.N @ u > 0
+    assert broken.resets == 1  # a fallback cold-starts the backend
 
 
 # ------------------------------------------------------------------ degenerate geometry
@@ -203,6 +206,7 @@ def _nan_term():
 def _raising_term():
     def fn(q):
         raise ZeroDivisionError("boom")
+
     return cm.CustomTerm(("raise",), fn)
 
 
@@ -301,8 +305,14 @@ def test_coal_epa_failure_is_retried():
         req = coal.DistanceRequest()
         req.gjk_tolerance = req.epa_tolerance = 1e-10
         res = coal.DistanceResult()
-        coal.distance(coal.Cylinder(r, length), coal.Transform3s(R1, np.zeros(3)), coal.Cylinder(r, length),
-                      coal.Transform3s(pin.rpy.rpyToMatrix(*rpy2), p), req, res)
+        coal.distance(
+            coal.Cylinder(r, length),
+            coal.Transform3s(R1, np.zeros(3)),
+            coal.Cylinder(r, length),
+            coal.Transform3s(pin.rpy.rpyToMatrix(*rpy2), p),
+            req,
+            res,
+        )
         if abs(res.min_distance) < 1e300:
             continue
         raw_failures += 1
@@ -327,8 +337,11 @@ def test_coal_nan_witness_points_are_repaired(local):
     # geometry) and a sphere whose centre lies exactly on a box face; such round-number
     # set-ups are common (hypothesis found one). The pair is re-queried, swapped.
     xml = point_robot_urdf(3).replace(
-        '<link name="p2">', '<link name="p2"><collision><origin rpy="0.3 0.2 0.1"/>'
-        '<geometry><box size="0.5 0.0625 0.0625"/></geometry></collision>', 1)
+        '<link name="p2">',
+        '<link name="p2"><collision><origin rpy="0.3 0.2 0.1"/>'
+        '<geometry><box size="0.5 0.0625 0.0625"/></geometry></collision>',
+        1,
+    )
     robot = load_urdf_text(xml)
     R = pin.rpy.rpyToMatrix(0.3, 0.2, 0.1)
     q = np.array([0.1, -0.2, 0.3])
@@ -461,11 +474,15 @@ def test_recovery_alpha_escapes_head_on(point, ball_field, arm, circulation):
     # approaches D = 0 from below (Ḋ = η|D|); LinearAlpha(recovery=...) crosses in finite time.
     nominal = cm.GoalPotential(np.array([3.0, 0.0]), robot=point, saturation=1.0)
     alpha = cm.LinearAlpha(0.5, recovery=0.05)
-    traj = _rollout(cm.CCBFController(ball_field, alpha=alpha, circulation=circulation), nominal, [0.52, 0.0], duration=2.0)
+    traj = _rollout(
+        cm.CCBFController(ball_field, alpha=alpha, circulation=circulation), nominal, [0.52, 0.0], duration=2.0
+    )
     _assert_recovers(traj, by=1.0)
     field = cm.DistanceField(arm, cm.Scene([cm.Cylinder("circle", 0.25, 1.0, pose=[1.0, 0.15, 0.0])]))
     nominal = cm.GoalPotential(np.array([-1.0, 0.5, 0.5, 0.0]), robot=arm, gain=0.4, power=1.5)
-    traj = _rollout(cm.CCBFController(field, alpha=alpha, circulation=circulation), nominal, [0.1, 0.2, -0.3, 0.0], duration=8.0)
+    traj = _rollout(
+        cm.CCBFController(field, alpha=alpha, circulation=circulation), nominal, [0.1, 0.2, -0.3, 0.0], duration=8.0
+    )
     _assert_recovers(traj, by=8.0)
 
 
@@ -525,9 +542,12 @@ def test_small_step_keeps_the_crease_scenario_safe(arm):
     assert traj.D.min() > 0 and traj.min_distance.min() > 0
 
 
-@pytest.mark.xfail(strict=True, reason="plain fixed-step Euler (max_halvings=0) at dt = 0.01: the CCBF "
-                   "chatters across a softmin crease (N alternates between the link3-sphere and "
-                   "joint2-limit normals each step) and D drifts below 0 (-0.05 in 3 s)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="plain fixed-step Euler (max_halvings=0) at dt = 0.01: the CCBF "
+    "chatters across a softmin crease (N alternates between the link3-sphere and "
+    "joint2-limit normals each step) and D drifts below 0 (-0.05 in 3 s)",
+)
 def test_plain_euler_dt_001_crease_scenario(arm):
     c, nominal, q0 = _crease_scenario(arm)
     traj = cm.simulate(c, nominal, q0, dt=0.01, duration=3.0, stop_at_goal=False, max_halvings=0)

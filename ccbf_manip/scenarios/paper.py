@@ -11,8 +11,9 @@ and CCBF-QP controllers, the nominal controller, start and goal) and exposes
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class PaperScenario:
         :func:`~ccbf_manip.simulate.simulate`.
         """
         ctrl = self.controller(circulation)
-        _reset_warm_start(ctrl)
+        ctrl.reset()  # a run does not depend on earlier runs (cold QP start, fresh policy)
         opts = {**self.sim_options, **options}
         traj = simulate(
             ctrl,
@@ -98,15 +99,6 @@ class PaperScenario:
         )
         traj.meta.update({"scenario": self.name, "circulation": bool(circulation)})
         return traj
-
-
-def _reset_warm_start(ctrl: CCBFController) -> None:
-    """Cold-start the controller's QP so that a run does not depend on earlier runs."""
-    reset = getattr(ctrl, "reset", None)
-    if callable(reset):
-        reset()
-    elif hasattr(ctrl, "_initialized"):
-        ctrl._initialized = False
 
 
 def outcome_row(label: str, traj: Trajectory) -> dict[str, Any]:

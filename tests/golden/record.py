@@ -54,13 +54,9 @@ def compute() -> dict[str, np.ndarray]:
     for name, sc in scenarios():
         q, ud = samples(sc, rng, PER_SCENARIO)
         D, G, U, UC, ST, STC = [], [], [], [], [], []
-        for ctrl_name, ctrl in (("ccbf", sc.ccbf), ("cbf", sc.cbf)):
-            reset = getattr(ctrl, "reset", None)
-            if callable(reset):
-                reset()
-            else:
-                ctrl._initialized = False
-        for qi, ui in zip(q, ud):
+        for ctrl in (sc.ccbf, sc.cbf):
+            ctrl.reset()
+        for qi, ui in zip(q, ud, strict=True):
             ev = sc.field.evaluate(qi)
             D.append(ev.D)
             G.append(ev.gradient)

@@ -1,4 +1,4 @@
-r"""CBF-QP / CCBF-QP filter (paper eq. 1, eq. 2, Theorem 1, KKT eq. 10).
+r"""ccbf_manip.control.filter: the CBF-QP / CCBF-QP filter (paper eq. 1, eq. 2, Theorem 1, KKT eq. 10).
 
 Conventions checked here (controller docstring): N = ∇D/‖∇D‖, T = ΩN, circulation row
 T̂ᵀμ ≥ β(D) with T̂ = T/‖T‖ (= T for even n), box |μ_i| ≤ r_i, and
@@ -164,34 +164,6 @@ def test_cbf_only_matches_analytic_solution(get_robot, sample_free, name):
     assert n_active > 0
 
 
-def test_assumption_checks(get_robot):
-    robot = get_robot("planar_4dof")  # URDF velocity limits: r = 1
-    scene = Scene([Sphere("ball", 0.5, pose=[1.5, 1.3, 0.0])])
-    field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True)
-    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
-        CCBFController(field, beta=LinearBeta(a=1.0, b=2.25))
-    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
-        CCBFController(field, beta=LinearBeta(a=0.8, b=2.25), velocity_limit=0.5)
-    with pytest.raises(ValueError, match=r"alpha\(0\) must be 0"):
-        CCBFController(field, alpha=lambda D: 0.1 - 0.5 * D)
-    with pytest.raises(ValueError, match=r"alpha\(D\) must be < 0"):
-        CCBFController(field, alpha=lambda D: 0.5 * D)
-    with pytest.raises(ValueError, match=r"beta\(0\) must be > 0"):
-        CCBFController(field, beta=LinearBeta(a=-0.1, b=1.0))
-    with pytest.raises(ValueError, match="decreasing"):
-        CCBFController(field, beta=lambda D: 0.3 + 0.0 * D)
-    # β(D(q_g)) < 0: a goal far from everything passes, one close to the obstacle fails
-    CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=np.array([np.pi / 2, 0, 0, 0]))
-    near = np.array([0.2, 0.0, 0.0, 0.0])  # D ≈ 0.09: β(D) ≈ 0.39 > 0
-    assert field(near).D > 0 and 0.6 - 2.25 * field(near).D > 0
-    with pytest.raises(ValueError, match=r"beta\(D\(q_goal\)\).*Assumption 1-7"):
-        CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=near)
-    with pytest.raises(ValueError, match="goal"):
-        CCBFController(field, goal=np.zeros(3))
-    # CBF-only ignores β entirely
-    CCBFController(field, beta=LinearBeta(a=5.0, b=1.0), circulation=False)
-
-
 def test_bad_arguments(get_robot):
     robot = get_robot("point_2d")
     field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[1.0, 0.0, 0.0])]))
@@ -238,7 +210,7 @@ def test_circulation_moves_along_tangent_at_equilibrium(get_robot):
     ud = np.array([1.0, 0.0])  # straight into the wall
     cbf = CCBFController(field, circulation=False)
     ccbf = CCBFController(field, beta=LinearBeta(0.6, 4.0))
-    u_cbf, i_cbf = cbf.filter(q, ud)
+    u_cbf, _ = cbf.filter(q, ud)
     u_ccbf, i_ccbf = ccbf.filter(q, ud)
     assert abs(u_cbf[1]) < 1e-6  # pushed back along N only
     assert i_ccbf.beta > 0.3
@@ -250,28 +222,15 @@ def test_warm_start_reuses_solver(get_robot, sample_free):
     robot = get_robot("planar_4dof")
     q, field = sample_free(robot, np.random.default_rng(2))
     ctrl = CCBFController(field)
-    qp = ctrl._qp
+    qp = ctrl.solver
     ud = np.array([0.5, -0.5, 0.5, -0.5])
     u1, _ = ctrl.filter(q, ud)
     u2, _ = ctrl.filter(q, ud)
-    assert ctrl._qp is qp
+    assert ctrl.solver is qp
     np.testing.assert_allclose(u1, u2, atol=1e-9)
     # a fresh controller gives the same answer
     u3, _ = CCBFController(field).filter(q, ud)
     np.testing.assert_allclose(u1, u3, atol=1e-7)
-
-
-def test_bench_runs(capsys):
-    """``python -m ccbf_manip.bench`` machinery on a small case (figures are not asserted)."""
-    from ccbf_manip import bench
-
-    out = bench.main(["--robot", "planar_4dof", "--steps", "60", "--warmup", "5"])
-    text = capsys.readouterr().out
-    assert "ratio median(filter) / median(floor)" in text and "computeDistances" in text
-    assert out["steps"] == 60 and out["ratio"] > 0
-    for key in ("filter", "evaluate", "qp", "rest", "floor", "kin", "place", "dist", "floor_qp"):
-        assert out[key]["median"] <= out[key]["p95"] <= out[key]["p99"]
-    assert out["min_distance"] > 0
 
 
 def test_beta_is_evaluated_at_zero_in_penetration(get_robot):
@@ -289,3 +248,119 @@ def test_beta_is_evaluated_at_zero_in_penetration(get_robot):
     assert info.beta == pytest.approx(beta(0.0))
     assert beta(info.D) > ctrl.radius  # the literal β(D) would exceed the box radius
     assert info.N @ u >= info.alpha - 1e-6 and info.alpha > 0
+
+
+def test_reset_cold_starts_and_runs_do_not_depend_on_history(get_robot, sample_free):
+    """reset() (the public cold start): the same inputs after reset give the fresh controller's numbers."""
+    robot = get_robot("planar_4dof")
+    rng = np.random.default_rng(3)
+    q, field = sample_free(robot, rng)
+    uds = [rng.normal(size=4) for _ in range(5)]
+    fresh = CCBFController(field)
+    first = [fresh.filter(q, ud)[0] for ud in uds]
+    used = CCBFController(field)
+    for _ in range(20):  # some history (another preconditioner from another first QP)
+        used.filter(q, rng.normal(size=4) * 3)
+    used.reset()
+    again = [used.filter(q, ud)[0] for ud in uds]
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_filter_info_is_frozen_and_typed(get_robot):
+    import dataclasses
+
+    from ccbf_manip import FilterInfo, Status
+
+    robot = get_robot("point_2d")
+    field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[0.6, 0.0, 0.0])]), joint_limits=False)
+    _, info = CCBFController(field).filter(np.zeros(2), np.array([1.0, 0.0]))
+    assert isinstance(info, FilterInfo) and isinstance(info.status, Status)
+    assert info.status is Status.OK and info.status == "ok" and info.ok
+    assert set(info.active) == {"barrier", "circulation", "box", "user"}
+    assert dict(info.policy) == {}  # a fixed Ω has no state
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.status = Status.FALLBACK  # type: ignore[misc]
+
+
+class _FlipPolicy:
+    """−Ω after ``flip_after`` calls; counts calls and resets (a CirculationPolicy)."""
+
+    def __init__(self, omega, flip_after):
+        self.W = omega
+        self.flip_after = flip_after
+        self.calls = 0
+        self.resets = 0
+
+    def reset(self):
+        self.calls = 0
+        self.resets += 1
+
+    def omega(self, q, evaluation, u_nominal, *, beta):
+        assert evaluation.gradient.shape == q.shape and np.isfinite(beta)
+        self.calls += 1
+        return self.W if self.calls <= self.flip_after else -self.W
+
+    @property
+    def state(self):
+        return {"calls": self.calls, "flipped": self.calls > self.flip_after}
+
+
+def test_circulation_policy_hook(get_robot):
+    """A policy picks Ω per step; its state shows in FilterInfo.policy; reset() resets it."""
+    from ccbf_manip import CirculationPolicy, FixedOmega, default_omega
+
+    robot = get_robot("point_2d")
+    wall = Box("wall", size=(0.4, 1.6, 0.2), pose=[0, 0, 0], rounding=0.05)
+    field = DistanceField(robot, Scene([wall]), joint_limits=False)
+    q, ud = np.array([-0.25, 0.05]), np.array([1.0, 0.0])
+    W = default_omega(2)
+    policy = _FlipPolicy(W, flip_after=1)
+    assert isinstance(policy, CirculationPolicy)
+    beta = LinearBeta(0.6, 4.0)
+    ctrl = CCBFController(field, omega=policy, beta=beta)
+    u1, i1 = ctrl.filter(q, ud)
+    u2, i2 = ctrl.filter(q, ud)
+    assert i1.policy == {"calls": 1, "flipped": False} and i2.policy == {"calls": 2, "flipped": True}
+    # the same numbers as fixed Ω and fixed −Ω
+    for sign, (u, info) in ((1.0, (u1, i1)), (-1.0, (u2, i2))):
+        u_ref, i_ref = CCBFController(field, omega=FixedOmega(sign * W), beta=beta).filter(q, ud)
+        np.testing.assert_allclose(u, u_ref, atol=1e-9)
+        np.testing.assert_allclose(info.T, i_ref.T, atol=1e-15)
+    assert i1.active["circulation"] and u1[1] * u2[1] < 0  # circulates the other way round
+    np.testing.assert_array_equal(ctrl.omega, -W)  # the Ω of the last step
+    ctrl.reset()
+    assert policy.resets == 1 and policy.calls == 0
+
+
+def test_policy_trouble_is_a_fallback(get_robot):
+    robot = get_robot("point_2d")
+    field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[0.5, 0.0, 0.0])]), joint_limits=False)
+    policy = _FlipPolicy(np.eye(2), flip_after=0)  # not skew: fine, it raises below first
+
+    def boom(*a, **k):
+        raise RuntimeError("policy exploded")
+
+    policy.omega = boom
+    ctrl = CCBFController(field, omega=policy)
+    u, info = ctrl.filter(np.zeros(2), np.array([1.0, 0.0]))
+    assert info.status == "fallback" and "policy exploded" in info.message and np.all(np.isfinite(u))
+
+
+def test_omega_option_forms(get_robot):
+    from ccbf_manip import FixedOmega, default_omega
+
+    robot = get_robot("planar_4dof")
+    field = DistanceField(robot, Scene([Sphere("ball", 0.2, pose=[1.5, 1.3, 0.0])]))
+    W = default_omega(4)
+    for option in (None, W, W.tolist(), FixedOmega(W)):
+        ctrl = CCBFController(field, omega=option)
+        assert isinstance(ctrl.policy, FixedOmega)
+        np.testing.assert_array_equal(ctrl.omega, W)
+    with pytest.raises(ValueError, match=r"omega has shape \(2, 2\), expected \(4, 4\)"):
+        CCBFController(field, omega=FixedOmega(default_omega(2)))
+    ctrl = CCBFController(field)
+    ctrl.omega = -W  # assignment keeps working: a new fixed Ω
+    np.testing.assert_array_equal(ctrl.policy.matrix, -W)
+    with pytest.raises(ValueError, match="skew"):
+        ctrl.omega = np.eye(4)

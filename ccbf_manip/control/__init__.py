@@ -1,0 +1,36 @@
+"""The safety filter: gains, the QP and its backends, the controller, circulation policies.
+
+* :mod:`~ccbf_manip.control.gains` — α, β and the Assumption-1 checks;
+* :mod:`~ccbf_manip.control.qp` — the QP rows, the :class:`QPSolver` protocol, the checks;
+* :mod:`~ccbf_manip.control.backends` — QP backends (proxsuite by default);
+* :mod:`~ccbf_manip.control.filter` — :class:`CCBFController`;
+* :mod:`~ccbf_manip.control.info` — :class:`FilterInfo`, :class:`Status`;
+* :mod:`~ccbf_manip.control.policies` — :class:`CirculationPolicy`, :class:`FixedOmega`.
+"""
+
+from __future__ import annotations
+
+from .backends import BACKENDS, ProxsuiteDense, make_solver
+from .filter import CCBFController
+from .gains import LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
+from .info import FilterInfo, Status
+from .policies import CirculationPolicy, FixedOmega, PolicyState
+from .qp import QPSolver
+
+__all__ = [
+    "BACKENDS",
+    "CCBFController",
+    "CirculationPolicy",
+    "FilterInfo",
+    "FixedOmega",
+    "LinearAlpha",
+    "LinearBeta",
+    "PolicyState",
+    "ProxsuiteDense",
+    "QPSolver",
+    "Status",
+    "check_alpha",
+    "check_beta",
+    "check_beta_at_goal",
+    "make_solver",
+]

@@ -1,0 +1,358 @@
+r"""The CBF-QP (paper eq. 1) and CCBF-QP (paper eq. 2) joint-velocity filters.
+
+.. math::
+
+    u(q) = \arg\min_\mu \|\mu - u_d(q)\|^2 \quad\text{s.t.}\quad
+    N^T\mu \ge \alpha(D),\quad T^T\mu \ge \beta(D)\ \text{(circulation)},\quad A\mu \ge b,
+
+with N = ∇D/‖∇D‖ (pointing away from the obstacle region: D grows along N) and
+T = ΩN, Ω picked by a circulation policy (:mod:`ccbf_manip.control.policies`; a fixed Ω by
+default). The QP (:mod:`ccbf_manip.control.qp`) is solved by a backend
+(:mod:`ccbf_manip.control.backends`; proxsuite's dense ProxQP by default).
+``circulation=False`` drops the T row: the plain CBF-QP of eq. (1).
+
+Assumptions of the paper that can be checked (Assumption 1) are checked at
+construction (:mod:`ccbf_manip.control.gains`): α(0) = 0 and α(D) < 0 for D > 0; β
+decreasing with β(0) > 0 and β(0) < r, r being the radius of the largest ball centred at 0
+inside the velocity box (and static user rows); β(D(q_g)) < 0 when the goal is given. β is
+defined on R+: when the robot starts in penetration (D < 0) the circulation row uses β(0).
+
+Odd n (§IV-C): Ω has a kernel k, so ‖T‖ = √(1 − (kᵀN)²) ≤ 1 and T = 0 when N = ±k.
+By default (``normalize_tangent=True``) the circulation row is Tᵀμ ≥ β(D)·‖T‖, i.e.
+T̂ᵀμ ≥ β with T̂ = T/‖T‖: identical to the paper for even n (‖T‖ = 1), feasible for odd n
+whenever T ≠ 0 (witness K·T̂, Theorem 1), and trivial (dropped, status
+``"tangent_degenerate"``) when T vanishes. ``normalize_tangent=False`` is the paper's
+literal row Tᵀμ ≥ β(D).
+
+``filter`` never raises on numerical trouble; it returns a safe command and a
+:class:`~ccbf_manip.control.info.Status`:
+
+* ``"ok"`` — the QP solution, verified against every constraint;
+* ``"tangent_degenerate"`` — T ≈ 0 (odd n); solved without the circulation row;
+* ``"degenerate_gradient"`` — ∇D ≈ 0 (q outside the paper's set W): N is undefined;
+  the command is u_d clipped into the box if D > 0, else zero;
+* ``"fallback"`` — the solver failed, did not converge, or returned a point violating a
+  constraint: the command is the minimum-norm one satisfying the barrier row alone,
+  μ = max(α(D), 0)·N, scaled into the velocity box (zero when D ≥ 0). Also when a user
+  callback (α, β, ``constraints``, a policy) raises or returns NaN mid-loop; zero velocity
+  when D, ∇D or α(D) is unknown (distance evaluation failed, NaN from a custom term).
+
+u, N and T are always finite; ``FilterInfo.D``/``alpha``/``beta`` are NaN only when they
+could not be computed (status ``"fallback"``, the message says why).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..distance import DistanceField, Evaluation
+from ..exceptions import ConfigurationError
+from ..omega import default_omega
+from ..robot import as_finite_vector
+from .backends import make_solver
+from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
+from .info import FilterInfo, Status
+from .policies import CirculationPolicy, FixedOmega
+from .qp import CIRCULATION, USER, QPRows, QPSolver, VelocityLimit, ball_radius, check_rows, is_feasible, velocity_box
+
+__all__ = ["CCBFController"]
+
+_ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
+_TANGENT_TOL = 1e-9  # ‖T‖ below this: N is in the kernel of Ω (odd n)
+_FALLBACK_MESSAGE = "; returned max(alpha(D), 0)·N scaled into the box"
+
+Rows = tuple[np.ndarray, np.ndarray]
+Constraints = Rows | tuple[object, object] | Callable[[np.ndarray], tuple[object, object]] | None
+OmegaOption = np.ndarray | CirculationPolicy | None
+
+
+class CCBFController:
+    """CCBF-QP joint-velocity safety filter (paper eq. 2), or CBF-QP (eq. 1).
+
+    Parameters
+    ----------
+    field:
+        The distance field D(q).
+    omega:
+        Ω (nv × nv) or a :class:`~ccbf_manip.control.policies.CirculationPolicy`.
+        ``None``: :func:`~ccbf_manip.omega.default_omega`. A matrix is validated by
+        :func:`~ccbf_manip.omega.check_omega` and used at every step (``FixedOmega``).
+    alpha, beta:
+        Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
+    velocity_limit:
+        ``"urdf"`` (default: the URDF's velocity limits), a scalar or a vector (|u_i| ≤ r_i),
+        or ``None`` for no box.
+    circulation:
+        Include the circulation row (CCBF-QP); ``False`` gives the CBF-QP.
+    constraints:
+        Extra rows A μ ≥ b: a pair ``(A, b)`` or a callable ``q -> (A, b)``.
+    goal:
+        If given, checks β(D(q_g)) < 0 (Assumption 1-7).
+    normalize_tangent:
+        See the module docstring (odd n).
+    gradient_tolerance:
+        ‖∇D‖ below this means q ∉ W.
+    feasibility_tolerance:
+        A QP solution violating a constraint by more than this is rejected.
+    eps_abs:
+        Absolute tolerance of the default QP backend.
+    solver:
+        QP backend: a name in :data:`~ccbf_manip.control.backends.BACKENDS` or a
+        :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: proxsuite.
+    """
+
+    def __init__(
+        self,
+        field: DistanceField,
+        *,
+        omega: OmegaOption = None,
+        alpha: Gain | None = None,
+        beta: Gain | None = None,
+        velocity_limit: VelocityLimit = "urdf",
+        circulation: bool = True,
+        constraints: Constraints = None,
+        goal: np.ndarray | None = None,
+        normalize_tangent: bool = True,
+        gradient_tolerance: float = 1e-9,
+        feasibility_tolerance: float = 1e-6,
+        eps_abs: float = 1e-9,
+        solver: str | QPSolver | None = None,
+    ) -> None:
+        self.field = field
+        self.robot = field.robot
+        n = self.robot.nv
+        self.n = n
+        self.policy = self._as_policy(omega)
+        self.alpha: Gain = alpha if alpha is not None else LinearAlpha()
+        self.beta: Gain = beta if beta is not None else LinearBeta()
+        self.circulation = bool(circulation)
+        self.normalize_tangent = bool(normalize_tangent)
+        self.gradient_tolerance = float(gradient_tolerance)
+        self.feasibility_tolerance = float(feasibility_tolerance)
+        self.box = velocity_box(velocity_limit, n=n, urdf_limit=self.robot.velocity_limit)
+        self._user = constraints
+        self._user_static: Rows | None = None
+        if constraints is not None and not callable(constraints):
+            self._user_static = check_rows(*constraints, n=n)
+        self.radius = ball_radius(self.box, self._user_static)
+        self.check_assumptions(goal=goal, _stacklevel=3)
+        self._rows = QPRows(n, self._count_user_rows())
+        self._eps_abs = eps_abs
+        self.solver = make_solver(solver, eps_abs=eps_abs)
+        self.solver.setup(n, self._rows.n_in, self.box)
+        self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
+
+    # ------------------------------------------------------------------ set-up
+    def _as_policy(self, omega: OmegaOption) -> CirculationPolicy:
+        if omega is None:
+            return FixedOmega(default_omega(self.n), n=self.n)
+        if isinstance(omega, FixedOmega):
+            if omega.matrix.shape != (self.n, self.n):
+                raise ConfigurationError(f"omega has shape {omega.matrix.shape}, expected ({self.n}, {self.n})")
+            return omega
+        if isinstance(omega, CirculationPolicy):
+            return omega
+        return FixedOmega(omega, n=self.n)
+
+    def _count_user_rows(self) -> int:
+        if self._user is None:
+            return 0
+        if self._user_static is not None:
+            return int(self._user_static[0].shape[0])
+        assert callable(self._user)
+        A, _ = check_rows(*self._user(self.robot.q0), n=self.n)
+        return int(A.shape[0])
+
+    @property
+    def omega(self) -> np.ndarray | None:
+        """Ω: the fixed matrix, or (other policies) the one of the last step (None before)."""
+        return self._last_omega
+
+    @omega.setter
+    def omega(self, value: np.ndarray) -> None:
+        self.policy = FixedOmega(value, n=self.n)
+        self._last_omega = self.policy.matrix
+
+    @property
+    def _n_user(self) -> int:
+        return self._rows.n_user
+
+    def check_assumptions(self, *, goal: np.ndarray | None = None, _stacklevel: int = 2) -> None:
+        """Check the paper's Assumption 1 items on α and β that can be checked.
+
+        Raises
+        ------
+        ConfigurationError
+            (a ``ValueError``) naming the failing assumption and the values involved.
+        """
+        check_alpha(self.alpha, stacklevel=_stacklevel + 1)
+        if not self.circulation:
+            return
+        check_beta(self.beta, radius=self.radius)
+        if goal is not None:
+            check_beta_at_goal(self.beta, self.field(self.robot.check_configuration(goal, name="goal")).D)
+
+    def reset(self) -> None:
+        """Start a new run: cold-start the QP backend and reset the circulation policy."""
+        self.solver.reset()
+        self.policy.reset()
+
+    # ------------------------------------------------------------------ filter
+    def filter(self, q: np.ndarray, u_nominal: np.ndarray) -> tuple[np.ndarray, FilterInfo]:
+        """Filter a nominal joint velocity at configuration q.
+
+        Returns
+        -------
+        (u, info):
+            The safe joint velocity (size nv) and a :class:`FilterInfo`.
+
+        Raises
+        ------
+        ValueError
+            Only for bad arguments (wrong size, NaN or inf in ``q`` or ``u_nominal``).
+        """
+        q = self.robot.check_configuration(q)
+        ud = as_finite_vector(u_nominal, self.n, name="u_nominal")
+        try:
+            ev = self.field.evaluate(q, full_jacobian=False)
+        except Exception as exc:  # Coal/Pinocchio trouble: stop
+            zero = np.zeros(self.n)
+            msg = f"distance evaluation failed: {exc}"
+            return zero, FilterInfo(Status.FALLBACK, math.nan, zero, zero, math.nan, math.nan, message=msg)
+        try:
+            return self._solve(q, ud, ev)
+        except Exception as exc:  # a user callback (alpha, beta, constraints, policy) failed mid-loop
+            return self._guarded_fallback(ev, exc)
+
+    __call__ = filter
+
+    def _solve(self, q: np.ndarray, ud: np.ndarray, ev: Evaluation) -> tuple[np.ndarray, FilterInfo]:
+        D = ev.D
+        alpha = float(self.alpha(D))
+        # β is defined on R+ (Assumption 1-7); in penetration it is evaluated at 0, where
+        # β(0) < r keeps the circulation row compatible with the velocity box.
+        beta = float(self.beta(max(D, 0.0))) if self.circulation else -math.inf
+        grad = ev.gradient
+        gnorm = math.sqrt(float(grad @ grad))
+        if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha)):
+            zero = np.zeros(self.n)
+            msg = "non-finite D or gradient"
+            return zero, FilterInfo(Status.FALLBACK, D, zero, zero, alpha, beta, message=msg, evaluation=ev)
+        if gnorm < self.gradient_tolerance:
+            zero = np.zeros(self.n)
+            u = self._clip(ud) if D > 0 else zero
+            msg = f"|grad D| = {gnorm:.3g} < {self.gradient_tolerance:g}: q is outside W"
+            info = FilterInfo(Status.DEGENERATE_GRADIENT, D, zero, zero, alpha, beta, evaluation=ev, message=msg)
+            return u, info
+        N = grad / gnorm
+        omega = self.policy.omega(q, ev, ud, beta=beta)
+        self._last_omega = omega
+        T = omega @ N
+        tnorm = math.sqrt(float(T @ T))
+        status, message = Status.OK, ""
+        use_T = self.circulation
+        if use_T and tnorm < _TANGENT_TOL:
+            use_T, status, message = False, Status.TANGENT_DEGENERATE, f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
+        rows = self._rows
+        rows.set_barrier(N, alpha)
+        rows.set_circulation((T / tnorm if self.normalize_tangent else T) if use_T else None, beta)
+        if rows.n_user:
+            A, b = self._user_static if self._user_static is not None else self._user_rows(q)
+            rows.set_user(A, b)
+        C, lower = rows.C, rows.lower
+        t0 = time.perf_counter()
+        x, z, iters, solved = self._run_qp(ud, C, lower)
+        dt = time.perf_counter() - t0
+        slack = C @ x - lower if solved and x is not None else None
+        if (
+            x is None
+            or z is None
+            or slack is None
+            or not is_feasible(x, slack, self.box, tol=self.feasibility_tolerance)
+        ):
+            message = (
+                "solver did not converge" if not solved else "solver returned an infeasible point"
+            ) + _FALLBACK_MESSAGE
+            self.solver.reset()  # cold start next time
+            info = FilterInfo(Status.FALLBACK, D, N, T, alpha, beta, solve_time=dt, iterations=iters,
+                              message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
+            return self._fallback(N, alpha), info
+        active = slack < _ACTIVE_TOL
+        flags = {
+            "barrier": bool(active[0]),
+            "circulation": bool(use_T and active[CIRCULATION]),
+            "box": self.box is not None and bool((np.abs(x) - self.box).max() > -_ACTIVE_TOL),
+            "user": bool(rows.n_user and active[USER:].any()),
+        }
+        info = FilterInfo(
+            status, D, N, T, alpha, beta,
+            lambda_N=max(-float(z[0]), 0.0),
+            lambda_T=max(-float(z[CIRCULATION]), 0.0) if use_T else 0.0,
+            lambda_box=z[C.shape[0]:] if self.box is not None else None,
+            active=flags, solve_time=dt, iterations=iters, message=message, evaluation=ev,
+            policy=self.policy.state,
+        )  # fmt: skip
+        return x, info
+
+    def _user_rows(self, q: np.ndarray) -> Rows:
+        assert callable(self._user)
+        return check_rows(*self._user(q), n=self.n)
+
+    def _run_qp(
+        self, ud: np.ndarray, C: np.ndarray, lower: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None, int, bool]:
+        try:
+            return self.solver.solve(-ud, C, lower)
+        except Exception:  # solver crash: a fallback (hardening, issue 5)
+            return None, None, 0, False
+
+    def _clip(self, u: np.ndarray) -> np.ndarray:
+        return u if self.box is None else np.clip(u, -self.box, self.box)
+
+    def _fallback(self, N: np.ndarray, alpha: float) -> np.ndarray:
+        """Minimum-norm μ with Nᵀμ ≥ α(D): max(α, 0)·N, scaled uniformly into the box."""
+        u = max(alpha, 0.0) * N
+        if self.box is not None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(np.abs(u) > 0, self.box / np.abs(u), np.inf)
+            u = u * min(1.0, float(ratio.min()))
+        return u
+
+    def _guarded_fallback(self, ev: Evaluation, exc: Exception) -> tuple[np.ndarray, FilterInfo]:
+        """Safe command when ``_solve`` raised: the barrier-row fallback if N and α(D) can
+        be computed, else zero velocity (hardening, issue 5: ``filter`` never raises)."""
+        zero = np.zeros(self.n)
+        u, N, D, alpha = zero, zero, float(ev.D), math.nan
+        try:
+            alpha = float(self.alpha(D))
+            gnorm = float(np.linalg.norm(ev.gradient))
+            if math.isfinite(D) and math.isfinite(alpha) and math.isfinite(gnorm) and gnorm >= self.gradient_tolerance:
+                N = ev.gradient / gnorm
+                u = self._fallback(N, alpha)
+        except Exception:
+            u, N = zero, zero
+        self.solver.reset()  # cold start next time
+        what = "returned max(alpha(D), 0)·N scaled into the box" if N is not zero else "returned zero velocity"
+        message = f"filter failed ({type(exc).__name__}: {exc}); {what}"
+        return u, FilterInfo(Status.FALLBACK, D, N, zero, alpha, math.nan, evaluation=ev, message=message)
+
+    def feasibility_witness(self, q: np.ndarray, *, K: float | None = None) -> np.ndarray:
+        """μ_f = K·T(q) of Theorem 1 (β(0) < K < r); strictly feasible for q ∈ W.
+
+        Uses :attr:`omega` (a non-fixed policy: the Ω of the last step).
+        """
+        if self.omega is None:
+            raise ConfigurationError("feasibility_witness: the circulation policy has not picked an Omega yet")
+        ev = self.field.evaluate(self.robot.check_configuration(q), full_jacobian=False)
+        N = ev.gradient / np.linalg.norm(ev.gradient)
+        T = self.omega @ N
+        if self.normalize_tangent:
+            T = T / np.linalg.norm(T)
+        if K is None:
+            b0 = float(self.beta(0.0))
+            K = 0.5 * (b0 + self.radius) if math.isfinite(self.radius) else b0 + 1.0
+        return K * T

@@ -1,0 +1,119 @@
+"""What one filter step did: :class:`Status` and the frozen :class:`FilterInfo` record."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from ..distance import Evaluation
+from .policies import EMPTY_STATE
+
+__all__ = ["FilterInfo", "Status"]
+
+
+class Status(str, Enum):
+    """Outcome of a filter step; a ``str`` whose value is the first release's string.
+
+    ``info.status == "ok"`` keeps working, and ``str()``/``format()`` give the value.
+
+    * ``OK`` (``"ok"``): the QP solution, verified against every constraint;
+    * ``TANGENT_DEGENERATE`` (``"tangent_degenerate"``): T ≈ 0 (odd n, N in the kernel of Ω);
+      solved without the circulation row;
+    * ``DEGENERATE_GRADIENT`` (``"degenerate_gradient"``): ∇D ≈ 0 (q outside the paper's
+      set W); u_d clipped into the box if D > 0, else zero;
+    * ``FALLBACK`` (``"fallback"``): the solver failed or a callback raised; the barrier-row
+      fallback command or zero (see :mod:`ccbf_manip.control.filter`).
+    """
+
+    OK = "ok"
+    TANGENT_DEGENERATE = "tangent_degenerate"
+    DEGENERATE_GRADIENT = "degenerate_gradient"
+    FALLBACK = "fallback"
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __format__(self, format_spec: str) -> str:
+        return format(str(self.value), format_spec)
+
+
+@dataclass(frozen=True, init=False)
+class FilterInfo:
+    """What :meth:`CCBFController.filter` did (built once per step, never modified).
+
+    Attributes
+    ----------
+    status:
+        A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
+        ``"degenerate_gradient"`` or ``"fallback"``).
+    D, N, T:
+        The distance, the unit normal and the tangent ΩN (zeros if undefined).
+    alpha, beta:
+        α(D), β(D).
+    lambda_N, lambda_T:
+        Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
+        conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
+    lambda_box:
+        Box duals (positive: upper bound active, negative: lower bound active).
+    active:
+        ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
+    solve_time:
+        Wall time of the QP solve (s); ``iterations``: solver iterations.
+    message:
+        Human-readable detail for non-``"ok"`` statuses.
+    evaluation:
+        The distance-field :class:`~ccbf_manip.distance.Evaluation`.
+    policy:
+        The circulation policy's ``state`` after this step (empty for a fixed Ω).
+    """
+
+    status: Status
+    D: float
+    N: np.ndarray
+    T: np.ndarray
+    alpha: float
+    beta: float
+    lambda_N: float = 0.0
+    lambda_T: float = 0.0
+    lambda_box: np.ndarray | None = None
+    active: dict[str, bool] = field(default_factory=dict)
+    solve_time: float = 0.0
+    iterations: int = 0
+    message: str = ""
+    evaluation: Evaluation | None = None
+    policy: Mapping[str, Any] = field(default_factory=lambda: EMPTY_STATE)
+
+    def __init__(
+        self,
+        status: Status,
+        D: float,
+        N: np.ndarray,
+        T: np.ndarray,
+        alpha: float,
+        beta: float,
+        lambda_N: float = 0.0,
+        lambda_T: float = 0.0,
+        lambda_box: np.ndarray | None = None,
+        active: dict[str, bool] | None = None,
+        solve_time: float = 0.0,
+        iterations: int = 0,
+        message: str = "",
+        evaluation: Evaluation | None = None,
+        policy: Mapping[str, Any] = EMPTY_STATE,
+    ) -> None:
+        # One dict update instead of the frozen dataclass's per-field object.__setattr__:
+        # ~1-2 µs instead of ~7 µs per step (timeit, python 3.11, on the shared 2-core machine).
+        self.__dict__.update(
+            status=status, D=D, N=N, T=T, alpha=alpha, beta=beta, lambda_N=lambda_N, lambda_T=lambda_T,
+            lambda_box=lambda_box, active={} if active is None else active, solve_time=solve_time,
+            iterations=iterations, message=message, evaluation=evaluation, policy=policy,
+        )  # fmt: skip
+
+    @property
+    def ok(self) -> bool:
+        """True unless a fallback command was returned."""
+        return self.status in (Status.OK, Status.TANGENT_DEGENERATE)

@@ -1,0 +1,240 @@
+r"""The filter's QP (paper eq. 1, eq. 2) as arrays, the solver protocol, and the checks.
+
+Every backend solves
+
+.. math::
+
+    \min_\mu \tfrac12\|\mu\|^2 + g^T\mu \quad\text{s.t.}\quad l \le C\mu,\qquad
+    -r \le \mu \le r \ \text{(if a box is given)},
+
+with g = −u_d (so the objective is ½‖μ − u_d‖² up to a constant) and the rows of C
+
+* row 0, barrier: Nᵀμ ≥ α(D) (N = ∇D/‖∇D‖);
+* row 1, circulation: T̂ᵀμ ≥ β(D) (T̂ = T/‖T‖, or the paper's literal T), or the trivial
+  row 0ᵀμ ≥ −∞ when the CBF-QP or a vanishing T drops it;
+* rows 2…, user rows Aμ ≥ b.
+
+A row without a lower bound carries l = −``INF`` (a finite stand-in: proxsuite and daqp
+both treat ±1e20 as "no bound").
+
+Dual convention (proxsuite's; every backend returns it): z has n_in + n entries, the rows'
+duals then the box duals, and the KKT conditions (paper eq. 10) read
+
+.. math::
+
+    \mu = u_d - C^T z_C - z_{box},\qquad z_C \le 0,\quad z_C^T(C\mu - l) = 0,
+
+so λ = −z_C ≥ 0 are the multipliers of the rows (u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − z_box)
+and z_box,i > 0 when the upper bound μ_i = r_i is active, < 0 when the lower one is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+
+__all__ = [
+    "BARRIER",
+    "CIRCULATION",
+    "INF",
+    "USER",
+    "KKTResiduals",
+    "QPRows",
+    "QPSolver",
+    "ball_radius",
+    "check_rows",
+    "is_feasible",
+    "kkt_residuals",
+    "velocity_box",
+]
+
+INF = 1e20
+BARRIER, CIRCULATION, USER = 0, 1, 2
+
+VelocityLimit = float | Sequence[float] | np.ndarray | str | None
+
+
+@runtime_checkable
+class QPSolver(Protocol):
+    """A QP backend: set up once for a size, then solved many times with new g, C, l.
+
+    The Hessian is the identity and the upper bounds of the rows are +∞ (module docstring).
+    ``setup`` is called once by the controller; ``solve`` on every filter step; ``reset``
+    forgets any warm-start state (the next ``solve`` is a cold start).
+    """
+
+    name: str
+
+    def setup(self, n: int, n_in: int, box: np.ndarray | None) -> None:
+        """Prepare for QPs with ``n`` variables, ``n_in`` rows and the box |μ_i| ≤ box_i (or none)."""
+        ...
+
+    def solve(self, g: np.ndarray, C: np.ndarray, lower: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, bool]:
+        """Return ``(x, z, iterations, solved)``: primal, duals (module docstring), work, success.
+
+        ``x`` and ``z`` are fresh arrays the caller may keep. May raise on solver trouble
+        (the controller turns it into a ``"fallback"``).
+        """
+        ...
+
+    def reset(self) -> None:
+        """Cold-start the next solve."""
+        ...
+
+
+class QPRows:
+    """The rows lower ≤ Cμ of the filter's QP, preallocated once (module docstring for the order).
+
+    Parameters
+    ----------
+    n:
+        Number of variables (the robot's nv).
+    n_user:
+        Number of user rows Aμ ≥ b.
+    """
+
+    def __init__(self, n: int, n_user: int) -> None:
+        self.n = n
+        self.n_user = n_user
+        self.n_in = 2 + n_user
+        self.C = np.zeros((self.n_in, n))
+        self.lower = np.full(self.n_in, -INF)
+
+    def set_barrier(self, N: np.ndarray, alpha: float) -> None:
+        """Row 0: Nᵀμ ≥ α(D)."""
+        self.C[BARRIER] = N
+        self.lower[BARRIER] = alpha
+
+    def set_circulation(self, t: np.ndarray | None, beta: float) -> None:
+        """Row 1: tᵀμ ≥ β(D), or the trivial row when ``t`` is None."""
+        if t is None:
+            self.C[CIRCULATION] = 0.0
+            self.lower[CIRCULATION] = -INF
+        else:
+            self.C[CIRCULATION] = t
+            self.lower[CIRCULATION] = beta
+
+    def set_user(self, A: np.ndarray, b: np.ndarray) -> None:
+        """Rows 2…: Aμ ≥ b (already checked by :func:`check_rows`)."""
+        self.C[USER:] = A
+        self.lower[USER:] = b
+
+
+def velocity_box(limit: VelocityLimit, *, n: int, urdf_limit: np.ndarray) -> np.ndarray | None:
+    """The box |μ_i| ≤ r_i from the ``velocity_limit`` option (None: no box).
+
+    Parameters
+    ----------
+    limit:
+        ``"urdf"`` (``urdf_limit``), a scalar, a vector of size n, or None.
+    n:
+        Number of variables.
+    urdf_limit:
+        The robot's URDF velocity limits (size n, inf where unlimited).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        r (size n), or None if there is no limit at all (all r_i = ∞).
+    """
+    if limit is None:
+        return None
+    if isinstance(limit, str):
+        if limit != "urdf":
+            raise ConfigurationError(f"velocity_limit must be 'urdf', a number, a vector or None, got {limit!r}")
+        r = urdf_limit
+    elif np.ndim(limit) == 0:
+        r = np.broadcast_to(np.asarray(limit, dtype=float), (n,)).copy()
+    else:
+        r = np.asarray(limit, dtype=float)
+    if r.shape != (n,):
+        raise ConfigurationError(f"velocity_limit has shape {r.shape}, expected ({n},)")
+    if np.any(np.isnan(r)) or np.any(r <= 0):
+        raise ConfigurationError(f"velocity_limit must be > 0 (inf allowed), got {r}")
+    return None if np.all(np.isinf(r)) else r
+
+
+def check_rows(A: object, b: object, *, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validate user rows Aμ ≥ b: shapes (l, n) and (l,), finite; return float arrays."""
+    A_ = np.atleast_2d(np.asarray(A, dtype=float))
+    b_ = np.atleast_1d(np.asarray(b, dtype=float))
+    if A_.ndim != 2 or A_.shape[1] != n or b_.shape != (A_.shape[0],):
+        raise ConfigurationError(f"constraints (A, b) must have shapes (l, {n}) and (l,), got {A_.shape}, {b_.shape}")
+    if not (np.all(np.isfinite(A_)) and np.all(np.isfinite(b_))):
+        raise ConfigurationError("constraints (A, b) contain non-finite values")
+    return A_, b_
+
+
+def ball_radius(box: np.ndarray | None, static_rows: tuple[np.ndarray, np.ndarray] | None) -> float:
+    """r of Assumption 1-5: the radius of the largest ball at 0 inside the box and static rows.
+
+    A row aᵀμ ≥ b with b ≤ 0 keeps the ball of radius −b/‖a‖; b > 0 excludes μ = 0.
+    """
+    r = math.inf if box is None else float(box.min())
+    if static_rows is not None:
+        A, b = static_rows
+        norms = np.linalg.norm(A, axis=1)
+        if np.any(b > 0):
+            raise ConfigurationError("constraints A μ ≥ b exclude μ = 0 (some b_i > 0): Assumption 1-5 fails")
+        with np.errstate(divide="ignore"):
+            r = min(r, float(np.min(np.where(norms > 0, -b / norms, np.inf))))
+    return r
+
+
+def is_feasible(x: np.ndarray, slack: np.ndarray, box: np.ndarray | None, *, tol: float) -> bool:
+    """Primal feasibility of a returned point: Cx − l ≥ −tol and |x_i| ≤ r_i + tol.
+
+    ``slack`` = Cx − l. Rejects NaN (e.g. β(D) or b(q) returned NaN).
+    """
+    if not slack.min() >= -tol:
+        return False
+    return box is None or bool((np.abs(x) - box).max() <= tol)
+
+
+@dataclass(frozen=True)
+class KKTResiduals:
+    """Worst violation of each KKT condition of a (x, z) pair (module docstring)."""
+
+    stationarity: float
+    primal: float
+    dual: float
+    complementarity: float
+
+    def max(self) -> float:
+        return max(self.stationarity, self.primal, self.dual, self.complementarity)
+
+
+def kkt_residuals(
+    x: np.ndarray, z: np.ndarray, g: np.ndarray, C: np.ndarray, lower: np.ndarray, box: np.ndarray | None
+) -> KKTResiduals:
+    """KKT residuals of x, z for the QP of the module docstring (rows with lower ≤ −INF/2 are free).
+
+    * stationarity: ‖x + g + Cᵀz_C + z_box‖_∞;
+    * primal: max(l − Cx, |x| − r, 0);
+    * dual: max(z_C, 0) over the rows, and 0 for the box duals (either sign, one side active);
+    * complementarity: max |z_C,i (Cx − l)_i| over bounded rows and
+      |z_box,i|·min(r_i − x_i, r_i + x_i) over the box, plus the box sign (z_box,i > 0 needs
+      the upper side, < 0 the lower side).
+    """
+    n_in = C.shape[0]
+    zc = z[:n_in]
+    zb = z[n_in:] if box is not None else np.zeros_like(x)
+    stat = float(np.abs(x + g + C.T @ zc + zb).max())
+    bounded = lower > -INF / 2
+    slack = C @ x - lower
+    primal = max(0.0, float(np.max(-slack[bounded], initial=0.0)))
+    if box is not None:
+        primal = max(primal, float(np.max(np.abs(x) - box, initial=0.0)))
+    dual = float(np.max(zc, initial=0.0))
+    dual = max(dual, float(np.max(np.abs(zc[~bounded]), initial=0.0)))  # a free row has no multiplier
+    comp = float(np.max(np.abs(zc[bounded] * slack[bounded]), initial=0.0))
+    if box is not None:
+        up, lo = box - x, box + x
+        comp = max(comp, float(np.max(np.where(zb > 0, zb * up, -zb * lo), initial=0.0)))
+    return KKTResiduals(stat, primal, dual, comp)

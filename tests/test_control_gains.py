@@ -1,0 +1,86 @@
+"""ccbf_manip.control.gains: α, β and the Assumption-1 checks (paper Assumption 1-6, 1-7)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ccbf_manip import CCBFController, DistanceField, LinearAlpha, LinearBeta
+from ccbf_manip.control.gains import check_alpha, check_beta, check_beta_at_goal
+from ccbf_manip.exceptions import ConfigurationError
+from ccbf_manip.scene import Scene, Sphere
+
+
+def test_linear_alpha_and_recovery():
+    a = LinearAlpha(0.5)
+    assert a(0.0) == 0.0 and a(0.2) == pytest.approx(-0.1) and a(-0.2) == pytest.approx(0.1)
+    r = LinearAlpha(0.5, recovery=0.3)
+    assert r(-0.2) == pytest.approx(0.3) and r(-1.0) == pytest.approx(0.5) and r(0.2) == pytest.approx(-0.1)
+
+
+def test_linear_beta():
+    b = LinearBeta(0.6, 2.25)
+    assert b(0.0) == 0.6 and b(0.6 / 2.25) == pytest.approx(0.0) and b(1.0) < 0
+
+
+def test_check_alpha():
+    check_alpha(LinearAlpha())
+    with pytest.raises(ConfigurationError, match=r"alpha\(0\) must be 0"):
+        check_alpha(lambda D: 0.1 - 0.5 * D)
+    with pytest.raises(ConfigurationError, match=r"alpha\(D\) must be < 0 .* alpha\(0.001\)"):
+        check_alpha(lambda D: 0.5 * D)
+    with pytest.warns(UserWarning, match=r"alpha\(-0.001\) = .*error.*cannot drive D back up"):
+        check_alpha(lambda D: -math.sqrt(D))
+    with pytest.warns(UserWarning, match=r"alpha\(-0.001\) = 0.0 is not > 0"):
+        check_alpha(lambda D: min(-0.5 * D, 0.0))
+
+
+def test_check_beta():
+    check_beta(LinearBeta(), radius=1.0)
+    check_beta(LinearBeta(5.0, 1.0), radius=math.inf)
+    with pytest.raises(ConfigurationError, match=r"beta\(0\) must be > 0"):
+        check_beta(LinearBeta(-0.1, 1.0), radius=1.0)
+    with pytest.raises(ConfigurationError, match=r"beta\(0\) = 1.0 must be < r = 0.5"):
+        check_beta(LinearBeta(1.0, 2.0), radius=0.5)
+    with pytest.raises(ConfigurationError, match=r"decreasing.*beta\(0\) = 0.3 but beta\(0.05\) = 0.3"):
+        check_beta(lambda D: 0.3 + 0.0 * D, radius=1.0)
+    with pytest.raises(ConfigurationError, match=r"negative for large D"):
+        check_beta(lambda D: 0.5 * np.exp(-D), radius=1.0)
+
+
+def test_check_beta_at_goal():
+    check_beta_at_goal(LinearBeta(0.5, 10.0), 0.1)
+    with pytest.raises(ConfigurationError, match=r"beta\(D\(q_goal\)\) = 0.4 must be < 0 .*D\(q_goal\) = 0.01"):
+        check_beta_at_goal(LinearBeta(0.5, 10.0), 0.01)
+    with pytest.raises(ConfigurationError, match="q_goal"):
+        check_beta_at_goal(LinearBeta(0.5, 10.0), math.nan)
+
+
+def test_assumption_checks(get_robot):
+    robot = get_robot("planar_4dof")  # URDF velocity limits: r = 1
+    scene = Scene([Sphere("ball", 0.5, pose=[1.5, 1.3, 0.0])])
+    field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True)
+    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
+        CCBFController(field, beta=LinearBeta(a=1.0, b=2.25))
+    with pytest.raises(ValueError, match=r"beta\(0\).*< r"):
+        CCBFController(field, beta=LinearBeta(a=0.8, b=2.25), velocity_limit=0.5)
+    with pytest.raises(ValueError, match=r"alpha\(0\) must be 0"):
+        CCBFController(field, alpha=lambda D: 0.1 - 0.5 * D)
+    with pytest.raises(ValueError, match=r"alpha\(D\) must be < 0"):
+        CCBFController(field, alpha=lambda D: 0.5 * D)
+    with pytest.raises(ValueError, match=r"beta\(0\) must be > 0"):
+        CCBFController(field, beta=LinearBeta(a=-0.1, b=1.0))
+    with pytest.raises(ValueError, match="decreasing"):
+        CCBFController(field, beta=lambda D: 0.3 + 0.0 * D)
+    # β(D(q_g)) < 0: a goal far from everything passes, one close to the obstacle fails
+    CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=np.array([np.pi / 2, 0, 0, 0]))
+    near = np.array([0.2, 0.0, 0.0, 0.0])  # D ≈ 0.09: β(D) ≈ 0.39 > 0
+    assert field(near).D > 0 and 0.6 - 2.25 * field(near).D > 0
+    with pytest.raises(ValueError, match=r"beta\(D\(q_goal\)\).*Assumption 1-7"):
+        CCBFController(field, beta=LinearBeta(0.6, 2.25), goal=near)
+    with pytest.raises(ValueError, match="goal"):
+        CCBFController(field, goal=np.zeros(3))
+    # CBF-only ignores β entirely
+    CCBFController(field, beta=LinearBeta(a=5.0, b=1.0), circulation=False)
