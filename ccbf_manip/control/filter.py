@@ -49,8 +49,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..distance import DistanceField, Evaluation
 from ..exceptions import ConfigurationError
+from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from ..robot import as_finite_vector
 from .backends import make_solver

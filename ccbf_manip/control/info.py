@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..distance import Evaluation
+from ..field import Evaluation
 from .policies import EMPTY_STATE
 
 __all__ = ["FilterInfo", "Status"]
@@ -66,7 +66,7 @@ class FilterInfo:
     message:
         Human-readable detail for non-``"ok"`` statuses.
     evaluation:
-        The distance-field :class:`~ccbf_manip.distance.Evaluation`.
+        The distance-field :class:`~ccbf_manip.field.Evaluation`.
     policy:
         The circulation policy's ``state`` after this step (empty for a fixed Ω).
     """

@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..distance import Evaluation
+from ..field import Evaluation
 from ..omega import check_omega
 
 __all__ = ["CirculationPolicy", "FixedOmega", "PolicyState"]

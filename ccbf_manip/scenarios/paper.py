@@ -11,8 +11,9 @@ and CCBF-QP controllers, the nominal controller, start and goal) and exposes
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -64,8 +65,9 @@ class PaperScenario:
     goal: np.ndarray
     dt: float
     duration: float
-    sim_options: dict[str, Any] = field(default_factory=dict)
-    notes: dict[str, Any] = field(default_factory=dict)
+    # dataclasses.field: the attribute ``field`` above shadows the name in the class body
+    sim_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    notes: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def controller(self, circulation: bool = True) -> CCBFController:
         """The CCBF-QP controller (``circulation=True``) or the CBF-QP one."""

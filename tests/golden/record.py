@@ -22,6 +22,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden.npz"
+# Run as a script, sys.path[0] is tests/golden: put this checkout's root first so that a git
+# worktree checks its own ccbf_manip, not the editable install's.
+sys.path.insert(0, str(HERE.parents[1]))
 PER_SCENARIO = 50
 
 
