@@ -63,7 +63,9 @@ def main(argv=None) -> int:
         if viewer is not None:
             next_tick += 1.0 / rate
             time.sleep(max(0.0, next_tick - time.perf_counter()))
-    print(f"{args.seconds:g} s at {rate:g} Hz; closest approach {worst * 100:.1f} cm (the operator aimed through the crate)")
+    print(
+        f"{args.seconds:g} s at {rate:g} Hz; closest approach {worst * 100:.1f} cm (the operator aimed through the crate)"
+    )
     if viewer is not None:
         viewer.close()
     return 0

@@ -17,8 +17,8 @@ import math
 import numpy as np
 
 import ccbf_manip as cm
-from ccbf_manip.viewer import Viewer
 from ccbf_manip.scenarios.paper import outcome_row, outcome_table
+from ccbf_manip.viewer import Viewer
 
 
 def main(argv=None) -> int:
@@ -41,21 +41,28 @@ def main(argv=None) -> int:
 
     viewer = None
     if args.viewer or args.html:
-        viewer = Viewer(
-            robot, scene, server=args.viewer, camera=(1.5, -0.9, 1.2))
+        viewer = Viewer(robot, scene, server=args.viewer, camera=(1.5, -0.9, 1.2))
         viewer.show_goal(q_goal)
-        ghost = viewer.add_robot("cbf", visuals=False, collision=True, collision_color=(0.9, 0.25, 0.2, 0.55),
-                                 trail_color=(0.9, 0.25, 0.2), label_position=(0, 0, 1.2))
+        ghost = viewer.add_robot(
+            "cbf",
+            visuals=False,
+            collision=True,
+            collision_color=(0.9, 0.25, 0.2, 0.55),
+            trail_color=(0.9, 0.25, 0.2),
+            label_position=(0, 0, 1.2),
+        )
     runs = {}
     for label, circulation in (("CBF-QP", False), ("CCBF-QP", True)):
-        ctrl = cm.CCBFController(field, alpha=cm.LinearAlpha(1.0), beta=cm.LinearBeta(0.5, 10.0),
-                                 circulation=circulation, goal=q_goal)  # checks β(0) < r, β(D(q_g)) < 0
+        ctrl = cm.CCBFController(
+            field, alpha=cm.LinearAlpha(1.0), beta=cm.LinearBeta(0.5, 10.0), circulation=circulation, goal=q_goal
+        )  # checks β(0) < r, β(D(q_g)) < 0
         callback = None
         if args.viewer:
             drawing = viewer.main if circulation else ghost
             callback = lambda k, t, q, u, info, d=drawing, s=label: d.display(q, info, text=s)  # noqa: E731
-        runs[label] = cm.simulate(ctrl, nominal, q_start, dt=0.01, duration=20.0, goal_tolerance=0.02,
-                                  callback=callback)
+        runs[label] = cm.simulate(
+            ctrl, nominal, q_start, dt=0.01, duration=20.0, goal_tolerance=0.02, callback=callback
+        )
         runs[label].meta["label"] = label
     print(outcome_table([outcome_row(k, v) for k, v in runs.items()]))
     if args.html:

@@ -19,10 +19,9 @@ and prints the outcome table. ``--omega-sweep`` also runs the CCBF-QP with the 1
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 from pathlib import Path
-
-import itertools
 
 import numpy as np
 
@@ -37,8 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("out", nargs="?", default="out", help="output directory (default: out/)")
     ap.add_argument("--no-slices", action="store_true", help="skip the configuration-space slices (≈5 s)")
     ap.add_argument("--grid", type=int, default=60, help="C-space slice resolution (default 60)")
-    ap.add_argument("--printed-horizon", type=float, default=60.0,
-                    help="horizon of the printed-Ω run (default 60 s)")
+    ap.add_argument("--printed-horizon", type=float, default=60.0, help="horizon of the printed-Ω run (default 60 s)")
     ap.add_argument("--omega-sweep", action="store_true", help="also run the 16 sign variants ±SΩS (≈ 35 s)")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -55,17 +53,26 @@ def main(argv=None) -> int:
         "CCBF-QP (Ω = −Ω_paper)": plots.snapshot_indices(ccbf, 6),
     }
     circle = [(planar_arm.CIRCLE_CENTER, planar_arm.CIRCLE_RADIUS)]
-    fig = plots.plot_arm_snapshots(runs, planar_arm.joint_positions, circles=circle, indices=idx, lim=(-1.2, 3.0, -1.2, 3.0))
+    fig = plots.plot_arm_snapshots(
+        runs, planar_arm.joint_positions, circles=circle, indices=idx, lim=(-1.2, 3.0, -1.2, 3.0)
+    )
     plots.save_figure(fig, out / "arm_snapshots.png")
 
-    fig = plots.plot_arm_snapshots({"CCBF-QP, printed Ω": printed}, planar_arm.joint_positions, circles=circle,
-                                   indices={"CCBF-QP, printed Ω": plots.snapshot_indices(printed, 6)},
-                                   lim=(-2.0, 3.0, -2.0, 3.0))
+    fig = plots.plot_arm_snapshots(
+        {"CCBF-QP, printed Ω": printed},
+        planar_arm.joint_positions,
+        circles=circle,
+        indices={"CCBF-QP, printed Ω": plots.snapshot_indices(printed, 6)},
+        lim=(-2.0, 3.0, -2.0, 3.0),
+    )
     plots.save_figure(fig, out / "arm_printed_omega.png")
 
     marks = {k: runs[k].t[v] for k, v in idx.items()}
-    fig = plots.plot_D_runs({**runs, "CCBF-QP, printed Ω (no convergence)": printed}, marks=marks,
-                            title="4-DoF arm: D(q(t)) (h = 0.04, δ = 0.15, squared distances)")
+    fig = plots.plot_D_runs(
+        {**runs, "CCBF-QP, printed Ω (no convergence)": printed},
+        marks=marks,
+        title="4-DoF arm: D(q(t)) (h = 0.04, δ = 0.15, squared distances)",
+    )
     plots.save_figure(fig, out / "arm_D.png")
 
     if not args.no_slices:
@@ -74,16 +81,32 @@ def main(argv=None) -> int:
         for k in idx["CCBF-QP (Ω = −Ω_paper)"]:
             q = ccbf.q[k]
             D, F = plots.cspace_slice(sc.field, q, 1, 3, xs, ys)
-            slices.append({"title": f"t = {ccbf.t[k]:.1f} s, q1 = {np.degrees(q[0]):.0f}°, q3 = {np.degrees(q[2]):.0f}°",
-                           "D": D, "F": F, "point": (q[1], q[3]), "path": ccbf.q[: k + 1][:, [1, 3]]})
-        fig = plots.plot_cspace_slices(slices, xs=xs, ys=ys, xlabel="q2 (rad)", ylabel="q4 (rad)",
-                                       goal_xy=(sc.goal[1], sc.goal[3]),
-                                       title="CCBF-QP: (q2, q4) slices through q(t) at the snapshot instants "
-                                             "(light gray D < 0, dark gray min F < 0, green: goal)")
+            slices.append(
+                {
+                    "title": f"t = {ccbf.t[k]:.1f} s, q1 = {np.degrees(q[0]):.0f}°, q3 = {np.degrees(q[2]):.0f}°",
+                    "D": D,
+                    "F": F,
+                    "point": (q[1], q[3]),
+                    "path": ccbf.q[: k + 1][:, [1, 3]],
+                }
+            )
+        fig = plots.plot_cspace_slices(
+            slices,
+            xs=xs,
+            ys=ys,
+            xlabel="q2 (rad)",
+            ylabel="q4 (rad)",
+            goal_xy=(sc.goal[1], sc.goal[3]),
+            title="CCBF-QP: (q2, q4) slices through q(t) at the snapshot instants "
+            "(light gray D < 0, dark gray min F < 0, green: goal)",
+        )
         plots.save_figure(fig, out / "arm_cspace.png")
 
-    rows = [outcome_row("arm, CBF-QP", cbf), outcome_row("arm, CCBF-QP (−Ω, default)", ccbf),
-            outcome_row(f"arm, CCBF-QP (printed Ω, {args.printed_horizon:g} s)", printed)]
+    rows = [
+        outcome_row("arm, CBF-QP", cbf),
+        outcome_row("arm, CCBF-QP (−Ω, default)", ccbf),
+        outcome_row(f"arm, CCBF-QP (printed Ω, {args.printed_horizon:g} s)", printed),
+    ]
     print(outcome_table(rows))
     print(f"\nCBF final q = {np.round(cbf.q[-1], 3)}, closest term: {cbf.closest[-1]}")
     if args.omega_sweep:

@@ -51,8 +51,11 @@ def main(argv=None) -> int:
     fig = plots.plot_drone_views(cbf, sc.scene, indices=[len(cbf.t) - 1], views=("front",), title="CBF-QP, end", **kw)
     plots.save_figure(fig, out / "drones_front.png")
 
-    fig = plots.plot_D_runs({"CBF-QP (no circulation)": cbf, "CCBF-QP": ccbf}, marks={"CCBF-QP": ccbf.t[idx]},
-                            title="five drones: D(q(t)) (m = 90, h = 0.01, δ = 0.13)")
+    fig = plots.plot_D_runs(
+        {"CBF-QP (no circulation)": cbf, "CCBF-QP": ccbf},
+        marks={"CCBF-QP": ccbf.t[idx]},
+        title="five drones: D(q(t)) (m = 90, h = 0.01, δ = 0.13)",
+    )
     plots.save_figure(fig, out / "drones_D.png")
 
     print(outcome_table([outcome_row("drones, CBF-QP", cbf), outcome_row("drones, CCBF-QP", ccbf)]))

@@ -49,18 +49,32 @@ def main(argv=None) -> int:
     panels = []
     for c, title in ((False, "CBF-QP (eq. 1), no circulation"), (True, "CCBF-QP (eq. 2), with circulation")):
         X, Y, U, V = point.vector_field(sc, c, xs, ys)
-        panels.append({"title": title, "X": X, "Y": Y, "U": U, "V": V,
-                       "spurious": spurious if not c else point.spurious_points(res[True])})
+        panels.append(
+            {
+                "title": title,
+                "X": X,
+                "Y": Y,
+                "U": U,
+                "V": V,
+                "spurious": spurious if not c else point.spurious_points(res[True]),
+            }
+        )
     fig = plots.plot_vector_fields(panels, goal=point.GOAL, region=region, extent=extent)
     plots.save_figure(fig, out / "point_vector_field.png")
 
     grid_panels = []
     for c, name in ((False, "CBF-QP"), (True, "CCBF-QP")):
         r = res[c]
-        grid_panels.append({"title": f"{name}: {r.reached.sum()}/{r.free.sum()} collision-free starts reach the goal "
-                                     f"({100 * r.fraction():.0f} %)",
-                            "starts": r.starts, "status": r.status, "paths": r.paths,
-                            "spurious": point.spurious_points(r)})
+        grid_panels.append(
+            {
+                "title": f"{name}: {r.reached.sum()}/{r.free.sum()} collision-free starts reach the goal "
+                f"({100 * r.fraction():.0f} %)",
+                "starts": r.starts,
+                "status": r.status,
+                "paths": r.paths,
+                "spurious": point.spurious_points(r),
+            }
+        )
     fig = plots.plot_start_grid(grid_panels, goal=point.GOAL, region=region, extent=extent)
     plots.save_figure(fig, out / "point_start_grid.png", dpi=80)
 
@@ -70,11 +84,15 @@ def main(argv=None) -> int:
     for c, name in ((False, "CBF-QP"), (True, "CCBF-QP")):
         r = res[c]
         st = np.array(r.status)
-        print(f"| {name} | {int(r.free.sum())} | {int((st == 'reached').sum())} | {int((st == 'stuck').sum())} | "
-              f"{int((st == 'timeout').sum())} | {100 * r.fraction():.1f} % | {np.nanmin(r.min_D):.4f} |")
+        print(
+            f"| {name} | {int(r.free.sum())} | {int((st == 'reached').sum())} | {int((st == 'stuck').sum())} | "
+            f"{int((st == 'timeout').sum())} | {100 * r.fraction():.1f} % | {np.nanmin(r.min_D):.4f} |"
+        )
     print(f"spurious attractive points (CBF-QP): {np.round(spurious, 3).tolist()}")
-    demo = [outcome_row("point from (−2.5, 0.3), CBF-QP", sc.run(False)),
-            outcome_row("point from (−2.5, 0.3), CCBF-QP", sc.run(True))]
+    demo = [
+        outcome_row("point from (−2.5, 0.3), CBF-QP", sc.run(False)),
+        outcome_row("point from (−2.5, 0.3), CCBF-QP", sc.run(True)),
+    ]
     print()
     print(outcome_table(demo))
     print(f"figures in {out}/ ({time.perf_counter() - t0:.1f} s)")

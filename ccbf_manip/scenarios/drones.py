@@ -30,6 +30,7 @@ lower ones in front of drones 1, 3 accordingly.
 from __future__ import annotations
 
 from itertools import combinations
+from typing import Any
 
 import numpy as np
 
@@ -38,12 +39,11 @@ from ..distance import CustomTerm, DistanceField
 from ..nominal import GoalPotential
 from ..omega import drone_omega
 from ..robot import load_robot
-from ..scene import Box, Cylinder, Scene, Sphere
+from ..scene import Box, Cylinder, Obstacle, Scene, Sphere
 from ..simulate import Trajectory
 from .paper import PaperScenario
 
-__all__ = ["N_DRONES", "RADIUS", "BOX", "START", "GOAL", "obstacles", "interdrone_term", "scenario", "run",
-           "positions"]
+__all__ = ["BOX", "GOAL", "N_DRONES", "RADIUS", "START", "interdrone_term", "obstacles", "positions", "run", "scenario"]
 
 N_DRONES = 5
 RADIUS = 0.25
@@ -72,7 +72,7 @@ def obstacles() -> list:
     * drone 2 (lane 1.4, horizontal): the tall wall box ``wall_e``; it passes at the west end;
     * drone 4 (lane 2.3, horizontal): tree 2 near the east boundary.
     """
-    obs = []
+    obs: list[Obstacle] = []
     trees = [  # (x, y, trunk height, crown radius)
         (-2.7, -0.6, 1.3, 0.45),
         (-1.9, -0.6, 1.3, 0.45),
@@ -145,21 +145,45 @@ def scenario(
     """
     robot = load_robot("drones5")
     scene = Scene(obstacle_list if obstacle_list is not None else obstacles())
-    field = DistanceField(robot, scene, smoothing=0.01, margin=0.13, self_collision=False,
-                          joint_limits=True, joint_limit_gain=1.0, terms=[interdrone_term()])
+    field = DistanceField(
+        robot,
+        scene,
+        smoothing=0.01,
+        margin=0.13,
+        self_collision=False,
+        joint_limits=True,
+        joint_limit_gain=1.0,
+        terms=[interdrone_term()],
+    )
     q0 = np.asarray(START if start is None else start, dtype=float).reshape(-1)
     qg = np.asarray(GOAL if goal is None else goal, dtype=float).reshape(-1)
-    common = dict(omega=drone_omega(15), alpha=LinearAlpha(0.5), velocity_limit=None,
-                  normalize_tangent=normalize_tangent)
+    common: dict[str, Any] = dict(
+        omega=drone_omega(15), alpha=LinearAlpha(0.5), velocity_limit=None, normalize_tangent=normalize_tangent
+    )
     ccbf = CCBFController(field, beta=LinearBeta(0.9, 6.0), circulation=True, goal=qg, **common)
     cbf = CCBFController(field, circulation=False, **common)
     nominal = GoalPotential(qg, gain=0.5, power=2.0)
     return PaperScenario(
-        name="drones", robot=robot, scene=scene, field=field, ccbf=ccbf, cbf=cbf, nominal=nominal,
-        q0=q0, goal=qg, dt=dt, duration=duration,
+        name="drones",
+        robot=robot,
+        scene=scene,
+        field=field,
+        ccbf=ccbf,
+        cbf=cbf,
+        nominal=nominal,
+        q0=q0,
+        goal=qg,
+        dt=dt,
+        duration=duration,
         sim_options={"goal_tolerance": 1e-2, "stuck_speed": 1e-3, "stuck_time": 1.0},
-        notes={"m": field.m, "h": 0.01, "delta": 0.13, "alpha": "-0.5 D", "beta": "0.9 - 6 D",
-               "normalize_tangent": normalize_tangent},
+        notes={
+            "m": field.m,
+            "h": 0.01,
+            "delta": 0.13,
+            "alpha": "-0.5 D",
+            "beta": "0.9 - 6 D",
+            "normalize_tangent": normalize_tangent,
+        },
     )
 
 

@@ -30,6 +30,7 @@ the world maps q ↦ −q, N ↦ −N, μ ↦ −μ and leaves Tᵀμ unchanged.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -43,8 +44,15 @@ from ..simulate import Trajectory
 from .paper import PaperScenario
 
 __all__ = [
-    "CIRCLE_CENTER", "CIRCLE_RADIUS", "Q_START", "Q_GOAL", "JOINT_LIMIT_GAIN", "arm_omega", "scenario", "run",
+    "CIRCLE_CENTER",
+    "CIRCLE_RADIUS",
+    "JOINT_LIMIT_GAIN",
+    "Q_GOAL",
+    "Q_START",
+    "arm_omega",
     "joint_positions",
+    "run",
+    "scenario",
 ]
 
 CIRCLE_CENTER = (1.5, 1.3)
@@ -84,27 +92,47 @@ def scenario(
         Default Euler step (s) and horizon (s) of :meth:`PaperScenario.run`.
     """
     robot = load_robot("planar_4dof")
-    scene = Scene([
-        Cylinder("circle", CIRCLE_RADIUS, 10.0, pose=[CIRCLE_CENTER[0], CIRCLE_CENTER[1], 0.0],
-                 color=(0.2, 0.2, 0.2, 1.0)),
-    ])
-    field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True,
-                          joint_limit_gain=JOINT_LIMIT_GAIN)
+    scene = Scene(
+        [
+            Cylinder(
+                "circle",
+                CIRCLE_RADIUS,
+                10.0,
+                pose=[CIRCLE_CENTER[0], CIRCLE_CENTER[1], 0.0],
+                color=(0.2, 0.2, 0.2, 1.0),
+            ),
+        ]
+    )
+    field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True, joint_limit_gain=JOINT_LIMIT_GAIN)
     W = arm_omega(omega)
-    common = dict(omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0)
+    common: dict[str, Any] = dict(omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0)
     ccbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=True, goal=Q_GOAL, **common)
     cbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=False, **common)
     nominal = GoalPotential(Q_GOAL, gain=0.4, power=1.5)
     notes = {
         "omega": omega if isinstance(omega, str) else "custom",
         "m": field.m,
-        "h": 0.04, "delta": 0.15, "alpha": "-0.5 D", "beta": "0.6 - 2.25 D",
-        "V": "sum 0.4 |q_i - q_g,i|^1.5", "velocity_limit": 1.0,
+        "h": 0.04,
+        "delta": 0.15,
+        "alpha": "-0.5 D",
+        "beta": "0.6 - 2.25 D",
+        "V": "sum 0.4 |q_i - q_g,i|^1.5",
+        "velocity_limit": 1.0,
     }
     return PaperScenario(
-        name="planar_arm", robot=robot, scene=scene, field=field, ccbf=ccbf, cbf=cbf, nominal=nominal,
-        q0=Q_START.copy(), goal=Q_GOAL.copy(), dt=dt, duration=duration,
-        sim_options={"goal_tolerance": 1e-2, "stuck_speed": 1e-3, "stuck_time": 1.0}, notes=notes,
+        name="planar_arm",
+        robot=robot,
+        scene=scene,
+        field=field,
+        ccbf=ccbf,
+        cbf=cbf,
+        nominal=nominal,
+        q0=Q_START.copy(),
+        goal=Q_GOAL.copy(),
+        dt=dt,
+        duration=duration,
+        sim_options={"goal_tolerance": 1e-2, "stuck_speed": 1e-3, "stuck_time": 1.0},
+        notes=notes,
     )
 
 

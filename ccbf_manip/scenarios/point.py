@@ -20,6 +20,7 @@ ours):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,8 +33,18 @@ from ..scene import Box, Scene
 from ..simulate import Trajectory
 from .paper import PaperScenario
 
-__all__ = ["GOAL", "OBSTACLE_SIZE", "OBSTACLE_ROUNDING", "scenario", "run", "start_grid", "GridResult",
-           "run_grid", "vector_field", "spurious_points"]
+__all__ = [
+    "GOAL",
+    "OBSTACLE_ROUNDING",
+    "OBSTACLE_SIZE",
+    "GridResult",
+    "run",
+    "run_grid",
+    "scenario",
+    "spurious_points",
+    "start_grid",
+    "vector_field",
+]
 
 GOAL = np.array([1.0, 0.0])
 OBSTACLE_SIZE = (1.0, 1.6)
@@ -62,20 +73,41 @@ def scenario(
         Default Euler step and horizon (s).
     """
     robot = load_robot("point_2d")
-    scene = Scene([Box("rect", (OBSTACLE_SIZE[0], OBSTACLE_SIZE[1], 10.0), rounding=OBSTACLE_ROUNDING,
-                       color=(0.2, 0.2, 0.2, 1.0))])
+    scene = Scene(
+        [
+            Box(
+                "rect",
+                (OBSTACLE_SIZE[0], OBSTACLE_SIZE[1], 10.0),
+                rounding=OBSTACLE_ROUNDING,
+                color=(0.2, 0.2, 0.2, 1.0),
+            )
+        ]
+    )
     field = DistanceField(robot, scene, smoothing=0.01, joint_limits=False)
     W = default_omega(2) if omega is None else omega
-    common = dict(omega=W, alpha=LinearAlpha(alpha), velocity_limit=None)
+    common: dict[str, Any] = dict(omega=W, alpha=LinearAlpha(alpha), velocity_limit=None)
     ccbf = CCBFController(field, beta=LinearBeta(*beta), circulation=True, goal=GOAL, **common)
     cbf = CCBFController(field, circulation=False, **common)
     nominal = GoalPotential(GOAL, gain=0.5, power=2.0, saturation=1.0)
     return PaperScenario(
-        name="point", robot=robot, scene=scene, field=field, ccbf=ccbf, cbf=cbf, nominal=nominal,
-        q0=np.array([-2.5, 0.3]), goal=GOAL.copy(), dt=dt, duration=duration,
+        name="point",
+        robot=robot,
+        scene=scene,
+        field=field,
+        ccbf=ccbf,
+        cbf=cbf,
+        nominal=nominal,
+        q0=np.array([-2.5, 0.3]),
+        goal=GOAL.copy(),
+        dt=dt,
+        duration=duration,
         sim_options={"goal_tolerance": 1e-2, "stuck_speed": 1e-3, "stuck_time": 1.0},
-        notes={"alpha": f"-{alpha} D", "beta": f"{beta[0]} - {beta[1]} D", "velocity_limit": None,
-               "nominal": "-(p - p_g), |.|_inf <= 1"},
+        notes={
+            "alpha": f"-{alpha} D",
+            "beta": f"{beta[0]} - {beta[1]} D",
+            "velocity_limit": None,
+            "nominal": "-(p - p_g), |.|_inf <= 1",
+        },
     )
 
 
@@ -87,7 +119,7 @@ def run(circulation: bool = True, **kw) -> Trajectory:
 
 def start_grid(nx: int = 13, ny: int = 11, *, xlim=(-3.0, 3.0), ylim=(-2.5, 2.5)) -> np.ndarray:
     """Start points on an ``nx × ny`` grid (k × 2), row-major in y."""
-    xs, ys = np.linspace(*xlim, nx), np.linspace(*ylim, ny)
+    xs, ys = np.linspace(xlim[0], xlim[1], nx), np.linspace(ylim[0], ylim[1], ny)
     return np.array([(x, y) for y in ys for x in xs])
 
 
@@ -119,7 +151,10 @@ class GridResult:
 
 def run_grid(sc: PaperScenario, starts: np.ndarray, circulation: bool, **kw) -> GridResult:
     """Simulate from every start (skipping starts inside the obstacle region D ≤ 0)."""
-    status, paths, mins, final = [], [], [], []
+    status: list[str] = []
+    paths: list[np.ndarray | None] = []
+    mins: list[float] = []
+    final: list[np.ndarray] = []
     for p in starts:
         if sc.field(p).D <= 0:
             status.append("collision")
