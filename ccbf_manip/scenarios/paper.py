@@ -66,6 +66,7 @@ class PaperScenario:
     goal: np.ndarray
     dt: float
     duration: float
+    # dataclasses.field: the attribute ``field`` above shadows the name in the class body
     sim_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     notes: dict[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -88,7 +89,7 @@ class PaperScenario:
         :func:`~ccbf_manip.simulate.simulate`.
         """
         ctrl = self.controller(circulation)
-        _reset_warm_start(ctrl)
+        ctrl.reset()  # a run does not depend on earlier runs (cold QP start, fresh policy)
         opts = {**self.sim_options, **options}
         traj = simulate(
             ctrl,
