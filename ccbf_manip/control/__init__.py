@@ -5,7 +5,8 @@
 * :mod:`~ccbf_manip.control.backends` — QP backends (proxsuite by default);
 * :mod:`~ccbf_manip.control.filter` — :class:`CCBFController`;
 * :mod:`~ccbf_manip.control.info` — :class:`FilterInfo`, :class:`Status`;
-* :mod:`~ccbf_manip.control.policies` — :class:`CirculationPolicy`, :class:`FixedOmega`.
+* :mod:`~ccbf_manip.control.policies` — :class:`CirculationPolicy`, :class:`FixedOmega`,
+  :class:`AutoCirculation` (``omega="auto"``).
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ from .backends import BACKENDS, ProxsuiteDense, make_solver
 from .filter import CCBFController
 from .gains import LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
 from .info import FilterInfo, Status
-from .policies import CirculationPolicy, FixedOmega, PolicyState
+from .policies import AutoCirculation, CirculationPolicy, FixedOmega, PolicyState, candidate_omegas
 from .qp import QPSolver
 
 __all__ = [
     "BACKENDS",
+    "AutoCirculation",
     "CCBFController",
     "CirculationPolicy",
     "FilterInfo",
@@ -29,6 +31,7 @@ __all__ = [
     "ProxsuiteDense",
     "QPSolver",
     "Status",
+    "candidate_omegas",
     "check_alpha",
     "check_beta",
     "check_beta_at_goal",

@@ -56,7 +56,7 @@ from ..robot import as_finite_vector
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
 from .info import FilterInfo, Status
-from .policies import CirculationPolicy, FixedOmega
+from .policies import AutoCirculation, CirculationPolicy, FixedOmega
 from .qp import CIRCULATION, USER, QPRows, QPSolver, VelocityLimit, ball_radius, check_rows, is_feasible, velocity_box
 
 __all__ = ["CCBFController"]
@@ -67,7 +67,7 @@ _FALLBACK_MESSAGE = "; returned max(alpha(D), 0)·N scaled into the box"
 
 Rows = tuple[np.ndarray, np.ndarray]
 Constraints = Rows | tuple[object, object] | Callable[[np.ndarray], tuple[object, object]] | None
-OmegaOption = np.ndarray | CirculationPolicy | None
+OmegaOption = np.ndarray | CirculationPolicy | str | None
 
 
 class CCBFController:
@@ -81,6 +81,8 @@ class CCBFController:
         Ω (nv × nv) or a :class:`~ccbf_manip.control.policies.CirculationPolicy`.
         ``None``: :func:`~ccbf_manip.omega.default_omega`. A matrix is validated by
         :func:`~ccbf_manip.omega.check_omega` and used at every step (``FixedOmega``).
+        ``"auto"``: :class:`~ccbf_manip.control.policies.AutoCirculation` (Ω chosen per step
+        among valid candidates, starting from the default Ω; its stall test uses ``goal``).
     alpha, beta:
         Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
     velocity_limit:
@@ -126,7 +128,7 @@ class CCBFController:
         self.robot = field.robot
         n = self.robot.nv
         self.n = n
-        self.policy = self._as_policy(omega)
+        self.policy = self._as_policy(omega, goal=goal)
         self.alpha: Gain = alpha if alpha is not None else LinearAlpha()
         self.beta: Gain = beta if beta is not None else LinearBeta()
         self.circulation = bool(circulation)
@@ -147,7 +149,12 @@ class CCBFController:
         self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
 
     # ------------------------------------------------------------------ set-up
-    def _as_policy(self, omega: OmegaOption) -> CirculationPolicy:
+    def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:
+        if isinstance(omega, str):
+            if omega != "auto":
+                raise ConfigurationError(f"omega must be a matrix, a CirculationPolicy, None or 'auto', got {omega!r}")
+            goal_q = None if goal is None else self.robot.check_configuration(goal, name="goal")
+            return AutoCirculation(self.n, goal=goal_q, model=self.robot.model)
         if omega is None:
             return FixedOmega(default_omega(self.n), n=self.n)
         if isinstance(omega, FixedOmega):

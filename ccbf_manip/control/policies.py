@@ -10,6 +10,8 @@ controller does not re-check them on the hot path).
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Iterator, Mapping
 from typing import Any, Protocol, runtime_checkable
 
@@ -18,7 +20,7 @@ import numpy as np
 from ..field import Evaluation
 from ..omega import check_omega
 
-__all__ = ["CirculationPolicy", "FixedOmega", "PolicyState"]
+__all__ = ["AutoCirculation", "CirculationPolicy", "FixedOmega", "PolicyState", "candidate_omegas"]
 
 
 class PolicyState(Mapping[str, Any]):
@@ -112,3 +114,282 @@ class FixedOmega:
 
     def __repr__(self) -> str:
         return f"FixedOmega(n={self.matrix.shape[0]})"
+
+
+# ----------------------------------------------------------------------------------------
+# automatic circulation direction (issue 12)
+# ----------------------------------------------------------------------------------------
+def _shifted_pairs(n: int, shift: int) -> list[tuple[int, int]]:
+    """Adjacent index pairs starting at ``shift`` (cyclic); odd n leaves index shift − 1 (mod n) out."""
+    order = [(shift + k) % n for k in range(n)]
+    return [(order[k], order[k + 1]) for k in range(0, n - 1, 2)]
+
+
+def candidate_omegas(n: int, base: np.ndarray | None = None) -> list[np.ndarray]:
+    """Valid Ω candidates for :class:`AutoCirculation`: base, −base, then ± other pairings.
+
+    The other pairings are the paper's index-pairing recipe (§IV-B/C,
+    :func:`~ccbf_manip.omega.omega_from_pairs`) on the adjacent pairs shifted by one and by two
+    (for odd n they leave a different joint in the kernel). ``base`` defaults to
+    :func:`~ccbf_manip.omega.default_omega`. n = 2 has only ±base.
+    """
+    from ..omega import default_omega, omega_from_pairs
+
+    first = default_omega(n) if base is None else check_omega(base, n)
+    out = [first, -first]
+    if n >= 3:
+        for shift in (1, 2):
+            W = omega_from_pairs(n, _shifted_pairs(n, shift))
+            if not any(np.allclose(W, C) or np.allclose(-W, C) for C in out):
+                out += [W, -W]
+    return [check_omega(W, n) for W in out]
+
+
+class AutoCirculation:
+    r"""Chooses Ω per step among valid candidates: entry choice, stall switch, hysteresis.
+
+    * **entry** — when q enters the circulation band β(D) > 0 (first call in the band, or after
+      ``reentry`` calls outside it), pick from {Ω_cur, −Ω_cur} the one whose unit tangent
+      T̂ = ΩN/‖ΩN‖ best agrees with the nominal command: argmax T̂ᵀu_d (u_d = −∇V; T̂ ⊥ N, so this
+      scores the part of u_d along the obstacle, and ±Ω have opposite scores);
+    * **orbit** — while in the band, q is sampled every ``sample_every`` calls; when q comes back
+      within ``orbit_distance`` of a sample at least ``window`` calls old and V has not fallen by
+      the fraction ``progress`` since that sample, the robot is on a closed orbit (the limit cycle
+      of the paper's arm with its printed Ω): switch. V alone cannot tell an orbit from a detour:
+      with −Ω the paper's arm raises V from 0.63 to 2.24 for 7 s before it arrives (measured);
+    * **stall** — the best V reached must fall by ``progress`` within every ``stall_window`` calls;
+    * **standstill** — q moved less than ``still_distance`` over ``still_calls`` calls (a
+      spurious equilibrium): switch at once;
+    * **switch order** — first −Ω_cur if not yet tried in this band episode, then the
+      best-scoring untried candidate, then the best-scoring other one;
+    * **hysteresis** — every switch doubles ``window``, ``stall_window`` and ``still_calls`` (up to
+      ``max_window``) and clears the orbit history: each new choice is kept longer, so the
+      policy cannot chatter; re-entry needs ``reentry`` calls outside the band.
+
+    What holds: every call is a CCBF-QP with a valid Ω (each candidate passes
+    :func:`~ccbf_manip.omega.check_omega`), so Theorem 1 (feasibility) and the barrier row's
+    forward invariance of D ≥ 0 hold call by call — neither involves Ω. What does not: the
+    paper's argument against spurious equilibria and for convergence assumes one fixed Ω; across
+    a switch the robot may retrace its path, and no reach guarantee is claimed (the escape
+    benchmark measures it, ``ccbf-manip escape``).
+
+    Parameters
+    ----------
+    n:
+        Size of Ω (the robot's nv).
+    base:
+        The first candidate (used until the first entry); default Ω when ``None``.
+    candidates:
+        Explicit candidate list (overrides ``base``); default :func:`candidate_omegas`.
+    potential:
+        V(q) for the stall test; ``None`` with ``goal``: V = ½‖q ⊖ q_g‖² (``model`` gives ⊖,
+        else q − q_g). Neither: no stall test (entry choice and standstill switches only).
+    goal, model:
+        See ``potential``.
+    choose_at_entry:
+        ``False`` keeps the current Ω at band entries (only orbit/stall/standstill switches).
+    window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
+        See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
+        samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
+        detour above lasts 11 s), max window 6000, re-entry after 50 calls, standstill = less
+        than 3e-4 rad in 30 calls (1e-3 rad/s, the simulator's stuck speed, in 0.3 s instead
+        of its 1 s).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        base: np.ndarray | None = None,
+        candidates: list[np.ndarray] | None = None,
+        potential: Any = None,
+        goal: np.ndarray | None = None,
+        model: Any = None,
+        window: int = 200,
+        orbit_distance: float = 0.05,
+        sample_every: int = 10,
+        progress: float = 0.05,
+        stall_window: int = 1500,
+        max_window: int = 6000,
+        reentry: int = 50,
+        still_calls: int = 30,
+        still_distance: float = 3e-4,
+        choose_at_entry: bool = True,
+    ) -> None:
+        cands = candidates if candidates is not None else candidate_omegas(n, base)
+        if len(cands) == 0:
+            raise ValueError("candidates must hold at least one Omega")
+        self.candidates = [check_omega(W, n) for W in cands]
+        for W in self.candidates:
+            W.setflags(write=False)
+        if not (isinstance(window, int) and window >= 1 and max_window >= max(window, stall_window)):
+            raise ValueError(
+                f"window must be an int >= 1 and max_window >= window, stall_window; got {window}, {stall_window}, {max_window}"
+            )
+        if not (orbit_distance > 0 and sample_every >= 1):
+            raise ValueError(f"orbit_distance must be > 0 and sample_every >= 1, got {orbit_distance}, {sample_every}")
+        if not 0.0 <= progress < 1.0:
+            raise ValueError(f"progress must be in [0, 1), got {progress}")
+        if still_calls < 2 or not still_distance >= 0:
+            raise ValueError(f"still_calls must be >= 2 and still_distance >= 0, got {still_calls}, {still_distance}")
+        self.potential = potential if potential is not None else _goal_potential(goal, model)
+        self.window0, self.progress, self.max_window = window, float(progress), int(max_window)
+        self.stall_window0, self.orbit_distance, self.sample_every = (
+            int(stall_window),
+            float(orbit_distance),
+            int(sample_every),
+        )
+        self.reentry, self.still_calls, self.still_distance = int(reentry), int(still_calls), float(still_distance)
+        self.choose_at_entry = bool(choose_at_entry)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the run: back to ``candidates[0]``."""
+        self._index = 0
+        self._switches = self._entries = 0
+        self._in_band = False
+        self._window = self.window0
+        self._stall_window = self.stall_window0
+        self._reason = ""
+        self._out = self.reentry
+        self._samples: list[tuple[int, np.ndarray, float]] = []
+        self._t = self._t_check = 0
+        self._V_best = self._V_check = math.inf
+        self._tried: set[int] = {0}
+        self._still = self.still_calls
+        self._recent: deque[np.ndarray] = deque(maxlen=self._still)
+        self._state: PolicyState | None = None
+
+    @property
+    def state(self) -> Mapping[str, Any]:
+        """index, switches, entries, in_band, window, reason (``"entry"``, ``"orbit"``, ``"stall"``, ``"standstill"``)."""
+        if self._state is None:
+            self._state = PolicyState(index=self._index, switches=self._switches, entries=self._entries,
+                                      in_band=self._in_band, window=self._window, reason=self._reason)  # fmt: skip
+        return self._state
+
+    def scores(self, N: np.ndarray, u_nominal: np.ndarray) -> np.ndarray:
+        """T̂_kᵀ u_d for every candidate (−inf where Ω_k N = 0)."""
+        out = np.full(len(self.candidates), -math.inf)
+        for k, W in enumerate(self.candidates):
+            T = W @ N
+            tn = math.sqrt(float(T @ T))
+            if tn > 1e-9:
+                out[k] = float(T @ u_nominal) / tn
+        return out
+
+    def omega(self, q: np.ndarray, evaluation: Evaluation, u_nominal: np.ndarray, *, beta: float) -> np.ndarray:
+        """Ω for this step (see the class docstring)."""
+        self._t += 1
+        g = np.asarray(evaluation.gradient, dtype=float)
+        gn = math.sqrt(float(g @ g))
+        if not (math.isfinite(beta) and beta > 0.0 and gn > 0.0 and math.isfinite(gn)):
+            if self._in_band:
+                self._in_band, self._state = False, None
+            self._out += 1
+            return self.candidates[self._index]
+        N = g / gn
+        if not self._in_band and self._out >= self.reentry:
+            self._enter(q, N, u_nominal)
+        self._in_band, self._out, self._state = True, 0, None
+        self._watch(q, N, u_nominal)
+        return self.candidates[self._index]
+
+    # ------------------------------------------------------------------ internals
+    def _V(self, q: np.ndarray) -> float:
+        return float(self.potential(q)) if self.potential is not None else math.inf
+
+    def _episode(self, q: np.ndarray) -> None:
+        self._t_check = self._t
+        self._V_best = self._V_check = self._V(q)
+        self._recent.clear()
+        self._samples = []
+
+    def _enter(self, q: np.ndarray, N: np.ndarray, u_nominal: np.ndarray) -> None:
+        if self.choose_at_entry:
+            sc = self.scores(N, u_nominal)
+            pair = [self._index, self._negation(self._index)]
+            self._index = max(pair, key=lambda k: sc[k])
+        self._tried = {self._index}
+        self._entries += 1
+        self._window = self.window0
+        self._stall_window = self.stall_window0
+        self._still = self.still_calls
+        self._recent = deque(maxlen=self._still)
+        self._reason = "entry"
+        self._episode(q)
+
+    def _negation(self, k: int) -> int:
+        W = self.candidates[k]
+        for j, C in enumerate(self.candidates):
+            if j != k and np.allclose(C, -W):
+                return j
+        return k
+
+    def _watch(self, q: np.ndarray, N: np.ndarray, u_nominal: np.ndarray) -> None:
+        self._recent.append(np.array(q, dtype=float))
+        if (
+            len(self._recent) == self._still
+            and np.linalg.norm(self._recent[-1] - self._recent[0]) < self.still_distance
+        ):
+            self._switch(q, N, u_nominal, "standstill")
+            return
+        if self.potential is None:
+            return
+        V = self._V(q)
+        if self._t % self.sample_every == 0 and self._orbit(q, V):
+            self._switch(q, N, u_nominal, "orbit")
+            return
+        self._V_best = min(self._V_best, V)
+        if self._t - self._t_check >= self._stall_window:
+            if self._V_best > (1.0 - self.progress) * self._V_check:
+                self._switch(q, N, u_nominal, "stall")
+            else:
+                self._t_check, self._V_check = self._t, self._V_best
+
+    def _orbit(self, q: np.ndarray, V: float) -> bool:
+        """q is back near a sample ≥ window calls old, with V not lower by ``progress``."""
+        q = np.array(q, dtype=float)
+        for t, qs, Vs in self._samples:
+            if self._t - t < self._window:
+                break
+            if V > (1.0 - self.progress) * Vs and float(np.linalg.norm(q - qs)) < self.orbit_distance:
+                return True
+        self._samples.append((self._t, q, V))
+        return False
+
+    def _switch(self, q: np.ndarray, N: np.ndarray, u_nominal: np.ndarray, reason: str) -> None:
+        if len(self.candidates) < 2:
+            return
+        neg = self._negation(self._index)
+        if neg not in self._tried and neg != self._index:
+            new = neg
+        else:
+            sc = self.scores(N, u_nominal)
+            order = [int(k) for k in np.argsort(-sc, kind="stable") if int(k) != self._index]
+            fresh = [k for k in order if k not in self._tried]
+            new = (fresh or order)[0]
+        self._index = new
+        self._tried.add(new)
+        self._switches += 1
+        self._window = min(2 * self._window, self.max_window)
+        self._stall_window = min(2 * self._stall_window, self.max_window)
+        self._still = min(2 * self._still, self.max_window)
+        self._recent = deque(maxlen=self._still)
+        self._reason = reason
+        self._episode(q)
+
+    def __repr__(self) -> str:
+        return f"AutoCirculation(candidates={len(self.candidates)}, index={self._index}, switches={self._switches})"
+
+
+def _goal_potential(goal: np.ndarray | None, model: Any) -> Any:
+    """V(q) = ½‖q ⊖ q_g‖² (``pinocchio.difference`` with a model), or None without a goal."""
+    if goal is None:
+        return None
+    g = np.array(goal, dtype=float)
+    if model is None:
+        return lambda q: 0.5 * float(np.sum((np.asarray(q, dtype=float) - g) ** 2))
+    import pinocchio as pin
+
+    return lambda q: 0.5 * float(np.sum(pin.difference(model, g, np.asarray(q, dtype=float)) ** 2))

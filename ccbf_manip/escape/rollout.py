@@ -4,7 +4,8 @@ Controllers (the demos' parameters, ``ccbf_manip/scenarios/*.toml``):
 
 * ``"cbf"`` — CBF-QP (paper eq. 1);
 * ``"ccbf"`` — CCBF-QP (eq. 2) with the default Ω (:func:`ccbf_manip.default_omega`);
-* ``"ccbf_auto"`` — CCBF-QP with the circulation policy of :mod:`.auto`.
+* ``"ccbf_auto"`` — CCBF-QP with ``omega="auto"``
+  (:class:`ccbf_manip.control.policies.AutoCirculation`).
 
 All with α(D) = −D, β(D) = 0.5 − 10 D, the URDF velocity limits, u_d = −(q − q_g) capped at
 1 rad/s (V = ½‖q ⊖ q_g‖²), dt = 0.01 s, goal tolerance 0.02, stuck = ‖u‖ < 1e-3 for 1 s.
@@ -21,7 +22,6 @@ import pinocchio as pin
 
 import ccbf_manip as cm
 
-from .auto import AutoCirculation, SwitchingController, candidate_omegas
 from .suites import Problem, SceneSpec, build_problem
 
 __all__ = ["CONTROLLERS", "DT", "make_controller", "run_rollout"]
@@ -46,8 +46,7 @@ def make_controller(name: str, prob: Problem, nominal: cm.GoalPotential):
     if name == "ccbf":
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
     if name == "ccbf_auto":
-        policy = AutoCirculation(candidate_omegas(n), potential=nominal.potential)
-        return SwitchingController(prob.field, policy, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
     raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
 
 
@@ -80,7 +79,8 @@ def run_rollout(spec: SceneSpec | dict[str, Any], controller: str, *, duration: 
         stuck_time=1.0,
     )
     md = float(np.nanmin(traj.min_distance)) if traj.min_distance.size else math.nan
-    policy = getattr(ctrl, "policy", None)
+    state = getattr(ctrl, "policy", None)
+    switches = int(state.state.get("switches", 0)) if state is not None else 0
     return {
         "key": spec.key,
         "index": spec.index,
@@ -95,5 +95,5 @@ def run_rollout(spec: SceneSpec | dict[str, Any], controller: str, *, duration: 
         "steps": int(traj.t.size),
         "wall_time": float(traj.wall_time),
         "fallbacks": int(sum(s == "fallback" for s in traj.filter_status)),
-        "switches": int(policy.state.switches) if policy is not None else 0,
+        "switches": switches,
     }
