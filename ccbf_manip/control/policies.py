@@ -148,11 +148,14 @@ def candidate_omegas(n: int, base: np.ndarray | None = None) -> list[np.ndarray]
 class AutoCirculation:
     r"""Chooses Ω per step among valid candidates: entry choice, stall switch, hysteresis.
 
-    * **entry** — when q enters the circulation band β(D) > 0 (first call in the band, or after
-      ``reentry`` calls outside it), pick from {Ω_cur, −Ω_cur} the one whose unit tangent
+    * **entry** — at the first call in the circulation band β(D) > 0 (and, with ``reentry``, at
+      later entries after ``reentry`` calls outside it, until the first switch), pick from
+      {Ω_cur, −Ω_cur} the one whose unit tangent
       T̂ = ΩN/‖ΩN‖ best agrees with the nominal command: argmax T̂ᵀu_d (u_d = −∇V; T̂ ⊥ N, so this
       scores the part of u_d along the obstacle, and ±Ω have opposite scores);
-    * **orbit** — while in the band, q is sampled every ``sample_every`` calls; when q comes back
+    * **orbit** — q is sampled every ``sample_every`` calls (in the band or not: measured on the
+      panda ``single`` suite, an orbit can leave and re-enter the band, the entry choice flipping
+      ±Ω each lap, period ≈ 6 s); when q comes back
       within ``orbit_distance`` of a sample at least ``window`` calls old and V has not fallen by
       the fraction ``progress`` since that sample, the robot is on a closed orbit (the limit cycle
       of the paper's arm with its printed Ω): switch. V alone cannot tell an orbit from a detour:
@@ -163,8 +166,8 @@ class AutoCirculation:
     * **switch order** — first −Ω_cur if not yet tried in this band episode, then the
       best-scoring untried candidate, then the best-scoring other one;
     * **hysteresis** — every switch doubles ``window``, ``stall_window`` and ``still_calls`` (up to
-      ``max_window``) and clears the orbit history: each new choice is kept longer, so the
-      policy cannot chatter; re-entry needs ``reentry`` calls outside the band.
+      ``max_window``), clears the orbit history and ends the entry choice (later entries keep
+      Ω): each new choice is kept longer, so the policy cannot chatter.
 
     What holds: every call is a CCBF-QP with a valid Ω (each candidate passes
     :func:`~ccbf_manip.omega.check_omega`), so Theorem 1 (feasibility) and the barrier row's
@@ -191,7 +194,10 @@ class AutoCirculation:
     window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
         See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
         samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
-        detour above lasts 11 s), max window 6000, re-entry after 50 calls, standstill = less
+        detour above lasts 11 s), max window 6000, no re-entry choice (``None``; measured on
+        panda ``single`` scene 3: re-choosing at every entry flipped ±Ω lap after lap, a
+        12.6 s orbit across two entries, timeout at 40 s; choosing once, it arrived at 17.5 s
+        after one orbit switch), standstill = less
         than 3e-4 rad in 30 calls (1e-3 rad/s, the simulator's stuck speed, in 0.3 s instead
         of its 1 s).
     """
@@ -211,7 +217,7 @@ class AutoCirculation:
         progress: float = 0.05,
         stall_window: int = 1500,
         max_window: int = 6000,
-        reentry: int = 50,
+        reentry: int | None = None,
         still_calls: int = 30,
         still_distance: float = 3e-4,
         choose_at_entry: bool = True,
@@ -239,7 +245,8 @@ class AutoCirculation:
             float(orbit_distance),
             int(sample_every),
         )
-        self.reentry, self.still_calls, self.still_distance = int(reentry), int(still_calls), float(still_distance)
+        self.reentry = math.inf if reentry is None else int(reentry)
+        self.still_calls, self.still_distance = int(still_calls), float(still_distance)
         self.choose_at_entry = bool(choose_at_entry)
         self.reset()
 
@@ -251,7 +258,7 @@ class AutoCirculation:
         self._window = self.window0
         self._stall_window = self.stall_window0
         self._reason = ""
-        self._out = self.reentry
+        self._out: float = math.inf  # the first call in the band is an entry
         self._samples: list[tuple[int, np.ndarray, float]] = []
         self._t = self._t_check = 0
         self._V_best = self._V_check = math.inf
@@ -283,12 +290,15 @@ class AutoCirculation:
         self._t += 1
         g = np.asarray(evaluation.gradient, dtype=float)
         gn = math.sqrt(float(g @ g))
-        if not (math.isfinite(beta) and beta > 0.0 and gn > 0.0 and math.isfinite(gn)):
+        in_band = math.isfinite(beta) and beta > 0.0 and gn > 0.0 and math.isfinite(gn)
+        N = g / gn if gn > 0.0 and math.isfinite(gn) else g
+        if self._t % self.sample_every == 0 and self.potential is not None and self._orbit(q, self._V(q)):
+            self._switch(q, N, u_nominal, "orbit")
+        if not in_band:
             if self._in_band:
                 self._in_band, self._state = False, None
             self._out += 1
             return self.candidates[self._index]
-        N = g / gn
         if not self._in_band and self._out >= self.reentry:
             self._enter(q, N, u_nominal)
         self._in_band, self._out, self._state = True, 0, None
@@ -299,25 +309,23 @@ class AutoCirculation:
     def _V(self, q: np.ndarray) -> float:
         return float(self.potential(q)) if self.potential is not None else math.inf
 
-    def _episode(self, q: np.ndarray) -> None:
+    def _restart(self, q: np.ndarray) -> None:
+        """New observation period (after a switch): forget the orbit samples and the stall window."""
         self._t_check = self._t
         self._V_best = self._V_check = self._V(q)
-        self._recent.clear()
+        self._recent = deque(maxlen=self._still)
         self._samples = []
 
     def _enter(self, q: np.ndarray, N: np.ndarray, u_nominal: np.ndarray) -> None:
-        if self.choose_at_entry:
+        """Band entry: choose ±Ω_cur by agreement with u_d — until the first switch (then keep Ω)."""
+        self._entries += 1
+        self._recent = deque(maxlen=self._still)
+        if self.choose_at_entry and self._switches == 0:
             sc = self.scores(N, u_nominal)
             pair = [self._index, self._negation(self._index)]
             self._index = max(pair, key=lambda k: sc[k])
-        self._tried = {self._index}
-        self._entries += 1
-        self._window = self.window0
-        self._stall_window = self.stall_window0
-        self._still = self.still_calls
-        self._recent = deque(maxlen=self._still)
-        self._reason = "entry"
-        self._episode(q)
+            self._tried = {self._index}
+            self._reason = "entry"
 
     def _negation(self, k: int) -> int:
         W = self.candidates[k]
@@ -327,6 +335,7 @@ class AutoCirculation:
         return k
 
     def _watch(self, q: np.ndarray, N: np.ndarray, u_nominal: np.ndarray) -> None:
+        """In the band: standstill and stall tests."""
         self._recent.append(np.array(q, dtype=float))
         if (
             len(self._recent) == self._still
@@ -336,11 +345,7 @@ class AutoCirculation:
             return
         if self.potential is None:
             return
-        V = self._V(q)
-        if self._t % self.sample_every == 0 and self._orbit(q, V):
-            self._switch(q, N, u_nominal, "orbit")
-            return
-        self._V_best = min(self._V_best, V)
+        self._V_best = min(self._V_best, self._V(q))
         if self._t - self._t_check >= self._stall_window:
             if self._V_best > (1.0 - self.progress) * self._V_check:
                 self._switch(q, N, u_nominal, "stall")
@@ -348,7 +353,7 @@ class AutoCirculation:
                 self._t_check, self._V_check = self._t, self._V_best
 
     def _orbit(self, q: np.ndarray, V: float) -> bool:
-        """q is back near a sample ≥ window calls old, with V not lower by ``progress``."""
+        """q is back near a sample ≥ window calls old, with V not lower by ``progress`` (band or not)."""
         q = np.array(q, dtype=float)
         for t, qs, Vs in self._samples:
             if self._t - t < self._window:
@@ -375,9 +380,9 @@ class AutoCirculation:
         self._window = min(2 * self._window, self.max_window)
         self._stall_window = min(2 * self._stall_window, self.max_window)
         self._still = min(2 * self._still, self.max_window)
-        self._recent = deque(maxlen=self._still)
         self._reason = reason
-        self._episode(q)
+        self._state = None
+        self._restart(q)
 
     def __repr__(self) -> str:
         return f"AutoCirculation(candidates={len(self.candidates)}, index={self._index}, switches={self._switches})"
