@@ -7,24 +7,41 @@ resolution), then built by Pinocchio. Optional: an SRDF (disabled self-collision
 pairs, named reference postures), locked joints (a reduced model, e.g. panda's
 fingers) and the collision geometry treatment (meshes → convex hulls by default,
 since Coal's distance on convex hulls is fast and its normals are smooth).
+
+Honest models (issue 9.4):
+
+* ``base="fixed"`` (the default) bolts the URDF's root link to the world, as Pinocchio's
+  ``buildModelFromUrdf`` does; ``"free"`` adds a free-flyer root joint
+  (``pin.JointModelFreeFlyer``: nq = 7 + joints, nv = 6 + joints, the base pose as
+  (x, y, z, quaternion)), ``"planar"`` a planar one (``pin.JointModelPlanar``: x, y, yaw as
+  (cos, sin), nv = 3 + joints). A URDF does not say whether its robot is meant to float
+  (legged robots and humanoids usually are), so nothing is guessed: choose ``base``.
+* ``<mimic>`` joints are Pinocchio mimic joints (``buildModelFromXML(..., mimic=True)``):
+  they have no configuration or velocity of their own, so nv counts only independent
+  joints. ``Robot.mimic_joints`` lists them.
 """
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Literal, Sequence
+from typing import Literal
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from . import registry
-from .urdf_check import RobotLoadError, UrdfReport, check_urdf, parse_srdf
+from .exceptions import ConfigurationError
+from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
-__all__ = ["Robot", "load_robot", "RobotLoadError"]
+__all__ = ["Robot", "RobotLoadError", "load_robot"]
 
 CollisionMode = Literal["convex", "mesh"]
+BaseMode = Literal["fixed", "free", "planar"]
+_ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
 @dataclass
@@ -49,6 +66,10 @@ class Robot:
         Link-name pairs whose self-collision is disabled (SRDF).
     report:
         What the URDF check found (meshes, yourdfpy warnings).
+    base:
+        ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
+    mimic_joints:
+        Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
     """
 
     name: str
@@ -64,6 +85,8 @@ class Robot:
     package_dirs: tuple[str, ...] = ()
     report: UrdfReport | None = None
     srdf_unknown_links: list[str] = field(default_factory=list)
+    base: str = "fixed"
+    mimic_joints: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
     @property
     def nq(self) -> int:
@@ -123,7 +146,13 @@ class Robot:
         return pairs
 
     def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s."""
+        """q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.
+
+        Raises :class:`~ccbf_manip.exceptions.ConfigurationError` (a ValueError) naming ``q``
+        or ``v`` when its size is not nq or nv.
+        """
+        q = self.check_configuration(q)
+        v = as_finite_vector(v, self.nv, name="v", owner=f" (nv) for robot '{self.name}'")
         return pin.integrate(self.model, q, v)
 
     def random_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -149,15 +178,22 @@ class Robot:
 
 
 def as_finite_vector(value, size: int, *, name: str, owner: str = "") -> np.ndarray:
-    """``value`` as a float vector of ``size`` finite entries, or ValueError naming ``name``."""
+    """``value`` as a float vector of ``size`` finite entries.
+
+    Raises
+    ------
+    ConfigurationError
+        (a ValueError) naming ``name`` and the expected size.
+    """
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric vector of size {size}: {exc}") from None
+        raise ConfigurationError(f"{name} must be a numeric vector of size {size}: {exc}") from None
     if v.shape != (size,):
-        raise ValueError(f"{name} has shape {v.shape}, expected ({size},){owner}")
+        raise ConfigurationError(f"{name} has shape {v.shape}, expected ({size},){owner}")
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} contains non-finite values at indices {np.flatnonzero(~np.isfinite(v)).tolist()}")
+        bad = np.flatnonzero(~np.isfinite(v)).tolist()
+        raise ConfigurationError(f"{name} contains non-finite values at indices {bad}")
     return v
 
 
@@ -211,12 +247,14 @@ def load_robot(
     name_or_urdf: str | Path,
     *,
     srdf: str | Path | None = None,
-    package_dirs: Iterable[str | Path] = (),
+    package_dirs: str | Path | Iterable[str | Path] = (),
     locked_joints: Sequence[str] | dict[str, float] | None = None,
     collision: CollisionMode = "convex",
     posture: str | None = None,
     srdf_strict: bool = True,
     name: str | None = None,
+    base: BaseMode = "fixed",
+    mimic: bool = True,
 ) -> Robot:
     """Load a robot from a URDF file or a registry name.
 
@@ -227,7 +265,8 @@ def load_robot(
     srdf:
         SRDF file: disabled self-collision pairs and named postures (``q0``).
     package_dirs:
-        Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``).
+        Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
+        single string or Path is one directory, ``~`` is expanded.
     locked_joints:
         Joint names to lock (a reduced model is built), or a mapping name → value. Locked
         at the SRDF posture value when no value is given, else at 0 (clipped to limits).
@@ -238,6 +277,13 @@ def load_robot(
         Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
     srdf_strict:
         Raise on SRDF entries that name links the robot does not have.
+    base:
+        ``"fixed"`` (default: the root link is the world), ``"free"`` (free-flyer root
+        joint: nv = 6 + joints) or ``"planar"`` (planar root joint: nv = 3 + joints). The
+        base's configuration starts at the identity (the origin) in ``q0``.
+    mimic:
+        Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
+        independent joints (the old behaviour).
     """
     key = str(name_or_urdf)
     if registry.is_registered(key):
@@ -246,12 +292,14 @@ def load_robot(
         return load_robot(
             urdf,
             srdf=srdf if srdf is not None else srdf_default,
-            package_dirs=tuple(pkgs_default) + tuple(package_dirs),
+            package_dirs=tuple(pkgs_default) + normalize_package_dirs(package_dirs),
             locked_joints=spec.locked_joints if locked_joints is None else locked_joints,
             collision=collision,
             posture=posture,
             srdf_strict=spec.srdf_strict,
             name=key,
+            base=base,
+            mimic=mimic,
         )
     path = Path(name_or_urdf)
     if not path.suffix and not path.exists():
@@ -261,10 +309,12 @@ def load_robot(
         )
     if collision not in ("convex", "mesh"):
         raise ValueError(f"collision must be 'convex' or 'mesh', got {collision!r}")
-    pkgs = tuple(str(Path(p)) for p in package_dirs)
+    if base not in ("fixed", "free", "planar"):
+        raise ValueError(f"base must be 'fixed', 'free' or 'planar', got {base!r}")
+    pkgs = tuple(str(p) for p in normalize_package_dirs(package_dirs))
     report = check_urdf(path, package_dirs=pkgs)
     try:
-        full = pin.buildModelFromXML(report.xml)
+        full = _build_model(report.xml, base=base, mimic=mimic)
         cmodel = pin.buildGeomFromUrdfString(full, report.xml, pin.COLLISION, package_dirs=list(pkgs))
         vmodel = pin.buildGeomFromUrdfString(full, report.xml, pin.VISUAL, package_dirs=list(pkgs))
     except Exception as exc:  # Pinocchio's own parse errors
@@ -294,7 +344,41 @@ def load_robot(
         package_dirs=pkgs,
         report=report,
         srdf_unknown_links=info.unknown_links if info else [],
+        base=base,
+        mimic_joints=_mimic_joints(model),
     )
+
+
+def _build_model(xml: str, *, base: str, mimic: bool) -> pin.Model:
+    """Pinocchio model of ``xml`` with the root joint of ``base`` (none when fixed).
+
+    Pinocchio only builds a mimic joint whose mimicked joint comes earlier in its joint
+    order (urdfdom visits sibling joints by name): romeo's finger joints mimic a later
+    joint and are refused ("The parent joint of the mimic joint is not in the kinematic
+    tree"). Then the mimic joints are loaded as independent joints, with a warning.
+    """
+    args = (xml,) if base == "fixed" else (xml, _ROOT_JOINTS[base]())
+    if not mimic or "<mimic" not in xml:
+        return pin.buildModelFromXML(*args)
+    try:
+        return pin.buildModelFromXML(*args, mimic=True)
+    except ValueError as exc:
+        model = pin.buildModelFromXML(*args)
+        warnings.warn(
+            f"Pinocchio could not load the URDF's mimic joints ({exc}); they are independent joints "
+            f"(nv = {model.nv}). Pass mimic=False to silence this.",
+            stacklevel=3,
+        )
+        return model
+
+
+def _mimic_joints(model: pin.Model) -> dict[str, tuple[str, float, float]]:
+    """Mimic joint name → (mimicked joint name, multiplier, offset)."""
+    out = {}
+    for a, b in zip(model.mimicking_joints, model.mimicked_joints, strict=True):
+        jm = model.joints[a].extract()
+        out[model.names[a]] = (model.names[b], float(jm.scaling), float(jm.offset))
+    return out
 
 
 def _pick_posture(postures: dict[str, np.ndarray], posture: str | None, fallback: np.ndarray, key: str) -> np.ndarray:
@@ -339,5 +423,7 @@ def _reduce_q(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.nda
     q = pin.neutral(reduced).copy()
     for j in range(1, reduced.njoints):
         jf = full.getJointId(reduced.names[j])
-        q[reduced.idx_qs[j] : reduced.idx_qs[j] + reduced.nqs[j]] = q_full[full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]]
+        q[reduced.idx_qs[j] : reduced.idx_qs[j] + reduced.nqs[j]] = q_full[
+            full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]
+        ]
     return q

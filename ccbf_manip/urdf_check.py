@@ -23,7 +23,15 @@ from lxml import etree
 
 from .exceptions import RobotLoadError
 
-__all__ = ["RobotLoadError", "SrdfInfo", "UrdfReport", "check_urdf", "parse_srdf", "parse_xml"]
+__all__ = [
+    "RobotLoadError",
+    "SrdfInfo",
+    "UrdfReport",
+    "check_urdf",
+    "normalize_package_dirs",
+    "parse_srdf",
+    "parse_xml",
+]
 
 
 @dataclass
@@ -110,15 +118,32 @@ def parse_xml(source: str | Path, *, what: str = "URDF") -> tuple[etree._Element
     return tree.getroot(), label
 
 
+def normalize_package_dirs(package_dirs: str | Path | Iterable[str | Path] | None) -> tuple[Path, ...]:
+    """``package_dirs`` as a tuple of paths: one string or Path is *one* directory, ``~`` is expanded.
+
+    (A plain string used to be iterated character by character, issue 9.5.)
+    """
+    if package_dirs is None:
+        return ()
+    if isinstance(package_dirs, (str, Path)):
+        package_dirs = [package_dirs]
+    return tuple(Path(p).expanduser() for p in package_dirs)
+
+
+def _package_relative(filename: str) -> str:
+    """The path after ``package://``; ``package:///NAME/x`` is ``NAME/x`` (Pinocchio joins
+    the package directory and the rest, so the extra slash is harmless there too)."""
+    return filename[len("package://") :].lstrip("/")
+
+
 def _resolve_mesh(
     filename: str, base_dir: Path | None, package_dirs: Sequence[Path]
 ) -> tuple[Path | None, list[Path], str | None]:
     """Resolve a mesh filename; return (path or None, searched, refusal reason)."""
     searched: list[Path] = []
     if filename.startswith("package://"):
-        rel = filename[len("package://") :]
-        roots = list(package_dirs)
-        for root in roots:
+        rel = _package_relative(filename)
+        for root in package_dirs:
             cand = (root / rel).resolve()
             if not _inside(cand, root):
                 return None, searched, f"escapes package directory {root}"
@@ -145,6 +170,30 @@ def _resolve_mesh(
     if searched and not any(any(_inside(c, r) for r in roots) for c in searched):
         return None, searched, "escapes the URDF directory and every package directory"
     return None, searched, None
+
+
+def _likely_package_roots(base_dir: Path | None) -> list[Path]:
+    """Cheap places to look for a missing package: the URDF's parent directories (up to 4
+    levels) and the example-robot-data share directory."""
+    roots: list[Path] = []
+    if base_dir is not None:
+        roots += [base_dir, *list(base_dir.parents)[:4]]
+    try:
+        from .registry import erd_share_dir
+
+        roots.append(erd_share_dir())
+    except FileNotFoundError:
+        pass
+    return roots
+
+
+def _missing_package_message(package: str, refs: list[str], pkgs: Sequence[Path], base_dir: Path | None) -> str:
+    """One short line for every mesh of a package that resolved nowhere."""
+    tried = ", ".join(str(p) for p in pkgs) or "none (no package_dirs given)"
+    rel = _package_relative(refs[0])
+    hint = next((r for r in _likely_package_roots(base_dir) if (r / rel).is_file()), None)
+    fix = f"; pass package_dirs=['{hint}'] (it has {package}/)" if hint else ""
+    return f"package '{package}' not found for {len(refs)} mesh(es), e.g. '{refs[0]}'; package_dirs tried: {tried}{fix}"
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -212,7 +261,10 @@ def _structure_errors(root: etree._Element) -> list[str]:
 
 
 def check_urdf(
-    source: str | Path, *, package_dirs: Iterable[str | Path] = (), require_meshes: bool = True
+    source: str | Path,
+    *,
+    package_dirs: str | Path | Iterable[str | Path] = (),
+    require_meshes: bool = True,
 ) -> UrdfReport:
     """Parse and validate a URDF; resolve its meshes.
 
@@ -221,7 +273,9 @@ def check_urdf(
     source:
         Path to a ``.urdf`` file or the XML text.
     package_dirs:
-        Directories in which ``package://NAME/...`` resolves to ``DIR/NAME/...``.
+        Directories in which ``package://NAME/...`` (or ``package:///NAME/...``, as
+        Pinocchio accepts it) resolves to ``DIR/NAME/...``; one string or Path is one
+        directory; ``~`` is expanded. A resolved path must stay inside its directory.
     require_meshes:
         Raise when a referenced mesh cannot be found (the default).
 
@@ -229,15 +283,18 @@ def check_urdf(
     ------
     RobotLoadError
         Malformed XML, a missing element or attribute, an undefined link, a mesh that
-        cannot be found (naming the link, the filename and every path searched), or a
-        mesh path that escapes the allowed directories.
+        cannot be found (naming the link, the filename and every path searched; a missing
+        package in one line naming the package, the directories tried and, when one of
+        the URDF's parent directories or example-robot-data has it, the directory to
+        pass), or a mesh path that escapes the allowed directories.
     """
     root, label = parse_xml(source, what="URDF")
     if root.tag != "robot":
         raise RobotLoadError(f"URDF {label}: root element is <{root.tag}>, expected <robot>")
     base_dir = None if label == "<string>" else Path(label).resolve().parent
-    pkgs = [Path(p).resolve() for p in package_dirs]
+    pkgs = [p.resolve() for p in normalize_package_dirs(package_dirs)]
     errors = _structure_errors(root)
+    missing_packages: dict[str, list[str]] = {}
     yerr, warnings = _yourdfpy_findings(root)
     errors += yerr
     out = copy.deepcopy(root)
@@ -253,17 +310,27 @@ def check_urdf(
                 where = f"link '{link.get('name')}' {kind} mesh '{fname}'"
                 if refusal:
                     errors.append(f"{where}: refused, the path {refusal}")
+                elif path is None and require_meshes and fname.startswith("package://"):
+                    missing_packages.setdefault(_package_relative(fname).split("/")[0], []).append(fname)
                 elif path is None and require_meshes:
                     tried = ", ".join(str(s) for s in searched) or "nowhere (no package_dirs given)"
                     errors.append(f"{where} not found; searched: {tried}")
                 elif path is not None:
                     mesh.set("filename", str(path))
                     report.meshes.append((link.get("name"), kind, fname, str(path)))
+    errors += [_missing_package_message(k, v, pkgs, base_dir) for k, v in missing_packages.items()]
     if errors:
-        raise RobotLoadError(f"URDF {label} is invalid:\n  - " + "\n  - ".join(errors))
+        raise RobotLoadError(f"URDF {label} is invalid:\n  - " + "\n  - ".join(_capped(errors)))
     report.warnings = warnings
     report.xml = etree.tostring(out, encoding="unicode")
     return report
+
+
+def _capped(errors: list[str], limit: int = 10) -> list[str]:
+    """At most ``limit`` error lines (a broken URDF should not print hundreds)."""
+    if len(errors) <= limit:
+        return errors
+    return [*errors[:limit], f"... and {len(errors) - limit} more"]
 
 
 @dataclass
