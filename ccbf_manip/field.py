@@ -23,6 +23,11 @@ makes D > 0 imply F_i > 0 for every i. Its gradient is the softmax-weighted sum
 :math:`\nabla D = \sum_i w_i \nabla F_i`, :math:`w_i \propto e^{-(F_i - F_{\min})/h}`.
 When only ∇D is needed, rows of sparse terms (collision pairs) whose softmax weight is
 below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped.
+
+Pairs whose geometries cannot move relative to each other (the robot's base against a
+static obstacle, e.g. the table it stands on) are not terms: they would be constant with
+∇F_i = 0 and, as the smallest F_i, flatten ∇D. They do not count in m and are listed in
+:attr:`DistanceField.excluded_pairs` (see :mod:`ccbf_manip.terms.collision`).
 """
 
 from __future__ import annotations
@@ -196,6 +201,14 @@ class DistanceField:
             raise ValueError("the distance field has no terms: add obstacles, joint limits or custom terms")
         self.margin = self._margin(margin)
 
+    @property
+    def excluded_pairs(self):
+        """Pairs left out of D (constant distance): a list of
+        :class:`~ccbf_manip.terms.collision.ExcludedPair` (label, distance at ``robot.q0``,
+        ``in_contact``, ``penetrating``). Contact and penetration there are reported, not
+        errors: a robot bolted onto its table touches it. Nothing is warned."""
+        return self.pairs.excluded
+
     def _relabel(self) -> None:
         self.labels = [lab for t in self.term_list for lab in t.labels]
         sizes = [len(t.labels) for t in self.term_list]
@@ -235,8 +248,9 @@ class DistanceField:
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
+        q = self.robot.check_configuration(q)
         self._sync_scene()
-        state = KinematicState.compute(self.robot.model, self.data, np.asarray(q, dtype=float))
+        state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
@@ -248,8 +262,13 @@ class DistanceField:
             Compute every row of ∇F. ``False`` (what the controller uses) skips rows of
             sparse terms (collision pairs) whose softmax weight is below e^-cutoff; their
             rows are left at zero and ``Evaluation.computed`` is False for them.
+
+        Raises
+        ------
+        ConfigurationError
+            (a ValueError) when q is not a finite vector of size ``robot.nq``.
         """
-        q = np.asarray(q, dtype=float)
+        q = self.robot.check_configuration(q)
         self._sync_scene()
         state = KinematicState.compute(self.robot.model, self.data, q)
         blocks = [t.values(state) for t in self.term_list]

@@ -15,7 +15,21 @@ J_v q̇ + J_ω q̇ × p, hence
     \nabla d = \big(n^T J_v + (p \times n)^T J_\omega\big)\odot (s_b - s_a),
 
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
-columns that move joint j. All rows are computed at once with NumPy.
+columns that move joint j. All rows are computed at once with NumPy. With mimic joints
+Pinocchio's ``data.J`` has ``nvExtended`` columns (one per joint, mimic joints included);
+the rows are then mapped to the nv independent velocities by q̇_ext = E q̇ (E holds the
+mimic multipliers, see :func:`mimic_map`).
+
+Fixed pairs are not terms (issue 9.2). A pair whose two geometries cannot move relative to
+each other under any q̇ — a robot geometry attached to the world (directly or through
+fixed or locked joints) against a static obstacle, two geometries on one body — has a
+constant distance and ∇F_i = 0: as the smallest F_i it would make ∇D vanish (measured:
+panda/xarm7/kinova on a table, ‖∇D‖ ≈ 1e-13…1e-8 and 38–73 % of random configurations
+``degenerate_gradient``). Such pairs are exactly those whose support mask s_b − s_a is
+zero, and they are left out of D at construction and listed in
+:attr:`CollisionPairs.excluded` with their (constant) signed distance at ``robot.q0``.
+Exclusion is by relative mobility with respect to q only: an obstacle that moves in time
+keeps its pairs (:meth:`CollisionPairs.keeps_fixed_pairs` is the hook).
 """
 
 from __future__ import annotations
@@ -24,6 +38,7 @@ import math
 import operator
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import coal
@@ -35,7 +50,7 @@ from .term import KinematicState
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["CollisionPairs", "support_masks"]
+__all__ = ["CONTACT_DISTANCE", "CollisionPairs", "ExcludedPair", "mimic_map", "support_masks"]
 
 _get_distance = operator.attrgetter("min_distance")
 #: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
@@ -45,7 +60,36 @@ COAL_FAILED = 1e300
 #: a finite but wrong depth, e.g. -0.18 instead of -0.009) — silently, in the second case.
 EPA_MIN_TOLERANCE = 1e-6
 
+#: An excluded pair at or below this signed distance (metres) is reported as in contact.
+CONTACT_DISTANCE = 1e-4
+
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+@dataclass(frozen=True)
+class ExcludedPair:
+    """A pair left out of D: its geometries cannot move relative to each other.
+
+    Attributes
+    ----------
+    label:
+        ``"geometry 1 | geometry 2"``.
+    distance:
+        The signed distance (metres) at ``robot.q0`` — the same at every q.
+    """
+
+    label: str
+    distance: float
+
+    @property
+    def in_contact(self) -> bool:
+        """Touching or penetrating (distance ≤ :data:`CONTACT_DISTANCE`)."""
+        return self.distance <= CONTACT_DISTANCE
+
+    @property
+    def penetrating(self) -> bool:
+        """Overlapping (distance < 0): normal for a base resting in its mounting plate."""
+        return self.distance < 0
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -54,12 +98,35 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def support_masks(model: pin.Model) -> np.ndarray:
-    """masks[j, k] = 1 when velocity k moves joint j (k is in j's support); row 0 = universe."""
-    masks = np.zeros((model.njoints, model.nv))
+    """masks[j, k] = 1 when velocity k moves joint j (k is in j's support); row 0 = universe.
+
+    The columns are Pinocchio's *extended* velocities (``model.nvExtended``, one block per
+    joint including mimic joints; equal to nv without mimic joints), the columns of
+    ``data.J``.
+    """
+    masks = np.zeros((model.njoints, model.nvExtended))
     for j in range(1, model.njoints):
         for s in model.supports[j][1:]:
-            masks[j, model.idx_vs[s] : model.idx_vs[s] + model.nvs[s]] = 1.0
+            masks[j, model.idx_vExtendeds[s] : model.idx_vExtendeds[s] + model.nvExtendeds[s]] = 1.0
     return masks
+
+
+def mimic_map(model: pin.Model) -> np.ndarray | None:
+    """E (nvExtended × nv) with q̇_ext = E q̇, or ``None`` when the model has no mimic joint.
+
+    A mimic joint's extended column is its mimicked joint's velocity times the multiplier.
+    """
+    if model.nvExtended == model.nv and not len(model.mimicking_joints):
+        return None
+    E = np.zeros((model.nvExtended, model.nv))
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        k = 1.0
+        if jm.shortname() == "JointModelMimic":
+            k = float(jm.extract().scaling)
+        for c in range(model.nvExtendeds[j]):
+            E[model.idx_vExtendeds[j] + c, model.idx_vs[j] + c] = k
+    return E
 
 
 class CollisionPairs:
@@ -106,6 +173,7 @@ class CollisionPairs:
         self.coincident = 1e3 * self.tolerance
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
+        self.mimic = mimic_map(robot.model)
         self.build()
         self._d = np.zeros(len(self.labels))
         self._witness = np.zeros((0, 2, 3))
@@ -126,38 +194,87 @@ class CollisionPairs:
                 out.append(int(s))
         return out
 
+    def keeps_fixed_pairs(self, obstacle: Any) -> bool:
+        """Whether an obstacle keeps its pairs with robot geometries fixed to the world.
+
+        Exclusion is by relative mobility with respect to q: a world-fixed robot geometry
+        against a *moving* obstacle is not constant in time. Obstacles carry no velocity
+        yet; this hook keeps every pair of an obstacle with a non-``None`` ``velocity``
+        attribute (so that giving obstacles velocities cannot silently drop pairs).
+        """
+        return getattr(obstacle, "velocity", None) is not None
+
     def build(self) -> None:
-        """(Re)build the geometry model: robot geometries + obstacles, and the pairs."""
+        """(Re)build the geometry model: robot geometries + obstacles, and the pairs.
+
+        Pairs whose geometries cannot move relative to each other are left out (see the
+        module doc) and listed in :attr:`excluded` with their distance at ``robot.q0``.
+        """
         robot = self.robot
         gm = robot.collision_model.copy()
         robot_ids = self._select_geometries()
         self.obstacle_ids: dict[str, int] = {}
-        pairs: list[tuple[int, int]] = []
+        candidates: list[tuple[int, int]] = []
+        keep_all: set[int] = set()
         obstacles = list(self.scene) if self.scene is not None else []
         for obs in obstacles:
             go = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose), obs.geometry())
-            self.obstacle_ids[obs.name] = gm.addGeometryObject(go)
+            self.obstacle_ids[obs.name] = oid = gm.addGeometryObject(go)
+            if self.keeps_fixed_pairs(obs):
+                keep_all.add(oid)
         for i in robot_ids:
             for oid in self.obstacle_ids.values():
-                pairs.append((i, oid))
+                candidates.append((i, oid))
         if self.self_collision:
             sel = set(robot_ids)
-            pairs += [(i, j) for i, j in robot.self_collision_pairs() if i in sel and j in sel]
+            candidates += [(i, j) for i, j in robot.self_collision_pairs() if i in sel and j in sel]
+        gos = gm.geometryObjects
+        joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in candidates], dtype=int).reshape(-1, 2)
+        masks = self.masks[joints[:, 1]] - self.masks[joints[:, 0]]
+        movable = np.any(masks != 0, axis=1) | np.array([j in keep_all for _, j in candidates], dtype=bool)
+        pairs = [p for p, keep in zip(candidates, movable, strict=True) if keep]
+        fixed = [p for p, keep in zip(candidates, movable, strict=True) if not keep]
+        #: pairs left out of D (constant distance), with their distance at robot.q0
+        self.excluded: list[ExcludedPair] = self._fixed_pair_report(gm, fixed)
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         self._configure_requests()
         self._results = list(self.geometry_data.distanceResults)
-        gos = gm.geometryObjects
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
-        self.pair_joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int).reshape(
-            -1, 2
-        )
+        self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
-        self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
+        self.pair_masks = masks[movable]
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
+
+    def _fixed_pair_report(self, gm: pin.GeometryModel, fixed: list[tuple[int, int]]) -> list[ExcludedPair]:
+        """Signed distances at ``robot.q0`` of the pairs ``fixed`` (constant in q)."""
+        if not fixed:
+            return []
+        model = self.robot.model
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, self.robot.q0)
+        gdata = pin.GeometryData(gm)
+        pin.updateGeometryPlacements(model, data, gm, gdata)
+        req = coal.DistanceRequest()
+        req.gjk_tolerance = self.tolerance
+        req.epa_tolerance = self.epa_tolerance
+        gos, out = gm.geometryObjects, []
+        for i, j in fixed:
+            res = coal.DistanceResult()
+            Mi, Mj = gdata.oMg[i], gdata.oMg[j]
+            coal.distance(
+                gos[i].geometry,
+                coal.Transform3s(Mi.rotation, Mi.translation),
+                gos[j].geometry,
+                coal.Transform3s(Mj.rotation, Mj.translation),
+                req,
+                res,
+            )
+            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(res.min_distance)))
+        return out
 
     def _configure_requests(self) -> None:
         for req in self.geometry_data.distanceRequests:
@@ -268,6 +385,8 @@ class CollisionPairs:
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
         rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        if self.mimic is not None:
+            rows = rows @ self.mimic
         if self.squared:
             rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
         elif self.distance_scale != 1.0:
