@@ -80,9 +80,58 @@ def cmd_robots(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------------------
 # inspect
 # ----------------------------------------------------------------------------------------
-def cmd_inspect(args: argparse.Namespace) -> int:
-    import pinocchio as pin
+_BASES = {
+    "fixed": "fixed (the root link is the world; load_robot(..., base='free' | 'planar') to float it)",
+    "free": "free (free-flyer root joint: 6 base velocities, Ω mixes the base twist and the joints)",
+    "planar": "planar (planar root joint: x, y, yaw velocities, Ω mixes them with the joints)",
+}
 
+
+def _listed(items: Sequence[str], shown: int | None, sep: str = ", ") -> str:
+    """The first ``shown`` items (all when None), and "..." if some were left out."""
+    head = list(items[:shown])
+    return sep.join(head) + (f"{sep}... {len(items) - len(head)} more" if len(head) < len(items) else "")
+
+
+def _print_model_checks(robot, *, shown: int | None) -> None:
+    """Base, mimic joints, fixed pairs left out of D, self-collision at q0, q0 on a limit."""
+    from .terms.collision import CollisionPairs
+    from .terms.term import KinematicState
+
+    print(f"\nbase: {_BASES.get(robot.base, robot.base)}")
+    mimic = [f"{a} = {k:g}·{b} + {o:g}" for a, (b, k, o) in robot.mimic_joints.items()]
+    print(f"mimic joints: {len(mimic)}" + (f" ({_listed(mimic, shown)})" if mimic else ""))
+    world = [go.name for go in robot.collision_model.geometryObjects if go.parentJoint == 0]
+    if world:
+        print(
+            f"geometries fixed to the world: {len(world)} ({_listed(world, shown)}); "
+            "their pairs with static obstacles are left out of D (constant distance)"
+        )
+    else:
+        print("geometries fixed to the world: 0")
+    pairs = CollisionPairs(robot, None, self_collision=True)
+    fixed = [f"{e.label}: {e.distance:+.4f} m" for e in pairs.excluded]
+    print(f"fixed self pairs excluded: {len(fixed)}" + ("\n  " + _listed(fixed, shown, "\n  ") if fixed else ""))
+    d = pairs.pair_distances(KinematicState.compute(robot.model, robot.model.createData(), robot.q0))
+    hit = [f"{pairs.labels[k]}: {d[k]:+.4f} m" for k in np.argsort(d) if d[k] <= 0]
+    print(f"self pairs in collision at q0: {len(hit)}" + ("\n  " + _listed(hit, shown, "\n  ") if hit else ""))
+    print(f"joints at a limit in q0: {', '.join(_joints_at_limit(robot)) or 'none'}")
+
+
+def _joints_at_limit(robot) -> list[str]:
+    """1-DoF joints whose q0 value is on (within 1e-9 of) a finite position limit."""
+    model, out = robot.model, []
+    for j in range(1, model.njoints):
+        if model.nqs[j] != 1:
+            continue
+        i = model.idx_qs[j]
+        lo, hi, v = model.lowerPositionLimit[i], model.upperPositionLimit[i], robot.q0[i]
+        if hi - lo < 1e9 and (abs(v - lo) < 1e-9 or abs(v - hi) < 1e-9):
+            out.append(f"{model.names[j]} ({'lower' if abs(v - lo) < 1e-9 else 'upper'})")
+    return out
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
     from .omega import check_omega, default_omega, omega_kernel
     from .robot import load_robot
 
@@ -93,7 +142,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         kw["package_dirs"] = args.package_dir
     if args.lock is not None:
         kw["locked_joints"] = args.lock
-    robot = load_robot(args.robot, **kw)
+    robot = load_robot(args.robot, base=args.base, **kw)
     model = robot.model
     print(f"robot {robot.name}: nq = {robot.nq}, nv = n = {robot.nv}")
     print(f"  URDF: {robot.urdf_path}")
@@ -117,16 +166,17 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         v = vel[iv : iv + model.nvs[j]]
         rows.append((j, model.names[j], kind, lim, ", ".join(f"{x:.3g}" for x in v) if np.all(v > 0) else "none"))
     print(_table(rows, ("#", "name", "type", "position limits (rad or m)", "velocity limit")))
+    _print_model_checks(robot, shown=None if args.all_pairs else 5)
 
     print("\ncollision geometry")
-    rows = []
+    geoms: list[tuple[Any, ...]] = []
     for i, go in enumerate(robot.collision_model.geometryObjects):
         g = go.geometry
         desc = type(g).__name__
         if hasattr(g, "num_points"):
             desc += f" ({g.num_points} vertices)"
-        rows.append((i, go.name, robot.geometry_link(i), desc))
-    print(_table(rows, ("#", "geometry", "link", "shape")))
+        geoms.append((i, go.name, robot.geometry_link(i), desc))
+    print(_table(geoms, ("#", "geometry", "link", "shape")))
 
     pairs = robot.self_collision_pairs()
     ng = len(robot.collision_model.geometryObjects)
@@ -154,7 +204,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print("  pairs (Ω[i, j] = +1): " + ", ".join(f"({i}, {j})" for i, j in pairs_txt))
     if n <= 8:
         for row in omega:
-            print("   " + " ".join(" 0" if abs(v) < 0.5 else f"{int(round(v)):+d}" for v in row))
+            print("   " + " ".join(" 0" if abs(v) < 0.5 else f"{round(v):+d}" for v in row))
 
     rep = robot.report
     print("\nURDF check (yourdfpy + mesh resolution)")
@@ -429,6 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR", help="where package:// URIs resolve (repeatable)")
     p.add_argument("--lock", action="append", default=None, metavar="JOINT", help="lock a joint (repeatable)")
     p.add_argument("--all-pairs", action="store_true", help="list every self-collision pair and warning")
+    p.add_argument("--base", choices=("fixed", "free", "planar"), default="fixed",
+                   help="root joint: fixed to the world (default), free-flyer or planar")
     p = sub.add_parser("demo", help="run a demo scenario (default: panda_wall, CBF-QP vs CCBF-QP)",
                        description="Run a demo. Without NAME: the default demo, CBF-QP vs CCBF-QP, headless. "
                                    "'ccbf-manip demo --list' lists the demos.")
