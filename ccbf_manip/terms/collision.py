@@ -17,8 +17,8 @@ J_v q̇ + J_ω q̇ × p, hence
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
 columns that move joint j. All rows are computed at once with NumPy. With mimic joints
 Pinocchio's ``data.J`` has ``nvExtended`` columns (one per joint, mimic joints included);
-the rows are then mapped to the nv independent velocities by q̇_ext = E q̇ (E holds the
-mimic multipliers, see :func:`mimic_map`).
+the rows are then mapped to the nv independent velocities by J = J_ext E (see
+:func:`mimic_map`).
 
 Fixed pairs are not terms (issue 9.2). A pair whose two geometries cannot move relative to
 each other under any q̇ — a robot geometry attached to the world (directly or through
@@ -112,20 +112,18 @@ def support_masks(model: pin.Model) -> np.ndarray:
 
 
 def mimic_map(model: pin.Model) -> np.ndarray | None:
-    """E (nvExtended × nv) with q̇_ext = E q̇, or ``None`` when the model has no mimic joint.
+    """E (nvExtended × nv, 0/1) with J = J_ext E, or ``None`` when the model has no mimic joint.
 
-    A mimic joint's extended column is its mimicked joint's velocity times the multiplier.
+    A mimic joint's extended column of ``data.J`` already carries its multiplier (measured:
+    the finite-difference test in tests/test_collision.py); E adds it to the column of the
+    mimicked joint's velocity (``model.idx_vs`` of a mimic joint is its mimicked joint's).
     """
     if model.nvExtended == model.nv and not len(model.mimicking_joints):
         return None
     E = np.zeros((model.nvExtended, model.nv))
     for j in range(1, model.njoints):
-        jm = model.joints[j]
-        k = 1.0
-        if jm.shortname() == "JointModelMimic":
-            k = float(jm.extract().scaling)
         for c in range(model.nvExtendeds[j]):
-            E[model.idx_vExtendeds[j] + c, model.idx_vs[j] + c] = k
+            E[model.idx_vExtendeds[j] + c, model.idx_vs[j] + c] = 1.0
     return E
 
 

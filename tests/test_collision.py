@@ -1,0 +1,144 @@
+"""terms/collision.py: fixed pairs left out of D (issue 9.2) and mimic-joint rows.
+
+A robot on a table (top 5 mm under its base): the base–table pair cannot move (zero support
+mask), so it is excluded and reported with its distance; ∇D is then driven by pairs that
+move, and an arm pushed into the table stops above it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ccbf_manip import CCBFController, DistanceField, GoalPotential, load_robot, simulate
+from ccbf_manip.scene import Box, Scene, Sphere
+from ccbf_manip.terms import CollisionPairs, KinematicState
+
+ARMS = ("panda", "ur5", "xarm7", "kinova")
+
+
+def table_scene() -> Scene:
+    """A 1.5 m × 1.5 m table whose top is 5 mm under the robot's base (z = 0)."""
+    return Scene([Box("table", (1.5, 1.5, 0.1), pose=np.array([0.0, 0.0, -0.055]))])
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_base_table_pair_is_excluded_and_reported(get_robot, name):
+    robot = get_robot(name)
+    field = DistanceField(robot, table_scene())
+    base = [go.name for go in robot.collision_model.geometryObjects if go.parentJoint == 0]
+    assert base, f"{name} has no geometry fixed to the world"
+    excluded = {e.label: e for e in field.excluded_pairs}
+    assert set(excluded) == {f"{g} | table" for g in base}
+    assert not any(lab in field.labels for lab in excluded)
+    for e in excluded.values():
+        assert 0.0 < e.distance < 0.05 and not e.penetrating  # the table is 5 mm under the base plane
+    # m counts only pairs that move: one pair per moving geometry, plus the joint limits
+    n_moving = len(robot.collision_model.geometryObjects) - len(base)
+    assert field.m == n_moving + len(field.limits.labels)
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_gradient_meaningful_on_a_table(get_robot, name):
+    """On random collision-free configurations the filter sees a real gradient.
+
+    The first link rotates about the table's normal, so its distance to the (large) table
+    is nearly invariant too (a symmetric pair, not a fixed one): when it is the closest
+    pair ‖∇D‖ can be small. Every other closest pair gives ‖∇D‖ ≥ 1e-3.
+    """
+    robot = get_robot(name)
+    field = DistanceField(robot, table_scene())
+    ctl = CCBFController(field)
+    rng = np.random.default_rng(3)
+    statuses, n = [], 0
+    first_joint = robot.collision_model.geometryObjects
+    first = {go.name for go in first_joint if go.parentJoint == 1}
+    while n < 20:
+        q = robot.random_configuration(rng)
+        ev = field.evaluate(q)
+        if ev.D <= 0:
+            continue
+        n += 1
+        _, info = ctl.filter(q, rng.normal(0.0, 0.5, robot.nv))
+        statuses.append(info.status)
+        if ev.closest.split(" | ")[0] not in first:
+            assert np.linalg.norm(ev.gradient) >= 1e-3, ev.closest
+    assert statuses.count("degenerate_gradient") <= 2, statuses  # before the exclusion: 45–57 %
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_arm_driven_into_the_table_stops_above_it(get_robot, name):
+    """u_d = −∇V towards a goal whose last link is 20 cm inside the table: never reached."""
+    robot = get_robot(name)
+    field = DistanceField(robot, table_scene())
+    model, data = robot.model, robot.model.createData()
+    last, rng = model.njoints - 1, np.random.default_rng(0)
+    while True:  # a goal with the last link inside the table, above its footprint
+        goal = robot.random_configuration(rng)
+        pin.forwardKinematics(model, data, goal)
+        p = data.oMi[last].translation
+        if p[2] < -0.2 and max(abs(p[0]), abs(p[1])) < 0.6:
+            break
+    assert np.min(field.pair_distances(goal)) < 0  # the nominal alone would go through the table
+    with pytest.warns(RuntimeWarning, match="beta"):  # the goal is unsafe: D(goal) < 0
+        tr = simulate(CCBFController(field), GoalPotential(goal, robot=robot), robot.q0, duration=3.0, dt=0.01)
+    assert np.min(tr.min_distance) > 0.0  # stopped above the table
+    assert np.min(tr.D) > -1e-6
+    assert tr.status != "reached"
+
+
+def test_moving_obstacles_keep_their_pairs(get_robot):
+    """The hook: an obstacle with a velocity keeps its pairs with world-fixed geometry."""
+    robot = get_robot("panda")
+    table = Box("table", (1.5, 1.5, 0.1), pose=np.array([0.0, 0.0, -0.055]))
+    object.__setattr__(table, "velocity", np.zeros(6))
+    pairs = CollisionPairs(robot, Scene([table]))
+    assert pairs.excluded == [] and "panda_link0_0 | table" in pairs.labels
+
+
+def test_no_fixed_pairs_on_a_free_base(get_robot):
+    robot = get_robot("planar_4dof")
+    field = DistanceField(robot, Scene([Sphere("s", 0.1, pose=np.array([0.5, 0.5, 0.0]))]))
+    assert len(field.excluded_pairs) == len([go for go in robot.collision_model.geometryObjects if go.parentJoint == 0])
+
+
+MIMIC_URDF = """<robot name="mimic">
+ <link name="base"/>
+ <link name="a"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+ <link name="b"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+ <link name="c"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+ <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+  <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+ <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="0.3 0.1 0"/>
+  <axis xyz="0 1 0"/><limit lower="0" upper="0.2" effort="1" velocity="1"/></joint>
+ <joint name="j3" type="prismatic"><parent link="a"/><child link="c"/><origin xyz="0.3 -0.1 0"/>
+  <axis xyz="0 1 0"/><limit lower="-0.4" upper="0" effort="1" velocity="1"/>
+  <mimic joint="j2" multiplier="-2" offset="0.05"/></joint>
+</robot>
+"""
+
+
+def test_mimic_rows_match_finite_differences(tmp_path):
+    """Pairs on a mimic joint: ∇F on the nv independent velocities (chain rule through E)."""
+    path = tmp_path / "mimic.urdf"
+    path.write_text(MIMIC_URDF)
+    robot = load_robot(path)
+    assert (robot.nq, robot.nv) == (2, 2) and robot.mimic_joints == {"j3": ("j2", -2.0, 0.05)}
+    scene = Scene([Sphere("s", 0.05, pose=np.array([0.25, -0.45, 0.02]))])
+    pairs = CollisionPairs(robot, scene, self_collision=True, tolerance=1e-10)
+    model, data = robot.model, robot.model.createData()
+    q = np.array([0.3, 0.05])
+    state = KinematicState.compute(model, data, q)
+    pairs.values(state)
+    rows = pairs.rows(state, np.arange(len(pairs.labels)))
+    fd = np.zeros_like(rows)
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = 1e-6
+        fp = pairs.values(KinematicState.compute(model, data, q + e)).copy()
+        fm = pairs.values(KinematicState.compute(model, data, q - e)).copy()
+        fd[:, k] = (fp - fm) / 2e-6
+    assert rows.shape == (len(pairs.labels), 2)
+    np.testing.assert_allclose(rows, fd, atol=1e-6)
+    assert np.abs(rows[pairs.labels.index("c_0 | s"), 1]) > 0.5  # c moves through j2 (×−2)
