@@ -105,7 +105,8 @@ def test_panda_fingers_locked_by_default(get_robot):
     assert not any("finger" in n for n in panda.joint_names)
     assert set(panda.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
     full = load_robot("panda", locked_joints=())
-    assert full.nq == 9
+    assert full.nq == 8  # panda_finger_joint2 mimics panda_finger_joint1 (issue 9.4)
+    assert full.mimic_joints == {"panda_finger_joint2": ("panda_finger_joint1", 1.0, 0.0)}
 
 
 def test_panda_srdf_pairs_removed_and_posture(get_robot):
@@ -178,3 +179,127 @@ def test_robot_helpers(get_robot):
     with pytest.raises(ValueError, match="non-finite"):
         robot.check_configuration([0, np.nan, 0, 0])
     np.testing.assert_array_equal(robot.velocity_limit, np.ones(4))
+
+
+# ---------------------------------------------------------------- honest models (issue 9.4)
+MIMIC_URDF = """<robot name="mimic">
+ <link name="base"/><link name="a"/><link name="b"/><link name="c"/>
+ <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+  <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+ <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>
+  <limit lower="0" upper="0.2" effort="1" velocity="1"/></joint>
+ <joint name="j3" type="prismatic"><parent link="a"/><child link="c"/><axis xyz="0 1 0"/>
+  <limit lower="-0.4" upper="0" effort="1" velocity="1"/><mimic joint="j2" multiplier="-2"/></joint>
+</robot>
+"""
+
+
+def test_mimic_joint_is_not_a_velocity(tmp_path):
+    path = tmp_path / "m.urdf"
+    path.write_text(MIMIC_URDF)
+    robot = load_robot(path)
+    assert (robot.nq, robot.nv) == (2, 2)
+    assert robot.mimic_joints == {"j3": ("j2", -2.0, 0.0)}
+    assert load_robot(path, mimic=False).nv == 3
+
+
+@pytest.mark.slow
+def test_romeo_mimic_joints_pinocchio_refuses_fall_back_with_a_warning():
+    share = registry.erd_share_dir()
+    with pytest.warns(UserWarning, match="mimic joints"):
+        robot = load_robot(share / "example-robot-data/robots/romeo_description/urdf/romeo.urdf", package_dirs=share)
+    assert robot.nv == 55
+
+
+@pytest.mark.parametrize(("base", "nq", "nv"), [("fixed", 4, 4), ("free", 11, 10), ("planar", 8, 7)])
+def test_base_root_joint(base, nq, nv):
+    robot = load_robot("planar_4dof", base=base)
+    assert (robot.nq, robot.nv, robot.base) == (nq, nv, base)
+
+
+def test_solo12_floating_base_filters_with_nv_18():
+    import ccbf_manip as cm
+
+    share = registry.erd_share_dir()
+    solo = share / "example-robot-data/robots/solo_description"
+    robot = load_robot(solo / "robots/solo12.urdf", srdf=solo / "srdf/solo.srdf", package_dirs=share, base="free")
+    assert (robot.nq, robot.nv) == (19, 18)
+    field = cm.DistanceField(robot, cm.Scene([cm.Box("floor", (3, 3, 0.1), pose=np.array([0, 0, -0.1]))]))
+    assert len(field.limits.labels) == 24  # the 12 leg joints; the free flyer has no limit rows
+    ctl = cm.CCBFController(field)
+    u, info = ctl.filter(robot.q0, np.r_[0.0, 0.0, -0.5, np.zeros(15)])  # push the trunk down
+    assert info.status == "ok" and u.shape == (18,) and np.all(np.isfinite(u))
+    q = robot.q0.copy()
+    q[2] += 0.05
+    goal = robot.q0.copy()
+    goal[2] -= 0.3  # the trunk in the floor
+    with pytest.warns(RuntimeWarning, match="beta"):
+        tr = cm.simulate(ctl, cm.GoalPotential(goal, robot=robot), q, duration=0.5, dt=0.01)
+    assert np.min(tr.D) > 0 and np.min(tr.min_distance) > 0
+
+
+# ---------------------------------------------------------------- package_dirs (issue 9.5)
+def _short(exc: pytest.ExceptionInfo, *names: str) -> None:
+    msg = str(exc.value)
+    assert len(msg.splitlines()) < 15 and len(msg) < 2000, msg
+    for n in names:
+        assert n in msg, msg
+
+
+def _panda_copy(tmp_path, uri: str = "package://example-robot-data/robots/"):
+    src, _, _ = registry.resolve_paths("panda")
+    text = src.read_text().replace("package://example-robot-data/robots/", uri)
+    path = tmp_path / "panda.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_package_dirs_single_string_and_tilde(tmp_path, monkeypatch):
+    share = registry.erd_share_dir()
+    path = _panda_copy(tmp_path)
+    assert load_robot(path, package_dirs=str(share)).nv == 8
+    assert load_robot(path, package_dirs=share).nv == 8
+    monkeypatch.setenv("HOME", str(share.parent))
+    robot = load_robot(path, package_dirs=["~/" + share.name])
+    assert robot.package_dirs == (str(share),)
+
+
+def test_package_triple_slash_uri_is_accepted_and_confined(tmp_path):
+    share = registry.erd_share_dir()
+    path = _panda_copy(tmp_path, "package:///example-robot-data/robots/")
+    assert load_robot(path, package_dirs=share).nv == 8
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(path.read_text().replace("package:///example-robot-data/", "package:///../../../../etc/", 1))
+    with pytest.raises(RobotLoadError) as exc:
+        load_robot(bad, package_dirs=share)
+    _short(exc, "refused", "escapes package directory")
+
+
+def test_missing_package_names_the_directory_that_has_it(tmp_path):
+    share = registry.erd_share_dir()
+    path = _panda_copy(tmp_path)
+    with pytest.raises(RobotLoadError) as exc:
+        load_robot(path, package_dirs=tmp_path)
+    _short(exc, "package 'example-robot-data' not found", str(tmp_path), f"package_dirs=['{share}']")
+
+
+def test_wrong_size_q_is_a_named_configuration_error(get_robot):
+    import ccbf_manip as cm
+    from ccbf_manip.exceptions import ConfigurationError
+
+    robot = get_robot("panda")
+    field = cm.DistanceField(robot, cm.Scene([cm.Sphere("s", 0.1, pose=np.array([0.5, 0, 0.5]))]))
+    ctl = cm.CCBFController(field)
+    calls = {
+        "field.evaluate": lambda: field.evaluate(np.zeros(3)),
+        "field.pair_distances": lambda: field.pair_distances(np.zeros(3)),
+        "robot.integrate q": lambda: robot.integrate(np.zeros(3), np.zeros(7)),
+        "robot.integrate v": lambda: robot.integrate(robot.q0, np.zeros(3)),
+        "filter": lambda: ctl.filter(np.zeros(3), np.zeros(7)),
+        "simulate": lambda: cm.simulate(ctl, lambda q: np.zeros(7), np.zeros(3), duration=0.01),
+    }
+    for what, call in calls.items():
+        with pytest.raises(ConfigurationError) as exc:
+            call()
+        _short(exc, "expected (")
+        assert "(7,)" in str(exc.value), what
