@@ -187,13 +187,22 @@ def _likely_package_roots(base_dir: Path | None) -> list[Path]:
     return roots
 
 
-def _missing_package_message(package: str, refs: list[str], pkgs: Sequence[Path], base_dir: Path | None) -> str:
-    """One short line for every mesh of a package that resolved nowhere."""
+def _missing_package_message(
+    package: str, refs: list[tuple[str, str, list[Path]]], pkgs: Sequence[Path], base_dir: Path | None
+) -> str:
+    """One short line for every mesh of a package that resolved nowhere: ``refs`` holds
+    (link, filename, paths searched) of each such mesh."""
+    link, fname, searched = refs[0]
     tried = ", ".join(str(p) for p in pkgs) or "none (no package_dirs given)"
-    rel = _package_relative(refs[0])
+    where = ", ".join(str(p) for p in searched)
+    rel = _package_relative(fname)
     hint = next((r for r in _likely_package_roots(base_dir) if (r / rel).is_file()), None)
     fix = f"; pass package_dirs=['{hint}'] (it has {package}/)" if hint else ""
-    return f"package '{package}' not found for {len(refs)} mesh(es), e.g. '{refs[0]}'; package_dirs tried: {tried}{fix}"
+    return (
+        f"package '{package}' not found for {len(refs)} mesh(es), e.g. link '{link} mesh '{fname}'"
+        + (f" (searched {where})" if where else "")
+        + f"; package_dirs tried: {tried}{fix}"
+    )
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -294,7 +303,7 @@ def check_urdf(
     base_dir = None if label == "<string>" else Path(label).resolve().parent
     pkgs = [p.resolve() for p in normalize_package_dirs(package_dirs)]
     errors = _structure_errors(root)
-    missing_packages: dict[str, list[str]] = {}
+    missing_packages: dict[str, list[tuple[str, str, list[Path]]]] = {}
     yerr, warnings = _yourdfpy_findings(root)
     errors += yerr
     out = copy.deepcopy(root)
@@ -311,7 +320,8 @@ def check_urdf(
                 if refusal:
                     errors.append(f"{where}: refused, the path {refusal}")
                 elif path is None and require_meshes and fname.startswith("package://"):
-                    missing_packages.setdefault(_package_relative(fname).split("/")[0], []).append(fname)
+                    key = _package_relative(fname).split("/")[0]
+                    missing_packages.setdefault(key, []).append((f"{link.get('name')}' {kind}", fname, searched))
                 elif path is None and require_meshes:
                     tried = ", ".join(str(s) for s in searched) or "nowhere (no package_dirs given)"
                     errors.append(f"{where} not found; searched: {tried}")
