@@ -1,11 +1,9 @@
-r"""Checked Coal distances: self-consistency of every pair result, repair, report (issue 9, item 1).
+"""Checked Coal distances: self-consistency of every pair result, repair, report (issue 9, item 1).
 
 A Coal distance query returns d, witness points p₁ (on geometry 1), p₂ (on geometry 2) and a
-normal n from 1 to 2. A correct result satisfies
+normal n from 1 to 2. A correct result satisfies ::
 
-.. math::
-
-    \big|\,\|p_2 - p_1\| - |d|\,\big| \le \tau_c, \qquad \big|\,\|n\| - 1\,\big| \le \tau_n,
+    | ‖p₂ − p₁‖ − |d| | ≤ τ_c,    | ‖n‖ − 1 | ≤ τ_n,
 
 (and p₂ − p₁ = d·n, which Coal's GJK output satisfies by construction: it writes
 p₁,₂ = p̄ ∓ ½ d n). The gradient row ∇d = (nᵀJ_v + (p₁×n)ᵀJ_ω)⊙(s_b − s_a) (module
