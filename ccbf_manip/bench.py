@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .control import CCBFController
-from .control.backends import make_solver
+from .control.backends import BACKENDS, make_solver
 from .control.qp import QPRows
 from .distance import DistanceField
 from .robot import Robot, load_robot
@@ -181,9 +181,9 @@ class _TimedField:
         return ev
 
 
-def _floor_qp(ctrl: CCBFController):
-    """A second instance of the controller's QP backend (same class, same settings)."""
-    qp = make_solver(ctrl.solver.name, eps_abs=ctrl._eps_abs)
+def _floor_qp(ctrl: CCBFController, name: str | None = None):
+    """A second instance of the controller's QP backend (or of backend ``name``), same settings."""
+    qp = make_solver(name or ctrl.solver.name, eps_abs=ctrl._eps_abs)
     qp.setup(ctrl.n, 2 + ctrl._n_user, ctrl.box)
     return qp
 
@@ -196,11 +196,13 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     timed = _TimedField(field)
     field.evaluate = timed  # type: ignore[method-assign]  # instance attribute: the controller calls self.field.evaluate
     qp = _floor_qp(ctrl)
+    # every backend solves the same QP at every step (the default is picked by these figures)
+    others = {name: _floor_qp(ctrl, name) for name in sorted(BACKENDS)}
     rows = QPRows(ctrl.n, ctrl._n_user)  # user rows (none in this bench) stay free: l = -INF
     C, lo = rows.C, rows.lower
     K = setup.q_ref.shape[0]
     names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp")
-    out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in names}
+    out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in (*names, *(f"qp:{b}" for b in others))}
     statuses: dict[str, int] = {}
     active = {"barrier": 0, "circulation": 0, "box": 0}
     perf = time.perf_counter_ns
@@ -229,6 +231,11 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             t4 = perf()
             qp.solve(g, C, lo)
             t5 = perf()
+            t_backend = {}
+            for name, other in others.items():
+                t6 = perf()
+                other.solve(g, C, lo)
+                t_backend[name] = perf() - t6
             if not timing:
                 continue
             out["filter"][k] = t_filter
@@ -238,6 +245,8 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             out["place"][k] = t2 - t1
             out["dist"][k] = t3 - t2
             out["floor_qp"][k] = t5 - t4
+            for name, t in t_backend.items():
+                out[f"qp:{name}"][k] = t
             statuses[str(info.status)] = statuses.get(str(info.status), 0) + 1
             for a in active:
                 active[a] += bool(info.active.get(a, False))
@@ -307,6 +316,10 @@ def main(argv=None) -> dict:
         ("  updateGeometryPlacements", "place"),
         (f"  computeDistances ({n_pairs} pairs)", "dist"),
         (f"  QP solve ({setup.controller.solver.name})", "floor_qp"),
+        *(
+            (f"QP solve, backend {b}{' (default)' if b == setup.controller.solver.name else ''}", f"qp:{b}")
+            for b in sorted(BACKENDS)
+        ),
     ]
     print(f"  {'':34s}{'median':>9s}{'p95':>9s}{'p99':>9s}   [µs]")
     summary: dict = {}

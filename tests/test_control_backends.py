@@ -14,7 +14,7 @@ import zlib
 import numpy as np
 import pytest
 
-from ccbf_manip.control.backends import BACKENDS, make_solver
+from ccbf_manip.control.backends import BACKENDS, DEFAULT_BACKEND, make_solver
 from ccbf_manip.control.qp import INF, QPRows, QPSolver, kkt_residuals
 from ccbf_manip.exceptions import ConfigurationError
 
@@ -93,10 +93,48 @@ def test_reset_gives_the_cold_result(backend):
 
 
 def test_make_solver():
-    assert make_solver(None).name == "proxsuite"
+    assert make_solver(None).name == DEFAULT_BACKEND == "daqp"
     s = make_solver("proxsuite")
     assert make_solver(s) is s
     with pytest.raises(ConfigurationError, match=r"solver must be one of \[.*'proxsuite'.*gurobi"):
         make_solver("gurobi")
     with pytest.raises(ConfigurationError, match="got int"):
         make_solver(3)  # type: ignore[arg-type]
+
+
+# warm start (the backend's reuse of its previous solve) vs a cold start of the same QP. proxsuite
+# keeps the first QP's preconditioner, which moves x within its eps_abs = 1e-9 tolerance (measured:
+# up to 1.5e-8 here, 2.8e-9 on the panda bench QPs); daqp ends on the same working set (exact).
+WARM_TOL = {"proxsuite": 5e-8, "daqp": 1e-10}
+
+
+@pytest.mark.parametrize("backend", sorted(BACKENDS))
+@pytest.mark.parametrize("with_box", [True, False])
+def test_warm_start_equals_cold_start(backend, with_box):
+    """Thousands of updates (g, C, l together; only l; only g): the warm answer is the cold one.
+
+    The first release saw proxsuite's WARM_START_WITH_PREVIOUS_RESULT return the previous
+    solution after only l changed with a row active; the l-only updates cover that.
+    """
+    rng = np.random.default_rng([zlib.crc32(backend.encode()), with_box])
+    n = 7
+    box = rng.uniform(0.5, 2.0, n) if with_box else None
+    warm = make_solver(backend)
+    warm.setup(n, 2, box)
+    cold = make_solver(backend)
+    cold.setup(n, 2, box)
+    worst = 0.0
+    for _ in range(700):
+        rows, g = _random_qp(rng, n, 0, box)
+        variants = [(g, rows.lower.copy())]
+        l2 = rows.lower.copy()
+        l2[0] = rng.uniform(-0.5, 0.4)  # only l changes (the barrier row moves)
+        variants.append((g, l2))
+        variants.append((g + rng.normal(0.0, 0.3, n), l2))  # only g changes
+        for gv, lv in variants:
+            xw, _, _, ok_w = warm.solve(gv, rows.C, lv)
+            cold.reset()
+            xc, _, _, ok_c = cold.solve(gv, rows.C, lv)
+            assert ok_w and ok_c
+            worst = max(worst, float(np.abs(xw - xc).max()))
+    assert worst < WARM_TOL[backend], worst

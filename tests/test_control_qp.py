@@ -11,6 +11,7 @@ from ccbf_manip.control.qp import (
     INF,
     QPRows,
     ball_radius,
+    box_excess,
     check_rows,
     is_feasible,
     kkt_residuals,
@@ -67,12 +68,17 @@ def test_ball_radius():
         ball_radius(None, (np.array([[1.0, 0.0]]), np.array([0.1])))
 
 
-def test_is_feasible():
+def test_box_excess_and_is_feasible():
     box = np.array([1.0, 1.0])
-    assert is_feasible(np.array([0.5, 1.0 + 1e-7]), np.array([0.0, 1.0]), box, tol=1e-6)
-    assert not is_feasible(np.array([0.5, 1.1]), np.array([0.0, 1.0]), box, tol=1e-6)
-    assert not is_feasible(np.zeros(2), np.array([-1e-5, 1.0]), box, tol=1e-6)
-    assert not is_feasible(np.zeros(2), np.array([np.nan, 1.0]), None, tol=1e-6)
+    assert box_excess(np.array([0.5, -1.1]), box) == pytest.approx(0.1)
+    assert box_excess(np.array([0.5, 2.0]), None) == -math.inf
+    assert math.isnan(box_excess(np.array([np.nan, 0.0]), box))
+    ok = np.array([0.0, 1.0])
+    assert is_feasible(ok, box_excess(np.array([0.5, 1.0 + 1e-7]), box), tol=1e-6)
+    assert not is_feasible(ok, box_excess(np.array([0.5, 1.1]), box), tol=1e-6)
+    assert not is_feasible(np.array([-1e-5, 1.0]), -1.0, tol=1e-6)
+    assert not is_feasible(np.array([np.nan, 1.0]), -math.inf, tol=1e-6)
+    assert not is_feasible(ok, math.nan, tol=1e-6)
 
 
 def test_kkt_residuals_of_a_known_solution():

@@ -22,10 +22,10 @@ import time
 import numpy as np
 import pinocchio as pin
 import pytest
+from strategies import load_urdf_text, point_robot_urdf
 
 import ccbf_manip as cm
 from ccbf_manip.omega import omega_kernel, random_omega
-from strategies import load_urdf_text, point_robot_urdf
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -93,7 +93,7 @@ def test_infeasible_qp_ccbf_callable_constraints(ball_field):
 
 
 def test_solver_not_converging_max_iter_1(ball_field):
-    c = cm.CCBFController(ball_field)
+    c = cm.CCBFController(ball_field, solver="proxsuite")  # an iterative solver stopped early
     c.solver.settings.max_iter = 1
     for q in ([-0.6, 0.1], [0.2, 0.45], [-3.0, 0.0], [0.7, 0.0]):
         u, info = c.filter(np.array(q), np.array([1.0, 0.0]))

@@ -57,7 +57,18 @@ from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
 from .info import FilterInfo, Status
 from .policies import CirculationPolicy, FixedOmega
-from .qp import CIRCULATION, USER, QPRows, QPSolver, VelocityLimit, ball_radius, check_rows, is_feasible, velocity_box
+from .qp import (
+    CIRCULATION,
+    USER,
+    QPRows,
+    QPSolver,
+    VelocityLimit,
+    ball_radius,
+    box_excess,
+    check_rows,
+    is_feasible,
+    velocity_box,
+)
 
 __all__ = ["CCBFController"]
 
@@ -144,6 +155,7 @@ class CCBFController:
         self._eps_abs = eps_abs
         self.solver = make_solver(solver, eps_abs=eps_abs)
         self.solver.setup(n, self._rows.n_in, self.box)
+        self._g = np.zeros(n)  # g = −u_d, written in place every step (backends copy it)
         self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
 
     # ------------------------------------------------------------------ set-up
@@ -268,12 +280,8 @@ class CCBFController:
         x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
         slack = C @ x - lower if solved and x is not None else None
-        if (
-            x is None
-            or z is None
-            or slack is None
-            or not is_feasible(x, slack, self.box, tol=self.feasibility_tolerance)
-        ):
+        excess = box_excess(x, self.box) if slack is not None and x is not None else math.nan
+        if x is None or z is None or slack is None or not is_feasible(slack, excess, tol=self.feasibility_tolerance):
             message = (
                 "solver did not converge" if not solved else "solver returned an infeasible point"
             ) + _FALLBACK_MESSAGE
@@ -285,7 +293,7 @@ class CCBFController:
         flags = {
             "barrier": bool(active[0]),
             "circulation": bool(use_T and active[CIRCULATION]),
-            "box": self.box is not None and bool((np.abs(x) - self.box).max() > -_ACTIVE_TOL),
+            "box": excess > -_ACTIVE_TOL,
             "user": bool(rows.n_user and active[USER:].any()),
         }
         info = FilterInfo(
@@ -305,8 +313,9 @@ class CCBFController:
     def _run_qp(
         self, ud: np.ndarray, C: np.ndarray, lower: np.ndarray
     ) -> tuple[np.ndarray | None, np.ndarray | None, int, bool]:
+        g = np.negative(ud, out=self._g)
         try:
-            return self.solver.solve(-ud, C, lower)
+            return self.solver.solve(g, C, lower)
         except Exception:  # solver crash: a fallback (hardening, issue 5)
             return None, None, 0, False
 

@@ -48,6 +48,7 @@ __all__ = [
     "QPRows",
     "QPSolver",
     "ball_radius",
+    "box_excess",
     "check_rows",
     "is_feasible",
     "kkt_residuals",
@@ -187,14 +188,18 @@ def ball_radius(box: np.ndarray | None, static_rows: tuple[np.ndarray, np.ndarra
     return r
 
 
-def is_feasible(x: np.ndarray, slack: np.ndarray, box: np.ndarray | None, *, tol: float) -> bool:
+def box_excess(x: np.ndarray, box: np.ndarray | None) -> float:
+    """max_i(|x_i| − r_i): > 0 outside the box, −∞ without a box (computed once per step)."""
+    return -math.inf if box is None else float((np.abs(x) - box).max())
+
+
+def is_feasible(slack: np.ndarray, excess: float, *, tol: float) -> bool:
     """Primal feasibility of a returned point: Cx − l ≥ −tol and |x_i| ≤ r_i + tol.
 
-    ``slack`` = Cx − l. Rejects NaN (e.g. β(D) or b(q) returned NaN).
+    ``slack`` = Cx − l, ``excess`` = :func:`box_excess`. Rejects NaN (e.g. β(D) or b(q)
+    returned NaN, or a NaN x).
     """
-    if not slack.min() >= -tol:
-        return False
-    return box is None or bool((np.abs(x) - box).max() <= tol)
+    return bool(slack.min() >= -tol) and excess <= tol
 
 
 @dataclass(frozen=True)
