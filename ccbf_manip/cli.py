@@ -4,6 +4,7 @@ Subcommands::
 
     ccbf-manip robots                      the robot registry
     ccbf-manip inspect ROBOT_OR_URDF       joints, limits, collision geometry and pairs, Ω
+    ccbf-manip srdf ROBOT_OR_URDF -o F     self-collision matrix (MoveIt-style sampling) → SRDF
     ccbf-manip demo [NAME] [options]       a demo scenario (default: panda_wall, CBF vs CCBF)
     ccbf-manip run SCENE.toml [options]    a scenario from a scene file
     ccbf-manip bench [options]             the filter-step benchmark
@@ -81,8 +82,11 @@ def cmd_robots(args: argparse.Namespace) -> int:
 # inspect
 # ----------------------------------------------------------------------------------------
 def cmd_inspect(args: argparse.Namespace) -> int:
+    import warnings
+
     import pinocchio as pin
 
+    from .collision_matrix import SelfCollisionWarning, compute_collision_matrix, pairs_in_collision
     from .omega import check_omega, default_omega, omega_kernel
     from .robot import load_robot
 
@@ -93,7 +97,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         kw["package_dirs"] = args.package_dir
     if args.lock is not None:
         kw["locked_joints"] = args.lock
-    robot = load_robot(args.robot, **kw)
+    with warnings.catch_warnings():  # printed below, with the always-colliding pairs
+        warnings.simplefilter("ignore", SelfCollisionWarning)
+        robot = load_robot(args.robot, **kw)
     model = robot.model
     print(f"robot {robot.name}: nq = {robot.nq}, nv = n = {robot.nv}")
     print(f"  URDF: {robot.urdf_path}")
@@ -139,6 +145,16 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         print(f"  {names[i]} | {names[j]}")
     if len(pairs) > len(shown):
         print(f"  ... {len(pairs) - len(shown)} more (--all-pairs)")
+    hits = pairs_in_collision(robot)
+    live = {frozenset((robot.geometry_link(i), robot.geometry_link(j))) for i, j in pairs}
+    cmx = compute_collision_matrix(robot, samples=500, seed=0)  # panda: ~50 ms
+    always = [p for p in cmx.pairs if p.key in live and p.fraction >= cmx.always_fraction]
+    print("  in collision at q0: " + (", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" for a, b, d in hits) or "none"))
+    print(f"  always in collision (≥ {cmx.always_fraction:g} of {cmx.samples} random samples): "
+          + (", ".join(f"{p.link1}–{p.link2} ({p.fraction:.0%})" for p in always) or "none"))
+    if hits or always:
+        opts = "".join(f" --package-dir {d}" for d in args.package_dir) + "".join(f" --lock {j}" for j in args.lock or ())
+        print(f"  → self_collision=True cannot work as is; run: ccbf-manip srdf {args.robot} -o {robot.name}.srdf{opts}")
 
     n = robot.nv
     omega = check_omega(default_omega(n), n)
@@ -168,6 +184,49 @@ def cmd_inspect(args: argparse.Namespace) -> int:
                 print(f"    ... {len(rep.warnings) - 10} more")
         else:
             print("  no warnings")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# srdf
+# ----------------------------------------------------------------------------------------
+def cmd_srdf(args: argparse.Namespace) -> int:
+    import warnings
+
+    from .collision_matrix import REASONS, SelfCollisionWarning, compute_collision_matrix
+    from .robot import load_robot
+
+    kw: dict[str, Any] = {"package_dirs": args.package_dir}
+    if args.srdf:
+        kw["srdf"] = args.srdf
+    if args.lock is not None:
+        kw["locked_joints"] = args.lock
+    with warnings.catch_warnings():  # the pairs it names are what this command fixes
+        warnings.simplefilter("ignore", SelfCollisionWarning)
+        robot = load_robot(args.robot, **kw)
+    ng = len(robot.collision_model.geometryObjects)
+    print(f"robot {robot.name}: nq = {robot.nq}, {ng} collision geometries; SRDF kept: {robot.srdf_path or '—'}")
+    print(f"sampling {args.samples} configurations (seed {args.seed}), 'Always' = in collision in ≥ {args.always:g} of them")
+    cm = compute_collision_matrix(robot, samples=args.samples, seed=args.seed, always_fraction=args.always,
+                                  progress=not args.quiet)
+    out = cm.write_srdf(args.output, base=robot.srdf_path)
+    counts = cm.counts()
+    meaning = {"Adjacent": "joined by a joint (possibly through links without geometry)",
+               "Default": "in collision at q0", "Always": f"in collision in ≥ {args.always:g} of the samples",
+               "Never": "in collision in none of the samples"}
+    rows = [(r, counts[r], meaning[r]) for r in REASONS] + [("enabled", counts["enabled"], "checked by the distance field")]
+    print()
+    print(_table(rows, ("reason", "link pairs", "meaning")))
+    for p in cm.pairs:
+        if p.reason == "Default" and p.fraction < args.always:
+            print(f"  note: {p.link1}–{p.link2} is in collision at q0 but only in {p.fraction:.1%} of the samples: "
+                  "a collision-free q0 (SRDF group_state) would keep it checked")
+    rare = [p for p in cm.enabled() if p.fraction * args.samples <= 10]
+    if rare:
+        print("  kept, seen in collision in ≤ 10 samples (fewer samples could have called them 'Never'): "
+              + ", ".join(f"{p.link1}–{p.link2} ({round(p.fraction * args.samples)})" for p in rare))
+    print(f"\nwrote {out}: {sum(counts[r] for r in REASONS)} of {counts['total']} link pairs disabled ({cm.seconds:.1f} s)")
+    print(f"use it: load_robot({str(args.robot)!r}, srdf={str(out)!r})  or  ccbf-manip inspect {args.robot} --srdf {out}")
     return 0
 
 
@@ -430,6 +489,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR", help="where package:// URIs resolve (repeatable)")
     p.add_argument("--lock", action="append", default=None, metavar="JOINT", help="lock a joint (repeatable)")
     p.add_argument("--all-pairs", action="store_true", help="list every self-collision pair and warning")
+    p = sub.add_parser("srdf", help="generate a self-collision matrix (SRDF disable_collisions), MoveIt-style",
+                       description="Sample random configurations and write an SRDF disabling the link pairs that are "
+                                   "adjacent, in collision at q0, always (≥ --always) or never in collision.")
+    p.add_argument("robot", metavar="ROBOT_OR_URDF")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.srdf", help="SRDF file to write")
+    p.add_argument("--samples", type=int, default=10000, help="random configurations (default 10000, MoveIt's)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--always", type=float, default=0.95, metavar="F",
+                   help="'Always' threshold: fraction of samples in collision (default 0.95, MoveIt's)")
+    p.add_argument("--srdf", help="existing SRDF: its postures (q0) and disabled pairs are kept in the output")
+    p.add_argument("--package-dir", action="append", default=[], metavar="DIR", help="where package:// URIs resolve (repeatable)")
+    p.add_argument("--lock", action="append", default=None, metavar="JOINT", help="lock a joint (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p = sub.add_parser("demo", help="run a demo scenario (default: panda_wall, CBF-QP vs CCBF-QP)",
                        description="Run a demo. Without NAME: the default demo, CBF-QP vs CCBF-QP, headless. "
                                    "'ccbf-manip demo --list' lists the demos.")
@@ -490,6 +562,8 @@ def _dispatch(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return cmd_robots(args)
         if args.command == "inspect":
             return cmd_inspect(args)
+        if args.command == "srdf":
+            return cmd_srdf(args)
         if args.command == "demo":
             if args.list:
                 _list_demos()

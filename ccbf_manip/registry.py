@@ -44,6 +44,9 @@ class RobotSpec:
         Joints locked by default (grippers), for arm work.
     srdf_strict:
         False where the SRDF was written for a bigger robot than the URDF.
+    srdf_source:
+        Where ``srdf`` lives when not in ``source``: ``"ccbf_manip"`` for the collision
+        matrices we generated (``robots/srdf/``, ``ccbf-manip srdf``) for example-robot-data robots.
     description:
         One line for ``ccbf-manip robots``.
     """
@@ -54,6 +57,7 @@ class RobotSpec:
     locked_joints: tuple[str, ...] = ()
     srdf_strict: bool = True
     description: str = ""
+    srdf_source: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -71,11 +75,21 @@ _SPECS: dict[str, RobotSpec] = {
         locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
         description="Franka Panda, 7-DoF, primitive (sphere/cylinder) collision model",
     ),
-    "ur3": RobotSpec("ur_description/urdf/ur3_robot.urdf", description="Universal Robots UR3, 6-DoF"),
+    "ur3": RobotSpec(
+        "ur_description/urdf/ur3_robot.urdf",
+        "srdf/ur3.srdf",
+        srdf_source="ccbf_manip",
+        description="Universal Robots UR3, 6-DoF",
+    ),
     "ur5": RobotSpec(
         "ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", description="Universal Robots UR5, 6-DoF"
     ),
-    "ur10": RobotSpec("ur_description/urdf/ur10_robot.urdf", description="Universal Robots UR10, 6-DoF"),
+    "ur10": RobotSpec(
+        "ur_description/urdf/ur10_robot.urdf",
+        "srdf/ur10.srdf",
+        srdf_source="ccbf_manip",
+        description="Universal Robots UR10, 6-DoF",
+    ),
     "kinova": RobotSpec(
         "kinova_description/robots/kinova.urdf",
         "kinova_description/srdf/kinova.srdf",
@@ -83,16 +97,21 @@ _SPECS: dict[str, RobotSpec] = {
     ),
     "z1": RobotSpec(
         "z1_description/urdf/z1.urdf",
-        "z1_description/srdf/z1.srdf",
+        "srdf/z1.srdf",
+        srdf_source="ccbf_manip",
         locked_joints=("jointGripper",),
         description="Unitree Z1, 6-DoF (gripper locked)",
     ),
     "so100": RobotSpec(
         "so_arm_description/urdf/so100.urdf",
+        "srdf/so100.srdf",
+        srdf_source="ccbf_manip",
         description="SO-100 arm, 6-DoF incl. gripper (Pinocchio cannot lock it: link and joint are both 'gripper')",
     ),
     "so101": RobotSpec(
         "so_arm_description/urdf/so101.urdf",
+        "srdf/so101.srdf",
+        srdf_source="ccbf_manip",
         locked_joints=("gripper",),
         description="SO-101 arm, 5-DoF (gripper locked)",
     ),
@@ -111,7 +130,10 @@ _SPECS: dict[str, RobotSpec] = {
     ),
     "planar_4dof": RobotSpec("planar_4dof.urdf", source="ccbf_manip", description="4-DoF planar arm (paper Sec. V-A)"),
     "drones5": RobotSpec(
-        "drones5.urdf", source="ccbf_manip", description="Five point drones in 3-D (paper Sec. V-B), n = 15"
+        "drones5.urdf",
+        "srdf/drones5.srdf",
+        source="ccbf_manip",
+        description="Five point drones in 3-D (paper Sec. V-B), n = 15",
     ),
 }
 
@@ -165,4 +187,5 @@ def resolve_paths(name: str) -> tuple[Path, Path | None, tuple[Path, ...]]:
     else:
         root = own_robots_dir()
         pkgs = (root,)
-    return root / spec.urdf, (root / spec.srdf if spec.srdf else None), pkgs
+    srdf_root = own_robots_dir() if spec.srdf_source == "ccbf_manip" else root
+    return root / spec.urdf, (srdf_root / spec.srdf if spec.srdf else None), pkgs

@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import registry
+from .collision_matrix import warn_if_q0_in_collision
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, parse_srdf
 
 __all__ = ["Robot", "load_robot", "RobotLoadError"]
@@ -280,7 +281,7 @@ def load_robot(
         _convexify(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
     q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
-    return Robot(
+    robot = Robot(
         name=name or report.robot_name or path.stem,
         model=model,
         collision_model=cmodel,
@@ -295,6 +296,9 @@ def load_robot(
         report=report,
         srdf_unknown_links=info.unknown_links if info else [],
     )
+    # one computeCollisions at q0 over the self pairs: 0.8 ms of panda's 0.5 s load, 1.4 ms of so101's 2.9 s
+    warn_if_q0_in_collision(robot, source=name if name and registry.is_registered(name) else key, stacklevel=3)
+    return robot
 
 
 def _pick_posture(postures: dict[str, np.ndarray], posture: str | None, fallback: np.ndarray, key: str) -> np.ndarray:
