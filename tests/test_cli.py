@@ -23,7 +23,8 @@ def test_robots_lists_the_registry(capsys):
     lines = {ln.split()[0]: ln for ln in out.splitlines() if ln and not ln.startswith(("-", "name", "Load"))}
     assert lines["panda"].split()[1] == "7"  # fingers locked
     assert lines["ur5"].split()[1] == "6" and "example-robot-data" in lines["ur5"] and " yes " in lines["ur5"]
-    assert " no " in lines["ur10"]  # no SRDF
+    assert " yes " in lines["ur10"]  # our generated collision matrix (robots/srdf/ur10.srdf)
+    assert " no " in lines["point_2d"]  # no SRDF
     assert "9)" in lines["kinova"]  # nq 9 (continuous joints) for 6 DoF
     assert "ccbf_manip" in lines["planar_4dof"]
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ccbf_manip import RobotLoadError, load_robot, registry
+from ccbf_manip.collision_matrix import SelfCollisionWarning
 
 SRDF = """<?xml version="1.0"?>
 <robot name="planar_4dof">
@@ -118,7 +119,8 @@ def test_panda_srdf_pairs_removed_and_posture(get_robot):
     np.testing.assert_allclose(panda.q0, [0, -0.785398, 0, -2.35619, 0, 1.5707, 0.785398])
     # without the SRDF there are more candidate pairs
     urdf, _, pkgs = registry.resolve_paths("panda")
-    bare = load_robot(urdf, package_dirs=pkgs, locked_joints=registry.robot_spec("panda").locked_joints)
+    with pytest.warns(SelfCollisionWarning, match="panda_link5"):  # neutral q0 folds the wrist onto link5
+        bare = load_robot(urdf, package_dirs=pkgs, locked_joints=registry.robot_spec("panda").locked_joints)
     assert len(bare.self_collision_pairs()) > len(panda.self_collision_pairs())
 
 
