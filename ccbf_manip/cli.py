@@ -217,14 +217,17 @@ def cmd_srdf(args: argparse.Namespace) -> int:
     rows = [(r, counts[r], meaning[r]) for r in REASONS] + [("enabled", counts["enabled"], "checked by the distance field")]
     print()
     print(_table(rows, ("reason", "link pairs", "meaning")))
-    for p in cm.pairs:
-        if p.reason == "Default" and p.fraction < args.always:
-            print(f"  note: {p.link1}–{p.link2} is in collision at q0 but only in {p.fraction:.1%} of the samples: "
-                  "a collision-free q0 (SRDF group_state) would keep it checked")
+    notes = [p for p in cm.pairs if p.reason == "Default" and p.fraction < args.always]
+    for p in notes[:12]:
+        print(f"  note: {p.link1}–{p.link2} is in collision at q0 but only in {p.fraction:.1%} of the samples: "
+              "a collision-free q0 (SRDF group_state) would keep it checked")
+    if len(notes) > 12:
+        print(f"  note: {len(notes) - 12} more pairs like these")
     rare = [p for p in cm.enabled() if p.fraction * args.samples <= 10]
     if rare:
-        print("  kept, seen in collision in ≤ 10 samples (fewer samples could have called them 'Never'): "
-              + ", ".join(f"{p.link1}–{p.link2} ({round(p.fraction * args.samples)})" for p in rare))
+        more = f", ... {len(rare) - 12} more" if len(rare) > 12 else ""
+        print(f"  kept, seen in collision in ≤ 10 samples (fewer samples could have called them 'Never'): {len(rare)}: "
+              + ", ".join(f"{p.link1}–{p.link2} ({round(p.fraction * args.samples)})" for p in rare[:12]) + more)
     print(f"\nwrote {out}: {sum(counts[r] for r in REASONS)} of {counts['total']} link pairs disabled ({cm.seconds:.1f} s)")
     print(f"use it: load_robot({str(args.robot)!r}, srdf={str(out)!r})  or  ccbf-manip inspect {args.robot} --srdf {out}")
     return 0
