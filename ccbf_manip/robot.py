@@ -297,7 +297,8 @@ def load_robot(
         srdf_unknown_links=info.unknown_links if info else [],
     )
     # one computeCollisions at q0 over the self pairs: 0.8 ms of panda's 0.5 s load, 1.4 ms of so101's 2.9 s
-    warn_if_q0_in_collision(robot, source=name if name and registry.is_registered(name) else key, stacklevel=3)
+    via_registry = bool(name) and registry.is_registered(str(name))  # then called from load_robot(NAME): one more frame
+    warn_if_q0_in_collision(robot, source=str(name) if via_registry else key, stacklevel=4 if via_registry else 3)
     return robot
 
 
