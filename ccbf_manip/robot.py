@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import registry
+from .collision_matrix import warn_if_q0_in_collision
 from .exceptions import ConfigurationError
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
@@ -330,7 +331,7 @@ def load_robot(
         _convexify(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
     q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
-    return Robot(
+    robot = Robot(
         name=name or report.robot_name or path.stem,
         model=model,
         collision_model=cmodel,
@@ -347,6 +348,10 @@ def load_robot(
         base=base,
         mimic_joints=_mimic_joints(model),
     )
+    # one computeCollisions at q0 over the self pairs: 0.8 ms of panda's 0.5 s load, 1.4 ms of so101's 2.9 s
+    via_registry = bool(name) and registry.is_registered(str(name))  # then called from load_robot(NAME): one more frame
+    warn_if_q0_in_collision(robot, source=str(name) if via_registry else key, stacklevel=4 if via_registry else 3)
+    return robot
 
 
 def _build_model(xml: str, *, base: str, mimic: bool) -> pin.Model:
