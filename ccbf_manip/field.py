@@ -31,6 +31,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,10 @@ from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term
 
 __all__ = ["DistanceField", "Evaluation", "softmin"]
+
+_NO_VALUES = np.zeros(0)
+_NO_ROWS = np.zeros(0, dtype=int)
+_NO_WITNESS = np.zeros((0, 2, 3))
 
 
 def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
@@ -75,19 +80,26 @@ class Evaluation:
     softmin:
         softmin_h(F) (without the margin).
     values, weights:
-        F_i (size m) and the softmax weights w_i = ∂D/∂F_i.
-    jacobian:
-        ∇F_i as rows (m × nv). With ``full_jacobian=False`` the rows of pair terms whose
-        weight is negligible are zero; ``computed`` marks the rows that were filled.
+        F_i (size m) and the softmax weights w_i = ∂D/∂F_i. A *culled* row holds its lower
+        bound F_i(d̲) ≤ F_i (no distance was computed for it), see ``culled``.
+    computed:
+        Rows whose gradient ∇F_i was computed (all of them with ``full_jacobian=True``).
+    culled:
+        Rows reported at a lower bound (pairs whose Coal query was skipped); never with
+        ``full_jacobian=True``.
+    row_index, rows:
+        The computed rows: their indices (k,) and ∇F_i (k × nv).
     labels:
         What each row is, e.g. ``"panda_link3_0 | wall"`` or ``"joint2 lower"``.
     min_distance, min_label:
         The true minimum geometric distance (metres) over pair terms (and geometric user
-        terms) and its label; ``inf`` if there is none.
+        terms) and its label (always a computed pair); ``inf`` if there is none.
+    jacobian:
+        ∇F_i as rows (m × nv), built on first access from ``rows``; rows not computed are zero.
     witnesses:
-        World witness points [p₁, p₂] of every row (m × 2 × 3): on geometry 1 and 2 of a
-        collision pair; NaN for rows that are not pairs or were not computed (the pair of
-        the smallest F_i is always computed).
+        World witness points [p₁, p₂] of every row (m × 2 × 3), built on first access: on
+        geometry 1 and 2 of a collision pair; NaN for rows that are not pairs or were not
+        computed (the pair of the smallest F_i is always computed).
     """
 
     D: float
@@ -95,17 +107,34 @@ class Evaluation:
     softmin: float
     values: np.ndarray
     weights: np.ndarray
-    jacobian: np.ndarray
     computed: np.ndarray
+    culled: np.ndarray
+    row_index: np.ndarray
+    rows: np.ndarray
     labels: list[str]
     min_distance: float
     min_label: str | None
-    witnesses: np.ndarray | None = None
+    witness_index: np.ndarray
+    witness_points: np.ndarray
 
     @property
     def closest(self) -> str:
-        """Label of the smallest F_i."""
+        """Label of the smallest F_i (always a computed row)."""
         return self.labels[int(np.argmin(self.values))]
+
+    @cached_property
+    def jacobian(self) -> np.ndarray:
+        """∇F_i as rows (m × nv); rows not computed are zero."""
+        jac = np.zeros((self.values.size, self.gradient.size))
+        jac[self.row_index] = self.rows
+        return jac
+
+    @cached_property
+    def witnesses(self) -> np.ndarray:
+        """World witness points (m × 2 × 3); NaN where none was computed."""
+        out = np.full((self.values.size, 2, 3), np.nan)
+        out[self.witness_index] = self.witness_points
+        return out
 
 
 class DistanceField:
@@ -140,6 +169,10 @@ class DistanceField:
     cutoff:
         Pair rows with (F_i − F_min)/h > cutoff (weight < e^-cutoff relative to the
         largest, 1e-13 by default) are skipped when only ∇D is needed.
+    culling:
+        When only ∇D is needed (``evaluate(q, full_jacobian=False)``, what the controller
+        does), skip the Coal query of every pair whose bounding-capsule lower bound proves
+        F_i ≥ min_j F_j + cutoff·h (module doc); ``False``: query every pair.
     tolerance:
         Coal's GJK/EPA tolerance (metres). Distances, and so finite-difference checks of
         the gradients, are only as accurate as this. EPA (penetration depth) never uses
@@ -162,6 +195,7 @@ class DistanceField:
         robot_geometries: Sequence[int | str] | None = None,
         cutoff: float = 30.0,
         tolerance: float = 1e-6,
+        culling: bool = True,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -176,6 +210,7 @@ class DistanceField:
         self.terms = tuple(terms)
         self.cutoff = float(cutoff)
         self.tolerance = float(tolerance)
+        self.culling = bool(culling)
         self.data = robot.model.createData()
         self.pairs = CollisionPairs(
             robot,
@@ -185,6 +220,7 @@ class DistanceField:
             distance_scale=distance_scale,
             robot_geometries=robot_geometries,
             tolerance=tolerance,
+            culling=culling,
         )
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
@@ -199,7 +235,12 @@ class DistanceField:
     def _relabel(self) -> None:
         self.labels = [lab for t in self.term_list for lab in t.labels]
         sizes = [len(t.labels) for t in self.term_list]
-        self._offsets = np.concatenate(([0], np.cumsum(sizes))).astype(int)
+        self._offsets = [int(x) for x in np.cumsum([0, *sizes])]
+        self._all_rows = [np.arange(k) for k in sizes]
+        cull = [bool(getattr(t, "cullable", False)) for t in self.term_list]
+        # cheap terms first: their smallest F bounds min F for the culled ones
+        self._order = [i for i, c in enumerate(cull) if not c] + [i for i, c in enumerate(cull) if c]
+        self._cullable = cull
 
     def _margin(self, margin: float | None) -> float:
         bound = self.h * math.log(self.m)
@@ -240,42 +281,99 @@ class DistanceField:
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
-        """Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
+        r"""Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
 
         Parameters
         ----------
         full_jacobian:
-            Compute every row of ∇F. ``False`` (what the controller uses) skips rows of
-            sparse terms (collision pairs) whose softmax weight is below e^-cutoff; their
-            rows are left at zero and ``Evaluation.computed`` is False for them.
+            Compute every F_i exactly and every row of ∇F (no culling). ``False`` (what the
+            controller uses) computes only the rows of sparse terms (collision pairs) with
+            F_i ≤ min F + cutoff·h, and, with ``culling`` on, queries Coal only for pairs
+            whose lower bound does not prove F_i ≥ min F + cutoff·h: those *culled* rows
+            enter the softmin at their lower bound F_i(d̲) ≤ F_i (``Evaluation.culled``).
+
+        Notes
+        -----
+        Culled rows at their lower bound make every term of the softmin sum no smaller,
+        each culled one being ≤ e^{−cutoff} (F_min is a computed row), hence, with n_c culled
+        rows and D⁰ the value without culling,
+
+        .. math:: 0 \le D^0 - D \le h \ln\big(1 + n_c e^{-\mathrm{cutoff}}\big) \le h\, n_c\, e^{-\mathrm{cutoff}},
+
+        and min F ≤ softmin_h ≤ D + δ: D > 0 still implies every F_i > 0 (δ = h ln m, all m
+        rows counted in 1/m). ∇D is the same sum over the same rows as without culling,
+        scaled by S⁰/S ∈ [1 − n_c e^{−cutoff}, 1] (S: the softmin sums).
         """
         q = np.asarray(q, dtype=float)
         self._sync_scene()
         state = KinematicState.compute(self.robot.model, self.data, q)
-        blocks = [t.values(state) for t in self.term_list]
-        values = np.concatenate(blocks)
+        blocks = self._values(state, math.inf if full_jacobian else self.cutoff * self.h)
+        values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
         smin, w = softmin(values, self.h)
-        jac = np.zeros((self.m, self.robot.nv))
-        computed = np.ones(self.m, dtype=bool)
-        witnesses = np.full((self.m, 2, 3), np.nan)
         threshold = values.min() + self.cutoff * self.h
-        for term, vals, start in zip(self.term_list, blocks, self._offsets, strict=False):
+        culled = np.zeros(self.m, dtype=bool)
+        index: list[np.ndarray] = []
+        rows: list[np.ndarray] = []
+        witness_index, witness_points = _NO_ROWS, _NO_WITNESS
+        for i, term in enumerate(self.term_list):
+            vals, start = blocks[i], self._offsets[i]
             if not vals.size:
                 continue
             if term.sparse and not full_jacobian:
                 active = vals <= threshold
-                computed[start : start + vals.size] = active
+                if self._cullable[i]:
+                    mask = term.culled
+                    culled[start : start + vals.size] = mask
+                    active &= ~mask
                 idx = np.flatnonzero(active)
             else:
-                idx = np.arange(vals.size)
-            jac[start + idx] = term.rows(state, idx)
-            if term.geometric and term is self.pairs:
-                witnesses[start + idx] = term.witnesses(idx)
-        grad = w @ jac
+                idx = self._all_rows[i]
+            index.append(start + idx)
+            rows.append(term.rows(state, idx))
+            if term is self.pairs:
+                witness_index, witness_points = start + idx, term.witnesses(idx)
+        row_index = np.concatenate(index) if len(index) > 1 else index[0]
+        jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
+        grad = w[row_index] @ jac_rows
+        computed = np.zeros(self.m, dtype=bool)
+        computed[row_index] = True
         dmin, dlabel = self._min_distance()
         return Evaluation(
-            smin - self.margin, grad, smin, values, w, jac, computed, self.labels, dmin, dlabel, witnesses
+            smin - self.margin,
+            grad,
+            smin,
+            values,
+            w,
+            computed,
+            culled,
+            row_index,
+            jac_rows,
+            self.labels,
+            dmin,
+            dlabel,
+            witness_index,
+            witness_points,
         )
+
+    def _values(self, state: KinematicState, slack: float) -> list[np.ndarray]:
+        """F of every term (row order), the cheap terms first so that their smallest F
+        bounds min F for the culling terms (``slack`` = cutoff·h, or ``inf``: no culling)."""
+        blocks: list[np.ndarray] = [_NO_VALUES] * len(self.term_list)
+        bound = math.inf
+        for i in self._order:
+            term = self.term_list[i]
+            vals = term.values(state, bound=bound, slack=slack) if self._cullable[i] else term.values(state)
+            blocks[i] = vals
+            if vals.size:
+                low = float(vals.min())
+                if low < bound:  # NaN never lowers the bound
+                    bound = low
+        return blocks
+
+    @property
+    def n_computed(self) -> int:
+        """Number of collision pairs Coal was asked for in the last evaluation."""
+        return int(self.pairs.n_computed)
 
     __call__ = evaluate
 

@@ -16,6 +16,24 @@ J_v q̇ + J_ω q̇ × p, hence
 
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
 columns that move joint j. All rows are computed at once with NumPy.
+
+Culling (exact, issue 10). Every geometry gets, once at construction, a bounding capsule
+(segment [a, b] and radius r in its own frame, inflation/rounding included; a sphere when
+a = b): from the vertices of a Convex/BVH, analytically for primitives, from the local AABB
+otherwise; infinite for half-spaces and planes. Each step the robot capsules are placed from
+the joint placements ``data.oMi`` and every pair gets the lower bound
+
+.. math:: \underline d = \lVert c_b - \pi_{[a,b]}(c_b)\rVert - r_a - R_b \le d,
+
+the distance from the centre c_b of geometry b's bounding sphere (radius R_b) to the capsule
+segment of geometry a (one vectorised NumPy pass over all pairs). ``F = s·d|d|`` and
+``F = s·d`` are increasing in d, so F(d̲) ≤ F(d). Called as ``values(state, bound=b,
+slack=s)`` (see :mod:`ccbf_manip.terms.term`), the term queries Coal for the pairs of the
+smallest bounds first, takes F̄ = min(b, their F) ≥ min_i F_i, then queries every pair with
+F(d̲) < F̄ + s; the others are *culled*: they report F(d̲) (never a distance Coal did not
+compute), are flagged in :attr:`CollisionPairs.culled` and have F ≥ F(d̲) ≥ min_i F_i + s.
+Finally every culled pair whose d̲ is below the smallest computed distance is queried too,
+so that the smallest distance reported is always a true one.
 """
 
 from __future__ import annotations
@@ -44,6 +62,8 @@ COAL_FAILED = 1e300
 #: often (cylinder–cylinder at 1e-10: ~10 % of penetrating poses report -DBL_MAX, ~3 %
 #: a finite but wrong depth, e.g. -0.18 instead of -0.009) — silently, in the second case.
 EPA_MIN_TOLERANCE = 1e-6
+#: Coal queries of the smallest lower bounds made first to bound min F from above.
+_SEED = 4
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
 
@@ -51,6 +71,66 @@ _I1, _I2 = [1, 2, 0], [2, 0, 1]
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (k, 3) arrays (np.cross is slow for small k)."""
     return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
+def _capsule_of_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """A capsule [a, b], r containing the points (hence their convex hull).
+
+    Axis: the principal direction of the points; r = the largest distance to the axis; the
+    segment is shortened as far as every point stays within r of it.
+    """
+    pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    x = pts - c
+    if pts.shape[0] < 2 or not np.any(x):
+        return c.copy(), c.copy(), 0.0
+    u = np.linalg.eigh(x.T @ x)[1][:, -1]
+    t = x @ u
+    rho = np.linalg.norm(x - t[:, None] * u, axis=1)
+    r = float(rho.max())
+    reach = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+    t0, t1 = float((t + reach).min()), float((t - reach).max())
+    if t0 > t1:  # a sphere is enough: centre on the axis, radius to the farthest point
+        tm = 0.5 * (t0 + t1)
+        centre = c + tm * u
+        return centre, centre.copy(), float(np.linalg.norm(pts - centre, axis=1).max())
+    return c + t0 * u, c + t1 * u, r
+
+
+def bounding_capsule(geometry: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    """Segment [a, b] and radius r (geometry frame) of a capsule containing ``geometry``.
+
+    Convex and BVH models: from their vertices; Sphere, Capsule, Cylinder, Box, Ellipsoid:
+    analytically; other shapes: the corners of Coal's local AABB; Halfspace and Plane:
+    r = ∞ (never culled). The swept-sphere radius (inflation, rounded boxes) is added.
+    """
+    zero = np.zeros(3)
+    inflate = float(geometry.getSweptSphereRadius()) if hasattr(geometry, "getSweptSphereRadius") else 0.0
+    if isinstance(geometry, (coal.Halfspace, coal.Plane)):
+        return zero, zero.copy(), math.inf
+    if isinstance(geometry, coal.Sphere):
+        return zero, zero.copy(), float(geometry.radius) + inflate
+    if isinstance(geometry, (coal.Capsule, coal.Cylinder)):
+        half = np.array([0.0, 0.0, float(geometry.halfLength)])
+        return -half, half, float(geometry.radius) + inflate
+    if isinstance(geometry, coal.Ellipsoid):
+        return zero, zero.copy(), float(np.max(geometry.radii)) + inflate
+    if isinstance(geometry, coal.Box):
+        hs = np.asarray(geometry.halfSide, dtype=float)
+        pts = hs * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+    elif isinstance(geometry, coal.ConvexBase):
+        pts = np.asarray(geometry.points(), dtype=float)
+    elif isinstance(geometry, coal.BVHModelBase):
+        pts = np.asarray(geometry.vertices(), dtype=float)
+    else:
+        geometry.computeLocalAABB()
+        box = geometry.aabb_local
+        lo, hi = np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)
+        pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    if pts.size == 0 or not np.all(np.isfinite(pts)):
+        return zero, zero.copy(), math.inf
+    a, b, r = _capsule_of_points(pts)
+    return a, b, r + inflate
 
 
 def support_masks(model: pin.Model) -> np.ndarray:
@@ -79,10 +159,15 @@ class CollisionPairs:
         Indices (or names) of robot collision geometries to use (default: all).
     tolerance:
         Coal's GJK tolerance (metres); EPA uses max(tolerance, 1e-6).
+    culling:
+        Skip the Coal queries that the bounding capsules prove negligible when
+        :meth:`values` is given a finite ``slack`` (see module doc). ``False``: every pair
+        is always queried.
     """
 
     geometric = True
     sparse = True
+    cullable = True
 
     def __init__(
         self,
@@ -94,8 +179,10 @@ class CollisionPairs:
         distance_scale: float = 1.0,
         robot_geometries: Sequence[int | str] | None = None,
         tolerance: float = 1e-6,
+        culling: bool = True,
     ) -> None:
         self.robot = robot
+        self.culling = bool(culling)
         self.scene = scene
         self.self_collision = bool(self_collision)
         self.squared = bool(squared)
@@ -109,6 +196,10 @@ class CollisionPairs:
         self.build()
         self._d = np.zeros(len(self.labels))
         self._witness = np.zeros((0, 2, 3))
+        #: rows of the last :meth:`values` call reported at their lower bound
+        self.culled = np.zeros(len(self.labels), dtype=bool)
+        #: number of pairs Coal was asked for in the last :meth:`values` call
+        self.n_computed = 0
 
     # ------------------------------------------------------------------ building
     def _select_geometries(self) -> list[int]:
@@ -158,6 +249,51 @@ class CollisionPairs:
         self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
+        self._build_bounds(robot_ids, pairs)
+        self._all_active = True
+        self.culled = np.zeros(len(pairs), dtype=bool)
+
+    def _build_bounds(self, robot_ids: list[int], pairs: list[tuple[int, int]]) -> None:
+        """Bounding capsules of the robot geometries (in their joint frames) and bounding
+        spheres of the obstacles (in the world), once per build (see module doc)."""
+        gos = self.geometry_model.geometryObjects
+        caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
+        # every robot geometry of a pair, in pair order (robot-obstacle block first)
+        geoms = list(dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()]))
+        slot = {g: k for k, g in enumerate(geoms)}
+        joints = sorted({int(gos[g].parentJoint) for g in geoms})
+        self._bound_joints = joints
+        self._geom_joint = np.array([joints.index(int(gos[g].parentJoint)) for g in geoms], dtype=int)
+        ends = np.zeros((len(geoms), 2, 3))
+        for k, g in enumerate(geoms):
+            a, b, _ = caps[g]
+            M = gos[g].placement
+            ends[k] = [M.act(a), M.act(b)]
+        self._ends_local = ends  # (G, 2, 3) in the parent joint's frame
+        self._radius = np.array([caps[g][2] for g in geoms])
+        names = list(self.obstacle_ids)
+        self._obstacle_slot = {name: k for k, name in enumerate(names)}
+        self._obs_local = [caps[self.obstacle_ids[n]] for n in names]
+        self._obs_centre = np.zeros((len(names), 3))
+        self._obs_radius = np.zeros(len(names))
+        for k, name in enumerate(names):
+            self._place_obstacle_bound(name)
+        n_obs = len(names)
+        self._n_robot_obs = sum(1 for _, j in pairs if j in self.obstacle_ids.values())
+        self._block_shape = (self._n_robot_obs // n_obs if n_obs else 0, n_obs)
+        first = [slot[i] for i, _ in pairs[: self._n_robot_obs]]
+        if first != [g for g in range(self._block_shape[0]) for _ in range(n_obs)]:
+            raise RuntimeError("collision pairs are not in robot-major order: the culling bounds need it")
+        self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
+        self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
+
+    def _place_obstacle_bound(self, name: str) -> None:
+        """World bounding sphere of an obstacle (centre of its capsule, radius r + half-length)."""
+        a, b, r = self._obs_local[self._obstacle_slot[name]]
+        M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
+        k = self._obstacle_slot[name]
+        self._obs_centre[k] = M.act(0.5 * (a + b))
+        self._obs_radius[k] = r + 0.5 * float(np.linalg.norm(b - a))
 
     def _configure_requests(self) -> None:
         for req in self.geometry_data.distanceRequests:
@@ -188,33 +324,124 @@ class CollisionPairs:
             moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
             for name in moved:
                 gos[self.obstacle_ids[name]].placement = pin.SE3(scene[name].pose)
+                self._place_obstacle_bound(name)
             self._scene_version = scene.version
         return False
 
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, state: KinematicState) -> np.ndarray:
-        """Signed Coal distances (metres) of every pair at ``state``."""
+        """Signed Coal distances (metres) of every pair at ``state`` (no culling)."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
+        if not self._all_active:
+            for k in range(len(self._results)):
+                self.geometry_data.activateCollisionPair(k)
+            self._all_active = True
         if self._results:
             pin.computeDistances(self.geometry_model, self.geometry_data)
         d = np.fromiter(map(_get_distance, self._results), float, len(self._results))
-        return d if np.all(np.abs(d) < COAL_FAILED) else self._retry_failed_pairs(d)
+        return d if np.all(np.abs(d) < COAL_FAILED) else self._retry_failed_pairs(d, np.arange(d.size))
 
-    def values(self, state: KinematicState) -> np.ndarray:
-        """F = s·d or s·d|d| for every pair."""
-        d = self.pair_distances(state)
-        self._d = d
+    def lower_bounds(self, state: KinematicState) -> np.ndarray:
+        """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (module doc).
+
+        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query.
+        """
+        oMi = state.data.oMi
+        H = np.array([oMi[j].homogeneous for j in self._bound_joints])[self._geom_joint]
+        ends = np.einsum("gij,gkj->gki", H[:, :3, :3], self._ends_local) + H[:, None, :3, 3]
+        a, e = ends[:, 0], ends[:, 1] - ends[:, 0]
+        inv = np.divide(1.0, np.einsum("gi,gi->g", e, e), out=np.zeros(len(e)), where=np.any(e, axis=1))
+        G, K = self._block_shape
+        parts = []
+        if K:
+            w = self._obs_centre[None, :, :] - a[:G, None, :]
+            t = np.clip(np.einsum("gki,gi->gk", w, e[:G]) * inv[:G, None], 0.0, 1.0)
+            x = w - t[:, :, None] * e[:G, None, :]
+            dist = np.sqrt(np.einsum("gki,gki->gk", x, x))
+            parts.append((dist - self._radius[:G, None] - self._obs_radius[None, :]).ravel())
+        if self._self_a.size:
+            ia, ib = self._self_a, self._self_b
+            centre = a[ib] + 0.5 * e[ib]
+            w = centre - a[ia]
+            t = np.clip(np.einsum("pi,pi->p", w, e[ia]) * inv[ia], 0.0, 1.0)
+            x = w - t[:, None] * e[ia]
+            dist = np.sqrt(np.einsum("pi,pi->p", x, x))
+            reach = self._radius[ib] + 0.5 * np.sqrt(np.einsum("pi,pi->p", e[ib], e[ib]))
+            parts.append(dist - self._radius[ia] - reach)
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+    def _to_values(self, d: np.ndarray) -> np.ndarray:
+        """F = s·d or s·d|d| (increasing in d)."""
         f = d * np.abs(d) if self.squared else d
-        if self.distance_scale != 1.0:
-            f = self.distance_scale * f
-        return f
+        return self.distance_scale * f if self.distance_scale != 1.0 else f
+
+    def values(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> np.ndarray:
+        """F = s·d or s·d|d| for every pair; culled pairs report F(d̲) (module doc).
+
+        Parameters
+        ----------
+        bound:
+            An upper bound on the smallest F of the other terms (``inf``: none).
+        slack:
+            Pairs with F(d̲) ≥ min(bound, smallest computed F) + slack may be culled; ``inf``
+            (default) or ``culling=False``: every pair is queried.
+        """
+        if not (self.culling and math.isfinite(slack)) or not self._results:
+            d = self.pair_distances(state)
+            self.culled = np.zeros(d.size, dtype=bool)
+            self.n_computed = d.size
+        else:
+            d = self._culled_distances(state, bound, slack)
+        self._d = d
+        return self._to_values(d)
+
+    def _culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
+        pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
+        lower = self.lower_bounds(state)
+        lower_f = self._to_values(lower)
+        d = lower.copy()
+        computed = np.zeros(d.size, dtype=bool)
+        # the pairs of the smallest bounds first: they give an upper bound on min F
+        seed = np.argpartition(lower_f, _SEED - 1)[:_SEED] if d.size > _SEED else np.arange(d.size)
+        self._query(seed, d, computed)
+        upper = float(self._to_values(d[seed]).min())
+        if bound < upper:
+            upper = bound
+        self._query(np.flatnonzero(~computed & (lower_f < upper + slack)), d, computed)
+        # the smallest distance reported is a true one
+        best = float(d[computed].min())
+        if best == best:  # not NaN
+            self._query(np.flatnonzero(~computed & (lower <= best)), d, computed)
+        self.culled = ~computed
+        self.n_computed = int(computed.sum())
+        return d
+
+    def _query(self, idx: np.ndarray, d: np.ndarray, computed: np.ndarray) -> None:
+        """Coal distances of the pairs ``idx`` only (one ``computeDistances`` on them)."""
+        if not idx.size:
+            return
+        gd = self.geometry_data
+        gd.deactivateAllCollisionPairs()
+        self._all_active = False
+        activate = gd.activateCollisionPair
+        sel = idx.tolist()
+        for k in sel:
+            activate(k)
+        pin.computeDistances(self.geometry_model, gd)
+        res = self._results
+        dk = np.fromiter((res[k].min_distance for k in sel), float, len(sel))
+        if not np.all(np.abs(dk) < COAL_FAILED):
+            dk = self._retry_failed_pairs(dk, idx)
+        d[idx] = dk
+        computed[idx] = True
 
     def distances(self) -> np.ndarray:
-        """Signed distances (metres) of the last :meth:`values` call."""
+        """Signed distances (metres) of the last :meth:`values` call (lower bounds d̲ for
+        the :attr:`culled` pairs)."""
         return self._d
 
-    def _retry_failed_pairs(self, d: np.ndarray) -> np.ndarray:
-        """Re-run pairs whose Coal query failed (hardening, issue 5).
+    def _retry_failed_pairs(self, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Re-run pairs whose Coal query failed (hardening, issue 5); ``d[j]`` is pair ``idx[j]``.
 
         EPA can fail in penetration (seen: cylinder–cylinder, mostly at tolerances below
         1e-6) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
@@ -222,22 +449,23 @@ class CollisionPairs:
         becomes NaN, so that D is NaN and the controller returns its fallback.
         """
         reqs = self.geometry_data.distanceRequests
-        for k in np.flatnonzero(~(np.abs(d) < COAL_FAILED)):
-            req = reqs[int(k)]
+        for j in np.flatnonzero(~(np.abs(d) < COAL_FAILED)):
+            k = int(idx[j])
+            req = reqs[k]
             for tol in (1e-5, 1e-4):
                 if tol <= self.epa_tolerance:
                     continue
                 req.gjk_tolerance = req.epa_tolerance = tol
                 try:
-                    pin.computeDistance(self.geometry_model, self.geometry_data, int(k))
+                    pin.computeDistance(self.geometry_model, self.geometry_data, k)
                 finally:
                     req.gjk_tolerance = self.tolerance
                     req.epa_tolerance = self.epa_tolerance
-                d[k] = self._results[int(k)].min_distance
-                if abs(d[k]) < COAL_FAILED:
+                d[j] = self._results[k].min_distance
+                if abs(d[j]) < COAL_FAILED:
                     break
-            if not abs(d[k]) < COAL_FAILED:
-                d[k] = math.nan
+            if not abs(d[j]) < COAL_FAILED:
+                d[j] = math.nan
         return d
 
     def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
@@ -248,6 +476,8 @@ class CollisionPairs:
         """
         k = idx.size
         nv = state.model.nv
+        if self.culled[idx].any():
+            raise ValueError("rows(idx): idx holds culled pairs (no Coal query was made for them)")
         if k == 0:
             self._witness = np.zeros((0, 2, 3))
             return np.zeros((0, nv))
