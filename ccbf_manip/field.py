@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
+from .terms import checks
 from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
@@ -174,9 +175,13 @@ class DistanceField:
         does), skip the Coal query of every pair whose bounding-capsule lower bound proves
         F_i ≥ min_j F_j + cutoff·h (module doc); ``False``: query every pair.
     tolerance:
-        Coal's GJK/EPA tolerance (metres). Distances, and so finite-difference checks of
-        the gradients, are only as accurate as this. EPA (penetration depth) never uses
-        less than 1e-6: tighter EPA tolerances make Coal return wrong depths.
+        Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by
+        the tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst
+        relative ∇F error of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots,
+        at 1e-10 ≤ 1.9e-5 (so101 2.7e-6, panda 2.3e-7), at no measurable cost on the panda
+        bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs stay at
+        1e-4–4e-3 (Coal's curved support). EPA (penetration depth) never uses less than
+        1e-6: tighter EPA tolerances make Coal return wrong depths.
     """
 
     def __init__(
@@ -194,7 +199,7 @@ class DistanceField:
         terms: Sequence[CustomTerm | Term] = (),
         robot_geometries: Sequence[int | str] | None = None,
         cutoff: float = 30.0,
-        tolerance: float = 1e-6,
+        tolerance: float = 1e-10,
         culling: bool = True,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
@@ -222,6 +227,7 @@ class DistanceField:
             tolerance=tolerance,
             culling=culling,
         )
+        self._manifold = checks.manifold_blocks(robot.model)
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
         #: every term, in row order: collision pairs, joint limits, user terms
@@ -277,7 +283,9 @@ class DistanceField:
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
         self._sync_scene()
-        state = KinematicState.compute(self.robot.model, self.data, np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
@@ -306,8 +314,14 @@ class DistanceField:
         """
         q = np.asarray(q, dtype=float)
         self._sync_scene()
+        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
-        blocks = self._values(state, math.inf if full_jacobian else self.cutoff * self.h)
+        return self._evaluate(state, full_jacobian, math.inf if full_jacobian else self.cutoff * self.h)
+
+    __call__ = evaluate
+
+    def _evaluate(self, state: KinematicState, full_jacobian: bool, slack: float) -> Evaluation:
+        blocks = self._values(state, slack)
         values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
         smin, w = softmin(values, self.h)
         threshold = values.min() + self.cutoff * self.h
@@ -332,6 +346,12 @@ class DistanceField:
             rows.append(term.rows(state, idx))
             if term is self.pairs:
                 witness_index, witness_points = start + idx, term.witnesses(idx)
+        if self.pairs.revised:  # a re-queried pair changed its F_i (issue 9)
+            self.pairs.revised = False
+            if culled.any():  # the culling used the old F_i: query every pair
+                return self._evaluate(state, full_jacobian, math.inf)
+            values[: self._offsets[1]] = self.pairs.last_values()
+            smin, w = softmin(values, self.h)
         row_index = np.concatenate(index) if len(index) > 1 else index[0]
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
         grad = w[row_index] @ jac_rows
@@ -374,8 +394,6 @@ class DistanceField:
     def n_computed(self) -> int:
         """Number of collision pairs Coal was asked for in the last evaluation."""
         return int(self.pairs.n_computed)
-
-    __call__ = evaluate
 
     def _min_distance(self) -> tuple[float, str | None]:
         """The true minimum geometric distance and its label (pairs first, then

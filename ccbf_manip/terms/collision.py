@@ -48,6 +48,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from . import checks
 from .term import KinematicState
 
 if TYPE_CHECKING:
@@ -178,7 +179,7 @@ class CollisionPairs:
         squared: bool = False,
         distance_scale: float = 1.0,
         robot_geometries: Sequence[int | str] | None = None,
-        tolerance: float = 1e-6,
+        tolerance: float = 1e-10,
         culling: bool = True,
     ) -> None:
         self.robot = robot
@@ -191,6 +192,11 @@ class CollisionPairs:
         self.epa_tolerance = max(self.tolerance, EPA_MIN_TOLERANCE)
         # below this |d| the witness points (nearly) coincide: read Coal's normal instead
         self.coincident = 1e3 * self.tolerance
+        # issue 9: every computed pair is checked for self-consistency (checks.py)
+        self.pair_check = checks.PairCheck.for_tolerance(self.tolerance)
+        #: set by :meth:`rows` when a re-queried pair changed its distance (the field then
+        #: re-folds the softmin with :meth:`last_values`)
+        self.revised = False
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
         self.build()
@@ -259,7 +265,9 @@ class CollisionPairs:
         gos = self.geometry_model.geometryObjects
         caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
         # every robot geometry of a pair, in pair order (robot-obstacle block first)
-        geoms = list(dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()]))
+        geoms = list(
+            dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()])
+        )
         slot = {g: k for k, g in enumerate(geoms)}
         joints = sorted({int(gos[g].parentJoint) for g in geoms})
         self._bound_joints = joints
@@ -276,7 +284,7 @@ class CollisionPairs:
         self._obs_local = [caps[self.obstacle_ids[n]] for n in names]
         self._obs_centre = np.zeros((len(names), 3))
         self._obs_radius = np.zeros(len(names))
-        for k, name in enumerate(names):
+        for name in names:
             self._place_obstacle_bound(name)
         n_obs = len(names)
         self._n_robot_obs = sum(1 for _, j in pairs if j in self.obstacle_ids.values())
@@ -395,6 +403,10 @@ class CollisionPairs:
         self._d = d
         return self._to_values(d)
 
+    def last_values(self) -> np.ndarray:
+        """F of the last distances (after any repair by :meth:`rows`; F(d̲) for culled pairs)."""
+        return self._to_values(self._d)
+
     def _culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
         lower = self.lower_bounds(state)
@@ -493,6 +505,11 @@ class CollisionPairs:
             n = np.array([r.normal for r in sel])
         if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
             n, pts = self._repair_witnesses(idx, d, n, pts)
+        d_before = d.copy()
+        n, pts = checks.checked(self, idx, d, n, pts)  # issue 9: contradictory results re-queried or NaN
+        if not np.array_equal(d, d_before, equal_nan=True):
+            self._d[idx] = d
+            self.revised = True
         self._witness = np.stack((pts[:k], pts[k:]), axis=1)
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
