@@ -18,16 +18,32 @@ At every step, at the same q and obstacle pose, the benchmark times
   the field's own geometry model/data (the same pairs) + one warm-started proxsuite dense
   QP (update + solve) of the same size with the same data.
 
-It prints median / p95 / p99 in µs and the ratio median(filter) / median(floor)
-(target ≤ 3). Timings use ``time.perf_counter_ns`` after a warm-up.
+It prints median / p95 / p99 in µs and the ratios median(filter) / median(floor) and
+median(filter) / median(distance floor without the QP) (issue 10: ≤ 3). Timings use
+``time.perf_counter_ns`` after a warm-up.
+
+``--obstacles K1,K2,...`` (issue 10) instead scales the scene: panda, K random small
+obstacles (spheres, boxes, cylinders, capsules of 2–6 cm, seeded) in a 2 m cube around the
+robot, kept clear of the reference path. For each K, every step times, interleaved at the
+same q: the filter (culling on, the default), the filter with ``culling=False``, the C++
+floor on all pairs (computeJointJacobians + updateGeometryPlacements + computeDistances, + one
+warm QP) and the *culled floor*: the same on the pairs closer than the culling threshold
+only (F_i < min F + cutoff·h, read from the all-pairs results: an oracle no bound can beat).
+It prints pairs, pairs the filter queried (median), median/p95/p99 and the ratios.
+
+``--memory N`` runs N filter calls at the largest K and prints the tracemalloc and RSS growth.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import sys
 import time
+import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -36,9 +52,9 @@ import proxsuite
 from .controller import CCBFController
 from .distance import DistanceField
 from .robot import Robot, load_robot
-from .scene import Box, Cylinder, Scene, Sphere
+from .scene import Box, Capsule, Cylinder, Scene, Sphere
 
-__all__ = ["main", "run", "BenchSetup", "make_setup"]
+__all__ = ["BenchSetup", "ObstacleSetup", "main", "make_obstacle_setup", "make_setup", "run", "run_obstacles"]
 
 _NS = 1e-3  # ns → µs
 
@@ -88,8 +104,15 @@ def _workspace(robot: Robot) -> tuple[np.ndarray, float, bool]:
     return centre, radius, planar
 
 
-def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: bool = True,
-               dt: float = 0.005, seed: int = 0, clearance: float = 0.02) -> BenchSetup:
+def make_setup(
+    robot_name: str = "panda",
+    *,
+    steps: int = 3000,
+    self_collision: bool = True,
+    dt: float = 0.005,
+    seed: int = 0,
+    clearance: float = 0.02,
+) -> BenchSetup:
     """Build the benchmark scene and a collision-free moving reference path."""
     robot = load_robot(robot_name)
     rng = np.random.default_rng(seed)
@@ -97,7 +120,11 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
     s = radius
     # three obstacles around the arm, pushed outwards until the whole path is clear
     # (in the plane of motion for a planar robot: an obstacle above it gives ∇D = 0)
-    dirs = {"sphere": np.array([0.6, 0.6, 0.0]), "box": np.array([0.6, -0.6, -0.3]), "cylinder": np.array([-0.7, 0.0, 0.2])}
+    dirs = {
+        "sphere": np.array([0.6, 0.6, 0.0]),
+        "box": np.array([0.6, -0.6, -0.3]),
+        "cylinder": np.array([-0.7, 0.0, 0.2]),
+    }
     if planar:
         dirs = {k: v * [1.0, 1.0, 0.0] for k, v in dirs.items()}
     dirs = {k: v / np.linalg.norm(v) for k, v in dirs.items()}
@@ -108,11 +135,13 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
         offsets = {k: 0.35 * s for k in dirs}
         ok = False
         for _ in range(25):
-            scene = Scene([
-                Sphere("sphere", 0.12 * s, pose=centre + dirs["sphere"] * offsets["sphere"]),
-                Box("box", (0.25 * s, 0.25 * s, 0.25 * s), pose=centre + dirs["box"] * offsets["box"]),
-                Cylinder("cylinder", 0.08 * s, 0.6 * s, pose=centre + dirs["cylinder"] * offsets["cylinder"]),
-            ])
+            scene = Scene(
+                [
+                    Sphere("sphere", 0.12 * s, pose=centre + dirs["sphere"] * offsets["sphere"]),
+                    Box("box", (0.25 * s, 0.25 * s, 0.25 * s), pose=centre + dirs["box"] * offsets["box"]),
+                    Cylinder("cylinder", 0.08 * s, 0.6 * s, pose=centre + dirs["cylinder"] * offsets["cylinder"]),
+                ]
+            )
             sphere0 = scene["sphere"].pose.translation.copy()
             path = sphere0 + circle * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
             probe = DistanceField(robot, scene, self_collision=self_collision, joint_limits=False)
@@ -121,7 +150,7 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
             for k in range(0, steps, 10):
                 scene.set_pose("sphere", path[k])
                 ev = probe(q_ref[k])
-                for lab, val in zip(probe.labels, ev.values):
+                for lab, val in zip(probe.labels, ev.values, strict=True):
                     obs = lab.rsplit(" | ", 1)[-1]
                     if obs in worst:
                         worst[obs] = min(worst[obs], val)
@@ -129,12 +158,12 @@ def make_setup(robot_name: str = "panda", *, steps: int = 3000, self_collision: 
                         worst_self = min(worst_self, val)
             if worst_self < clearance:
                 break  # the arm hits itself: smaller amplitude
-            near = [k for k, v in worst.items() if v < clearance]
+            near = [name for name, v in worst.items() if v < clearance]
             if not near:
                 ok = True
                 break
-            for k in near:
-                offsets[k] += max(clearance - worst[k], 0.0) + 0.02 * s
+            for name in near:
+                offsets[name] += max(clearance - worst[name], 0.0) + 0.02 * s
         if ok:
             break
     else:
@@ -183,9 +212,9 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     """Time ``filter`` and the floor at every step; return the raw per-step arrays (ns)."""
     robot, scene, field, ctrl = setup.robot, setup.scene, setup.field, setup.controller
     model, data = robot.model, field.data
-    gmodel, gdata = field.geometry_model, field.geometry_data
+    gmodel, gdata = field.geometry_model, _floor_geometry_data(field)
     timed = _TimedField(field)
-    field.evaluate = timed  # instance attribute: the controller calls self.field.evaluate
+    setattr(field, "evaluate", timed)  # noqa: B010 instance attribute: the controller calls self.field.evaluate
     qp = _floor_qp(ctrl)
     qp_ready = False
     n_in = 2 + ctrl._n_user
@@ -194,8 +223,8 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     up = np.full(n_in, 1e20)
     box = ctrl.box
     K = setup.q_ref.shape[0]
-    names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp")
-    out = {k: np.zeros(K, dtype=np.int64) for k in names}
+    names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp", "computed")
+    out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in names}
     statuses: dict[str, int] = {}
     active = {"barrier": 0, "circulation": 0, "box": 0}
     perf = time.perf_counter_ns
@@ -207,7 +236,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             ud = setup.v_ref[k]
             scene.set_pose("sphere", setup.sphere_path[k])
             t0 = perf()
-            u, info = ctrl.filter(q, ud)
+            _u, info = ctrl.filter(q, ud)
             t_filter = perf() - t0
             # ---- floor at the same q (the field's own model/geometry data and pairs)
             t0 = perf()
@@ -246,6 +275,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             out["place"][k] = t2 - t1
             out["dist"][k] = t3 - t2
             out["floor_qp"][k] = t5 - t4
+            out["computed"][k] = field.n_computed
             statuses[info.status] = statuses.get(info.status, 0) + 1
             for a in active:
                 active[a] += bool(info.active.get(a, False))
@@ -258,6 +288,234 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     return out
 
 
+def _floor_geometry_data(field: DistanceField) -> pin.GeometryData:
+    """A GeometryData of the field's geometry model with the field's Coal request settings and
+    every pair active (the field's own data has only the pairs it queried active)."""
+    gdata = pin.GeometryData(field.geometry_model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for src, dst in zip(field.geometry_data.distanceRequests, gdata.distanceRequests, strict=True):
+            dst.gjk_tolerance = src.gjk_tolerance
+            dst.epa_tolerance = src.epa_tolerance
+            dst.gjk_initial_guess = src.gjk_initial_guess
+            dst.enable_cached_gjk_guess = False
+    return gdata
+
+
+# ---------------------------------------------------------------------------- obstacle scaling
+@dataclass
+class ObstacleSetup:
+    """K random obstacles around the panda, two controllers (culling on / off), the path."""
+
+    K: int
+    scene: Scene
+    field: DistanceField
+    controller: CCBFController
+    baseline: CCBFController  # culling=False
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+
+
+def _random_obstacle(name: str, rng: np.random.Generator, centre: np.ndarray, half: float):
+    pose = centre + rng.uniform(-half, half, 3)
+    size = rng.uniform(0.02, 0.06)
+    kind = int(rng.integers(4))
+    if kind == 0:
+        return Sphere(name, size / 2, pose=pose)
+    if kind == 1:
+        return Box(name, tuple(rng.uniform(0.02, 0.06, 3)), pose=pose)
+    if kind == 2:
+        return Cylinder(name, size / 3, size, pose=pose)
+    return Capsule(name, size / 4, size, pose=pose)
+
+
+def make_obstacle_setup(
+    robot: Robot,
+    K: int,
+    *,
+    steps: int,
+    seed: int = 0,
+    self_collision: bool = True,
+    dt: float = 0.005,
+    clearance: float = 0.03,
+) -> ObstacleSetup:
+    """panda, K random small obstacles in a 2 m cube around it (seeded), none closer than
+    ``clearance`` to the robot along the reference path (checked every 20th step)."""
+    rng = np.random.default_rng(seed)
+    q_ref, v_ref = _reference(robot, steps, dt, np.random.default_rng(seed), 0.5)
+    centre = np.array([0.0, 0.0, 0.5])
+    obstacles = [_random_obstacle(f"obs{i}", rng, centre, 1.0) for i in range(K)]
+    for _ in range(50):
+        probe = DistanceField(robot, Scene(obstacles), joint_limits=False)
+        worst = np.full(K, math.inf)
+        obs_of_pair = np.array([int(lab.rsplit(" | obs", 1)[1]) for lab in probe.labels])
+        for k in range(0, steps, 20):
+            d = probe.pair_distances(q_ref[k])
+            np.minimum.at(worst, obs_of_pair, d)
+        bad = np.flatnonzero(worst < clearance)
+        if not bad.size:
+            break
+        for i in bad:
+            obstacles[i] = _random_obstacle(f"obs{i}", rng, centre, 1.0)
+    else:
+        raise RuntimeError(f"could not place {K} obstacles clear of the path")
+    scene = Scene(obstacles)
+    field = DistanceField(robot, scene, self_collision=self_collision)
+    base = DistanceField(robot, scene, self_collision=self_collision, culling=False)
+    return ObstacleSetup(K, scene, field, CCBFController(field), CCBFController(base), q_ref, v_ref)
+
+
+def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
+    """Interleaved per-step timings (ns) of the filter (culling on/off), the all-pairs floor and
+    the culled floor at the same q; see the module doc."""
+    field, ctrl = setup.field, setup.controller
+    model = field.robot.model
+    data = model.createData()
+    gm = field.geometry_model
+    g_all, g_cull = _floor_geometry_data(field), _floor_geometry_data(field)
+    n_pairs = len(gm.collisionPairs)
+    slack = field.cutoff * field.h
+    n_in = 2 + ctrl._n_user
+    qp = _floor_qp(ctrl)
+    C = np.zeros((n_in, ctrl.n))
+    lo, up = np.full(n_in, -1e20), np.full(n_in, 1e20)
+    box = ctrl.box
+    if box is not None:
+        qp.init(np.eye(ctrl.n), np.zeros(ctrl.n), None, None, C, lo, up, -box, box)
+    else:
+        qp.init(np.eye(ctrl.n), np.zeros(ctrl.n), None, None, C, lo, up)
+    results = list(g_all.distanceResults)
+    K = setup.q_ref.shape[0]
+    keys = ("filter", "baseline", "kin", "place", "dist", "qp", "cull_dist", "computed", "oracle")
+    out = {k: np.zeros(K, dtype=np.int64) for k in keys}
+    perf = time.perf_counter_ns
+    order = list(range(min(warmup, K))) + list(range(K))
+    for it, k in enumerate(order):
+        q, ud = setup.q_ref[k], setup.v_ref[k]
+        t0 = perf()
+        _u, info = ctrl.filter(q, ud)
+        t1 = perf()
+        setup.baseline.filter(q, ud)
+        t2 = perf()
+        pin.computeJointJacobians(model, data, q)
+        t3 = perf()
+        pin.updateGeometryPlacements(model, data, gm, g_all)
+        t4 = perf()
+        pin.computeDistances(gm, g_all)
+        t5 = perf()
+        C[0] = info.N
+        lo[0] = info.alpha if math.isfinite(info.alpha) else -1e20
+        qp.update(g=-ud, C=C, l=lo, update_preconditioner=False)
+        qp.solve()
+        t6 = perf()
+        # the culled floor: only the pairs with F_i < min F + cutoff·h (oracle, untimed choice)
+        d = np.fromiter((r.min_distance for r in results), float, n_pairs)
+        f = field.pairs._to_values(d)
+        f_min = float(f.min()) if info.evaluation is None else min(float(f.min()), float(info.evaluation.values.min()))
+        near = np.flatnonzero(f < f_min + slack)
+        g_cull.deactivateAllCollisionPairs()
+        for i in near.tolist():
+            g_cull.activateCollisionPair(i)
+        t7 = perf()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateGeometryPlacements(model, data, gm, g_cull)
+        pin.computeDistances(gm, g_cull)
+        t8 = perf()
+        if it < min(warmup, K):
+            continue
+        out["filter"][k], out["baseline"][k] = t1 - t0, t2 - t1
+        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t3 - t2, t4 - t3, t5 - t4, t6 - t5
+        out["cull_dist"][k] = t8 - t7
+        out["computed"][k], out["oracle"][k] = field.n_computed, near.size
+    out["dist_floor"] = out["kin"] + out["place"] + out["dist"]
+    out["floor"] = out["dist_floor"] + out["qp"]
+    out["cull_floor"] = out["cull_dist"] + out["qp"]
+    return out
+
+
+def _obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
+    robot = load_robot("panda")
+    print(
+        f"ccbf_manip.bench --obstacles — panda (n = {robot.nv}), K random obstacles (2–6 cm) in a 2 m cube, "
+        f"self-collision {'off' if args.no_self_collision else 'on'}, {args.steps} timed steps per K "
+        f"after {args.warmup} warm-up; medians of interleaved repetitions [µs]"
+    )
+    head = (
+        f"{'K':>5s}{'pairs':>7s}{'queried':>8s}{'oracle':>7s} | {'filter':>7s}{'p95':>7s}{'p99':>7s} | "
+        f"{'no cull':>8s} | {'floor':>7s}{'dist fl':>8s}{'cull fl':>8s} | "
+        f"{'f/floor':>8s}{'f/dist':>7s}{'f/cull':>7s}{'nocull/fl':>10s}"
+    )
+    print(head)
+    summary: dict = {}
+    for K in Ks:
+        setup = make_obstacle_setup(
+            robot, K, steps=args.steps, seed=args.seed, self_collision=not args.no_self_collision
+        )
+        res = run_obstacles(setup, warmup=args.warmup)
+        med = {k: float(np.median(v)) * (1.0 if k in ("computed", "oracle") else _NS) for k, v in res.items()}
+        p95, p99 = (float(np.percentile(res["filter"], p)) * _NS for p in (95, 99))
+        n_pairs = len(setup.field.geometry_model.collisionPairs)
+        row = dict(med, pairs=n_pairs, p95=p95, p99=p99)
+        row["ratio_floor"] = med["filter"] / med["floor"]
+        row["ratio_dist_floor"] = med["filter"] / med["dist_floor"]
+        row["ratio_cull_floor"] = med["filter"] / med["cull_floor"]
+        summary[K] = row
+        print(
+            f"{K:5d}{n_pairs:7d}{med['computed']:8.0f}{med['oracle']:7.0f} | {med['filter']:7.0f}{p95:7.0f}{p99:7.0f} | "
+            f"{med['baseline']:8.0f} | {med['floor']:7.0f}{med['dist_floor']:8.0f}{med['cull_floor']:8.0f} | "
+            f"{row['ratio_floor']:8.2f}{row['ratio_dist_floor']:7.2f}{row['ratio_cull_floor']:7.2f}"
+            f"{med['baseline'] / med['floor']:10.2f}",
+            flush=True,
+        )
+    print(
+        "  queried: pairs Coal was asked for by the filter; oracle: pairs with F_i < min F + cutoff·h; floor: "
+        "kinematics + placements + computeDistances on all pairs + 1 warm QP; dist fl: the same without the QP; "
+        "cull fl: the floor on the oracle pairs only"
+    )
+    for K, target in ((100, 0.35), (300, 0.25)):
+        if K in summary:
+            r = summary[K]["ratio_dist_floor"]
+            print(
+                f"  K = {K}: filter / unculled distance floor = {r:.2f} (issue 10 target ≤ {target}: "
+                f"{'met' if r <= target else 'NOT met'})"
+            )
+    if args.memory:
+        summary["memory"] = _memory(
+            robot, max(Ks), args.memory, seed=args.seed, self_collision=not args.no_self_collision
+        )
+    return summary
+
+
+def _rss_kib() -> int:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") // 1024)
+
+
+def _memory(robot: Robot, K: int, calls: int, *, seed: int, self_collision: bool) -> dict:
+    """tracemalloc and RSS growth over ``calls`` filter calls at K obstacles (after a warm-up)."""
+    import tracemalloc
+
+    setup = make_obstacle_setup(robot, K, steps=1000, seed=seed, self_collision=self_collision)
+    ctrl, qs, vs = setup.controller, setup.q_ref, setup.v_ref
+    for k in range(1000):
+        ctrl.filter(qs[k], vs[k])
+    tracemalloc.start()
+    base_py, base_rss = tracemalloc.get_traced_memory()[0], _rss_kib()
+    print(f"  memory, K = {K}: {calls} filter calls (tracemalloc: Python heap; RSS: the process)")
+    marks = sorted({calls // 10, calls // 2, calls})
+    out = {}
+    for i in range(calls):
+        k = i % 1000
+        ctrl.filter(qs[k], vs[k])
+        if i + 1 in marks:
+            py = tracemalloc.get_traced_memory()[0] - base_py
+            rss = _rss_kib() - base_rss
+            out[i + 1] = {"python_bytes": py, "rss_kib": rss}
+            print(f"    after {i + 1:7d} calls: Python heap {py / 1024:+8.1f} KiB, RSS {rss:+7d} KiB", flush=True)
+    tracemalloc.stop()
+    return out
+
+
 def _stats(x: np.ndarray) -> tuple[float, float, float]:
     p = np.percentile(x, [50, 95, 99]) * _NS
     return float(p[0]), float(p[1]), float(p[2])
@@ -265,16 +523,46 @@ def _stats(x: np.ndarray) -> tuple[float, float, float]:
 
 def main(argv=None) -> dict:
     """Command-line entry point; returns the summary figures (µs) as a dict."""
-    ap = argparse.ArgumentParser(prog="python -m ccbf_manip.bench", description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
-                                 "(kinematics + geometry placements + Coal distances + one warm QP solve).")
-    ap.add_argument("--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)")
+    ap = argparse.ArgumentParser(
+        prog="python -m ccbf_manip.bench",
+        description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
+        "(kinematics + geometry placements + Coal distances + one warm QP solve).",
+    )
+    ap.add_argument(
+        "--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)"
+    )
     ap.add_argument("--robot", default="panda", help="registry name or URDF (default: panda)")
     ap.add_argument("--no-self-collision", action="store_true", help="drop the robot-robot pairs")
     ap.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the reference path (default 0)")
+    ap.add_argument(
+        "--obstacles",
+        default=None,
+        metavar="K1,K2,...",
+        help="scale the scene instead: K random obstacles per run (e.g. 1,3,30,100,300)",
+    )
+    ap.add_argument(
+        "--memory",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --obstacles: also run N filter calls at the largest K and print the memory growth",
+    )
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
+    if args.obstacles is not None:
+        try:
+            Ks = [int(x) for x in args.obstacles.split(",") if x.strip()]
+        except ValueError:
+            ap.error(f"--obstacles must be comma-separated integers, got {args.obstacles!r}")
+        if not Ks or min(Ks) < 1:
+            ap.error(f"--obstacles needs integers >= 1, got {args.obstacles!r}")
+        if "--steps" not in (argv or sys.argv):
+            args.steps = 1000
+        if "--warmup" not in (argv or sys.argv):
+            args.warmup = 100
+        return _obstacles_main(args, Ks)
 
     t_setup = time.perf_counter()
     setup = make_setup(args.robot, steps=args.steps, self_collision=not args.no_self_collision, seed=args.seed)
@@ -285,13 +573,19 @@ def main(argv=None) -> dict:
     res = run(setup, warmup=args.warmup)
     K = args.steps
 
-    print(f"ccbf_manip.bench — robot {setup.robot.name} (n = {setup.robot.nv}), "
-          f"obstacles: sphere (moving), box, cylinder; self-collision {'off' if args.no_self_collision else 'on'}")
-    print(f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
-          f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
-          f"{2 + setup.controller._n_user} rows + box")
-    print(f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "
-          f"min distance along the path {setup.min_distance * 1e3:.1f} mm")
+    print(
+        f"ccbf_manip.bench — robot {setup.robot.name} (n = {setup.robot.nv}), "
+        f"obstacles: sphere (moving), box, cylinder; self-collision {'off' if args.no_self_collision else 'on'}"
+    )
+    print(
+        f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
+        f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
+        f"{2 + setup.controller._n_user} rows + box"
+    )
+    print(
+        f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "
+        f"min distance along the path {setup.min_distance * 1e3:.1f} mm"
+    )
     act = ", ".join(f"{k} {100 * v / K:.0f}%" for k, v in res["active"].items())
     print(f"  filter status: {res['statuses']}; steps with active rows: {act}")
     rows = [
@@ -315,13 +609,30 @@ def main(argv=None) -> dict:
     med_floor = summary["floor"]["median"]
     ratio = med_f / med_floor
     share = {k: 100 * summary[k]["median"] / med_f for k in ("evaluate", "qp", "rest")}
-    print(f"  breakdown of the median filter step: distance evaluation {share['evaluate']:.0f}%, "
-          f"QP {share['qp']:.0f}%, rest {share['rest']:.0f}%")
-    overhead = summary["evaluate"]["median"] - (summary["kin"]["median"] + summary["place"]["median"] + summary["dist"]["median"])
+    print(
+        f"  breakdown of the median filter step: distance evaluation {share['evaluate']:.0f}%, "
+        f"QP {share['qp']:.0f}%, rest {share['rest']:.0f}%"
+    )
+    overhead = summary["evaluate"]["median"] - (
+        summary["kin"]["median"] + summary["place"]["median"] + summary["dist"]["median"]
+    )
     print(f"  distance evaluation beyond its C++ floor (NumPy/Python): {overhead:.1f} µs")
-    print(f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}  "
-          f"(target ≤ 3: {'met' if ratio <= 3 else 'NOT met'})")
-    summary.update(ratio=ratio, steps=K, statuses=res["statuses"], active=res["active"], min_distance=setup.min_distance)
+    print(f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}")
+    dist_floor = float(np.median(res["kin"] + res["place"] + res["dist"])) * _NS
+    ratio_d = med_f / dist_floor
+    print(
+        f"  ratio median(filter) / median(distance floor, no QP) = {med_f:.1f} / {dist_floor:.1f} = {ratio_d:.2f}  "
+        f"(issue 10 target ≤ 3: {'met' if ratio_d <= 3 else 'NOT met'}); pairs queried by the filter: "
+        f"median {np.median(res['computed']):.0f} of {n_pairs}"
+    )
+    summary.update(
+        ratio_distance_floor=ratio_d,
+        ratio=ratio,
+        steps=K,
+        statuses=res["statuses"],
+        active=res["active"],
+        min_distance=setup.min_distance,
+    )
     return summary
 
 

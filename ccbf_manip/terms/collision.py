@@ -65,6 +65,8 @@ COAL_FAILED = 1e300
 EPA_MIN_TOLERANCE = 1e-6
 #: Coal queries of the smallest lower bounds made first to bound min F from above.
 _SEED = 4
+#: Subtracted from every lower bound (metres): covers the rounding of the bound's arithmetic.
+BOUND_SLACK = 1e-9
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
 
@@ -294,6 +296,16 @@ class CollisionPairs:
             raise RuntimeError("collision pairs are not in robot-major order: the culling bounds need it")
         self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
         self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
+        # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
+        self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
+        self._refresh_obstacle_cache()
+
+    def _refresh_obstacle_cache(self) -> None:
+        """q-independent parts of the robot × obstacle bounds (after obstacles moved)."""
+        self._obs_centre_t = np.ascontiguousarray(self._obs_centre.T)
+        self._obs_norm2 = (self._obs_centre * self._obs_centre).sum(axis=1)[None, :]
+        G = self._block_shape[0] if hasattr(self, "_block_shape") else 0
+        self._obs_reach = self._radius[:G, None] + self._obs_radius[None, :] + BOUND_SLACK
 
     def _place_obstacle_bound(self, name: str) -> None:
         """World bounding sphere of an obstacle (centre of its capsule, radius r + half-length)."""
@@ -333,6 +345,7 @@ class CollisionPairs:
             for name in moved:
                 gos[self.obstacle_ids[name]].placement = pin.SE3(scene[name].pose)
                 self._place_obstacle_bound(name)
+            self._refresh_obstacle_cache()
             self._scene_version = scene.version
         return False
 
@@ -352,31 +365,49 @@ class CollisionPairs:
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
         """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (module doc).
 
-        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query.
+        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. The squared
+        point–segment distances of the (robot geometry × obstacle) block come from one matrix
+        product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
+        to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m) is subtracted to keep d̲ ≤ d.
         """
         oMi = state.data.oMi
         H = np.array([oMi[j].homogeneous for j in self._bound_joints])[self._geom_joint]
-        ends = np.einsum("gij,gkj->gki", H[:, :3, :3], self._ends_local) + H[:, None, :3, 3]
-        a, e = ends[:, 0], ends[:, 1] - ends[:, 0]
-        inv = np.divide(1.0, np.einsum("gi,gi->g", e, e), out=np.zeros(len(e)), where=np.any(e, axis=1))
+        # ends (G, 2, 3) = R·ends_local + p, written as a batched product (faster than einsum here)
+        ends = np.matmul(self._ends_local, H[:, :3, :3].transpose(0, 2, 1)) + H[:, None, :3, 3]
+        a = ends[:, 0]
+        e = ends[:, 1] - a
+        ee = (e * e).sum(axis=1)
+        ae = (a * e).sum(axis=1)
+        inv = self._inv_len2(ee)
         G, K = self._block_shape
-        parts = []
         if K:
-            w = self._obs_centre[None, :, :] - a[:G, None, :]
-            t = np.clip(np.einsum("gki,gi->gk", w, e[:G]) * inv[:G, None], 0.0, 1.0)
-            x = w - t[:, :, None] * e[:G, None, :]
-            dist = np.sqrt(np.einsum("gki,gki->gk", x, x))
-            parts.append((dist - self._radius[:G, None] - self._obs_radius[None, :]).ravel())
-        if self._self_a.size:
-            ia, ib = self._self_a, self._self_b
-            centre = a[ib] + 0.5 * e[ib]
-            w = centre - a[ia]
-            t = np.clip(np.einsum("pi,pi->p", w, e[ia]) * inv[ia], 0.0, 1.0)
-            x = w - t[:, None] * e[ia]
-            dist = np.sqrt(np.einsum("pi,pi->p", x, x))
-            reach = self._radius[ib] + 0.5 * np.sqrt(np.einsum("pi,pi->p", e[ib], e[ib]))
-            parts.append(dist - self._radius[ia] - reach)
-        return np.concatenate(parts) if len(parts) > 1 else parts[0]
+            ce = e[:G] @ self._obs_centre_t  # (G, K)
+            ca = a[:G] @ self._obs_centre_t
+            ce -= ae[:G, None]  # cᵀe − aᵀe
+            t = ce * inv[:G, None]
+            np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+            d2 = self._obs_norm2 - 2.0 * ca
+            d2 += ((a[:G] * a[:G]).sum(axis=1))[:, None]
+            d2 -= t * (2.0 * ce - t * ee[:G, None])
+            np.maximum(d2, 0.0, out=d2)
+            block = np.sqrt(d2, out=d2)
+            block -= self._obs_reach[:G]
+            if not self._self_a.size:
+                return block.ravel()
+        ia, ib = self._self_a, self._self_b
+        w = a[ib] + 0.5 * e[ib] - a[ia]
+        t = (w * e[ia]).sum(axis=1) * inv[ia]
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+        x = w - t[:, None] * e[ia]
+        self_lb = np.sqrt((x * x).sum(axis=1)) - self._self_reach - 0.5 * np.sqrt(ee[ib])
+        return np.concatenate((block.ravel(), self_lb)) if K else self_lb
+
+    @staticmethod
+    def _inv_len2(ee: np.ndarray) -> np.ndarray:
+        """1/‖e‖² (0 for a point: t = 0)."""
+        inv = np.zeros_like(ee)
+        np.divide(1.0, ee, out=inv, where=ee > 0.0)
+        return inv
 
     def _to_values(self, d: np.ndarray) -> np.ndarray:
         """F = s·d or s·d|d| (increasing in d)."""
@@ -494,23 +525,25 @@ class CollisionPairs:
             self._witness = np.zeros((0, 2, 3))
             return np.zeros((0, nv))
         d = self._d[idx]
-        res = self._results
-        sel = [res[i] for i in idx]
+        sel = operator.itemgetter(*idx.tolist())(self._results) if k > 1 else (self._results[int(idx[0])],)
         pts = np.array([r.getNearestPoint1() for r in sel] + [r.getNearestPoint2() for r in sel])
         # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
         # normal only where the witness points (nearly) coincide.
-        if float(np.abs(d).min()) >= self.coincident:
+        derived = float(np.abs(d).min()) >= self.coincident
+        if derived:
             n = (pts[k:] - pts[:k]) / d[:, None]
         else:
             n = np.array([r.normal for r in sel])
         if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
             n, pts = self._repair_witnesses(idx, d, n, pts)
-        d_before = d.copy()
-        n, pts = checks.checked(self, idx, d, n, pts)  # issue 9: contradictory results re-queried or NaN
-        if not np.array_equal(d, d_before, equal_nan=True):
-            self._d[idx] = d
-            self.revised = True
-        self._witness = np.stack((pts[:k], pts[k:]), axis=1)
+            derived = False
+        if self._suspect(d, n, pts, derived):  # issue 9: contradictory results re-queried or NaN
+            d_before = d.copy()
+            n, pts = checks.checked(self, idx, d, n, pts)
+            if not np.array_equal(d, d_before, equal_nan=True):
+                self._d[idx] = d
+                self.revised = True
+        self._witness = pts.reshape(2, k, 3).transpose(1, 0, 2)  # (k, 2, 3) view: [p₁, p₂] per row
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
@@ -520,6 +553,19 @@ class CollisionPairs:
         elif self.distance_scale != 1.0:
             rows *= self.distance_scale
         return rows
+
+    def _suspect(self, d: np.ndarray, n: np.ndarray, pts: np.ndarray, derived: bool) -> bool:
+        """Whether :func:`checks.inconsistent` may flag a row (then :func:`checks.checked` runs).
+
+        Where n = (p₂ − p₁)/d, ‖p₂ − p₁‖ − |d| = (‖n‖ − 1)|d|, so both of its tests read
+        ‖n‖ alone (one pass instead of two; 2e-16 rounding against tolerances ≥ 1e-9).
+        """
+        if not derived:  # n was read from Coal (or repaired): the full test
+            k = d.size
+            return bool(checks.inconsistent(d, pts[:k], pts[k:], n, self.pair_check).any())
+        err = np.abs(np.sqrt((n * n).sum(axis=1)) - 1.0)
+        check = self.pair_check
+        return not (float(err.max()) <= check.normal_tol and float((err * np.abs(d)).max()) <= check.gap_tol)
 
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,
