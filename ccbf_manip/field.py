@@ -22,7 +22,12 @@ with :math:`\min_i F_i \le \min^h_i F_i \le \min_i F_i + h\ln m`, so that δ ≥
 makes D > 0 imply F_i > 0 for every i. Its gradient is the softmax-weighted sum
 :math:`\nabla D = \sum_i w_i \nabla F_i`, :math:`w_i \propto e^{-(F_i - F_{\min})/h}`.
 When only ∇D is needed, rows of sparse terms (collision pairs) whose softmax weight is
-below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped.
+below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped, and (``culling``,
+the default) so are the Coal queries of pairs whose bounding-capsule lower bound d̲ already
+proves F_i ≥ min_j F_j + cutoff·h (:mod:`ccbf_manip.terms.collision`). Such a *culled* row
+enters the softmin at its lower bound F(d̲) ≤ F_i, still counted in the 1/m normalisation:
+D can only decrease, by at most h·n_c·e^{-cutoff} for n_c culled rows, and D > 0 still
+implies every F_i > 0 (see :meth:`DistanceField.evaluate`).
 """
 
 from __future__ import annotations

@@ -164,13 +164,18 @@ class CollisionPairs:
         Coal's GJK tolerance (metres); EPA uses max(tolerance, 1e-6).
     culling:
         Skip the Coal queries that the bounding capsules prove negligible when
-        :meth:`values` is given a finite ``slack`` (see module doc). ``False``: every pair
-        is always queried.
+        :meth:`values` is given a finite ``slack`` and there are at least
+        :attr:`cull_min_pairs` pairs (see module doc). ``False``: every pair is always queried.
     """
 
     geometric = True
     sparse = True
     cullable = True
+    #: Below this many pairs every pair is queried even with culling on: the bounds and the
+    #: staged queries cost more than Coal saves. Measured (panda, interleaved, field.evaluate
+    #: with full_jacobian=False, culled vs all pairs): 95 pairs 283 vs 200 µs, 214 pairs 358 vs
+    #: 322 µs, 554 pairs 438 vs 612 µs.
+    cull_min_pairs = 256
 
     def __init__(
         self,
@@ -425,7 +430,7 @@ class CollisionPairs:
             Pairs with F(d̲) ≥ min(bound, smallest computed F) + slack may be culled; ``inf``
             (default) or ``culling=False``: every pair is queried.
         """
-        if not (self.culling and math.isfinite(slack)) or not self._results:
+        if not (self.culling and math.isfinite(slack)) or len(self._results) < self.cull_min_pairs:
             d = self.pair_distances(state)
             self.culled = np.zeros(d.size, dtype=bool)
             self.n_computed = d.size

@@ -17,6 +17,15 @@ A term answers four questions, in this order on one state:
 
 A new kind of F_i is one class implementing this protocol, passed to
 :class:`~ccbf_manip.field.DistanceField` with ``terms=[...]``.
+
+Optional extension: culling (issue 10). A term with the class attribute ``cullable = True``
+is evaluated after the others, as ``values(state, bound=b, slack=s)``: b is the smallest F of
+the terms evaluated before it (``inf``: none), s = cutoff·h (``inf``: no culling, e.g. with
+``full_jacobian=True``). It may then report, for a row i, a lower bound L_i ≤ F_i instead of
+F_i, provided L_i ≥ min(b, smallest F it computed) + s (so F_i ≥ min_j F_j + s: a softmin
+weight ≤ e^{−cutoff}), and flags those rows in the attribute ``culled`` (bool mask of the
+last ``values`` call); the field never asks ``rows`` for them and shows them as culled, not
+as distances. Called as ``values(state)`` it computes every row.
 """
 
 from __future__ import annotations
