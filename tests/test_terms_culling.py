@@ -93,7 +93,7 @@ def test_lower_bounds_never_exceed_coal_distances(panda):
 
 
 def test_half_spaces_are_never_culled():
-    a, b, r = bounding_capsule(coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0))
+    _a, _b, r = bounding_capsule(coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0))
     assert r == math.inf
 
 
