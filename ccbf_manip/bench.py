@@ -15,8 +15,9 @@ At every step, at the same q and obstacle pose, the benchmark times
   the QP (``FilterInfo.solve_time``: update + solve) and the rest (Python glue);
 * the **floor**: ``pinocchio.computeJointJacobians`` (kinematics with the joint
   Jacobians the gradient needs) + ``updateGeometryPlacements`` + ``computeDistances`` on
-  the field's own geometry model/data (the same pairs) + one warm-started proxsuite dense
-  QP (update + solve) of the same size with the same data.
+  the field's own geometry model/data (the same pairs) + one solve of the same QP (same
+  rows, same data) by a second instance of the controller's QP backend
+  (:mod:`ccbf_manip.control.backends`, same settings).
 
 It prints median / p95 / p99 in µs and the ratios median(filter) / median(floor) and
 median(filter) / median(distance floor without the QP) (issue 10: ≤ 3). Timings use
@@ -47,9 +48,10 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import proxsuite
 
-from .controller import CCBFController
+from .control import CCBFController
+from .control.backends import make_solver
+from .control.qp import QPRows
 from .distance import DistanceField
 from .robot import Robot, load_robot
 from .scene import Box, Capsule, Cylinder, Scene, Sphere
@@ -195,16 +197,9 @@ class _TimedField:
 
 
 def _floor_qp(ctrl: CCBFController):
-    """A warm-started dense proxsuite QP of the controller's size and settings."""
-    n = ctrl.n
-    n_in = 2 + ctrl._n_user
-    qp = proxsuite.proxqp.dense.QP(n, 0, n_in, ctrl.box is not None)
-    st = qp.settings
-    st.eps_abs = ctrl._eps_abs
-    st.eps_rel = 0.0
-    st.verbose = False
-    st.max_iter = 1000
-    st.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+    """A second instance of the controller's QP backend (same class, same settings)."""
+    qp = make_solver(ctrl.solver.name, eps_abs=ctrl._eps_abs)
+    qp.setup(ctrl.n, 2 + ctrl._n_user, ctrl.box)
     return qp
 
 
@@ -214,14 +209,10 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     model, data = robot.model, field.data
     gmodel, gdata = field.geometry_model, _floor_geometry_data(field)
     timed = _TimedField(field)
-    setattr(field, "evaluate", timed)  # noqa: B010 instance attribute: the controller calls self.field.evaluate
+    field.evaluate = timed  # type: ignore[method-assign]  # instance attribute: the controller calls self.field.evaluate
     qp = _floor_qp(ctrl)
-    qp_ready = False
-    n_in = 2 + ctrl._n_user
-    C = np.zeros((n_in, ctrl.n))
-    lo = np.full(n_in, -1e20)
-    up = np.full(n_in, 1e20)
-    box = ctrl.box
+    rows = QPRows(ctrl.n, ctrl._n_user)  # user rows (none in this bench) stay free: l = -INF
+    C, lo = rows.C, rows.lower
     K = setup.q_ref.shape[0]
     names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp", "computed")
     out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in names}
@@ -236,7 +227,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             ud = setup.v_ref[k]
             scene.set_pose("sphere", setup.sphere_path[k])
             t0 = perf()
-            _u, info = ctrl.filter(q, ud)
+            _, info = ctrl.filter(q, ud)
             t_filter = perf() - t0
             # ---- floor at the same q (the field's own model/geometry data and pairs)
             t0 = perf()
@@ -246,25 +237,12 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             t2 = perf()
             pin.computeDistances(gmodel, gdata)
             t3 = perf()
-            C[0] = info.N
             nt = float(np.linalg.norm(info.T))
-            if ctrl.circulation and nt > 1e-9:
-                C[1] = info.T / nt
-                lo[1] = info.beta
-            else:
-                C[1] = 0.0
-                lo[1] = -1e20
-            lo[0] = info.alpha
+            rows.set_barrier(info.N, info.alpha)
+            rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
             g = -ud
-            if not qp_ready:
-                if box is not None:
-                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up, -box, box)
-                else:
-                    qp.init(np.eye(ctrl.n), g, None, None, C, lo, up)
-                qp_ready = True
             t4 = perf()
-            qp.update(g=g, C=C, l=lo, update_preconditioner=False)
-            qp.solve()
+            qp.solve(g, C, lo)
             t5 = perf()
             if not timing:
                 continue
@@ -276,7 +254,7 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             out["dist"][k] = t3 - t2
             out["floor_qp"][k] = t5 - t4
             out["computed"][k] = field.n_computed
-            statuses[info.status] = statuses.get(info.status, 0) + 1
+            statuses[str(info.status)] = statuses.get(str(info.status), 0) + 1
             for a in active:
                 active[a] += bool(info.active.get(a, False))
     finally:
@@ -375,15 +353,9 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
     g_all, g_cull = _floor_geometry_data(field), _floor_geometry_data(field)
     n_pairs = len(gm.collisionPairs)
     slack = field.cutoff * field.h
-    n_in = 2 + ctrl._n_user
     qp = _floor_qp(ctrl)
-    C = np.zeros((n_in, ctrl.n))
-    lo, up = np.full(n_in, -1e20), np.full(n_in, 1e20)
-    box = ctrl.box
-    if box is not None:
-        qp.init(np.eye(ctrl.n), np.zeros(ctrl.n), None, None, C, lo, up, -box, box)
-    else:
-        qp.init(np.eye(ctrl.n), np.zeros(ctrl.n), None, None, C, lo, up)
+    rows = QPRows(ctrl.n, ctrl._n_user)
+    C, lo = rows.C, rows.lower
     results = list(g_all.distanceResults)
     K = setup.q_ref.shape[0]
     keys = ("filter", "baseline", "kin", "place", "dist", "qp", "cull_dist", "computed", "oracle")
@@ -393,7 +365,7 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
     for it, k in enumerate(order):
         q, ud = setup.q_ref[k], setup.v_ref[k]
         t0 = perf()
-        _u, info = ctrl.filter(q, ud)
+        _, info = ctrl.filter(q, ud)
         t1 = perf()
         setup.baseline.filter(q, ud)
         t2 = perf()
@@ -402,11 +374,13 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
         pin.updateGeometryPlacements(model, data, gm, g_all)
         t4 = perf()
         pin.computeDistances(gm, g_all)
+        t_dist = perf()
+        nt = float(np.linalg.norm(info.T))
+        rows.set_barrier(info.N, info.alpha)
+        rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
+        g = -ud
         t5 = perf()
-        C[0] = info.N
-        lo[0] = info.alpha if math.isfinite(info.alpha) else -1e20
-        qp.update(g=-ud, C=C, l=lo, update_preconditioner=False)
-        qp.solve()
+        qp.solve(g, C, lo)
         t6 = perf()
         # the culled floor: only the pairs with F_i < min F + cutoff·h (oracle, untimed choice)
         d = np.fromiter((r.min_distance for r in results), float, n_pairs)
@@ -424,7 +398,7 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
         if it < min(warmup, K):
             continue
         out["filter"][k], out["baseline"][k] = t1 - t0, t2 - t1
-        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t3 - t2, t4 - t3, t5 - t4, t6 - t5
+        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t3 - t2, t4 - t3, t_dist - t4, t6 - t5
         out["cull_dist"][k] = t8 - t7
         out["computed"][k], out["oracle"][k] = field.n_computed, near.size
     out["dist_floor"] = out["kin"] + out["place"] + out["dist"]
@@ -526,7 +500,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(
         prog="python -m ccbf_manip.bench",
         description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
-        "(kinematics + geometry placements + Coal distances + one warm QP solve).",
+        "(kinematics + geometry placements + Coal distances + one QP solve).",
     )
     ap.add_argument(
         "--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)"
@@ -597,7 +571,7 @@ def main(argv=None) -> dict:
         ("  computeJointJacobians", "kin"),
         ("  updateGeometryPlacements", "place"),
         (f"  computeDistances ({n_pairs} pairs)", "dist"),
-        ("  QP update + solve (warm)", "floor_qp"),
+        (f"  QP solve ({setup.controller.solver.name})", "floor_qp"),
     ]
     print(f"  {'':34s}{'median':>9s}{'p95':>9s}{'p99':>9s}   [µs]")
     summary: dict = {}

@@ -28,6 +28,11 @@ proves F_i ≥ min_j F_j + cutoff·h (:mod:`ccbf_manip.terms.collision`). Such a
 enters the softmin at its lower bound F(d̲) ≤ F_i, still counted in the 1/m normalisation:
 D can only decrease, by at most h·n_c·e^{-cutoff} for n_c culled rows, and D > 0 still
 implies every F_i > 0 (see :meth:`DistanceField.evaluate`).
+
+Pairs whose geometries cannot move relative to each other (the robot's base against a
+static obstacle, e.g. the table it stands on) are not terms: they would be constant with
+∇F_i = 0 and, as the smallest F_i, flatten ∇D. They do not count in m and are listed in
+:attr:`DistanceField.excluded_pairs` (see :mod:`ccbf_manip.terms.collision`).
 """
 
 from __future__ import annotations
@@ -243,6 +248,14 @@ class DistanceField:
             raise ValueError("the distance field has no terms: add obstacles, joint limits or custom terms")
         self.margin = self._margin(margin)
 
+    @property
+    def excluded_pairs(self):
+        """Pairs left out of D (constant distance): a list of
+        :class:`~ccbf_manip.terms.collision.ExcludedPair` (label, distance at ``robot.q0``,
+        ``in_contact``, ``penetrating``). Contact and penetration there are reported, not
+        errors: a robot bolted onto its table touches it. Nothing is warned."""
+        return self.pairs.excluded
+
     def _relabel(self) -> None:
         self.labels = [lab for t in self.term_list for lab in t.labels]
         sizes = [len(t.labels) for t in self.term_list]
@@ -287,8 +300,8 @@ class DistanceField:
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
+        q = self.robot.check_configuration(q)
         self._sync_scene()
-        q = np.asarray(q, dtype=float)
         checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
@@ -316,8 +329,13 @@ class DistanceField:
         and min F ≤ softmin_h ≤ D + δ: D > 0 still implies every F_i > 0 (δ = h ln m, all m
         rows counted in 1/m). ∇D is the same sum over the same rows as without culling,
         scaled by S⁰/S ∈ [1 − n_c e^{−cutoff}, 1] (S: the softmin sums).
+
+        Raises
+        ------
+        ConfigurationError
+            (a ValueError) when q is not a finite vector of size ``robot.nq``.
         """
-        q = np.asarray(q, dtype=float)
+        q = self.robot.check_configuration(q)
         self._sync_scene()
         checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)

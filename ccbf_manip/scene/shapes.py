@@ -1,4 +1,4 @@
-r"""Obstacle shapes: each class owns its parameters, its file schema, its Coal geometry and its drawing data.
+"""Obstacle shapes: each class owns its parameters, its file schema, its Coal geometry and its drawing data.
 
 An obstacle is a small dataclass holding a *name*, a *pose* (a
 :class:`pinocchio.SE3`, world <- obstacle frame), an optional RGBA *color*
@@ -257,7 +257,7 @@ class Box(Obstacle):
     Coal's ``setSweptSphereRadius(r)`` inflates a shape outward by ``r`` in every
     distance/collision query (checked: distance, nearest points and the local AABB all
     include the inflation). Faces stay flat at the same place as the sharp box, edges and
-    corners become cylinders/spheres of radius ``r``. The rounded surface is :math:`C^1`, so
+    corners become cylinders/spheres of radius ``r``. The rounded surface is C¹, so
     the distance gradient (the surface normal of the closest point) varies continuously even
     at zero clearance.
     """

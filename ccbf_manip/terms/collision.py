@@ -15,7 +15,21 @@ J_v q̇ + J_ω q̇ × p, hence
     \nabla d = \big(n^T J_v + (p \times n)^T J_\omega\big)\odot (s_b - s_a),
 
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
-columns that move joint j. All rows are computed at once with NumPy.
+columns that move joint j. All rows are computed at once with NumPy. With mimic joints
+Pinocchio's ``data.J`` has ``nvExtended`` columns (one per joint, mimic joints included);
+the rows are then mapped to the nv independent velocities by J = J_ext E (see
+:func:`mimic_map`).
+
+Fixed pairs are not terms (issue 9.2). A pair whose two geometries cannot move relative to
+each other under any q̇ — a robot geometry attached to the world (directly or through
+fixed or locked joints) against a static obstacle, two geometries on one body — has a
+constant distance and ∇F_i = 0: as the smallest F_i it would make ∇D vanish (measured:
+panda/xarm7/kinova on a table, ‖∇D‖ ≈ 1e-13…1e-8 and 38–73 % of random configurations
+``degenerate_gradient``). Such pairs are exactly those whose support mask s_b − s_a is
+zero, and they are left out of D at construction and listed in
+:attr:`CollisionPairs.excluded` with their (constant) signed distance at ``robot.q0``.
+Exclusion is by relative mobility with respect to q only: an obstacle that moves in time
+keeps its pairs (:meth:`CollisionPairs.keeps_fixed_pairs` is the hook).
 
 Culling (exact, issue 10). Every geometry gets, once at construction, a bounding capsule
 (segment [a, b] and radius r in its own frame, inflation/rounding included; a sphere when
@@ -42,6 +56,7 @@ import math
 import operator
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import coal
@@ -54,7 +69,7 @@ from .term import KinematicState
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["CollisionPairs", "support_masks"]
+__all__ = ["CONTACT_DISTANCE", "CollisionPairs", "ExcludedPair", "mimic_map", "support_masks"]
 
 _get_distance = operator.attrgetter("min_distance")
 #: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
@@ -68,7 +83,36 @@ _SEED = 4
 #: Subtracted from every lower bound (metres): covers the rounding of the bound's arithmetic.
 BOUND_SLACK = 1e-9
 
+#: An excluded pair at or below this signed distance (metres) is reported as in contact.
+CONTACT_DISTANCE = 1e-4
+
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+@dataclass(frozen=True)
+class ExcludedPair:
+    """A pair left out of D: its geometries cannot move relative to each other.
+
+    Attributes
+    ----------
+    label:
+        ``"geometry 1 | geometry 2"``.
+    distance:
+        The signed distance (metres) at ``robot.q0`` — the same at every q.
+    """
+
+    label: str
+    distance: float
+
+    @property
+    def in_contact(self) -> bool:
+        """Touching or penetrating (distance ≤ :data:`CONTACT_DISTANCE`)."""
+        return self.distance <= CONTACT_DISTANCE
+
+    @property
+    def penetrating(self) -> bool:
+        """Overlapping (distance < 0): normal for a base resting in its mounting plate."""
+        return self.distance < 0
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -137,12 +181,33 @@ def bounding_capsule(geometry: Any) -> tuple[np.ndarray, np.ndarray, float]:
 
 
 def support_masks(model: pin.Model) -> np.ndarray:
-    """masks[j, k] = 1 when velocity k moves joint j (k is in j's support); row 0 = universe."""
-    masks = np.zeros((model.njoints, model.nv))
+    """masks[j, k] = 1 when velocity k moves joint j (k is in j's support); row 0 = universe.
+
+    The columns are Pinocchio's *extended* velocities (``model.nvExtended``, one block per
+    joint including mimic joints; equal to nv without mimic joints), the columns of
+    ``data.J``.
+    """
+    masks = np.zeros((model.njoints, model.nvExtended))
     for j in range(1, model.njoints):
         for s in model.supports[j][1:]:
-            masks[j, model.idx_vs[s] : model.idx_vs[s] + model.nvs[s]] = 1.0
+            masks[j, model.idx_vExtendeds[s] : model.idx_vExtendeds[s] + model.nvExtendeds[s]] = 1.0
     return masks
+
+
+def mimic_map(model: pin.Model) -> np.ndarray | None:
+    """E (nvExtended × nv, 0/1) with J = J_ext E, or ``None`` when the model has no mimic joint.
+
+    A mimic joint's extended column of ``data.J`` already carries its multiplier (measured:
+    the finite-difference test in tests/test_collision.py); E adds it to the column of the
+    mimicked joint's velocity (``model.idx_vs`` of a mimic joint is its mimicked joint's).
+    """
+    if model.nvExtended == model.nv and not len(model.mimicking_joints):
+        return None
+    E = np.zeros((model.nvExtended, model.nv))
+    for j in range(1, model.njoints):
+        for c in range(model.nvExtendeds[j]):
+            E[model.idx_vExtendeds[j] + c, model.idx_vs[j] + c] = 1.0
+    return E
 
 
 class CollisionPairs:
@@ -206,6 +271,7 @@ class CollisionPairs:
         self.revised = False
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
+        self.mimic = mimic_map(robot.model)
         self.build()
         self._d = np.zeros(len(self.labels))
         self._witness = np.zeros((0, 2, 3))
@@ -230,36 +296,60 @@ class CollisionPairs:
                 out.append(int(s))
         return out
 
+    def keeps_fixed_pairs(self, obstacle: Any) -> bool:
+        """Whether an obstacle keeps its pairs with robot geometries fixed to the world.
+
+        Exclusion is by relative mobility with respect to q: ∇_q F = 0 for such a pair, so no
+        joint velocity can change it. That stays true when the obstacle moves (issue 11): a
+        ball thrown at the robot's base makes ∂F/∂t < 0 that no command can compensate, and
+        as a term of D it would only corrupt N (and make the time-varying barrier row
+        infeasible). Such pairs are never terms of D; :attr:`excluded` lists them. Override
+        this hook to keep them.
+        """
+        return False
+
     def build(self) -> None:
-        """(Re)build the geometry model: robot geometries + obstacles, and the pairs."""
+        """(Re)build the geometry model: robot geometries + obstacles, and the pairs.
+
+        Pairs whose geometries cannot move relative to each other are left out (see the
+        module doc) and listed in :attr:`excluded` with their distance at ``robot.q0``.
+        """
         robot = self.robot
         gm = robot.collision_model.copy()
         robot_ids = self._select_geometries()
         self.obstacle_ids: dict[str, int] = {}
-        pairs: list[tuple[int, int]] = []
+        candidates: list[tuple[int, int]] = []
+        keep_all: set[int] = set()
         obstacles = list(self.scene) if self.scene is not None else []
         for obs in obstacles:
             go = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose), obs.geometry())
-            self.obstacle_ids[obs.name] = gm.addGeometryObject(go)
+            self.obstacle_ids[obs.name] = oid = gm.addGeometryObject(go)
+            if self.keeps_fixed_pairs(obs):
+                keep_all.add(oid)
         for i in robot_ids:
             for oid in self.obstacle_ids.values():
-                pairs.append((i, oid))
+                candidates.append((i, oid))
         if self.self_collision:
             sel = set(robot_ids)
-            pairs += [(i, j) for i, j in robot.self_collision_pairs() if i in sel and j in sel]
+            candidates += [(i, j) for i, j in robot.self_collision_pairs() if i in sel and j in sel]
+        gos = gm.geometryObjects
+        joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in candidates], dtype=int).reshape(-1, 2)
+        masks = self.masks[joints[:, 1]] - self.masks[joints[:, 0]]
+        movable = np.any(masks != 0, axis=1) | np.array([j in keep_all for _, j in candidates], dtype=bool)
+        pairs = [p for p, keep in zip(candidates, movable, strict=True) if keep]
+        fixed = [p for p, keep in zip(candidates, movable, strict=True) if not keep]
+        #: pairs left out of D (constant distance), with their distance at robot.q0
+        self.excluded: list[ExcludedPair] = self._fixed_pair_report(gm, fixed)
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         self._configure_requests()
         self._results = list(self.geometry_data.distanceResults)
-        gos = gm.geometryObjects
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
-        self.pair_joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in pairs], dtype=int).reshape(
-            -1, 2
-        )
+        self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
-        self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
+        self.pair_masks = masks[movable]
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
         self._build_bounds(robot_ids, pairs)
@@ -293,12 +383,17 @@ class CollisionPairs:
         self._obs_radius = np.zeros(len(names))
         for name in names:
             self._place_obstacle_bound(name)
+        # the robot–obstacle pairs come first (build order): a dense (G × K) block of bounds,
+        # gathered when some of its pairs are excluded (fixed pairs)
+        obstacle_slot = {oid: self._obstacle_slot[n] for n, oid in self.obstacle_ids.items()}
+        self._n_robot_obs = sum(1 for _, j in pairs if j in obstacle_slot)
         n_obs = len(names)
-        self._n_robot_obs = sum(1 for _, j in pairs if j in self.obstacle_ids.values())
-        self._block_shape = (self._n_robot_obs // n_obs if n_obs else 0, n_obs)
-        first = [slot[i] for i, _ in pairs[: self._n_robot_obs]]
-        if first != [g for g in range(self._block_shape[0]) for _ in range(n_obs)]:
-            raise RuntimeError("collision pairs are not in robot-major order: the culling bounds need it")
+        G = len({i for i, _ in pairs[: self._n_robot_obs]}) if n_obs else 0
+        self._block_shape = (G, n_obs)
+        flat = np.array([slot[i] * n_obs + obstacle_slot[j] for i, j in pairs[: self._n_robot_obs]], dtype=int)
+        if not np.all(flat < G * n_obs):
+            raise RuntimeError("robot–obstacle pairs must come before the self pairs (culling bounds)")
+        self._block_index = None if np.array_equal(flat, np.arange(G * n_obs)) else flat
         self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
         self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
         # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
@@ -319,6 +414,33 @@ class CollisionPairs:
         k = self._obstacle_slot[name]
         self._obs_centre[k] = M.act(0.5 * (a + b))
         self._obs_radius[k] = r + 0.5 * float(np.linalg.norm(b - a))
+
+    def _fixed_pair_report(self, gm: pin.GeometryModel, fixed: list[tuple[int, int]]) -> list[ExcludedPair]:
+        """Signed distances at ``robot.q0`` of the pairs ``fixed`` (constant in q)."""
+        if not fixed:
+            return []
+        model = self.robot.model
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, self.robot.q0)
+        gdata = pin.GeometryData(gm)
+        pin.updateGeometryPlacements(model, data, gm, gdata)
+        req = coal.DistanceRequest()
+        req.gjk_tolerance = self.tolerance
+        req.epa_tolerance = self.epa_tolerance
+        gos, out = gm.geometryObjects, []
+        for i, j in fixed:
+            res = coal.DistanceResult()
+            Mi, Mj = gdata.oMg[i], gdata.oMg[j]
+            coal.distance(
+                gos[i].geometry,
+                coal.Transform3s(Mi.rotation, Mi.translation),
+                gos[j].geometry,
+                coal.Transform3s(Mj.rotation, Mj.translation),
+                req,
+                res,
+            )
+            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(res.min_distance)))
+        return out
 
     def _configure_requests(self) -> None:
         for req in self.geometry_data.distanceRequests:
@@ -397,15 +519,16 @@ class CollisionPairs:
             np.maximum(d2, 0.0, out=d2)
             block = np.sqrt(d2, out=d2)
             block -= self._obs_reach[:G]
+            block = block.ravel() if self._block_index is None else block.ravel()[self._block_index]
             if not self._self_a.size:
-                return block.ravel()
+                return block
         ia, ib = self._self_a, self._self_b
         w = a[ib] + 0.5 * e[ib] - a[ia]
         t = (w * e[ia]).sum(axis=1) * inv[ia]
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
         x = w - t[:, None] * e[ia]
         self_lb = np.sqrt((x * x).sum(axis=1)) - self._self_reach - 0.5 * np.sqrt(ee[ib])
-        return np.concatenate((block.ravel(), self_lb)) if K else self_lb
+        return np.concatenate((block, self_lb)) if K else self_lb
 
     @staticmethod
     def _inv_len2(ee: np.ndarray) -> np.ndarray:
@@ -553,6 +676,8 @@ class CollisionPairs:
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
         rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        if self.mimic is not None:
+            rows = rows @ self.mimic
         if self.squared:
             rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
         elif self.distance_scale != 1.0:

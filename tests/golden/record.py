@@ -22,6 +22,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden.npz"
+# Run as a script, sys.path[0] is tests/golden: put this checkout's root first so that a git
+# worktree checks its own ccbf_manip, not the editable install's.
+sys.path.insert(0, str(HERE.parents[1]))
 PER_SCENARIO = 50
 
 
@@ -54,13 +57,9 @@ def compute() -> dict[str, np.ndarray]:
     for name, sc in scenarios():
         q, ud = samples(sc, rng, PER_SCENARIO)
         D, G, U, UC, ST, STC = [], [], [], [], [], []
-        for ctrl_name, ctrl in (("ccbf", sc.ccbf), ("cbf", sc.cbf)):
-            reset = getattr(ctrl, "reset", None)
-            if callable(reset):
-                reset()
-            else:
-                ctrl._initialized = False
-        for qi, ui in zip(q, ud):
+        for ctrl in (sc.ccbf, sc.cbf):
+            ctrl.reset()
+        for qi, ui in zip(q, ud, strict=True):
             ev = sc.field.evaluate(qi)
             D.append(ev.D)
             G.append(ev.gradient)
