@@ -1,9 +1,9 @@
-r"""Nominal controllers u_d(q) = −∇V(q) (paper Assumption 1-4).
+"""Nominal controllers u_d(q) = −∇V(q) (paper Assumption 1-4).
 
-:class:`GoalPotential` implements the paper's separable potential
+:class:`GoalPotential` implements the paper's separable potential ::
 
-.. math:: V(q) = \sum_i c_i\,|e_i|^{p}, \qquad e = q \ominus q_g,
-          \qquad u_{d,i} = -c_i\,p\,|e_i|^{p-1}\,\mathrm{sign}(e_i),
+    V(q) = Σ_i c_i |e_i|^p,    e = q ⊖ q_g,
+    u_d,i = −c_i p |e_i|^(p−1) sign(e_i),
 
 (§V-A uses c = 0.4, p = 1.5) and, with ``power=2, gain=0.5``, the quadratic
 V = ½‖e‖² of §V-B (u_d = −e). e is computed with ``pinocchio.difference`` when a

@@ -1,32 +1,29 @@
-r"""Circulation matrices :math:`\Omega` for the CCBF-QP.
+"""Circulation matrices Ω for the CCBF-QP.
 
 The circulation CBF (CCBF) controller of Goncalves et al., *"Using Circulation
 to Mitigate Spurious Equilibria in Control Barrier Function"*, adds to the
-usual CBF constraint the circulation inequality :math:`T^T\mu \ge \beta(D)`,
-where the tangent vector is
+usual CBF constraint the circulation inequality Tᵀμ ≥ β(D), where the tangent
+vector is ::
 
-.. math:: T(q) = \Omega\, N(q), \qquad N(q) = \nabla D(q) / \|\nabla D(q)\|.
+    T(q) = Ω N(q),    N(q) = ∇D(q) / ‖∇D(q)‖.
 
-For even :math:`n` (Assumption 1-3 of the paper) :math:`\Omega` is
-*skew-symmetric* (:math:`\Omega^T = -\Omega`, hence :math:`N^T T = 0` for every
-:math:`N`) and *orthonormal* (:math:`\Omega^T\Omega = I`, hence
-:math:`\|T\| = \|N\|` and :math:`T \neq 0` on :math:`\mathcal{W}`).
-For odd :math:`n` no such matrix exists (:math:`\det\Omega = (-1)^n\det\Omega`
-forces :math:`\det\Omega = 0`), and the paper's §IV-C relaxes orthonormality:
-:math:`\Omega` is skew-symmetric, orthonormal on an :math:`(n-1)`-dimensional
-subspace and singular on the complementary line, i.e.
+For even n (Assumption 1-3 of the paper) Ω is *skew-symmetric* (Ωᵀ = −Ω, hence
+NᵀT = 0 for every N) and *orthonormal* (ΩᵀΩ = I, hence ‖T‖ = ‖N‖ and
+T ≠ 0 on 𝒲). For odd n no such matrix exists (det Ω = (−1)ⁿ det Ω forces
+det Ω = 0), and the paper's §IV-C relaxes orthonormality: Ω is
+skew-symmetric, orthonormal on an (n − 1)-dimensional subspace and singular on
+the complementary line, i.e. ::
 
-.. math:: \Omega^T\Omega = I - k k^T, \qquad \Omega k = 0, \qquad \|k\| = 1.
+    ΩᵀΩ = I − k kᵀ,    Ω k = 0,    ‖k‖ = 1.
 
-Then :math:`\|\Omega N\|^2 = \|N\|^2 - (k^T N)^2`, so :math:`T` vanishes only
-when :math:`N = \pm k`.
+Then ‖ΩN‖² = ‖N‖² − (kᵀN)², so T vanishes only when N = ±k.
 
 Builders (all return ``float`` arrays of shape ``(n, n)``):
 
 * :func:`omega_from_pairs` -- the index-pairing recipe of §IV-B (and §IV-C for
   odd ``n``);
-* :func:`cayley` and :func:`random_omega` -- :math:`Q\Omega Q^T` with a Cayley
-  orthonormal :math:`Q` (§IV-B);
+* :func:`cayley` and :func:`random_omega` -- Q Ω Qᵀ with a Cayley
+  orthonormal Q (§IV-B);
 * :func:`paper_arm_omega` -- the matrix of the 4-DoF arm example (§V-A);
 * :func:`drone_omega` -- the 15-dimensional matrix of the multi-drone example
   (§V-B);
@@ -36,41 +33,32 @@ Validation: :func:`check_omega` and :func:`omega_kernel`.
 
 Index convention
 ----------------
-The paper numbers coordinates :math:`1, \dots, n`; this module uses 0-based
-indices throughout. The paper's n = 4 pairs :math:`(1,3), (2,4)` are
-``[(0, 2), (1, 3)]`` here.
+The paper numbers coordinates 1, …, n; this module uses 0-based indices
+throughout. The paper's n = 4 pairs (1,3), (2,4) are ``[(0, 2), (1, 3)]`` here.
 
 Sign convention
 ---------------
-A pair ``(i, j)`` in :func:`omega_from_pairs` produces
-``Omega[i, j] = +1`` and ``Omega[j, i] = -1``, i.e. :math:`\Omega e_j = e_i`,
-:math:`\Omega e_i = -e_j` and
+A pair ``(i, j)`` in :func:`omega_from_pairs` produces ``Omega[i, j] = +1`` and
+``Omega[j, i] = -1``, i.e. Ω e_j = e_i, Ω e_i = −e_j and ::
 
-.. math:: T_i = N_j, \qquad T_j = -N_i .
+    T_i = N_j,    T_j = −N_i.
 
-For :math:`n = 2` the paper lists
-:math:`\Omega_1 = \begin{bmatrix}0 & -1\\ 1 & 0\end{bmatrix}`
-(``omega_from_pairs(2, [(1, 0)])``) and :math:`\Omega_2 = -\Omega_1`
-(``omega_from_pairs(2, [(0, 1)])``, the default pairing). With
-:math:`\Omega_1`, :math:`T = \Omega_1 N = (-N_2, N_1)` is :math:`N` rotated by
-:math:`+90^\circ` (counter-clockwise). Since :math:`N = \nabla D/\|\nabla D\|`
-points *away* from the obstacle (towards increasing :math:`D`) and the
-circulation constraint :math:`T^T\mu \ge \beta > 0` forces a positive velocity
-component along :math:`+T`, the configuration travels around the obstacle
-**counter-clockwise** in the :math:`(q_1, q_2)` plane drawn with :math:`q_1` to
-the right and :math:`q_2` up, keeping the obstacle on its **left**. (Check on
-a disc centred at :math:`c`: :math:`q = c + \rho(\cos\theta, \sin\theta)`
-gives :math:`N = (\cos\theta, \sin\theta)` and
-:math:`T = (-\sin\theta, \cos\theta) = \rho^{-1}\,\partial q/\partial\theta`,
-so moving along :math:`T` increases :math:`\theta`.) :math:`\Omega_2` gives
-clockwise circulation, obstacle on the right.
+For n = 2 the paper lists Ω₁ = [[0, −1], [1, 0]] (rows)
+(``omega_from_pairs(2, [(1, 0)])``) and Ω₂ = −Ω₁
+(``omega_from_pairs(2, [(0, 1)])``, the default pairing). With Ω₁,
+T = Ω₁N = (−N₂, N₁) is N rotated by +90° (counter-clockwise). Since
+N = ∇D/‖∇D‖ points *away* from the obstacle (towards increasing D) and the
+circulation constraint Tᵀμ ≥ β > 0 forces a positive velocity component
+along +T, the configuration travels around the obstacle **counter-clockwise**
+in the (q₁, q₂) plane drawn with q₁ to the right and q₂ up, keeping the
+obstacle on its **left**. (Check on a disc centred at c: q = c + ρ(cos θ, sin θ) gives
+N = (cos θ, sin θ) and T = (−sin θ, cos θ) = ρ⁻¹ ∂q/∂θ, so moving along T
+increases θ.) Ω₂ gives clockwise circulation, obstacle on the right.
 
-In general, pair ``(i, j)`` acts as :math:`\Omega_2` in the ordered
-:math:`(q_i, q_j)` plane: clockwise in :math:`(q_i, q_j)`, which is
-counter-clockwise in :math:`(q_j, q_i)`. To reverse the circulation in one
-plane, swap that pair (``(j, i)``). Negating the whole matrix
-(:math:`-\Omega`) reverses it in every plane and is again a valid
-:math:`\Omega`.
+In general, pair ``(i, j)`` acts as Ω₂ in the ordered (q_i, q_j) plane:
+clockwise in (q_i, q_j), which is counter-clockwise in (q_j, q_i). To reverse
+the circulation in one plane, swap that pair (``(j, i)``). Negating the whole
+matrix (−Ω) reverses it in every plane and is again a valid Ω.
 """
 
 from __future__ import annotations
@@ -175,19 +163,18 @@ def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
 # builders
 # ----------------------------------------------------------------------------
 def omega_from_pairs(n: int, pairs: Sequence[tuple[int, int]] | None = None) -> np.ndarray:
-    r"""Build :math:`\Omega` by the index-pairing recipe of the paper (§IV-B, §IV-C).
+    """Build Ω by the index-pairing recipe of the paper (§IV-B, §IV-C).
 
-    Split :math:`\{0, \dots, n-1\}` into pairs :math:`(i_k, j_k)`. Start from
-    the :math:`n \times n` identity, multiply row :math:`i_k` by :math:`-1`,
-    then swap rows :math:`i_k` and :math:`j_k`. For odd :math:`n` the single
-    unpaired index :math:`u` has its identity row set to zero (§IV-C), so
-    row and column :math:`u` of the result are zero.
+    Split {0, …, n − 1} into pairs (i_k, j_k). Start from the n × n identity,
+    multiply row i_k by −1, then swap rows i_k and j_k. For odd n the single
+    unpaired index u has its identity row set to zero (§IV-C), so row and
+    column u of the result are zero.
 
     The result has, for every pair, ``Omega[i, j] = 1`` and
     ``Omega[j, i] = -1`` (all other entries zero); it is skew-symmetric and
     orthonormal for even ``n``, and for odd ``n`` satisfies
-    :math:`\Omega^T\Omega = I - e_u e_u^T` with kernel :math:`e_u`. See the
-    module docstring for the induced rotation direction.
+    ΩᵀΩ = I − e_u e_uᵀ with kernel e_u. See the module docstring for the
+    induced rotation direction.
 
     Parameters
     ----------
@@ -233,13 +220,14 @@ def omega_from_pairs(n: int, pairs: Sequence[tuple[int, int]] | None = None) -> 
 
 
 def cayley(B: np.ndarray) -> np.ndarray:
-    r"""Orthonormal matrix from the Cayley transform (§IV-B).
+    """Orthonormal matrix from the Cayley transform (§IV-B).
 
-    .. math:: A = B - B^T, \qquad Q = (I - A)^{-1}(I + A).
+    ::
 
-    :math:`A` is skew-symmetric, so :math:`I - A` is always invertible (its
-    eigenvalues are :math:`1 - i\lambda`) and :math:`Q^T Q = I`,
-    :math:`\det Q = 1`.
+        A = B − Bᵀ,    Q = (I − A)⁻¹ (I + A).
+
+    A is skew-symmetric, so I − A is always invertible (its eigenvalues are
+    1 − iλ) and QᵀQ = I, det Q = 1.
 
     Parameters
     ----------
@@ -275,15 +263,14 @@ def random_omega(
     rng: np.random.Generator | int | None = None,
     pairs: Sequence[tuple[int, int]] | None = None,
 ) -> np.ndarray:
-    r"""Random circulation matrix :math:`\hat\Omega = Q\,\Omega\,Q^T` (§IV-B).
+    """Random circulation matrix Ω̂ = Q Ω Qᵀ (§IV-B).
 
-    :math:`\Omega` = ``omega_from_pairs(n, pairs)`` and :math:`Q` =
-    ``cayley(B)`` with ``B = rng.standard_normal((n, n))``. Conjugation by an
-    orthonormal :math:`Q` preserves skew-symmetry and orthonormality. For odd
-    ``n`` it also preserves the §IV-C structure: if :math:`u` is the unpaired
-    index, :math:`\hat\Omega^T\hat\Omega = I - (Qe_u)(Qe_u)^T` and the kernel
-    is :math:`Q e_u`. The result is re-skew-symmetrised,
-    :math:`(\hat\Omega - \hat\Omega^T)/2`, to remove rounding asymmetry.
+    Ω = ``omega_from_pairs(n, pairs)`` and Q = ``cayley(B)`` with
+    ``B = rng.standard_normal((n, n))``. Conjugation by an orthonormal Q
+    preserves skew-symmetry and orthonormality. For odd ``n`` it also preserves
+    the §IV-C structure: if u is the unpaired index,
+    Ω̂ᵀΩ̂ = I − (Q e_u)(Q e_u)ᵀ and the kernel is Q e_u. The result is
+    re-skew-symmetrised, (Ω̂ − Ω̂ᵀ)/2, to remove rounding asymmetry.
 
     Parameters
     ----------
@@ -308,18 +295,17 @@ def random_omega(
 
 
 def paper_arm_omega() -> np.ndarray:
-    r"""The :math:`\Omega` used for the 4-DoF planar arm of §V-A.
+    """The Ω used for the 4-DoF planar arm of §V-A.
 
-    .. math::
-        \Omega = \frac{\sqrt3}{3}\begin{bmatrix}
-             0 &  1 & -1 & 1\\
-            -1 &  0 &  1 & 1\\
-             1 & -1 &  0 & 1\\
-            -1 & -1 & -1 & 0
-        \end{bmatrix}
+    ::
 
-    (signs copied from the paper). It is skew-symmetric and orthonormal but
-    not of the pairing form: every off-diagonal entry is non-zero.
+        Ω = (√3/3) · [ 0   1  −1   1]
+                     [−1   0   1   1]
+                     [ 1  −1   0   1]
+                     [−1  −1  −1   0]
+
+    (signs copied from the paper). It is skew-symmetric and orthonormal but not
+    of the pairing form: every off-diagonal entry is non-zero.
 
     Returns
     -------
@@ -338,23 +324,20 @@ def paper_arm_omega() -> np.ndarray:
 
 
 def drone_omega(n: int = 15) -> np.ndarray:
-    r"""The :math:`\Omega` of the multi-drone example (§V-B, :math:`n = 15`).
+    """The Ω of the multi-drone example (§V-B, n = 15).
 
-    The paper writes :math:`\Omega = [N_2\ \ {-N_1}\ \ N_4\ \ {-N_3}\ \dots\
-    N_{14}\ \ {-N_{13}}\ \ 0]^T`, where :math:`N_k` here denotes the
-    :math:`k`-th canonical basis vector :math:`e_k` (1-based; not the normal
-    vector :math:`N(q)`). So the rows are :math:`e_2^T, -e_1^T, e_4^T,
-    -e_3^T, \dots, e_{14}^T, -e_{13}^T, 0`.
+    The paper writes Ω = [N₂  −N₁  N₄  −N₃  … N₁₄  −N₁₃  0]ᵀ, where N_k here
+    denotes the k-th canonical basis vector e_k (1-based; not the normal vector
+    N(q)). So the rows are e₂ᵀ, −e₁ᵀ, e₄ᵀ, −e₃ᵀ, …, e₁₄ᵀ, −e₁₃ᵀ, 0.
 
-    In 0-based terms, row ``2m`` is :math:`e_{2m+1}^T` and row ``2m+1`` is
-    :math:`-e_{2m}^T`, i.e. ``Omega[2m, 2m+1] = 1``, ``Omega[2m+1, 2m] = -1``.
-    This is **exactly** ``omega_from_pairs(n, [(0, 1), (2, 3), ..., (12, 13)])``
-    = ``default_omega(n)`` (no sign flip of any pair is needed): each pair
-    acts as the paper's :math:`\Omega_2` in the :math:`(q_{2m}, q_{2m+1})`
-    plane. For odd ``n`` the last row (and column) is zero, so the kernel is
-    :math:`e_n` (0-based index ``n-1``; for :math:`n = 15` and
-    :math:`q = [p_1; \dots; p_5]`, :math:`p_i \in \mathbb{R}^3`, that is the
-    third coordinate of robot 5).
+    In 0-based terms, row ``2m`` is e_{2m+1}ᵀ and row ``2m+1`` is −e_{2m}ᵀ,
+    i.e. ``Omega[2m, 2m+1] = 1``, ``Omega[2m+1, 2m] = -1``. This is **exactly**
+    ``omega_from_pairs(n, [(0, 1), (2, 3), ..., (12, 13)])`` =
+    ``default_omega(n)`` (no sign flip of any pair is needed): each pair acts
+    as the paper's Ω₂ in the (q_{2m}, q_{2m+1}) plane. For odd ``n`` the last
+    row (and column) is zero, so the kernel is e_n (0-based index ``n-1``; for
+    n = 15 and q = [p₁; …; p₅], p_i ∈ ℝ³, that is the third coordinate of
+    robot 5).
 
     Parameters
     ----------
@@ -378,19 +361,18 @@ def drone_omega(n: int = 15) -> np.ndarray:
 
 
 def default_omega(n: int) -> np.ndarray:
-    r"""Deterministic default :math:`\Omega` for a joint/configuration space of size ``n``.
+    """Deterministic default Ω for a joint/configuration space of size ``n``.
 
     Equal to ``omega_from_pairs(n)``: adjacent pairs ``(0, 1), (2, 3), ...``
-    (0-based), each acting as the paper's :math:`\Omega_2` in its plane
-    (§IV-B). For odd ``n`` the **last** index ``n-1`` is unpaired, so (§IV-C)
-    :math:`\Omega e_{n-1} = 0` and :math:`\Omega^T\Omega = I - e_{n-1}e_{n-1}^T`.
+    (0-based), each acting as the paper's Ω₂ in its plane (§IV-B). For odd
+    ``n`` the **last** index ``n-1`` is unpaired, so (§IV-C) Ω e_{n−1} = 0 and
+    ΩᵀΩ = I − e_{n−1} e_{n−1}ᵀ.
 
-    Rationale for the unpaired index: the tangent vanishes only when
-    :math:`N = \pm k` (here :math:`k = e_{n-1}`), which makes the circulation
-    constraint infeasible whenever :math:`\beta > 0`. For a serial arm with
-    an odd number of joints (e.g. a 7-DoF arm), the last joint is usually the
-    wrist/flange roll, whose motion rarely changes obstacle distances, so
-    :math:`\partial D/\partial q_{n-1}` is small and :math:`N` is rarely
+    Rationale for the unpaired index: the tangent vanishes only when N = ±k
+    (here k = e_{n−1}), which makes the circulation constraint infeasible
+    whenever β > 0. For a serial arm with an odd number of joints (e.g. a 7-DoF
+    arm), the last joint is usually the wrist/flange roll, whose motion rarely
+    changes obstacle distances, so ∂D/∂q_{n−1} is small and N is rarely
     (close to) the kernel direction. It coincides with :func:`drone_omega`.
 
     Parameters
@@ -410,19 +392,18 @@ def default_omega(n: int) -> np.ndarray:
 # validation
 # ----------------------------------------------------------------------------
 def check_omega(omega: np.ndarray, n: int | None = None, *, atol: float = 1e-9) -> np.ndarray:
-    r"""Validate a circulation matrix and return a float copy.
+    """Validate a circulation matrix and return a float copy.
 
     Requirements (paper, Assumption 1-3 and §IV-C):
 
     * real, finite, 2-D, square, of shape ``(n, n)`` if ``n`` is given,
       ``n >= 2``;
-    * skew-symmetric: :math:`\max|\Omega + \Omega^T| \le` ``atol``;
-    * even ``n``: orthonormal, :math:`\max|\Omega^T\Omega - I| \le` ``atol``;
-    * odd ``n``: rank :math:`n-1` and :math:`\Omega^T\Omega = I - kk^T` for a
-      unit kernel vector :math:`k` (an orthogonal projector of rank
-      :math:`n-1`), i.e. :math:`\max|\Omega^T\Omega - (I - kk^T)| \le`
-      ``atol`` with :math:`k` the eigenvector of the smallest eigenvalue of
-      :math:`\Omega^T\Omega`.
+    * skew-symmetric: max |Ω + Ωᵀ| ≤ ``atol``;
+    * even ``n``: orthonormal, max |ΩᵀΩ − I| ≤ ``atol``;
+    * odd ``n``: rank n − 1 and ΩᵀΩ = I − k kᵀ for a unit kernel vector k
+      (an orthogonal projector of rank n − 1), i.e.
+      max |ΩᵀΩ − (I − k kᵀ)| ≤ ``atol`` with k the eigenvector of the
+      smallest eigenvalue of ΩᵀΩ.
 
     Parameters
     ----------
@@ -517,15 +498,13 @@ def _smallest_eigvec(gram: np.ndarray) -> np.ndarray:
 
 
 def omega_kernel(omega: np.ndarray, *, atol: float = 1e-9) -> np.ndarray | None:
-    r"""Unit kernel vector :math:`k` of an odd-dimensional :math:`\Omega` (§IV-C).
+    """Unit kernel vector k of an odd-dimensional Ω (§IV-C).
 
-    ``omega`` is first validated with :func:`check_omega`. For odd :math:`n`,
-    returns the unit :math:`k` with :math:`\Omega k = 0` and
-    :math:`\Omega^T\Omega = I - kk^T` (the eigenvector of the zero eigenvalue
-    of :math:`\Omega^T\Omega`), with the sign chosen so that its largest-
-    magnitude entry is positive. The tangent :math:`T = \Omega N` vanishes
-    exactly when :math:`N = \pm k`. For even :math:`n`, :math:`\Omega` is
-    invertible and ``None`` is returned.
+    ``omega`` is first validated with :func:`check_omega`. For odd n, returns
+    the unit k with Ω k = 0 and ΩᵀΩ = I − k kᵀ (the eigenvector of the zero
+    eigenvalue of ΩᵀΩ), with the sign chosen so that its largest-magnitude
+    entry is positive. The tangent T = Ω N vanishes exactly when N = ±k. For
+    even n, Ω is invertible and ``None`` is returned.
 
     Parameters
     ----------
