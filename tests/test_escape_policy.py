@@ -108,3 +108,37 @@ def test_paper_arm_reaches_from_the_printed_omega():
 
 def sc_potential():
     return planar_arm.scenario(omega="printed").nominal.potential
+
+
+def _two_way_point():
+    """A ball across the straight path and a wall that closes the way over it (y > 0)."""
+    robot = cm.load_robot("point_2d")
+    scene = cm.Scene(
+        [
+            cm.Sphere("ball", 0.5, pose=[0.0, 0.0, 0.0]),
+            cm.Box("wall", [0.3, 1.6, 0.3], pose=[0.0, 1.2, 0.0]),
+        ]
+    )
+    return cm.DistanceField(robot, scene, joint_limits=False)
+
+
+def test_lookahead_picks_the_open_side():
+    dfield = _two_way_point()
+    goal, q0 = np.array([1.2, 0.0]), np.array([-0.75, 0.05])
+    nominal = cm.GoalPotential(goal, saturation=1.0)
+    opts = dict(alpha=cm.LinearAlpha(1.0), beta=cm.LinearBeta(0.5, 10.0), velocity_limit=1.0, goal=goal)
+    runs = {}
+    for ahead in (False, True):
+        pol = AutoCirculation(2, goal=goal, nominal=nominal if ahead else None)
+        ctrl = cm.CCBFController(dfield, omega=pol, **opts)
+        runs[ahead] = pol, cm.simulate(ctrl, nominal, q0, dt=0.01, duration=20.0, goal=goal, goal_tolerance=0.02)
+    # q0 is above the axis, so u_d leans over the ball: the agreement choice goes up, along the
+    # wall and round its top (y ≈ 2) before it arrives
+    pol, tr = runs[False]
+    assert pol.lookahead is None and tr.status == "reached" and tr.q[:, 1].max() > 1.5
+    # the look-ahead rolls both tangents forward 5 s and takes the open side, under the ball
+    pol, fast = runs[True]
+    assert pol.lookahead is not None and pol.lookahead.events == 1 and pol.state["switches"] == 0
+    assert fast.q[:, 1].max() < 0.3 and fast.q[:, 1].min() < -0.4
+    assert fast.status == "reached" and fast.time_to_goal < tr.time_to_goal
+    assert float(np.min(fast.min_distance)) > 0.0

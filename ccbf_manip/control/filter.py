@@ -159,6 +159,9 @@ class CCBFController:
         self.solver.setup(n, self._rows.n_in, self.box)
         self._g = np.zeros(n)  # g = −u_d, written in place every step (backends copy it)
         self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
+        bind = getattr(self.policy, "bind", None)
+        if callable(bind):  # e.g. AutoCirculation's look-ahead copies the field, gains and box
+            bind(self)
 
     # ------------------------------------------------------------------ set-up
     def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:

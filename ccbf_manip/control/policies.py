@@ -19,6 +19,7 @@ import numpy as np
 
 from ..field import Evaluation
 from ..omega import check_omega
+from .lookahead import Lookahead
 
 __all__ = ["AutoCirculation", "CirculationPolicy", "FixedOmega", "PolicyState", "candidate_omegas"]
 
@@ -221,6 +222,8 @@ class AutoCirculation:
         still_calls: int = 30,
         still_distance: float = 3e-4,
         choose_at_entry: bool = True,
+        nominal: Any = None,
+        lookahead: Lookahead | bool | None = None,
     ) -> None:
         cands = candidates if candidates is not None else candidate_omegas(n, base)
         if len(cands) == 0:
@@ -248,7 +251,26 @@ class AutoCirculation:
         self.reentry = math.inf if reentry is None else int(reentry)
         self.still_calls, self.still_distance = int(still_calls), float(still_distance)
         self.choose_at_entry = bool(choose_at_entry)
+        self.lookahead = self._as_lookahead(lookahead, nominal)
         self.reset()
+
+    def _as_lookahead(self, lookahead: Lookahead | bool | None, nominal: Any) -> Lookahead | None:
+        if isinstance(lookahead, Lookahead):
+            return lookahead
+        if lookahead is False or (lookahead is None and nominal is None):
+            return None
+        if nominal is None or self.potential is None:
+            raise ValueError("lookahead=True needs nominal and a potential (or goal)")
+        return Lookahead(nominal, self.potential)
+
+    def bind(self, controller: Any) -> None:
+        """Called by :class:`~ccbf_manip.control.filter.CCBFController` once built: the look-ahead
+        copies its field, gains and box (no-op without a look-ahead)."""
+        if self.lookahead is not None:
+            self.lookahead.bind(controller)
+
+    def _ahead(self) -> Lookahead | None:
+        return self.lookahead if self.lookahead is not None and self.lookahead.bound else None
 
     def reset(self) -> None:
         """Forget the run: back to ``candidates[0]``."""
@@ -321,9 +343,13 @@ class AutoCirculation:
         self._entries += 1
         self._recent = deque(maxlen=self._still)
         if self.choose_at_entry and self._switches == 0:
-            sc = self.scores(N, u_nominal)
-            pair = [self._index, self._negation(self._index)]
-            self._index = max(pair, key=lambda k: sc[k])
+            ahead = self._ahead()
+            if ahead is not None:
+                self._index, _ = ahead.choose(q, self.candidates, range(len(self.candidates)))
+            else:
+                sc = self.scores(N, u_nominal)
+                pair = [self._index, self._negation(self._index)]
+                self._index = max(pair, key=lambda k: sc[k])
             self._tried = {self._index}
             self._reason = "entry"
 
@@ -367,7 +393,10 @@ class AutoCirculation:
         if len(self.candidates) < 2:
             return
         neg = self._negation(self._index)
-        if neg not in self._tried and neg != self._index:
+        ahead = self._ahead()
+        if ahead is not None:
+            new, _ = ahead.choose(q, self.candidates, [k for k in range(len(self.candidates)) if k != self._index])
+        elif neg not in self._tried and neg != self._index:
             new = neg
         else:
             sc = self.scores(N, u_nominal)

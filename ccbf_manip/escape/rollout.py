@@ -46,7 +46,15 @@ def make_controller(name: str, prob: Problem, nominal: cm.GoalPotential):
     if name == "ccbf":
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
     if name == "ccbf_auto":
-        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
+        import os
+
+        from ccbf_manip.control.lookahead import Lookahead
+        from ccbf_manip.control.policies import AutoCirculation, _goal_potential
+
+        V = _goal_potential(prob.goal, prob.robot.model)
+        la = Lookahead(nominal, V, horizon=float(os.environ.get("LA_H", "1.5")), final_weight=float(os.environ.get("LA_W", "1.0")))
+        pol = AutoCirculation(n, goal=prob.goal, model=prob.robot.model, lookahead=la)
+        return cm.CCBFController(prob.field, omega=pol, circulation=True, goal=prob.goal, **opts)
     raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
 
 

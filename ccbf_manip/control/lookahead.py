@@ -1,0 +1,127 @@
+r"""Short look-ahead rollouts that score circulation candidates (issue 12, :class:`AutoCirculation`).
+
+At a band entry or a switch event, :class:`Lookahead` simulates, from the current q, the
+closed loop q̇ = u_k(q) of a private CCBF-QP (paper eq. 2) with each candidate Ω_k held fixed,
+for ``horizon`` seconds of forward Euler at ``dt``, and scores each rollout by the potential
+
+.. math:: s_k = \min_{0 \le j \le H} V(q_k(j\,dt)) \;+\; w \, V(q_k(H\,dt)),
+
+(the best V reached plus ``final_weight`` times where it ends: the best alone rewards a
+rollout that dives in and then turns away; the end alone punishes a detour that has just
+started; weights by measurement below). The candidate with the lowest s_k is chosen
+(ties: lowest index, so the choice is deterministic).
+
+The private controllers share the caller's :class:`~ccbf_manip.field.DistanceField` (its
+Pinocchio/Coal data are recomputed at every evaluation, so the caller's next call is
+unaffected) and copy its α, β, velocity box and user rows; each has its own QP backend,
+cold-started per rollout. A rollout never touches the caller's controller or policy state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["Lookahead"]
+
+
+class Lookahead:
+    """Scores candidate Ω by short fixed-Ω rollouts of the CCBF-QP.
+
+    Parameters
+    ----------
+    nominal:
+        u_d(q) used inside the rollouts (the caller's nominal controller).
+    potential:
+        V(q) the score uses.
+    horizon:
+        Simulated time per candidate (s).
+    dt:
+        Euler step of the rollouts (s).
+    final_weight:
+        w in the score (module docstring).
+    goal_tolerance:
+        A rollout whose V falls below ½·tol² has arrived: it stops and scores −1 − (steps left)
+        (earlier arrival wins).
+    """
+
+    def __init__(
+        self,
+        nominal: Callable[[np.ndarray], np.ndarray],
+        potential: Callable[[np.ndarray], float],
+        *,
+        horizon: float = 5.0,
+        dt: float = 0.01,
+        final_weight: float = 1.0,
+        goal_tolerance: float = 0.02,
+    ) -> None:
+        if not callable(nominal) or not callable(potential):
+            raise ValueError("nominal and potential must be callables of q")
+        if not (horizon > 0 and dt > 0 and horizon >= dt):
+            raise ValueError(f"horizon and dt must be > 0 with horizon >= dt, got {horizon}, {dt}")
+        if not final_weight >= 0:
+            raise ValueError(f"final_weight must be >= 0, got {final_weight}")
+        self.nominal, self.potential = nominal, potential
+        self.steps = int(round(horizon / dt))
+        self.dt, self.final_weight = float(dt), float(final_weight)
+        self.V_arrived = 0.5 * float(goal_tolerance) ** 2
+        self._ctrl: Any = None
+        self.events = 0
+        self.rollout_steps = 0
+
+    def bind(self, controller: Any) -> None:
+        """Copy the caller's field, gains, box and user rows into a private CCBF-QP."""
+        from .filter import CCBFController
+
+        self._ctrl = CCBFController(
+            controller.field,
+            alpha=controller.alpha,
+            beta=controller.beta,
+            velocity_limit=controller.box,
+            circulation=True,
+            constraints=controller._user,
+            normalize_tangent=controller.normalize_tangent,
+            gradient_tolerance=controller.gradient_tolerance,
+            feasibility_tolerance=controller.feasibility_tolerance,
+        )
+
+    @property
+    def bound(self) -> bool:
+        """Whether :meth:`bind` has been called."""
+        return self._ctrl is not None
+
+    def score(self, q: np.ndarray, omega: np.ndarray) -> float:
+        """s for one candidate Ω from q (lower is better; see the module docstring)."""
+        ctrl = self._ctrl
+        if ctrl is None:
+            raise RuntimeError("Lookahead.score: bind(controller) first (CCBFController does it)")
+        ctrl.omega = omega  # FixedOmega, validated once per event
+        ctrl.reset()
+        model = ctrl.robot.model
+        q = np.array(q, dtype=float)
+        V = float(self.potential(q))
+        best = V
+        for j in range(self.steps):
+            u, info = ctrl.filter(q, np.asarray(self.nominal(q), dtype=float))
+            if info.status == "fallback" and not np.all(np.isfinite(u)):
+                return math.inf
+            q = pin.integrate(model, q, u * self.dt)
+            V = float(self.potential(q))
+            self.rollout_steps += 1
+            if V < self.V_arrived:
+                return -1.0 - (self.steps - j)
+            best = min(best, V)
+        return best + self.final_weight * V
+
+    def choose(self, q: np.ndarray, candidates: Sequence[np.ndarray], indices: Sequence[int]) -> tuple[int, np.ndarray]:
+        """(best index among ``indices``, scores of those indices in order)."""
+        self.events += 1
+        sc = np.array([self.score(q, candidates[k]) for k in indices])
+        return int(indices[int(np.argmin(sc))]), sc
+
+    def __repr__(self) -> str:
+        return f"Lookahead(steps={self.steps}, dt={self.dt}, final_weight={self.final_weight})"
