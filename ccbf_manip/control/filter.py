@@ -93,7 +93,9 @@ class CCBFController:
         ``None``: :func:`~ccbf_manip.omega.default_omega`. A matrix is validated by
         :func:`~ccbf_manip.omega.check_omega` and used at every step (``FixedOmega``).
         ``"auto"``: :class:`~ccbf_manip.control.policies.AutoCirculation` (Ω chosen per step
-        among valid candidates, starting from the default Ω; its stall test uses ``goal``).
+        among valid candidates, starting from the default Ω; its stall test uses ``goal``,
+        and with a goal its look-ahead models u_d as −(q ⊖ q_g) capped at 1 rad/s, the demos'
+        nominal; for another nominal pass ``AutoCirculation(n, goal=..., nominal=u_d)``).
     alpha, beta:
         Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
     velocity_limit:
@@ -169,7 +171,8 @@ class CCBFController:
             if omega != "auto":
                 raise ConfigurationError(f"omega must be a matrix, a CirculationPolicy, None or 'auto', got {omega!r}")
             goal_q = None if goal is None else self.robot.check_configuration(goal, name="goal")
-            return AutoCirculation(self.n, goal=goal_q, model=self.robot.model)
+            nominal = None if goal_q is None else _demo_nominal(goal_q, self.robot)
+            return AutoCirculation(self.n, goal=goal_q, model=self.robot.model, nominal=nominal)
         if omega is None:
             return FixedOmega(default_omega(self.n), n=self.n)
         if isinstance(omega, FixedOmega):
@@ -375,3 +378,10 @@ class CCBFController:
             b0 = float(self.beta(0.0))
             K = 0.5 * (b0 + self.radius) if math.isfinite(self.radius) else b0 + 1.0
         return K * T
+
+
+def _demo_nominal(goal: np.ndarray, robot: object) -> Callable[[np.ndarray], np.ndarray]:
+    """u_d = −(q ⊖ q_g) capped at 1 rad/s (the demos' nominal): the look-ahead model of ``omega="auto"``."""
+    from ..nominal import GoalPotential
+
+    return GoalPotential(goal, gain=0.5, power=2.0, saturation=1.0, robot=robot)

@@ -151,9 +151,18 @@ class AutoCirculation:
 
     * **entry** — at the first call in the circulation band β(D) > 0 (and, with ``reentry``, at
       later entries after ``reentry`` calls outside it, until the first switch), pick from
-      {Ω_cur, −Ω_cur} the one whose unit tangent
+      {Ω_cur, −Ω_cur}: with a look-ahead (``nominal`` or ``lookahead`` given; what
+      ``omega="auto"`` does when the controller has a goal) the one whose short fixed-Ω
+      rollout of the CCBF-QP lowers V most (:class:`~ccbf_manip.control.lookahead.Lookahead`:
+      5 s, score min V + final V); without, the one whose unit tangent
       T̂ = ΩN/‖ΩN‖ best agrees with the nominal command: argmax T̂ᵀu_d (u_d = −∇V; T̂ ⊥ N, so this
-      scores the part of u_d along the obstacle, and ±Ω have opposite scores);
+      scores the part of u_d along the obstacle, and ±Ω have opposite scores). Measured (40
+      scenes, seed 1, 20 s): agreement alone reaches 90 % of panda ``single``; a 1.5 s look-ahead
+      92.5 %, 3 s 97.5 %, 5 s 100 % (a wrong side often looks as good for the first seconds: V
+      falls along both tangents before one of them turns away). Only the pair at entry: over
+      all six candidates the 5 s look-ahead sends the paper's planar arm (printed Ω) along
+      another pairing that lowers V most within 5 s and never arrives, while −Ω, which the
+      pair choice takes, arrives after a 7 s detour;
     * **orbit** — q is sampled every ``sample_every`` calls (in the band or not: measured on the
       panda ``single`` suite, an orbit can leave and re-enter the band, the entry choice flipping
       ±Ω each lap, period ≈ 6 s); when q comes back
@@ -164,18 +173,26 @@ class AutoCirculation:
     * **stall** — the best V reached must fall by ``progress`` within every ``stall_window`` calls;
     * **standstill** — q moved less than ``still_distance`` over ``still_calls`` calls (a
       spurious equilibrium): switch at once;
-    * **switch order** — first −Ω_cur if not yet tried in this band episode, then the
-      best-scoring untried candidate, then the best-scoring other one;
+    * **switch order** — with a look-ahead, the best-scoring other candidate by look-ahead
+      from the current q; without, first −Ω_cur if not yet tried in this band episode, then
+      the best-agreeing untried candidate, then the best-agreeing other one;
     * **hysteresis** — every switch doubles ``window``, ``stall_window`` and ``still_calls`` (up to
       ``max_window``), clears the orbit history and ends the entry choice (later entries keep
       Ω): each new choice is kept longer, so the policy cannot chatter.
 
     What holds: every call is a CCBF-QP with a valid Ω (each candidate passes
-    :func:`~ccbf_manip.omega.check_omega`), so Theorem 1 (feasibility) and the barrier row's
-    forward invariance of D ≥ 0 hold call by call — neither involves Ω. What does not: the
-    paper's argument against spurious equilibria and for convergence assumes one fixed Ω; across
-    a switch the robot may retrace its path, and no reach guarantee is claimed (the escape
-    benchmark measures it, ``ccbf-manip escape``).
+    :func:`~ccbf_manip.omega.check_omega`), and Ω changes only between calls, never inside one;
+    so Theorem 1 (feasibility) and the barrier row's forward invariance of D ≥ 0 hold at every
+    step — neither involves Ω. The hysteresis bounds the number of switches: the s-th switch
+    comes at least w_s = min(2^(s−1)·w₀, max_window) calls after the previous one
+    (w₀ = min(window, stall_window, still_calls): the switch clears the orbit samples, the stall
+    window and the standstill history), so T calls hold at most
+    ⌈log₂(max_window / w₀)⌉ + 1 + T / max_window switches (10 + T/6000 with the defaults). The
+    look-ahead runs on a private controller
+    and changes only which valid Ω is chosen. What does not hold: the paper's argument against
+    spurious equilibria and for convergence assumes one fixed Ω; across a switch the robot may
+    retrace its path, a look-ahead only predicts the first seconds, and no reach guarantee is
+    claimed (the escape benchmark measures it, ``ccbf-manip escape``).
 
     Parameters
     ----------
@@ -192,6 +209,15 @@ class AutoCirculation:
         See ``potential``.
     choose_at_entry:
         ``False`` keeps the current Ω at band entries (only orbit/stall/standstill switches).
+    nominal:
+        u_d(q) for the look-ahead rollouts (with a potential or goal): builds a
+        :class:`~ccbf_manip.control.lookahead.Lookahead` with its defaults.
+    lookahead:
+        A :class:`~ccbf_manip.control.lookahead.Lookahead` (overrides ``nominal``), ``False`` for
+        none, ``None`` (default): one if ``nominal`` is given. The controller binds it
+        (:meth:`bind`) to its field, gains and box.
+    entry_pair:
+        Entry look-ahead over {Ω_cur, −Ω_cur} (default) or, ``False``, over all candidates.
     window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
         See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
         samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
@@ -224,6 +250,7 @@ class AutoCirculation:
         choose_at_entry: bool = True,
         nominal: Any = None,
         lookahead: Lookahead | bool | None = None,
+        entry_pair: bool = True,
     ) -> None:
         cands = candidates if candidates is not None else candidate_omegas(n, base)
         if len(cands) == 0:
@@ -252,6 +279,7 @@ class AutoCirculation:
         self.still_calls, self.still_distance = int(still_calls), float(still_distance)
         self.choose_at_entry = bool(choose_at_entry)
         self.lookahead = self._as_lookahead(lookahead, nominal)
+        self.entry_pair = bool(entry_pair)
         self.reset()
 
     def _as_lookahead(self, lookahead: Lookahead | bool | None, nominal: Any) -> Lookahead | None:
@@ -345,7 +373,8 @@ class AutoCirculation:
         if self.choose_at_entry and self._switches == 0:
             ahead = self._ahead()
             if ahead is not None:
-                self._index, _ = ahead.choose(q, self.candidates, range(len(self.candidates)))
+                pool = [self._index, self._negation(self._index)] if self.entry_pair else range(len(self.candidates))
+                self._index, _ = ahead.choose(q, self.candidates, sorted(set(pool)))
             else:
                 sc = self.scores(N, u_nominal)
                 pair = [self._index, self._negation(self._index)]

@@ -5,7 +5,8 @@ Controllers (the demos' parameters, ``ccbf_manip/scenarios/*.toml``):
 * ``"cbf"`` — CBF-QP (paper eq. 1);
 * ``"ccbf"`` — CCBF-QP (eq. 2) with the default Ω (:func:`ccbf_manip.default_omega`);
 * ``"ccbf_auto"`` — CCBF-QP with ``omega="auto"``
-  (:class:`ccbf_manip.control.policies.AutoCirculation`).
+  (:class:`ccbf_manip.control.policies.AutoCirculation`; its 5 s look-ahead rollouts model this
+  same nominal).
 
 All with α(D) = −D, β(D) = 0.5 − 10 D, the URDF velocity limits, u_d = −(q − q_g) capped at
 1 rad/s (V = ½‖q ⊖ q_g‖²), dt = 0.01 s, goal tolerance 0.02, stuck = ‖u‖ < 1e-3 for 1 s.
@@ -46,15 +47,7 @@ def make_controller(name: str, prob: Problem, nominal: cm.GoalPotential):
     if name == "ccbf":
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
     if name == "ccbf_auto":
-        import os
-
-        from ccbf_manip.control.lookahead import Lookahead
-        from ccbf_manip.control.policies import AutoCirculation, _goal_potential
-
-        V = _goal_potential(prob.goal, prob.robot.model)
-        la = Lookahead(nominal, V, horizon=float(os.environ.get("LA_H", "1.5")), final_weight=float(os.environ.get("LA_W", "1.0")))
-        pol = AutoCirculation(n, goal=prob.goal, model=prob.robot.model, lookahead=la)
-        return cm.CCBFController(prob.field, omega=pol, circulation=True, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
     raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {name!r}")
 
 
