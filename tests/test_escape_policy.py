@@ -104,6 +104,13 @@ def test_paper_arm_reaches_from_the_printed_omega():
     # without the entry choice the stall test has to rescue it (the printed Ω alone orbits)
     _, tr2 = _arm(AutoCirculation(4, base=printed, potential=sc_potential(), choose_at_entry=False))
     assert tr2.status == "reached" and tr2.time_to_goal > tr.time_to_goal
+    # with the look-ahead (what omega="auto" does with a goal): the 5 s rollouts of ±Ω pick −Ω
+    sc = planar_arm.scenario(omega="printed")
+    pol = AutoCirculation(4, base=printed, potential=sc.nominal.potential, nominal=sc.nominal)
+    _, tr3 = _arm(pol)
+    assert pol.lookahead is not None and pol.lookahead.events >= 1
+    assert tr3.status == "reached" and float(np.min(tr3.min_distance)) > 0.0
+    assert np.array_equal(pol.candidates[pol.state["index"]], -printed)
 
 
 def sc_potential():

@@ -250,7 +250,7 @@ class AutoCirculation:
         choose_at_entry: bool = True,
         nominal: Any = None,
         lookahead: Lookahead | bool | None = None,
-        entry_pair: bool = True,
+        entry_pair: bool = False,
     ) -> None:
         cands = candidates if candidates is not None else candidate_omegas(n, base)
         if len(cands) == 0:
@@ -424,7 +424,9 @@ class AutoCirculation:
         neg = self._negation(self._index)
         ahead = self._ahead()
         if ahead is not None:
-            new, _ = ahead.choose(q, self.candidates, [k for k in range(len(self.candidates)) if k != self._index])
+            others = [k for k in range(len(self.candidates)) if k != self._index]
+            fresh = [k for k in others if k not in self._tried]
+            new, _ = ahead.choose(q, self.candidates, fresh or others)
         elif neg not in self._tried and neg != self._index:
             new = neg
         else:
