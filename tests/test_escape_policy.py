@@ -149,3 +149,25 @@ def test_lookahead_picks_the_open_side():
     assert fast.q[:, 1].max() < 0.3 and fast.q[:, 1].min() < -0.4
     assert fast.status == "reached" and fast.time_to_goal < tr.time_to_goal
     assert float(np.min(fast.min_distance)) > 0.0
+
+
+def test_lookahead_rescues_a_panda_scene_the_agreement_choice_loses():
+    """panda ``single``, seed 1, scene 5: the agreement choice (±Ω by T̂ᵀu_d) circulates away and
+    times out at 20 s without a switch; the look-ahead's entry choice arrives."""
+    from ccbf_manip.escape.rollout import _nominal
+    from ccbf_manip.escape.suites import build_problem, generate_scene
+
+    spec = generate_scene("panda", "single", seed=1, index=5)
+    prob = build_problem(spec)
+    nominal = _nominal(prob)
+    out = {}
+    for ahead in (False, True):
+        pol = AutoCirculation(prob.robot.nv, goal=prob.goal, model=prob.robot.model, nominal=nominal if ahead else None)
+        ctrl = cm.CCBFController(prob.field, omega=pol, alpha=cm.LinearAlpha(1.0), beta=cm.LinearBeta(0.5, 10.0),
+                                 goal=prob.goal)  # fmt: skip
+        tr = cm.simulate(
+            ctrl, nominal, prob.start, dt=0.01, duration=spec.duration, goal=prob.goal, goal_tolerance=0.02
+        )
+        out[ahead] = tr
+        assert float(np.min(tr.min_distance)) > 0.0
+    assert out[False].status == "timeout" and out[True].status == "reached"

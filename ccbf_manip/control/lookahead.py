@@ -8,8 +8,14 @@ for ``horizon`` seconds of forward Euler at ``dt``, and scores each rollout by t
 
 (the best V reached plus ``final_weight`` times where it ends: the best alone rewards a
 rollout that dives in and then turns away; the end alone punishes a detour that has just
-started; weights by measurement below). The candidate with the lowest s_k is chosen
-(ties: lowest index, so the choice is deterministic).
+started; w = 1 was not tuned). A rollout that arrives (V < ½·tol²) stops and scores
+−1 − (steps left), so an earlier arrival wins. The candidate with the lowest s_k is chosen
+(ties: lowest index), so the choice is a deterministic function of q and the policy's state.
+
+Horizon (measured on panda ``single``, seed 1, 40 scenes, 20 s, the entry over all
+candidates): 1.5 s reaches 92.5 %, 3 s 97.5 %, 5 s 100 % — along a wrong side V often falls
+for the first seconds before the arm turns away. Cost: at most ``len(candidates) · horizon/dt``
+filter calls per event (6 × 500 for a 7-DoF arm; median 0.42 s per event on panda ``single``).
 
 The private controllers share the caller's :class:`~ccbf_manip.field.DistanceField` (its
 Pinocchio/Coal data are recomputed at every evaluation, so the caller's next call is
@@ -45,8 +51,7 @@ class Lookahead:
     final_weight:
         w in the score (module docstring).
     goal_tolerance:
-        A rollout whose V falls below ½·tol² has arrived: it stops and scores −1 − (steps left)
-        (earlier arrival wins).
+        tol: a rollout whose V falls below ½·tol² has arrived (V = ½‖q ⊖ q_g‖²: ‖q ⊖ q_g‖ < tol).
     """
 
     def __init__(
@@ -66,7 +71,7 @@ class Lookahead:
         if not final_weight >= 0:
             raise ValueError(f"final_weight must be >= 0, got {final_weight}")
         self.nominal, self.potential = nominal, potential
-        self.steps = int(round(horizon / dt))
+        self.steps = round(horizon / dt)
         self.dt, self.final_weight = float(dt), float(final_weight)
         self.V_arrived = 0.5 * float(goal_tolerance) ** 2
         self._ctrl: Any = None

@@ -150,19 +150,19 @@ class AutoCirculation:
     r"""Chooses Ω per step among valid candidates: entry choice, stall switch, hysteresis.
 
     * **entry** — at the first call in the circulation band β(D) > 0 (and, with ``reentry``, at
-      later entries after ``reentry`` calls outside it, until the first switch), pick from
-      {Ω_cur, −Ω_cur}: with a look-ahead (``nominal`` or ``lookahead`` given; what
-      ``omega="auto"`` does when the controller has a goal) the one whose short fixed-Ω
-      rollout of the CCBF-QP lowers V most (:class:`~ccbf_manip.control.lookahead.Lookahead`:
-      5 s, score min V + final V); without, the one whose unit tangent
-      T̂ = ΩN/‖ΩN‖ best agrees with the nominal command: argmax T̂ᵀu_d (u_d = −∇V; T̂ ⊥ N, so this
-      scores the part of u_d along the obstacle, and ±Ω have opposite scores). Measured (40
-      scenes, seed 1, 20 s): agreement alone reaches 90 % of panda ``single``; a 1.5 s look-ahead
-      92.5 %, 3 s 97.5 %, 5 s 100 % (a wrong side often looks as good for the first seconds: V
-      falls along both tangents before one of them turns away). Only the pair at entry: over
-      all six candidates the 5 s look-ahead sends the paper's planar arm (printed Ω) along
-      another pairing that lowers V most within 5 s and never arrives, while −Ω, which the
-      pair choice takes, arrives after a 7 s detour;
+      later entries after ``reentry`` calls outside it, until the first switch): with a
+      look-ahead (``nominal`` or ``lookahead`` given; what ``omega="auto"`` does when the
+      controller has a goal), the candidate whose short fixed-Ω rollout of the CCBF-QP scores
+      best (:class:`~ccbf_manip.control.lookahead.Lookahead`: 5 s, min V + final V), over all
+      candidates (``entry_pair=True``: over {Ω_cur, −Ω_cur}); without, from {Ω_cur, −Ω_cur} the
+      one whose unit tangent T̂ = ΩN/‖ΩN‖ best agrees with the nominal command: argmax T̂ᵀu_d
+      (u_d = −∇V; T̂ ⊥ N, so this scores the part of u_d along the obstacle, and ±Ω have
+      opposite scores). Measured (panda ``single``, 40 scenes, 20 s): agreement reaches 90 %
+      (seed 1); the 5 s look-ahead over the pair 97.5 / 95 / 95 % (seeds 0 / 1 / 2), over all
+      candidates 100 % on each (a wrong side often looks as good for the first seconds: V
+      falls along both tangents before one turns away). Over all candidates the paper's
+      planar arm with its printed Ω first takes another pairing (lowest V within 5 s) that
+      stalls; the untried-first switch order below brings it to −Ω, which arrives;
     * **orbit** — q is sampled every ``sample_every`` calls (in the band or not: measured on the
       panda ``single`` suite, an orbit can leave and re-enter the band, the entry choice flipping
       ±Ω each lap, period ≈ 6 s); when q comes back
@@ -173,8 +173,8 @@ class AutoCirculation:
     * **stall** — the best V reached must fall by ``progress`` within every ``stall_window`` calls;
     * **standstill** — q moved less than ``still_distance`` over ``still_calls`` calls (a
       spurious equilibrium): switch at once;
-    * **switch order** — with a look-ahead, the best-scoring other candidate by look-ahead
-      from the current q; without, first −Ω_cur if not yet tried in this band episode, then
+    * **switch order** — with a look-ahead, the best candidate by look-ahead from the current
+      q among those not yet tried since the entry (all tried: among all others); without, first −Ω_cur if not yet tried in this band episode, then
       the best-agreeing untried candidate, then the best-agreeing other one;
     * **hysteresis** — every switch doubles ``window``, ``stall_window`` and ``still_calls`` (up to
       ``max_window``), clears the orbit history and ends the entry choice (later entries keep
