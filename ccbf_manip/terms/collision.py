@@ -45,7 +45,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks
+from . import checks, refine
 from .term import KinematicState
 
 if TYPE_CHECKING:
@@ -252,6 +252,8 @@ class CollisionPairs:
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self.pair_masks = masks[movable]
+        #: pairs whose witnesses are refined exactly in :meth:`rows` (a cylinder: see refine.py)
+        self.refined = np.array([refine.refinable(gos[i].geometry, gos[j].geometry) for i, j in pairs], dtype=bool)
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
 
@@ -395,6 +397,7 @@ class CollisionPairs:
         if not np.array_equal(d, d_before, equal_nan=True):
             self._d[idx] = d
             self.revised = True
+        n, pts = self._refine_witnesses(idx, d, n, pts)
         self._witness = np.stack((pts[:k], pts[k:]), axis=1)
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
@@ -407,6 +410,35 @@ class CollisionPairs:
         elif self.distance_scale != 1.0:
             rows *= self.distance_scale
         return rows
+
+    def _refine_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
+        """Exact witness points and normal of the separated cylinder rows (:mod:`.refine`).
+
+        GJK's normal on a cylinder is accurate only to ~√(2ρτ)/d (∇F errors 1e-4…4e-3 at τ = 1e-10);
+        Newton on the cylinder's slab angle makes it exact (≤ 1e-7 measured). Rows with d below
+        ``self.coincident`` (nearly touching) or penetrating keep Coal's answer; d is not changed.
+        """
+        sel = np.flatnonzero(self.refined[idx] & (d > self.coincident))
+        if sel.size == 0:
+            return n, pts
+        k = idx.size
+        n, pts = n.copy(), pts.copy()
+        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
+        for j in sel:
+            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
+            Ma, Mb = oMg[ga], oMg[gb]
+            out = refine.refine_pair(
+                (gos[ga].geometry, gos[gb].geometry),
+                (Ma.rotation, Mb.rotation),
+                (Ma.translation, Mb.translation),
+                pts[j],
+                pts[k + j],
+                float(d[j]),
+                tolerance=self.tolerance,
+            )
+            if out is not None:
+                pts[j], pts[k + j], n[j] = out
+        return n, pts
 
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,
