@@ -47,6 +47,14 @@ from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term
 
+#: With ``full_jacobian=False`` (the controller) only pair rows within weight e^-REFINE_CUTOFF (9e-4)
+#: of the largest get the exact cylinder witnesses of terms/refine.py (~3 slab queries, ~20 µs a
+#: row); lighter rows keep Coal's (their ∇F_i error ≤ 6e-3 measured, at distances ≥ 7h beyond the
+#: closest). Measured against refining every row, max ‖Δ∇D‖/‖∇D‖ over 30 random scenes each of
+#: panda_collision, z1, talos_left_arm, panda, ur5, anymal: 2.4e-7 at 7 (z1), 1.3e-8 at 9.2,
+#: 8.5e-6 at 5. ``full_jacobian=True`` refines every computed row.
+REFINE_CUTOFF = 7.0
+
 __all__ = ["DistanceField", "Evaluation", "softmin"]
 
 
@@ -286,6 +294,7 @@ class DistanceField:
         computed = np.ones(self.m, dtype=bool)
         witnesses = np.full((self.m, 2, 3), np.nan)
         threshold = values.min() + self.cutoff * self.h
+        self.pairs.refine_limit = math.inf if full_jacobian else values.min() + REFINE_CUTOFF * self.h
         for term, vals, start in zip(self.term_list, blocks, self._offsets, strict=False):
             if not vals.size:
                 continue

@@ -247,16 +247,27 @@ def _fd(field, model, q, h):
     return J
 
 
-#: Relative error allowed on ∇F_i of pairs whose shapes GJK solves exactly (polytopes: hulls, boxes,
-#: ConvexMesh; spheres and capsules, which Coal treats as a point / a segment plus a radius).
-EXACT_RTOL = 1e-5
-#: Pairs involving a Cylinder (curved: GJK converges only asymptotically; its normal is accurate to
-#: ~sqrt(2·tol/d), measured 1e-4..4e-3 at tolerance 1e-10, see the closing note of issue 9).
-CURVED_RTOL = 1e-2
+#: Relative error allowed on every ∇F_i of a separated pair. Cylinder pairs included: their witnesses
+#: are refined exactly (ccbf_manip/terms/refine.py; before: 1e-4..6e-3 at tolerance 1e-10).
+RTOL = 1e-5
+
+
+def _richardson(field, model, q, h):
+    """O(h⁴) central differences from steps h and 2h (the 2h set is returned for reuse)."""
+    J1, J2 = _fd(field, model, q, h), _fd(field, model, q, 2 * h)
+    return (4 * J1 - J2) / 3, J2
 
 
 def fd_contract(robot, *, samples: int = 2, seed: int = 0, tolerance: float | None = None):
-    """Every ∇F_i of separated pairs (d > 2 mm) against Richardson central differences of a 1e-12 field."""
+    """Every ∇F_i of separated pairs (d > 2 mm) against Richardson central differences of a 1e-12 field.
+
+    Entries where a feature switch (the closest features change) lies within the stencil are not
+    differentiable there and are skipped: they are found by comparing three extrapolations, from
+    steps (h, 2h), (2h, 4h) and (h/4, h/2). The third set is needed: measured on so101 (seed 1, third
+    sample), an entry of ``lower_arm_link_0 | obs_sphere`` (a hull whose closest feature to the sphere
+    changes inside the stencil) had the (h, 2h) and (2h, 4h) sets agreeing to 9.5e-7 yet 2.3e-5 away
+    from ∇F, which the (h/4, h/2) set matches to 3e-13: an artefact of the stencil, not of ∇F.
+    """
     rng = np.random.default_rng(seed)
     kw = {} if tolerance is None else {"tolerance": tolerance}
     worst = {"exact": 0.0, "curved": 0.0}
@@ -268,22 +279,23 @@ def fd_contract(robot, *, samples: int = 2, seed: int = 0, tolerance: float | No
         ev = field(q)
         assert np.isfinite(ev.jacobian).all()
         h = 5e-4
-        J1, J2, J4 = (_fd(ref, robot.model, q, s * h) for s in (1, 2, 4))
-        R1, R2 = (4 * J1 - J2) / 3, (4 * J2 - J4) / 3  # O(h^4)
+        R1, J2 = _richardson(ref, robot.model, q, h)
+        R2 = (4 * J2 - _fd(ref, robot.model, q, 4 * h)) / 3
+        R3, _ = _richardson(ref, robot.model, q, h / 4)
         scale = np.maximum(np.abs(R1).max(axis=1, keepdims=True), 1e-3)
-        # entries where the two extrapolations disagree straddle a feature switch: not differentiable, skipped
-        smooth = np.abs(R1 - R2) <= 1e-6 * scale
+        # the (h/4, h/2) set carries 4x the rounding noise of the ref distances (~1e-12 / h): 3e-6 there
+        smooth = (np.abs(R1 - R2) <= 1e-6 * scale) & (np.abs(R1 - R3) <= 3e-6 * scale)
         assert smooth.mean() >= 0.7, f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
         gos = field.geometry_model.geometryObjects
         curved = np.array(
             [any(isinstance(gos[int(g)].geometry, coal.Cylinder) for g in pg) for pg in field.pairs.pair_geoms]
         )
         rel = np.where(smooth & (ev.values > 2e-3)[:, None], np.abs(ev.jacobian - R1) / scale, 0.0).max(axis=1)
-        for kind, mask, rtol in (("exact", ~curved, EXACT_RTOL), ("curved", curved, CURVED_RTOL)):
+        for kind, mask in (("exact", ~curved), ("curved", curved)):
             if mask.any():
                 worst[kind] = max(worst[kind], float(rel[mask].max()))
-                bad = np.flatnonzero(mask & (rel > rtol))
-                assert bad.size == 0, [(field.labels[i], rel[i]) for i in bad[:5]]
+        bad = np.flatnonzero(rel > RTOL)
+        assert bad.size == 0, [(field.labels[i], rel[i]) for i in bad[:5]]
     return worst
 
 

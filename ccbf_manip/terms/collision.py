@@ -175,6 +175,9 @@ class CollisionPairs:
         #: set by :meth:`rows` when a re-queried pair changed its distance (the field then
         #: re-folds the softmin with :meth:`last_values`)
         self.revised = False
+        #: rows with F above this get no cylinder refinement (set per evaluation by the field from
+        #: the softmin weights, see ``field.REFINE_CUTOFF``; ∞: every computed row)
+        self.refine_limit = math.inf
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
         self.mimic = mimic_map(robot.model)
@@ -416,9 +419,13 @@ class CollisionPairs:
 
         GJK's normal on a cylinder is accurate only to ~√(2ρτ)/d (∇F errors 1e-4…4e-3 at τ = 1e-10);
         Newton on the cylinder's slab angle makes it exact (≤ 1e-7 measured). Rows with d below
-        ``self.coincident`` (nearly touching) or penetrating keep Coal's answer; d is not changed.
+        ``self.coincident`` (nearly touching) or penetrating, or with F above :attr:`refine_limit`,
+        keep Coal's answer; d is not changed.
         """
-        sel = np.flatnonzero(self.refined[idx] & (d > self.coincident))
+        sel = self.refined[idx] & (d > self.coincident)
+        if self.refine_limit < math.inf:
+            sel &= self.last_values()[idx] <= self.refine_limit
+        sel = np.flatnonzero(sel)
         if sel.size == 0:
             return n, pts
         k = idx.size
@@ -426,11 +433,9 @@ class CollisionPairs:
         gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
         for j in sel:
             ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
-            Ma, Mb = oMg[ga], oMg[gb]
             out = refine.refine_pair(
                 (gos[ga].geometry, gos[gb].geometry),
-                (Ma.rotation, Mb.rotation),
-                (Ma.translation, Mb.translation),
+                (oMg[ga], oMg[gb]),
                 pts[j],
                 pts[k + j],
                 float(d[j]),

@@ -45,6 +45,7 @@ import math
 
 import coal
 import numpy as np
+import pinocchio as pin
 
 __all__ = ["REFINABLE_PARTNERS", "refinable", "refine_pair"]
 
@@ -59,10 +60,11 @@ _SLAB_REQUEST = coal.DistanceRequest()
 _SLAB_REQUEST.gjk_tolerance = 1e-14
 _SLAB_REQUEST.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
 
-#: Forward-difference step (rad) of f''; Newton iterations; stop below this step (rad).
+#: Forward-difference step (rad) of f''; most Newton steps; stop once the predicted next step Δφ
+#: bounds the relative normal error Δφ·L/d below this (the ∇F target is 1e-5).
 _H = 1e-6
 _ITERATIONS = 4
-_STEP_TOL = 1e-11
+_STEP_TOL = 1e-8
 
 
 def refinable(g1: coal.CollisionGeometry, g2: coal.CollisionGeometry) -> bool:
@@ -84,61 +86,101 @@ def _slab(cylinder: coal.Cylinder) -> coal.Box:
     return slab
 
 
-def _triple(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
-    """a · (b × c) (scalar: np.cross costs ~10 µs on 3-vectors)."""
-    return float(
-        a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
-    )
+def _triple(a: list[float], b: list[float], c: list[float]) -> float:
+    """a · (b × c) on Python floats (np.cross costs ~10 µs on 3-vectors)."""
+    return a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+
+
+def _solve_sym(H: list[list[float]], g: list[float]) -> list[float] | None:
+    """x = −H⁺ g for a symmetric 1 × 1 or 2 × 2 H (pseudo-inverse: a flat direction gets no step).
+
+    ``None`` when H is not positive on the directions it keeps (not at a minimum: the caller stops).
+    """
+    if len(g) == 1:
+        h = H[0][0]
+        return [-g[0] / h] if h > 0.0 else None
+    a, b, c = H[0][0], 0.5 * (H[0][1] + H[1][0]), H[1][1]
+    # eigen-decomposition of [[a, b], [b, c]]: λ± = m ± r, eigenvector (cos t, sin t) of λ+
+    m, r = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
+    t = 0.5 * math.atan2(2.0 * b, a - c)
+    vecs = ((math.cos(t), math.sin(t)), (-math.sin(t), math.cos(t)))
+    x = [0.0, 0.0]
+    for lam, v in zip((m + r, m - r), vecs, strict=True):
+        if abs(lam) <= 1e-8 * (abs(m) + r):
+            continue  # flat direction (e.g. a cap face lying on the other shape): left alone
+        if lam < 0.0:
+            return None
+        coef = -(v[0] * g[0] + v[1] * g[1]) / lam
+        x[0] += coef * v[0]
+        x[1] += coef * v[1]
+    return x
 
 
 class _SlabProblem:
-    """f(φ) = d(Q_A(φ_A) or A, Q_B(φ_B) or B) for the cylinders among (A, B), with its gradient."""
+    """f(φ) = d(Q_0(φ_0), Q_1(φ_1) or shape 1) in the frame of a cylinder "0", with its gradient.
 
-    def __init__(self, geometries, rotations, translations) -> None:
-        self.cyl = [type(g) is coal.Cylinder for g in geometries]
-        self.var = [i for i in (0, 1) if self.cyl[i]]
-        self.geometries = geometries
-        self.shapes = [_slab(g) if c else g for g, c in zip(geometries, self.cyl, strict=True)]
-        self.R, self.c = rotations, translations
-        self.result = coal.DistanceResult()
+    Shape 0 is a cylinder (the caller's geometry ``k0``); shape 1 is the other geometry, placed
+    by M₀₁ in shape 0's frame. In that frame a = e_z and c = 0, so
+    f'_0 = −n·(e_z × p₀) = n_x p₀_y − n_y p₀_x (n from shape 0 to shape 1, p₀ its witness point).
+    Placements are built with Pinocchio's SE3 (C++) and mutated in place: ~1 µs per query
+    besides Coal's own ~0.7 µs.
+    """
 
-    def transform(self, i: int, phi: float) -> coal.Transform3s:
-        """Placement of Q_i(φ) (or of shape i itself when it is not a cylinder)."""
-        if not self.cyl[i]:
-            return coal.Transform3s(self.R[i], self.c[i])
-        cs, sn = math.cos(phi), math.sin(phi)
-        Ri = self.R[i] @ np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])
-        return coal.Transform3s(Ri, self.c[i] + Ri[:, 0] * (0.5 * self.geometries[i].radius))
+    def __init__(self, g0: coal.Cylinder, g1: coal.CollisionGeometry, M01: pin.SE3) -> None:
+        self.cyl1 = type(g1) is coal.Cylinder
+        self.shapes = (_slab(g0), _slab(g1) if self.cyl1 else g1)
+        self.hr0 = 0.5 * g0.radius
+        self.M01 = M01
+        self.T0 = coal.Transform3s()
+        self.T1 = coal.Transform3s(M01)
+        if self.cyl1:
+            self.hr1 = 0.5 * g1.radius
+            self.axis1, self.centre1 = M01.rotation[:, 2].tolist(), M01.translation.tolist()
+        self.result = _RESULT
 
-    def evaluate(
-        self, T: list[coal.Transform3s]
-    ) -> tuple[np.ndarray, tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
-        """(∇_φ f, (d, p₁, p₂, n)) at placements T; f'_A = −n·(a_A × (p₁ − c_A)), f'_B = n·(a_B × (p₂ − c_B))."""
+    def place0(self, phi: float, T: coal.Transform3s) -> None:
+        """T ← placement of Q_0(φ) in its own frame: R_z(φ), centre (r/2)(cos φ, sin φ, 0)."""
+        T.setRotation(pin.utils.rotate("z", phi))
+        T.setTranslation(np.array([self.hr0 * math.cos(phi), self.hr0 * math.sin(phi), 0.0]))
+
+    def place1(self, phi: float, T: coal.Transform3s) -> None:
+        """T ← placement of Q_1(φ) = M₀₁ · (R_z(φ), (r/2)(cos φ, sin φ, 0)) (cylinder 1 only)."""
+        local = pin.SE3(pin.utils.rotate("z", phi), np.array([self.hr1 * math.cos(phi), self.hr1 * math.sin(phi), 0.0]))
+        M = self.M01 * local
+        T.setRotation(M.rotation)
+        T.setTranslation(M.translation)
+
+    def evaluate(self, T0: coal.Transform3s, T1: coal.Transform3s) -> tuple[list[float], tuple]:
+        """(∇_φ f, (d, p₀, p₁)) at placements (T0, T1); f'_1 = n·(a₁ × (p₁ − c₁)) for a cylinder 1."""
         res = self.result
         res.clear()  # a DistanceResult keeps the minimum over the queries it has seen
-        d = coal.distance(self.shapes[0], T[0], self.shapes[1], T[1], _SLAB_REQUEST, res)
-        p1, p2 = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
-        n = (p2 - p1) / d
-        g = []
-        if self.cyl[0]:
-            g.append(-_triple(n, self.R[0][:, 2], p1 - self.c[0]))
-        if self.cyl[1]:
-            g.append(_triple(n, self.R[1][:, 2], p2 - self.c[1]))
-        return np.array(g), (d, p1, p2, n)
+        d = coal.distance(self.shapes[0], T0, self.shapes[1], T1, _SLAB_REQUEST, res)
+        P0, P1 = res.getNearestPoint1(), res.getNearestPoint2()
+        a, b = P0.tolist(), P1.tolist()
+        n = [(b[0] - a[0]) / d, (b[1] - a[1]) / d, (b[2] - a[2]) / d]
+        g = [n[0] * a[1] - n[1] * a[0]]
+        if self.cyl1:
+            c = self.centre1
+            g.append(_triple(n, self.axis1, [b[0] - c[0], b[1] - c[1], b[2] - c[2]]))
+        return g, (d, P0, P1)
 
-    def initial_angles(self, points: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """φ₀ of each cylinder: the polar angle of Coal's witness point in its frame."""
-        phi = np.zeros(2)
-        for i in self.var:
-            loc = self.R[i].T @ (points[i] - self.c[i])
-            phi[i] = math.atan2(loc[1], loc[0])
-        return phi
+    def hessian(self, phi: list[float], g: list[float]) -> list[list[float]]:
+        """H[row][col] = ∂g_row/∂φ_col by forward differences of step ``_H`` (one query per cylinder)."""
+        T = coal.Transform3s()
+        self.place0(phi[0] + _H, T)
+        cols = [[(x - y) / _H for x, y in zip(self.evaluate(T, self.T1)[0], g, strict=True)]]
+        if self.cyl1:
+            self.place1(phi[1] + _H, T)
+            cols.append([(x - y) / _H for x, y in zip(self.evaluate(self.T0, T)[0], g, strict=True)])
+        return [list(row) for row in zip(*cols, strict=True)]
+
+
+_RESULT = coal.DistanceResult()
 
 
 def refine_pair(
     geometries: tuple[coal.CollisionGeometry, coal.CollisionGeometry],
-    rotations: tuple[np.ndarray, np.ndarray],
-    translations: tuple[np.ndarray, np.ndarray],
+    placements: tuple[pin.SE3, pin.SE3],
     p1: np.ndarray,
     p2: np.ndarray,
     d: float,
@@ -147,9 +189,15 @@ def refine_pair(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Exact (p₁, p₂, n) of a separated cylinder pair by Newton on the slab angles (module doc).
 
+    Chord-Newton in the frame of the (first) cylinder: f'' by one forward difference at φ₀ (one
+    query per cylinder), then steps φ ← φ − f''⁻¹ f'(φ) (one query each) until the predicted next
+    step bounds the relative normal error below ``_STEP_TOL``. From Coal's φ₀ (error ~1e-4 rad)
+    that is one step (measured on random scenes: 3 slab queries against a polytope, 4 for two
+    cylinders).
+
     Parameters
     ----------
-    geometries, rotations, translations:
+    geometries, placements:
         The two shapes and their world placements (geometry 1 first).
     p1, p2, d:
         Coal's witness points and distance (the starting point, and the guard's reference).
@@ -159,27 +207,47 @@ def refine_pair(
     Returns
     -------
     (p₁, p₂, n) with ‖p₂ − p₁‖ the slab distance, or ``None`` when the refinement moved the distance
-    by more than 2τ(1 + d) or failed (Coal's answer is then kept by the caller).
+    by more than 2τ(1 + d), did not converge or failed (Coal's answer is then kept by the caller).
     """
-    prob = _SlabProblem(geometries, rotations, translations)
-    phi = prob.initial_angles((p1, p2))
-    T = [prob.transform(0, phi[0]), prob.transform(1, phi[1])]
-    g, out = prob.evaluate(T)
-    for _ in range(_ITERATIONS):
-        H = np.empty((g.size, g.size))
-        for j, i in enumerate(prob.var):
-            Th = list(T)
-            Th[i] = prob.transform(i, phi[i] + _H)
-            H[:, j] = (prob.evaluate(Th)[0] - g) / _H
-        if not (np.isfinite(H).all() and np.isfinite(g).all()):  # a slab query failed (touching, EPA)
+    k0 = 0 if type(geometries[0]) is coal.Cylinder else 1
+    k1 = 1 - k0
+    M0 = placements[k0]
+    prob = _SlabProblem(geometries[k0], geometries[k1], M0.actInv(placements[k1]))
+    pts = (p1, p2)
+    a = M0.actInv(pts[k0])
+    phi = [math.atan2(a[1], a[0]), 0.0]
+    prob.place0(phi[0], prob.T0)
+    if prob.cyl1:
+        b = placements[k1].actInv(pts[k1])
+        phi[1] = math.atan2(b[1], b[0])
+        prob.place1(phi[1], prob.T1)
+    g, out = prob.evaluate(prob.T0, prob.T1)
+    H = prob.hessian(phi, g)
+    # the relative normal error is ≲ |Δφ|·L/d (L = largest cylinder dimension): stop once the next
+    # Newton step predicts less than _STEP_TOL of it, without taking that step
+    L = max(geometries[k0].radius, geometries[k0].halfLength)
+    if prob.cyl1:
+        L = max(L, geometries[k1].radius, geometries[k1].halfLength)
+    lever = L / max(d, 1e-9)
+    for it in range(_ITERATIONS + 1):
+        if not all(math.isfinite(x) for row in H for x in row + g):  # a slab query failed (touching, EPA)
             return None
-        step = -np.linalg.lstsq(0.5 * (H + H.T), g, rcond=1e-8)[0]
-        for j, i in enumerate(prob.var):
-            phi[i] += step[j]
-            T[i] = prob.transform(i, phi[i])
-        g, out = prob.evaluate(T)
-        if float(np.abs(step).max()) < _STEP_TOL:
+        step = _solve_sym(H, g)
+        if step is None:
+            return None
+        if max(abs(s) for s in step) * lever < _STEP_TOL:
             break
-    dr, q1, q2, n = out
-    ok = math.isfinite(dr) and abs(dr - d) <= 2.0 * tolerance * (1.0 + abs(d)) + 1e-12 and np.isfinite(n).all()
-    return (q1, q2, n) if ok else None
+        if it == _ITERATIONS:
+            return None  # not converged: keep Coal's answer
+        phi[0] += step[0]
+        prob.place0(phi[0], prob.T0)
+        if prob.cyl1:
+            phi[1] += step[1]
+            prob.place1(phi[1], prob.T1)
+        g, out = prob.evaluate(prob.T0, prob.T1)
+    dr, P0, P1 = out
+    if not (math.isfinite(dr) and dr > 0.0 and abs(dr - d) <= 2.0 * tolerance * (1.0 + abs(d)) + 1e-12):
+        return None
+    w0, w1 = M0.act(np.asarray(P0)), M0.act(np.asarray(P1))  # back to the world frame
+    q1, q2 = (w0, w1) if k0 == 0 else (w1, w0)
+    return q1, q2, (q2 - q1) / dr
