@@ -54,10 +54,11 @@ __all__ = ["REFINABLE_PARTNERS", "refinable", "refine_pair"]
 #: already gives normals exact to 1e-11 (measured), so refining it would only cost time.
 REFINABLE_PARTNERS = (coal.Box, coal.Capsule, coal.Cylinder, coal.ConvexBase)
 
-#: GJK tolerance of the slab queries: polytope–polytope GJK terminates on the exact simplex,
-#: the tolerance only has to be below the rounding of the distance.
+#: GJK tolerance of the slab queries: polytope–polytope GJK stops on the exact simplex well before
+#: the criterion binds. Not lower: at 1e-14 Coal returns d = 0 for separated slab–hull pairs
+#: (measured on baxter: 17 of 61 angles around a rim contact at d = 0.13 mm; none at 1e-12, 1e-13).
 _SLAB_REQUEST = coal.DistanceRequest()
-_SLAB_REQUEST.gjk_tolerance = 1e-14
+_SLAB_REQUEST.gjk_tolerance = 1e-12
 _SLAB_REQUEST.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
 
 #: Forward-difference step (rad) of f''; most Newton steps; stop once the predicted next step Δφ
@@ -156,6 +157,8 @@ class _SlabProblem:
         res.clear()  # a DistanceResult keeps the minimum over the queries it has seen
         d = coal.distance(self.shapes[0], T0, self.shapes[1], T1, _SLAB_REQUEST, res)
         P0, P1 = res.getNearestPoint1(), res.getNearestPoint2()
+        if not d > 0.0:  # touching or failed (seen: 0 on baxter): the caller gives up on NaN
+            return [math.nan] * (1 + self.cyl1), (d, P0, P1)
         a, b = P0.tolist(), P1.tolist()
         n = [(b[0] - a[0]) / d, (b[1] - a[1]) / d, (b[2] - a[2]) / d]
         g = [n[0] * a[1] - n[1] * a[0]]
