@@ -23,6 +23,17 @@ makes D > 0 imply F_i > 0 for every i. Its gradient is the softmax-weighted sum
 :math:`\nabla D = \sum_i w_i \nabla F_i`, :math:`w_i \propto e^{-(F_i - F_{\min})/h}`.
 When only ∇D is needed, rows of sparse terms (collision pairs) whose softmax weight is
 below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped.
+
+Moving obstacles (issue 11). At fixed q, D changes with time because obstacles move; by the
+chain rule through the softmin (δ is constant)
+
+.. math:: \frac{\partial D}{\partial t} = \sum_i w_i \frac{\partial F_i}{\partial t},
+
+each term giving ∂F_i/∂t (``Term.time_derivative``; a collision pair from its obstacle's
+twist at the witness point, :mod:`ccbf_manip.terms.collision`). Skipped rows contribute 0:
+their weight is below e^{-cutoff}·w_max ≈ 1e-13·w_max, so with |∂F_i/∂t| ≤ s·(‖v‖ + ‖ω‖ρ)
+(ρ: distance of the witness point from the obstacle origin) their share of ∂D/∂t is below
+1e-13 times that speed per skipped row — far below any solver tolerance.
 """
 
 from __future__ import annotations
@@ -89,6 +100,9 @@ class Evaluation:
         World witness points [p₁, p₂] of every row (m × 2 × 3): on geometry 1 and 2 of a
         collision pair; NaN for rows that are not pairs or were not computed (the pair of
         the smallest F_i is always computed).
+    dD_dt, dF_dt:
+        ∂D/∂t = Σ w_i ∂F_i/∂t at fixed q (moving obstacles; 0 in a static scene) and the
+        ∂F_i/∂t of every row (size m; 0 for rows not computed, see the module docstring).
     """
 
     D: float
@@ -102,6 +116,8 @@ class Evaluation:
     min_distance: float
     min_label: str | None
     witnesses: np.ndarray | None = None
+    dD_dt: float = 0.0
+    dF_dt: np.ndarray | None = None
 
     @property
     def closest(self) -> str:
@@ -267,6 +283,7 @@ class DistanceField:
         jac = np.zeros((self.m, self.robot.nv))
         computed = np.ones(self.m, dtype=bool)
         witnesses = np.full((self.m, 2, 3), np.nan)
+        dF_dt = np.zeros(self.m)
         threshold = values.min() + self.cutoff * self.h
         for term, vals, start in zip(self.term_list, blocks, self._offsets, strict=False):
             if not vals.size:
@@ -278,6 +295,9 @@ class DistanceField:
             else:
                 idx = np.arange(vals.size)
             jac[start + idx] = term.rows(state, idx)
+            time_derivative = getattr(term, "time_derivative", None)  # optional (Term protocol)
+            if time_derivative is not None:
+                dF_dt[start + idx] = time_derivative(idx)
             if term is self.pairs:
                 witnesses[start + idx] = term.witnesses(idx)
                 if term.revised:  # a re-queried pair changed its F_i (issue 9): fold again
@@ -287,8 +307,9 @@ class DistanceField:
         grad = w @ jac
         dmin, dlabel = self._min_distance()
         return Evaluation(
-            smin - self.margin, grad, smin, values, w, jac, computed, self.labels, dmin, dlabel, witnesses
-        )
+            smin - self.margin, grad, smin, values, w, jac, computed, self.labels, dmin, dlabel, witnesses,
+            float(w @ dF_dt), dF_dt,
+        )  # fmt: skip
 
     __call__ = evaluate
 

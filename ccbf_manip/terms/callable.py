@@ -74,3 +74,7 @@ class CallableTerm:
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """No witness points (NaN)."""
         return np.broadcast_to(_NAN_WITNESS, (idx.size, 2, 3)).copy()
+
+    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
+        """Time-invariant: ∂F/∂t = 0."""
+        return np.zeros(idx.size)

@@ -16,6 +16,19 @@ J_v q̇ + J_ω q̇ × p, hence
 
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
 columns that move joint j. All rows are computed at once with NumPy.
+
+Time derivative (moving obstacles, issue 11). In a robot–obstacle pair the robot geometry
+is geometry 1 and the obstacle geometry 2, so n points from the robot to the obstacle. An
+obstacle with world twist [v; ω] (v: velocity of its frame origin c) moves its witness point
+p₂ at v + ω × (p₂ − c); at fixed q the distance changes by that velocity's component along n:
+
+.. math::
+
+    \frac{\partial d}{\partial t} = n^T\big(v + \omega \times (p_2 - c)\big),
+
+negative when the obstacle approaches (v against n). It is the same formula as the gradient
+with the obstacle as the moving body b (p₂ − p₁ ∥ n, so any point of the segment serves).
+F = s·d gives ∂F/∂t = s·∂d/∂t, F = s·d|d| gives s·2|d|·∂d/∂t. Self pairs: 0.
 """
 
 from __future__ import annotations
@@ -115,6 +128,7 @@ class CollisionPairs:
         self.build()
         self._d = np.zeros(len(self.labels))
         self._witness = np.zeros((0, 2, 3))
+        self._normal = np.zeros((0, 3))
 
     # ------------------------------------------------------------------ building
     def _select_geometries(self) -> list[int]:
@@ -143,6 +157,8 @@ class CollisionPairs:
         for obs in obstacles:
             go = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose), obs.geometry())
             self.obstacle_ids[obs.name] = gm.addGeometryObject(go)
+        #: obstacle names in the order of :attr:`pair_obstacle`'s indices
+        self.obstacle_names = list(self.obstacle_ids)
         for i in robot_ids:
             for oid in self.obstacle_ids.values():
                 pairs.append((i, oid))
@@ -162,6 +178,9 @@ class CollisionPairs:
         )
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self.pair_masks = self.masks[self.pair_joints[:, 1]] - self.masks[self.pair_joints[:, 0]]
+        #: per pair: index of its obstacle (geometry 2) in :attr:`obstacle_names`, −1 for self pairs
+        obstacle_index = {gid: k for k, gid in enumerate(self.obstacle_ids.values())}
+        self.pair_obstacle = np.array([obstacle_index.get(j, -1) for _, j in pairs], dtype=int)
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
 
@@ -260,6 +279,7 @@ class CollisionPairs:
         nv = state.model.nv
         if k == 0:
             self._witness = np.zeros((0, 2, 3))
+            self._normal = np.zeros((0, 3))
             return np.zeros((0, nv))
         d = self._d[idx]
         res = self._results
@@ -279,6 +299,7 @@ class CollisionPairs:
             self._d[idx] = d
             self.revised = True
         self._witness = np.stack((pts[:k], pts[k:]), axis=1)
+        self._normal = n
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
@@ -295,6 +316,42 @@ class CollisionPairs:
         if idx.size != self._witness.shape[0]:
             raise ValueError("witnesses(idx) must be called with the rows of the last rows() call")
         return self._witness
+
+    def obstacle_twists(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """World twists [v; ω] (n_obstacles × 6) and frame origins c (n_obstacles × 3) of the
+        obstacles, in :attr:`obstacle_names` order; ``None`` when every obstacle is at rest."""
+        if self.scene is None or not self.obstacle_names:
+            return None
+        obstacles = [self.scene[name] for name in self.obstacle_names]
+        twists = np.array([o.velocity for o in obstacles], dtype=float)
+        if not twists.any():
+            return None
+        return twists, np.array([o.pose.translation for o in obstacles], dtype=float)
+
+    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
+        """∂F/∂t of the pairs ``idx`` of the last :meth:`rows` call (module doc; 0 for self
+        pairs and when every obstacle is at rest)."""
+        out = np.zeros(idx.size)
+        if idx.size != self._witness.shape[0]:
+            raise ValueError("time_derivative(idx) must be called with the rows of the last rows() call")
+        moving = self.obstacle_twists()
+        if moving is None or idx.size == 0:
+            return out
+        twists, origins = moving
+        obs = self.pair_obstacle[idx]
+        sel = np.flatnonzero(obs >= 0)
+        if not sel.size:
+            return out
+        o = obs[sel]
+        p2 = self._witness[sel, 1]
+        point_velocity = twists[o, :3] + _cross(twists[o, 3:], p2 - origins[o])
+        dd = np.einsum("ij,ij->i", self._normal[sel], point_velocity)
+        if self.squared:
+            dd *= (2.0 * self.distance_scale) * np.abs(self._d[idx[sel]])
+        elif self.distance_scale != 1.0:
+            dd *= self.distance_scale
+        out[sel] = dd
+        return out
 
     def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
         """Recompute pairs whose witness points / normal came back non-finite (hardening).

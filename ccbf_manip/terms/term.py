@@ -5,7 +5,7 @@ The paper's D(q) folds m scalar constraints F_i(q) ≥ 0 into one function (§IV
 user callable — evaluated on one shared :class:`KinematicState` (forward kinematics and the
 WORLD-frame joint Jacobians, computed once per q by the field).
 
-A term answers four questions, in this order on one state:
+A term answers five questions, in this order on one state:
 
 1. ``values(state)`` — F (size k);
 2. ``rows(state, idx)`` — ∇F_i for the local rows ``idx`` (``len(idx) × nv``), so that the
@@ -13,7 +13,11 @@ A term answers four questions, in this order on one state:
 3. ``distances()`` — for geometric terms, the true distances (metres) of the last
    ``values`` call (what "min distance" reports), else ``None``;
 4. ``witnesses(idx)`` — world witness points [p₁, p₂] of the rows ``idx`` computed by the
-   last ``rows`` call (``len(idx) × 2 × 3``; NaN where a term has none).
+   last ``rows`` call (``len(idx) × 2 × 3``; NaN where a term has none);
+5. ``time_derivative(idx)`` — ∂F_i/∂t of the rows ``idx`` of the last ``rows`` call: how F_i
+   changes at fixed q because the scene moves (obstacle velocities, issue 11). Zero for
+   terms that do not depend on time (joint limits, callables). A term without this method
+   is treated as time-invariant by the field (terms written before issue 11 keep working).
 
 A new kind of F_i is one class implementing this protocol, passed to
 :class:`~ccbf_manip.field.DistanceField` with ``terms=[...]``.
@@ -79,4 +83,8 @@ class Term(Protocol):
 
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points (``len(idx) × 2 × 3``) of the last :meth:`rows` call."""
+        ...
+
+    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
+        """∂F_i/∂t (size ``len(idx)``) of the rows ``idx`` of the last :meth:`rows` call."""
         ...
