@@ -24,6 +24,42 @@ whenever T ≠ 0 (witness K·T̂, Theorem 1), and trivial (dropped, status
 ``"tangent_degenerate"``) when T vanishes. ``normalize_tangent=False`` is the paper's
 literal row Tᵀμ ≥ β(D).
 
+Moving obstacles (issue 11; the paper treats static obstacles only). With obstacles moving,
+D = D(q, t) and along a run Ḋ = ∇Dᵀμ + ∂D/∂t (∂D/∂t from the field,
+:attr:`~ccbf_manip.field.Evaluation.dD_dt`). The paper's barrier condition
+Ḋ ≥ ‖∇D‖·α(D) (its row Nᵀμ ≥ α(D), eq. 1) becomes the time-varying CBF condition
+∇Dᵀμ + ∂D/∂t ≥ ‖∇D‖·α(D), in the normalised form of the QP
+
+.. math:: N^T\mu \ge \alpha(D) - \frac{\partial D/\partial t}{\|\nabla D\|}.
+
+Derivation of what the circulation row does. D(·, t) = c is a level set moving in
+configuration space; D alone only reveals its *normal* speed: a point following it satisfies
+∇Dᵀq̇ + ∂D/∂t = 0, the smallest such q̇ being w = −(∂D/∂t/‖∇D‖)·N. In the frame moving
+with w, the robot's velocity is μ − w, and the paper's eq. (2) written for μ − w reads
+Nᵀ(μ − w) ≥ α(D) — the row above — and Tᵀ(μ − w) = Tᵀμ ≥ β(D), because T ⟂ N. So the
+circulation row is kept unchanged, T̂ᵀμ ≥ β(D), in the robot's frame: circulate relative to
+the moving level set, at the same rate as for a static obstacle. What still holds:
+
+* forward invariance of D ≥ 0 (and of D ≥ D(q₀) < 0 up to the α term) whenever the QP is
+  feasible: Ḋ ≥ ‖∇D‖·α(D) ≥ 0 at D = 0;
+* feasibility (Theorem 1, adapted): with b_N = α(D) − ∂D/∂t/‖∇D‖, μ = K·T̂ + max(b_N, 0)·N is
+  feasible for both rows when β(0) < K and K² + max(b_N, 0)² < r², r the ball radius of
+  Assumption 1-5 (T̂ ⟂ N, both unit); i.e. the CCBF-QP stays feasible for normal obstacle
+  speeds −∂D/∂t/‖∇D‖ < √(r² − β(0)²) + |α(D)|. The barrier row alone is feasible within
+  the box |μ_i| ≤ r_i iff b_N ≤ Σ r_i|N_i|, i.e. −∂D/∂t ≤ Σ r_i |∂D/∂q_i| + ‖∇D‖·|α(D)|
+  (the box maximiser of Nᵀμ is μ = r ⊙ sign(N));
+* continuity of u in q for fixed t (Theorem 2) where the QP is strictly feasible.
+
+What does not: the characterisation of equilibria (Theorem 3) and hence the absence of
+spurious equilibria — u = 0 no longer implies q = q_g or β = 0 when ∂D/∂t ≠ 0, and a moving
+obstacle can push the robot anywhere. Obstacle speed the box can always absorb: for one
+dominant robot–obstacle pair (F = d, weight ≈ 1) −∂D/∂t is the obstacle's approach speed
+along n at the witness point, and Σ r_i|∂d/∂q_i| = max over the box of the speed at which
+the robot's witness point recedes along n; so an obstacle approaching at v_n is always
+absorbed by the barrier row when v_n ≤ Σ r_i |∂d/∂q_i| (+ ‖∇d‖·|α(D)|), the same bound for
+squared or scaled terms (both sides scale by s·2|d|). ``obstacle_velocity=False`` drops
+∂D/∂t: the quasi-static filter of the paper (static scenes: identical either way).
+
 ``filter`` never raises on numerical trouble; it returns a safe command and a
 :class:`~ccbf_manip.control.info.Status`:
 
@@ -31,9 +67,16 @@ literal row Tᵀμ ≥ β(D).
 * ``"tangent_degenerate"`` — T ≈ 0 (odd n); solved without the circulation row;
 * ``"degenerate_gradient"`` — ∇D ≈ 0 (q outside the paper's set W): N is undefined;
   the command is u_d clipped into the box if D > 0, else zero;
+* ``"overwhelmed"`` — (moving obstacles, ∂D/∂t ≠ 0) no μ in the box satisfies the
+  barrier row: the command is μ = r ⊙ sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over
+  the box (user rows are not enforced then: D comes first). In a static scene an
+  infeasible barrier row (deep penetration with a steep α) keeps the ``"fallback"`` below;
+* ``"circulation_dropped"`` — (moving obstacles) the QP with both rows failed but the
+  barrier row is feasible within the box: solved without the circulation row;
 * ``"fallback"`` — the solver failed, did not converge, or returned a point violating a
   constraint: the command is the minimum-norm one satisfying the barrier row alone,
-  μ = max(α(D), 0)·N, scaled into the velocity box (zero when D ≥ 0). Also when a user
+  μ = max(b_N, 0)·N (b_N the barrier bound above; α(D) in a static scene), scaled into
+  the velocity box (zero when b_N ≤ 0). Also when a user
   callback (α, β, ``constraints``, a policy) raises or returns NaN mid-loop; zero velocity
   when D, ∇D or α(D) is unknown (distance evaluation failed, NaN from a custom term).
 
@@ -103,6 +146,9 @@ class CCBFController:
     solver:
         QP backend: a name in :data:`~ccbf_manip.control.backends.BACKENDS` or a
         :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: proxsuite.
+    obstacle_velocity:
+        Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
+        quasi-static filter; with every obstacle at rest both give identical commands.
     """
 
     def __init__(
@@ -121,6 +167,7 @@ class CCBFController:
         feasibility_tolerance: float = 1e-6,
         eps_abs: float = 1e-9,
         solver: str | QPSolver | None = None,
+        obstacle_velocity: bool = True,
     ) -> None:
         self.field = field
         self.robot = field.robot
@@ -133,6 +180,7 @@ class CCBFController:
         self.normalize_tangent = bool(normalize_tangent)
         self.gradient_tolerance = float(gradient_tolerance)
         self.feasibility_tolerance = float(feasibility_tolerance)
+        self.obstacle_velocity = bool(obstacle_velocity)
         self.box = velocity_box(velocity_limit, n=n, urdf_limit=self.robot.velocity_limit)
         self._user = constraints
         self._user_static: Rows | None = None
@@ -238,7 +286,8 @@ class CCBFController:
         beta = float(self.beta(max(D, 0.0))) if self.circulation else -math.inf
         grad = ev.gradient
         gnorm = math.sqrt(float(grad @ grad))
-        if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha)):
+        dD_dt = float(ev.dD_dt) if self.obstacle_velocity else 0.0
+        if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha) and math.isfinite(dD_dt)):
             zero = np.zeros(self.n)
             msg = "non-finite D or gradient"
             return zero, FilterInfo(Status.FALLBACK, D, zero, zero, alpha, beta, message=msg, evaluation=ev)
@@ -257,8 +306,12 @@ class CCBFController:
         use_T = self.circulation
         if use_T and tnorm < _TANGENT_TOL:
             use_T, status, message = False, Status.TANGENT_DEGENERATE, f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
+        # time-varying barrier row (module docstring); a static scene keeps b_N = α(D) exactly
+        bound = alpha if dD_dt == 0.0 else alpha - dD_dt / gnorm
+        if dD_dt != 0.0 and self._overwhelmed(N, bound):
+            return self._max_ascent(grad, dD_dt, D, N, T, alpha, beta, bound, ev)
         rows = self._rows
-        rows.set_barrier(N, alpha)
+        rows.set_barrier(N, bound)
         rows.set_circulation((T / tnorm if self.normalize_tangent else T) if use_T else None, beta)
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
@@ -266,6 +319,13 @@ class CCBFController:
         C, lower = rows.C, rows.lower
         t0 = time.perf_counter()
         x, z, iters, solved = self._run_qp(ud, C, lower)
+        if dD_dt != 0.0 and use_T and not self._verified(x, z, solved, C, lower):
+            # a moving obstacle shifted the barrier row beyond Theorem 1's witness: keep the barrier
+            use_T, status = False, Status.CIRCULATION_DROPPED
+            message = "the barrier and circulation rows are not feasible together in the box; circulation dropped"
+            rows.set_circulation(None, beta)
+            self.solver.reset()
+            x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
         slack = C @ x - lower if solved and x is not None else None
         if (
@@ -280,7 +340,7 @@ class CCBFController:
             self.solver.reset()  # cold start next time
             info = FilterInfo(Status.FALLBACK, D, N, T, alpha, beta, solve_time=dt, iterations=iters,
                               message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
-            return self._fallback(N, alpha), info
+            return self._fallback(N, bound), info
         active = slack < _ACTIVE_TOL
         flags = {
             "barrier": bool(active[0]),
@@ -298,6 +358,54 @@ class CCBFController:
         )  # fmt: skip
         return x, info
 
+    def _verified(
+        self, x: np.ndarray | None, z: np.ndarray | None, solved: bool, C: np.ndarray, lower: np.ndarray
+    ) -> bool:
+        """Whether a backend result is a solution satisfying every row and the box."""
+        if not solved or x is None or z is None:
+            return False
+        return is_feasible(x, C @ x - lower, self.box, tol=self.feasibility_tolerance)
+
+    def _overwhelmed(self, N: np.ndarray, bound: float) -> bool:
+        """No μ in the box satisfies Nᵀμ ≥ bound: max over the box of Nᵀμ = Σ r_i|N_i| < bound.
+
+        Within the feasibility tolerance, so that the maximiser is also returned where the
+        row is only just feasible (the QP would end on the same vertex). No box, or an
+        unlimited joint that moves N: never.
+        """
+        return self.box is not None and self._capacity(N) < bound + self.feasibility_tolerance
+
+    def _capacity(self, N: np.ndarray) -> float:
+        """max over the box of Nᵀμ = Σ r_i|N_i| (inf if an unlimited joint moves N)."""
+        assert self.box is not None
+        return float(np.abs(N) @ np.where(N != 0.0, self.box, 0.0))
+
+    def _max_ascent(
+        self,
+        grad: np.ndarray,
+        dD_dt: float,
+        D: float,
+        N: np.ndarray,
+        T: np.ndarray,
+        alpha: float,
+        beta: float,
+        bound: float,
+        ev: Evaluation,
+    ) -> tuple[np.ndarray, FilterInfo]:
+        """``"overwhelmed"``: μ = r ⊙ sign(∇D), which maximises Ḋ = ∇Dᵀμ + ∂D/∂t over the box."""
+        assert self.box is not None
+        u = np.where(grad != 0.0, self.box, 0.0) * np.sign(grad)
+        rate = float(grad @ u) + dD_dt
+        gnorm = float(np.linalg.norm(grad))
+        message = (
+            f"obstacle too fast for the velocity box: Nᵀμ ≥ {bound:.3g} needed, the box gives at most "
+            f"{self._capacity(N):.3g}; returned r ⊙ sign(∇D) (Ḋ = {rate:.3g}, "
+            f"‖∇D‖α(D) = {gnorm * alpha:.3g})"
+        )
+        info = FilterInfo(Status.OVERWHELMED, D, N, T, alpha, beta, active={"barrier": True, "box": True},
+                          message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
+        return u, info
+
     def _user_rows(self, q: np.ndarray) -> Rows:
         assert callable(self._user)
         return check_rows(*self._user(q), n=self.n)
@@ -313,9 +421,10 @@ class CCBFController:
     def _clip(self, u: np.ndarray) -> np.ndarray:
         return u if self.box is None else np.clip(u, -self.box, self.box)
 
-    def _fallback(self, N: np.ndarray, alpha: float) -> np.ndarray:
-        """Minimum-norm μ with Nᵀμ ≥ α(D): max(α, 0)·N, scaled uniformly into the box."""
-        u = max(alpha, 0.0) * N
+    def _fallback(self, N: np.ndarray, bound: float) -> np.ndarray:
+        """Minimum-norm μ with Nᵀμ ≥ b_N (α(D) in a static scene): max(b_N, 0)·N, scaled
+        uniformly into the box."""
+        u = max(bound, 0.0) * N
         if self.box is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(np.abs(u) > 0, self.box / np.abs(u), np.inf)

@@ -26,13 +26,21 @@ class Status(str, Enum):
     * ``DEGENERATE_GRADIENT`` (``"degenerate_gradient"``): ∇D ≈ 0 (q outside the paper's
       set W); u_d clipped into the box if D > 0, else zero;
     * ``FALLBACK`` (``"fallback"``): the solver failed or a callback raised; the barrier-row
-      fallback command or zero (see :mod:`ccbf_manip.control.filter`).
+      fallback command or zero (see :mod:`ccbf_manip.control.filter`);
+    * ``OVERWHELMED`` (``"overwhelmed"``): an obstacle moves too fast for the velocity box:
+      no μ in the box satisfies the time-varying barrier row; the command maximises
+      Ḋ = ∇Dᵀμ + ∂D/∂t within the box (issue 11);
+    * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
+      the box but not together with the circulation row (a moving obstacle shifts the barrier
+      row, Theorem 1 no longer applies); solved without the circulation row.
     """
 
     OK = "ok"
     TANGENT_DEGENERATE = "tangent_degenerate"
     DEGENERATE_GRADIENT = "degenerate_gradient"
     FALLBACK = "fallback"
+    OVERWHELMED = "overwhelmed"
+    CIRCULATION_DROPPED = "circulation_dropped"
 
     def __str__(self) -> str:
         return str(self.value)
@@ -49,7 +57,7 @@ class FilterInfo:
     ----------
     status:
         A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
-        ``"degenerate_gradient"`` or ``"fallback"``).
+        ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
     D, N, T:
         The distance, the unit normal and the tangent ΩN (zeros if undefined).
     alpha, beta:
@@ -116,4 +124,4 @@ class FilterInfo:
     @property
     def ok(self) -> bool:
         """True unless a fallback command was returned."""
-        return self.status in (Status.OK, Status.TANGENT_DEGENERATE)
+        return self.status in (Status.OK, Status.TANGENT_DEGENERATE, Status.CIRCULATION_DROPPED)
