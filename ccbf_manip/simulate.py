@@ -8,6 +8,13 @@ step would cross D = 0; see ``max_halvings``) and classifies the outcome:
 * ``"stuck"`` — ‖u‖ < ``stuck_speed`` for ``stuck_time`` seconds away from the goal:
   a spurious equilibrium (paper Theorem 3);
 * ``"timeout"`` — neither within ``duration``.
+
+Moving obstacles (issue 11): ``obstacle_motion={"ball": fn}`` with ``fn(t) -> (pose, twist)``
+moves obstacle ``"ball"`` of the controller's scene (``controller.field.scene``) to ``pose``
+with world twist ``twist`` ([v; ω] or 3 linear components, :meth:`Scene.set_pose`) before
+each filter call at time t. The filter sees the twist through ∂D/∂t; the
+:class:`Trajectory` records the poses (``obstacle_poses``, also ``meta["obstacle_poses"]``
+as the viewer and ``save_html`` read it) and twists (``meta["obstacle_velocities"]``).
 """
 
 from __future__ import annotations
@@ -15,13 +22,18 @@ from __future__ import annotations
 import time
 import warnings
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["Trajectory", "simulate"]
+__all__ = ["ObstacleMotion", "Trajectory", "simulate"]
+
+#: ``fn(t) -> (pose, twist)``: an obstacle's pose (anything :func:`~ccbf_manip.scene.poses.as_se3`
+#: accepts) and world twist ([v; ω] or 3 linear components) at time t.
+ObstacleMotion = Callable[[float], tuple[Any, Any]]
 
 
 @dataclass
@@ -62,6 +74,11 @@ class Trajectory:
     goal: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
+    @property
+    def obstacle_poses(self) -> list[dict[str, np.ndarray]] | None:
+        """Per step ``{name: 4×4 pose}`` of the moved obstacles (``meta["obstacle_poses"]``), or None."""
+        return self.meta.get("obstacle_poses")
+
     def summary(self) -> dict:
         """Status, time to goal, min D, min distance, final error, wall time, statuses."""
         return {
@@ -89,6 +106,7 @@ def simulate(
     stop_at_goal: bool = True,
     callback: Callable | None = None,
     max_halvings: int = 4,
+    obstacle_motion: Mapping[str, ObstacleMotion] | None = None,
 ) -> Trajectory:
     """Integrate q̇ = u(q), u = controller.filter(q, nominal(q)).
 
@@ -115,6 +133,9 @@ def simulate(
         D(q), the step h is halved (up to ``max_halvings`` times, h ≥ dt/2^max_halvings)
         and the controller is re-run from the intermediate point at the next iteration.
         ``0`` is plain fixed-step Euler.
+    obstacle_motion:
+        ``{name: fn}``, ``fn(t) -> (pose, twist)``: obstacles moved before each filter call
+        (module docstring). Unknown names raise ``ValueError`` before the run.
     """
     if not (dt > 0 and duration > 0):
         raise ValueError(f"dt and duration must be > 0, got dt={dt}, duration={duration}")
@@ -127,6 +148,9 @@ def simulate(
             controller.check_assumptions(goal=goal)
         except ValueError as exc:
             warnings.warn(f"simulate: {exc}", RuntimeWarning, stacklevel=2)
+    motion = _check_motion(controller, obstacle_motion)
+    poses: list[dict[str, np.ndarray]] = []
+    twists: list[dict[str, np.ndarray]] = []
     T, Q, U, UD, DD, MD, CL, FS = [], [], [], [], [], [], [], []
     status, t_goal = "timeout", None
     slow_time, t, k = 0.0, 0.0, 0
@@ -136,6 +160,8 @@ def simulate(
         if goal is not None and err < goal_tolerance and t_goal is None:
             t_goal = t
             status = "reached"
+        if motion:
+            _move_obstacles(controller.field.scene, motion, t, poses, twists)
         ud = np.asarray(nominal(q), dtype=float)
         u, info = controller.filter(q, ud)
         ev = info.evaluation
@@ -161,6 +187,7 @@ def simulate(
             break
         q, t, k = q_next, t + h, k + 1
     final = float(np.linalg.norm(pin.difference(model, goal, q))) if goal is not None else float("nan")
+    meta = {"obstacle_poses": poses, "obstacle_velocities": twists} if motion else {}
     return Trajectory(
         t=np.array(T),
         q=np.array(Q),
@@ -175,7 +202,32 @@ def simulate(
         final_error=final,
         wall_time=time.perf_counter() - start,
         goal=goal,
+        meta=meta,
     )
+
+
+def _check_motion(controller, obstacle_motion: Mapping[str, ObstacleMotion] | None) -> dict[str, ObstacleMotion]:
+    """The ``obstacle_motion`` mapping, checked against the controller's scene."""
+    if not obstacle_motion:
+        return {}
+    scene = getattr(getattr(controller, "field", None), "scene", None)
+    if scene is None:
+        raise ValueError("obstacle_motion: the controller's distance field has no scene")
+    for name, fn in obstacle_motion.items():
+        if name not in scene:
+            raise ValueError(f"obstacle_motion: no obstacle named {name!r} in the scene; known: {scene.names}")
+        if not callable(fn):
+            raise ValueError(f"obstacle_motion[{name!r}] must be a callable t -> (pose, twist)")
+    return dict(obstacle_motion)
+
+
+def _move_obstacles(scene, motion: Mapping[str, ObstacleMotion], t: float, poses: list, twists: list) -> None:
+    """Apply ``fn(t) -> (pose, twist)`` of every moved obstacle; record what was applied."""
+    for name, fn in motion.items():
+        pose, twist = fn(t)
+        scene.set_pose(name, pose, velocity=twist)
+    poses.append({name: scene[name].pose.homogeneous.copy() for name in motion})
+    twists.append({name: scene[name].velocity.copy() for name in motion})
 
 
 def _guarded_step(controller, model, q, u, info, h: float, h_min: float):
