@@ -102,3 +102,32 @@ def test_default_beta_lets_panda_stop_at_its_reference_posture(get_robot):
     ctrl.check_assumptions(goal=robot.q0)  # raises if β(D(q0)) ≥ 0
     with pytest.raises(ValueError, match="beta"):
         CCBFController(field, velocity_limit=1.0, beta=LinearBeta(0.6, 4.0), goal=robot.q0)
+
+
+def test_obstacle_motion_moves_the_scene_and_records_poses(get_robot):
+    """simulate(..., obstacle_motion=...) (issue 11): the scene follows fn(t) before each
+    filter call, the filter sees the twist (∂D/∂t), the trajectory records the poses."""
+    robot = get_robot("point_2d")
+    from ccbf_manip.scene import Sphere
+
+    scene = Scene([Sphere("ball", 0.2, pose=[1.0, 0.0, 0.0])])
+    ctrl = CCBFController(DistanceField(robot, scene, joint_limits=False), circulation=False, velocity_limit=1.0)
+    seen = []
+
+    def ball(t):
+        return [1.0 - 0.4 * t, 0.0, 0.0], [-0.4, 0.0, 0.0]
+
+    def cb(k, t, q, u, info):
+        seen.append((t, scene["ball"].pose.translation[0], info.evaluation.dD_dt))
+
+    tr = simulate(ctrl, lambda q: np.zeros(2), np.zeros(2), dt=0.05, duration=1.0, stuck_time=np.inf,
+                  obstacle_motion={"ball": ball}, callback=cb)  # fmt: skip
+    assert len(tr.obstacle_poses) == len(tr.t) == len(seen)
+    xs = np.array([p["ball"][0, 3] for p in tr.obstacle_poses])
+    np.testing.assert_allclose(xs, 1.0 - 0.4 * tr.t, atol=1e-12)
+    np.testing.assert_allclose([x for _, x, _ in seen], xs)
+    assert all(dd < 0 for _, _, dd in seen)  # approaching
+    np.testing.assert_allclose(tr.meta["obstacle_velocities"][0]["ball"], [-0.4, 0, 0, 0, 0, 0])
+    assert tr.obstacle_poses is tr.meta["obstacle_poses"]  # what the viewer reads
+    with pytest.raises(ValueError, match=r"obstacle_motion.*'crate'"):
+        simulate(ctrl, lambda q: np.zeros(2), np.zeros(2), obstacle_motion={"crate": ball})

@@ -250,3 +250,30 @@ def test_closest_pair_comes_from_the_evaluation_witnesses():
     again = witness_pair(viewer.main, label, scene, viewer._obstacle_geometry)
     np.testing.assert_allclose(again[1], p1, atol=1e-6)
     np.testing.assert_allclose(again[2], p2, atol=1e-6)
+
+
+def test_static_html_animates_a_moving_obstacle(arm, tmp_path):
+    """A trajectory of simulate(..., obstacle_motion=...) (issue 11): save_html animates the ball."""
+    import base64
+
+    scene = _scene()
+    field = DistanceField(arm, scene)
+    ctrl = CCBFController(field, velocity_limit=1.0, circulation=False)
+    start = np.array([1.5, 1.3, 0.0])
+
+    def ball(t):
+        return start + np.array([0.0, -0.5 * t, 0.0]), [0.0, -0.5, 0.0]
+
+    traj = simulate(ctrl, lambda q: np.zeros(4), np.zeros(4), dt=0.05, duration=1.0, stuck_time=np.inf,
+                    obstacle_motion={"ball": ball})  # fmt: skip
+    v = Viewer(arm, scene, server=False)
+    text = v.save_html(tmp_path / "moving.html", traj, fps=10).read_text(encoding="utf-8")
+    blobs = re.findall(r'"([A-Za-z0-9+/=]{20,})"', text)
+    last = umsgpack.unpackb(base64.b64decode(blobs[-1]))
+    clip = next(a["clip"] for a in last["animations"] if a["path"] == "/meshcat/ccbf/obstacles/ball")
+    track = next(t for t in clip["tracks"] if t["name"] == ".position")
+    ys = [k["value"][1] for k in track["keys"]]
+    assert ys[0] == pytest.approx(1.3) and ys[-1] == pytest.approx(1.3 - 0.5 * traj.t[-1])
+    assert np.all(np.diff(ys) <= 0) and len(set(ys)) > 5
+    # the scene is restored after the export
+    np.testing.assert_allclose(scene["ball"].pose.translation, traj.obstacle_poses[-1]["ball"][:3, 3])

@@ -77,7 +77,7 @@ NOMINALS = ("zero", "home")
 TOOL_FRAME = "panda_hand_tcp"
 RADIUS = 0.06  # m (issue 11)
 START_DISTANCE = 0.5  # m from the hand to the ball's centre at t = 0
-OVERSHOOT = 0.3  # m the ball flies past the hand's start position before the run ends
+OVERSHOOT = 0.15  # m the ball flies past the hand's start (2.5 radii), not on into the base, which cannot move
 CLEARANCE = 0.01  # m: δ = h ln m + CLEARANCE
 
 
@@ -191,13 +191,18 @@ def compare(**kwargs: Any) -> dict[str, Trajectory]:
 
 
 def outcome(tr: Trajectory) -> dict[str, Any]:
-    """Min distance (m), penetrated (min distance < 0), min D, steps per filter status."""
+    """Min distance (m), penetrated (min distance < 0), min D, steps per filter status, and for
+    ``overwhelmed`` steps the pair most often closest and the largest D among them."""
     md = float(np.min(tr.min_distance))
+    over = [k for k, s in enumerate(tr.filter_status) if s == "overwhelmed"]
     return {
         "min_distance": md,
         "penetrated": bool(md < 0.0),
         "min_D": float(np.min(tr.D)),
+        "closest": tr.closest[int(np.argmin(tr.min_distance))],
         "status": dict(Counter(str(s) for s in tr.filter_status)),
+        "overwhelmed_pair": Counter(tr.closest[k] for k in over).most_common(1)[0][0] if over else None,
+        "overwhelmed_max_D": float(max(tr.D[k] for k in over)) if over else None,
     }
 
 
@@ -274,17 +279,27 @@ def format_sweep(rows: list[dict[str, Any]], setup: DodgeSetup | None = None) ->
         hit = [r["speed"] for r in rows if r["direction"] == direction and r["filter"] == label and key(r)]
         return f"{min(hit):g}" if hit else f"> {max(speeds):g}"
 
+    def overwhelmed(r: dict[str, Any]) -> bool:
+        return r["status"].get("overwhelmed", 0) > 0
+
     table = []
     for direction in directions:
         box = f"{absorbable_speed(setup, direction):.2f}" if setup is not None else "—"
         cells = [direction, box]
         for label in ("CBF-QP + dD/dt", "CCBF-QP + dD/dt"):
-            cells.append(first(direction, label, lambda r: r["status"].get("overwhelmed", 0) > 0))
+            cells.append(first(direction, label, overwhelmed))
             cells.append(first(direction, label, lambda r: r["penetrated"]))
+        hits = [r for r in rows if r["direction"] == direction and r["filter"] == "CBF-QP + dD/dt" and overwhelmed(r)]
+        if hits:
+            r0 = min(hits, key=lambda r: r["speed"])
+            cells.append(f"{r0['overwhelmed_pair'].split(' | ')[0]}, D ≤ {r0['overwhelmed_max_D']:.2f}")
+        else:
+            cells.append("—")
         cells.append(first(direction, "CBF-QP, quasi-static", lambda r: r["penetrated"]))
         table.append(tuple(cells))
     header = ("direction", "box absorbs (m/s)", "CBF+dD/dt: 1st overwhelmed", "1st penetration",
-              "CCBF+dD/dt: 1st overwhelmed", "1st penetration", "CBF quasi-static: 1st penetration")  # fmt: skip
+              "CCBF+dD/dt: 1st overwhelmed", "1st penetration", "1st overwhelmed: pair, D",
+              "CBF quasi-static: 1st penetration")  # fmt: skip
     out.append("")
     out.append("per direction (speeds in m/s; 'box absorbs' = Σ r_i|∂d/∂q_i| at q0 with the ball at the clearance):")
     out.append(_table(table, header))
