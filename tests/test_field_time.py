@@ -94,3 +94,11 @@ def test_approaching_obstacle_gives_negative_time_derivative(ball_field):
     # a velocity change alone (no pose change) leaves D and ∇D untouched
     assert toward.D == static.D
     np.testing.assert_array_equal(toward.gradient, static.gradient)
+
+
+def test_builtin_terms_are_time_varying_terms(ball_field):
+    from ccbf_manip.terms import Term, TimeVaryingTerm
+
+    field, _ = ball_field
+    for term in field.term_list:
+        assert isinstance(term, Term) and isinstance(term, TimeVaryingTerm)

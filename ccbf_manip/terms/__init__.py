@@ -6,6 +6,6 @@ See :mod:`ccbf_manip.terms.term` for the protocol a new kind of F_i implements.
 from .callable import CallableTerm, CustomTerm
 from .collision import CollisionPairs
 from .joint_limits import JointLimits
-from .term import KinematicState, Term
+from .term import KinematicState, Term, TimeVaryingTerm
 
-__all__ = ["CallableTerm", "CollisionPairs", "CustomTerm", "JointLimits", "KinematicState", "Term"]
+__all__ = ["CallableTerm", "CollisionPairs", "CustomTerm", "JointLimits", "KinematicState", "Term", "TimeVaryingTerm"]

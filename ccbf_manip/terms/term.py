@@ -17,7 +17,8 @@ A term answers five questions, in this order on one state:
 5. ``time_derivative(idx)`` — ∂F_i/∂t of the rows ``idx`` of the last ``rows`` call: how F_i
    changes at fixed q because the scene moves (obstacle velocities, issue 11). Zero for
    terms that do not depend on time (joint limits, callables). A term without this method
-   is treated as time-invariant by the field (terms written before issue 11 keep working).
+   is treated as time-invariant by the field (terms written before issue 11 keep working;
+   :class:`TimeVaryingTerm` is the protocol with this method).
 
 A new kind of F_i is one class implementing this protocol, passed to
 :class:`~ccbf_manip.field.DistanceField` with ``terms=[...]``.
@@ -31,7 +32,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["KinematicState", "Term"]
+__all__ = ["KinematicState", "Term", "TimeVaryingTerm"]
 
 
 @dataclass
@@ -84,6 +85,16 @@ class Term(Protocol):
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points (``len(idx) × 2 × 3``) of the last :meth:`rows` call."""
         ...
+
+
+@runtime_checkable
+class TimeVaryingTerm(Term, Protocol):
+    """A :class:`Term` with the optional fifth method (module doc): ∂F_i/∂t.
+
+    Kept out of :class:`Term` itself so that terms written before issue 11 still satisfy
+    ``isinstance(term, Term)``; the field calls ``time_derivative`` where it exists and uses
+    ∂F_i/∂t = 0 otherwise. Every built-in term implements it.
+    """
 
     def time_derivative(self, idx: np.ndarray) -> np.ndarray:
         """∂F_i/∂t (size ``len(idx)``) of the rows ``idx`` of the last :meth:`rows` call."""
