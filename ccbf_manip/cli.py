@@ -352,6 +352,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     name = args.name or demos.DEFAULT_DEMO
     if name == "teleop":
         return _run_teleop(args)
+    if name == "dodge":
+        return _run_dodge(args)
     if name not in demos.DEMOS:
         print(f"ccbf-manip demo: unknown demo '{name}'. Demos:", file=sys.stderr)
         _list_demos(sys.stderr)
@@ -431,6 +433,54 @@ def _run_teleop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_dodge(args: argparse.Namespace) -> int:
+    from .scenarios import dodge as dg
+
+    setup = dg.DodgeSetup.panda()
+    if args.sweep:
+        print(
+            "dodge sweep — panda, ball r = 6 cm thrown at the hand from 6 directions, u_d = "
+            f"{args.nominal}, dt = 5 ms; 4 filters per run",
+            flush=True,
+        )
+        say = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr, flush=True))
+        rows = dg.sweep(setup=setup, nominal=args.nominal, progress=say)
+        print(dg.format_sweep(rows, setup))
+        return 0
+    print(
+        f"dodge — panda; a ball (r = 6 cm) thrown at the hand from '{args.direction}' at {args.ball_speed:g} m/s; "
+        f"u_d = {args.nominal}; dt = 5 ms; CBF-QP and CCBF-QP, each with the velocity term ∂D/∂t and without it"
+    )
+    runs = dg.compare(speed=args.ball_speed, direction=args.direction, nominal=args.nominal, setup=setup)
+    print()
+    print(dg.format_table(runs))
+    print(
+        f"\nthe box absorbs {dg.absorbable_speed(setup, args.direction):.2f} m/s along this direction at the start "
+        "(Σ r_i|∂d/∂q_i|); 'overwhelmed' = no command in the box meets the time-varying barrier row"
+    )
+    if args.plot:
+        from .plots import save_time_series
+
+        print(f"plot: {save_time_series(runs, args.plot, title='dodge: a ball thrown at the hand')}")
+    if args.html or args.viewer:
+        from .scene import Scene, Sphere
+        from .viewer import Viewer
+
+        label = "CBF-QP + dD/dt" if args.no_circulation else "CCBF-QP + dD/dt"
+        tr = runs[label]
+        start = tr.meta["obstacle_poses"][0]["ball"]
+        scene = Scene([Sphere("ball", dg.RADIUS, pose=start, color=(0.95, 0.75, 0.1, 1.0))])
+        viewer = Viewer(setup.robot, scene, server=bool(args.viewer), open=args.open, quiet=True)
+        if args.html:
+            p = viewer.save_html(args.html, tr, speed=args.speed, title=f"ccbf_manip — dodge ({label})")
+            print(f"static HTML animation ({label}): {p} ({p.stat().st_size / 1e6:.1f} MB)")
+        if args.viewer:
+            print(f"meshcat viewer: {viewer.url}", flush=True)
+            _replay_until_interrupt(viewer, tr, {}, args)
+        viewer.close()
+    return 0
+
+
 # ----------------------------------------------------------------------------------------
 # bench
 # ----------------------------------------------------------------------------------------
@@ -489,6 +539,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the demos")
     p.add_argument("--no-pace", action="store_true",
                    help="teleop: run the loop as fast as it can instead of pacing it at 100 Hz (same 10 ms time step)")
+    p.add_argument(
+        "--sweep",
+        action="store_true",
+        help="dodge: sweep ball speeds (0.1-4 m/s) and directions, print the collision-free fractions",
+    )
+    p.add_argument("--ball-speed", type=float, default=0.6, help="dodge: ball speed in m/s (default 0.6)")
+    p.add_argument(
+        "--direction",
+        default="front",
+        help="dodge: where the ball comes from (front, left, right, above, front-above, diagonal; default front)",
+    )
+    p.add_argument(
+        "--nominal",
+        choices=("zero", "home"),
+        default="zero",
+        help="dodge: u_d = 0 (hold still, default) or P-control back to the start pose",
+    )
     _add_run_options(p)
     p = sub.add_parser("run", help="run a scenario from a scene file (robot, obstacles, start, goal, controller)")
     p.add_argument("scene", metavar="SCENE.toml")

@@ -5,8 +5,9 @@
 
 The pattern for your own robot loop is the ``while`` loop below: read q, get the joint
 velocity your code wants (here: a scripted operator driving the panda's hand through a crate),
-``u, info = controller.filter(q, u_wanted)``, send u. A ball drifts past (``scene.set_pose``);
-the distance field and the viewer follow it. ``ccbf-manip demo teleop`` runs the same loop.
+``u, info = controller.filter(q, u_wanted)``, send u. A ball drifts past (``scene.set_pose``
+with its velocity); the distance field and the viewer follow it, and the filter's barrier row
+accounts for its motion (∂D/∂t). ``ccbf-manip demo teleop`` runs the same loop.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 import ccbf_manip as cm
-from ccbf_manip.scenarios.demos import ball_pose, teleop_scene, teleop_signal
+from ccbf_manip.scenarios.demos import ball_pose, ball_velocity, teleop_scene, teleop_signal
 
 
 def main(argv=None) -> int:
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
     rate, t, worst = 100.0, 0.0, np.inf
     next_tick = time.perf_counter()
     while t < args.seconds:
-        scene.set_pose("ball", ball_pose(t))
+        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # its velocity: dD/dt in the filter
         # --- your controller: a tool velocity -> joint velocity (damped least squares) ---
         pin.forwardKinematics(robot.model, data, q)
         pin.updateFramePlacement(robot.model, data, tool)

@@ -53,7 +53,7 @@ def test_inspect_errors(capsys):
 def test_demo_list_and_unknown(capsys):
     assert main(["demo", "--list"]) == 0
     out = capsys.readouterr().out
-    for name in ("panda_wall", "ur5_pillar", "z1_wall", "teleop"):
+    for name in ("panda_wall", "ur5_pillar", "z1_wall", "teleop", "dodge"):
         assert name in out
     assert main(["demo", "nope"]) == 2
     assert "unknown demo" in capsys.readouterr().err
@@ -204,3 +204,14 @@ def test_viewer_demo_sigkill_still_stops_its_server(tmp_path):
     finally:
         proc.stdout.close()
     _assert_server_gone(children, port)
+
+
+def test_dodge_demo_prints_the_four_filters_side_by_side(capsys):
+    """issue 11: with the velocity term min distance > 0, the quasi-static filters penetrate."""
+    assert main(["demo", "dodge", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"CBF-QP \+ dD/dt\s+0\.\d+\s+no", out), out
+    assert re.search(r"CCBF-QP \+ dD/dt\s+0\.\d+\s+no", out), out
+    assert re.search(r"CBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
+    assert re.search(r"CCBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
+    assert "the box absorbs" in out

@@ -49,6 +49,7 @@ __all__ = [
     "DemoScenario",
     "ScenarioFormatError",
     "TeleopResult",
+    "ball_velocity",
     "compare",
     "demo_names",
     "demo_path",
@@ -71,7 +72,10 @@ DEMOS: dict[str, str] = {
 #: The demo run by ``ccbf-manip demo`` without a name.
 DEFAULT_DEMO = "panda_wall"
 #: Demos that are not goal-reaching scene files (see :func:`teleop`).
-SPECIAL_DEMOS = {"teleop": "filter any velocity: a scripted teleoperation signal through the filter at 100 Hz"}
+SPECIAL_DEMOS = {
+    "teleop": "filter any velocity: a scripted teleoperation signal through the filter at 100 Hz",
+    "dodge": "a ball thrown at the panda's hand: CBF/CCBF with and without the velocity term (--sweep: speeds)",
+}
 
 
 def demo_names() -> list[str]:
@@ -227,6 +231,12 @@ def ball_pose(t: float) -> np.ndarray:
     return M
 
 
+def ball_velocity(t: float) -> np.ndarray:
+    """World twist [v; ω] of the drifting ball at time t (the derivative of :func:`ball_pose`)."""
+    w = 2 * math.pi / 10.0
+    return np.array([-0.15 * w * math.sin(w * t), 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
 def teleop(
     *,
     duration: float = 12.0,
@@ -244,7 +254,9 @@ def teleop(
     velocities by damped least squares, u_d = Jᵀ(JJᵀ + λ²I)⁻¹ v. Each step of 1/``rate``
     (100 Hz): read q, compute u_d, ``u, info = controller.filter(q, u_d)``, send u (here:
     integrate q ⊕ u/rate), stream to the viewer. A ball moves with
-    :meth:`Scene.set_pose` at each step; the distance field and the viewer follow it.
+    :meth:`Scene.set_pose` at each step, with its velocity: the distance field and the viewer
+    follow it, and the filter's time-varying barrier row accounts for its motion (∂D/∂t,
+    issue 11).
 
     ``scene`` (default :func:`teleop_scene`) may be shared with a :class:`~ccbf_manip.viewer.Viewer`:
     the ball moves in the viewer too.
@@ -282,7 +294,7 @@ def teleop(
     for k in range(steps + 1):
         t_step = time.perf_counter()
         t = k * dt
-        scene.set_pose("ball", ball_pose(t))
+        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # the filter uses ∂D/∂t (issue 11)
         # operator -> joint velocity (knows nothing about obstacles)
         pin.forwardKinematics(robot.model, data, q)
         pin.updateFramePlacement(robot.model, data, tool)
