@@ -542,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--sweep",
         action="store_true",
-        help="dodge: sweep ball speeds (0.1-4 m/s) and directions, print the collision-free fractions",
+        help="dodge: sweep ball speeds (0.1-12 m/s) and directions, print the collision-free fractions",
     )
     p.add_argument("--ball-speed", type=float, default=0.6, help="dodge: ball speed in m/s (default 0.6)")
     p.add_argument(

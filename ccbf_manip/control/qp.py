@@ -9,7 +9,8 @@ Every backend solves
 
 with g = −u_d (so the objective is ½‖μ − u_d‖² up to a constant) and the rows of C
 
-* row 0, barrier: Nᵀμ ≥ α(D) (N = ∇D/‖∇D‖);
+* row 0, barrier: Nᵀμ ≥ α(D) (N = ∇D/‖∇D‖), or with moving obstacles the time-varying
+  Nᵀμ ≥ α(D) − ∂D/∂t/‖∇D‖ (:mod:`ccbf_manip.control.filter`);
 * row 1, circulation: T̂ᵀμ ≥ β(D) (T̂ = T/‖T‖, or the paper's literal T), or the trivial
   row 0ᵀμ ≥ −∞ when the CBF-QP or a vanishing T drops it;
 * rows 2…, user rows Aμ ≥ b.

@@ -234,7 +234,7 @@ def absorbable_speed(setup: DodgeSetup, direction: str | Sequence[float], *, rad
 
 def sweep(
     *,
-    speeds: Sequence[float] = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.4, 2.0, 3.0, 4.0),
+    speeds: Sequence[float] = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.4, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0),
     directions: Sequence[str] = tuple(DIRECTIONS),
     nominal: str = "zero",
     dt: float = 0.005,
