@@ -464,7 +464,7 @@ class CollisionPairs:
         o = obs[sel]
         p2 = self._witness[sel, 1]
         point_velocity = twists[o, :3] + _cross(twists[o, 3:], p2 - origins[o])
-        dd = np.einsum("ij,ij->i", self._normal[sel], point_velocity)
+        dd = (self._normal[sel] * point_velocity).sum(axis=1)
         if self.squared:
             dd *= (2.0 * self.distance_scale) * np.abs(self._d[idx[sel]])
         elif self.distance_scale != 1.0:
