@@ -99,8 +99,12 @@ def test_sparse_jacobian_gives_same_gradient(get_robot, sample_free, name):
         q, field = sample_free(robot, rng, tolerance=TOL)
         full = field.evaluate(q, full_jacobian=True)
         part = field.evaluate(q, full_jacobian=False)
-        assert part.D == pytest.approx(full.D, abs=1e-14)
-        np.testing.assert_array_equal(part.values, full.values)
+        # culled pairs (the default) enter at a lower bound: D moves by ≤ h·n_c·e^-cutoff, downwards
+        c = part.culled
+        assert not full.culled.any()
+        assert full.D - 1e-15 <= part.D + field.h * c.sum() * np.exp(-field.cutoff) and part.D <= full.D + 1e-15
+        np.testing.assert_array_equal(part.values[~c], full.values[~c])
+        assert np.all(part.values[c] <= full.values[c])
         scale = np.linalg.norm(full.gradient)
         assert np.linalg.norm(part.gradient - full.gradient) <= 1e-9 * scale
         # skipped rows carry negligible weight and are flagged
