@@ -29,7 +29,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cached_robot(name: str):
     from ccbf_manip import load_robot
 
@@ -55,12 +55,18 @@ def random_scene(rng: np.random.Generator, center, spread, *, scale: float = 1.0
     s = scale
     size = tuple(rng.uniform(0.05, 0.25, 3) * s)
     rounding = float(rng.choice([0.0, 0.2 * min(size)]))
-    return Scene([
-        Sphere(f"{prefix}_sphere", float(rng.uniform(0.03, 0.12) * s), pose=pose()),
-        Box(f"{prefix}_box", size, rounding=rounding, pose=pose()),
-        Cylinder(f"{prefix}_cylinder", float(rng.uniform(0.03, 0.1) * s), float(rng.uniform(0.1, 0.4) * s), pose=pose()),
-        Capsule(f"{prefix}_capsule", float(rng.uniform(0.03, 0.1) * s), float(rng.uniform(0.1, 0.4) * s), pose=pose()),
-    ])
+    return Scene(
+        [
+            Sphere(f"{prefix}_sphere", float(rng.uniform(0.03, 0.12) * s), pose=pose()),
+            Box(f"{prefix}_box", size, rounding=rounding, pose=pose()),
+            Cylinder(
+                f"{prefix}_cylinder", float(rng.uniform(0.03, 0.1) * s), float(rng.uniform(0.1, 0.4) * s), pose=pose()
+            ),
+            Capsule(
+                f"{prefix}_capsule", float(rng.uniform(0.03, 0.1) * s), float(rng.uniform(0.1, 0.4) * s), pose=pose()
+            ),
+        ]
+    )
 
 
 #: Where random obstacles go, per robot: (centre, half-widths of the box, size scale).
@@ -72,8 +78,9 @@ WORKSPACE = {
 }
 
 
-def collision_free_sample(robot, rng, *, min_clearance: float = 0.01, self_collision: bool = True,
-                          max_tries: int = 500, **field_kwargs):
+def collision_free_sample(
+    robot, rng, *, min_clearance: float = 0.01, self_collision: bool = True, max_tries: int = 500, **field_kwargs
+):
     """(q, field): a random scene and q with every F_i > ``min_clearance``.
 
     The check uses a default-tolerance field (penetration queries at very tight EPA

@@ -24,21 +24,20 @@ from hypothesis import strategies as st
 import ccbf_manip as cm
 
 __all__ = [
-    "LinkSpec",
     "ChainSpec",
-    "serial_chain_urdf",
-    "point_robot_urdf",
-    "load_urdf_text",
+    "LinkSpec",
     "chain_specs",
-    "obstacle_specs",
-    "make_obstacles",
-    "unit_vectors",
     "fd_jacobian",
+    "load_urdf_text",
+    "make_obstacles",
+    "obstacle_specs",
+    "point_robot_urdf",
+    "serial_chain_urdf",
+    "unit_vectors",
 ]
 
 _INERTIAL = (
-    '<inertial><mass value="0.1"/>'
-    '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+    '<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
 )
 
 
@@ -115,7 +114,7 @@ def point_robot_urdf(n: int, *, velocity: float = 1.0, limit: float = 10.0, sphe
     (its centre is then at (q0, q1, q2) for n = 3).
     """
     axes = ("1 0 0", "0 1 0", "0 0 1")
-    parts = ['<?xml version="1.0"?>\n<robot name="point_%d">' % n, '<link name="base"/>']
+    parts = [f'<?xml version="1.0"?>\n<robot name="point_{n}">', '<link name="base"/>']
     parent = "base"
     for k in range(n):
         geom = ""

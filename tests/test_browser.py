@@ -39,12 +39,29 @@ class Chromium:
 
         self.profile = tempfile.mkdtemp(prefix="ccbf-chromium-")
         self.proc = subprocess.Popen(
-            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             "--use-gl=swiftshader", "--enable-unsafe-swiftshader", f"--user-data-dir={self.profile}",
-             f"--window-size={size[0]},{size[1]}", "--remote-debugging-address=127.0.0.1",
-             "--remote-debugging-port=0", "--remote-allow-origins=*", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            [
+                CHROMIUM,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--use-gl=swiftshader",
+                "--enable-unsafe-swiftshader",
+                f"--user-data-dir={self.profile}",
+                f"--window-size={size[0]},{size[1]}",
+                "--remote-debugging-address=127.0.0.1",
+                "--remote-debugging-port=0",
+                "--remote-allow-origins=*",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.monotonic() + 30
         port = None
         lines = []
@@ -102,9 +119,7 @@ class Chromium:
         return r.get("result", {}).get("value")
 
     def screenshot(self, url: str, out: Path, *, min_meshes: int, timeout: float = 25.0) -> np.ndarray:
-        import base64
 
-        from PIL import Image
 
         self.call("Page.enable")
         self.call("Page.navigate", url=url)
@@ -165,8 +180,11 @@ def classify(img: np.ndarray) -> dict[str, float]:
     # ignore meshcat's "Open Controls" bar (top right, black)
     mask = np.ones(R.shape, bool)
     mask[:30, :] = False
-    return {"robot": float((far & grey & mask).mean()), "red": float((red & mask).mean()),
-            "red_x": float(np.mean(np.nonzero(red & mask)[1])) if np.any(red & mask) else float("nan")}
+    return {
+        "robot": float((far & grey & mask).mean()),
+        "red": float((red & mask).mean()),
+        "red_x": float(np.mean(np.nonzero(red & mask)[1])) if np.any(red & mask) else float("nan"),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -177,8 +195,9 @@ def panda(get_robot):
 def _viewer(robot, scene, **kw):
     from ccbf_manip.viewer import Viewer
 
-    return Viewer(robot, scene, background=(BG, BG), grid=False, show_closest=False, camera=(1.5, -1.1, 1.0),
-                  quiet=True, **kw)
+    return Viewer(
+        robot, scene, background=(BG, BG), grid=False, show_closest=False, camera=(1.5, -1.1, 1.0), quiet=True, **kw
+    )
 
 
 def _scene():
@@ -212,11 +231,24 @@ def test_static_html_draws_robot_offline(panda, chromium, tmp_path):
     scene = _scene()
     v = _viewer(panda, scene, server=False)
     q = np.array([panda.q0 + d for d in np.linspace(0.0, 0.3, 10)])
-    traj = Trajectory(t=np.linspace(0, 1, 10), q=q, u=np.zeros((10, 7)), u_nominal=np.zeros((10, 7)),
-                      D=np.ones(10), min_distance=np.ones(10), closest=[""] * 10, filter_status=["ok"] * 10,
-                      status="timeout", time_to_goal=None, final_error=0.0, wall_time=0.0)
+    traj = Trajectory(
+        t=np.linspace(0, 1, 10),
+        q=q,
+        u=np.zeros((10, 7)),
+        u_nominal=np.zeros((10, 7)),
+        D=np.ones(10),
+        min_distance=np.ones(10),
+        closest=[""] * 10,
+        filter_status=["ok"] * 10,
+        status="timeout",
+        time_to_goal=None,
+        final_error=0.0,
+        wall_time=0.0,
+    )
     path = v.save_html(tmp_path / "anim.html", traj)
-    img = chromium.screenshot(path.as_uri(), tmp_path / "html.png", min_meshes=len(panda.visual_model.geometryObjects) + 1)
+    img = chromium.screenshot(
+        path.as_uri(), tmp_path / "html.png", min_meshes=len(panda.visual_model.geometryObjects) + 1
+    )
     c = classify(img)
     assert c["robot"] > 0.01, f"robot not drawn in the static HTML: {c} (see {tmp_path / 'html.png'})"
     assert c["red"] > 0.01, f"obstacle not drawn in the static HTML: {c}"

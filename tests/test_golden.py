@@ -17,7 +17,8 @@ RECORD = Path(__file__).resolve().parent / "golden" / "record.py"
 
 def test_golden_outputs_unchanged():
     root = RECORD.parents[2]
-    proc = subprocess.run([sys.executable, str(RECORD), "--check"], capture_output=True, text=True, cwd=root,
-                          timeout=240)
+    proc = subprocess.run(
+        [sys.executable, str(RECORD), "--check"], capture_output=True, text=True, cwd=root, timeout=240
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "identical" in proc.stdout

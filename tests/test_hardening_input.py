@@ -85,8 +85,14 @@ def test_missing_package_mesh_names_mesh_and_directories(tmp_path):
     pkg2.mkdir()
     with pytest.raises(RobotLoadError) as e:
         cm.load_robot(p, package_dirs=[pkg1, pkg2])
-    _has_all(_msg(e), "link 'l1'", "package://arm/meshes/l1.stl", "not found",
-             str(pkg1 / "arm/meshes/l1.stl"), str(pkg2 / "arm/meshes/l1.stl"))
+    _has_all(
+        _msg(e),
+        "link 'l1'",
+        "package://arm/meshes/l1.stl",
+        "not found",
+        str(pkg1 / "arm/meshes/l1.stl"),
+        str(pkg2 / "arm/meshes/l1.stl"),
+    )
 
 
 def test_missing_package_mesh_without_package_dirs(tmp_path):
@@ -123,8 +129,12 @@ def test_undefined_link_in_joint(tmp_path):
 
 
 def test_srdf_unknown_links(tmp_path):
-    srdf = _write(tmp_path, "p.srdf", '<robot name="planar_4dof">\n'
-                  '<disable_collisions link1="link1" link2="link_typo" reason="Adjacent"/>\n</robot>\n')
+    srdf = _write(
+        tmp_path,
+        "p.srdf",
+        '<robot name="planar_4dof">\n'
+        '<disable_collisions link1="link1" link2="link_typo" reason="Adjacent"/>\n</robot>\n',
+    )
     with pytest.raises(RobotLoadError) as e:
         cm.load_robot("planar_4dof", srdf=srdf)
     _has_all(_msg(e), str(srdf), "link_typo", "unknown link", "link1")
@@ -137,8 +147,12 @@ def test_srdf_unknown_links_non_strict_lists_them(tmp_path):
 
 
 def test_srdf_non_numeric_posture(tmp_path):
-    srdf = _write(tmp_path, "p.srdf", '<robot name="x"><group_state name="home" group="arm">'
-                  '<joint name="joint1" value="zero"/></group_state></robot>')
+    srdf = _write(
+        tmp_path,
+        "p.srdf",
+        '<robot name="x"><group_state name="home" group="arm">'
+        '<joint name="joint1" value="zero"/></group_state></robot>',
+    )
     with pytest.raises(RobotLoadError) as e:
         parse_srdf(srdf, link_names=[])
     _has_all(_msg(e), "group_state 'home'", "joint 'joint1'", "'zero'")
@@ -158,8 +172,12 @@ def test_unknown_locked_joints():
 
 
 def test_unknown_posture(tmp_path):
-    srdf = _write(tmp_path, "p.srdf", '<robot name="planar_4dof"><group_state name="home" group="arm">'
-                  '<joint name="joint1" value="0.1"/></group_state></robot>')
+    srdf = _write(
+        tmp_path,
+        "p.srdf",
+        '<robot name="planar_4dof"><group_state name="home" group="arm">'
+        '<joint name="joint1" value="0.1"/></group_state></robot>',
+    )
     with pytest.raises(RobotLoadError) as e:
         cm.load_robot("planar_4dof", srdf=srdf, posture="ready")
     _has_all(_msg(e), "'ready'", "home")
@@ -211,8 +229,12 @@ def test_bad_q0_and_dt_in_simulate(controller):
 # ------------------------------------------------------------------ obstacles
 @pytest.mark.parametrize(
     "pose",
-    [[np.nan, 0.0, 0.0], np.diag([1.0, 1.0, 1.0, np.inf]), {"position": [0, 0, 0], "rpy": [0, np.inf, 0]},
-     {"position": [0, 0, 0], "quaternion": [0, 0, np.nan, 1]}],
+    [
+        [np.nan, 0.0, 0.0],
+        np.diag([1.0, 1.0, 1.0, np.inf]),
+        {"position": [0, 0, 0], "rpy": [0, np.inf, 0]},
+        {"position": [0, 0, 0], "quaternion": [0, 0, np.nan, 1]},
+    ],
 )
 def test_non_finite_obstacle_pose(pose):
     with pytest.raises(ObstacleError) as e:
@@ -247,8 +269,10 @@ def test_non_orthonormal_obstacle_rotation():
         (lambda: cm.Cylinder("c", -0.1, 1.0), ("Cylinder 'c'", "radius must be > 0")),
         (lambda: cm.Capsule("k", -0.1, 1.0), ("Capsule 'k'", "radius must be > 0")),
         (lambda: cm.Capsule("k", 0.1, float("nan")), ("Capsule 'k'", "length must be finite")),
-        (lambda: cm.ConvexMesh.from_points("m", np.random.default_rng(0).random((8, 3)), scale=-1.0),
-         ("ConvexMesh 'm'", "scale")),
+        (
+            lambda: cm.ConvexMesh.from_points("m", np.random.default_rng(0).random((8, 3)), scale=-1.0),
+            ("ConvexMesh 'm'", "scale"),
+        ),
     ],
 )
 def test_negative_sizes(make, fragments):
@@ -361,8 +385,7 @@ def test_nominal_options():
 
 # ------------------------------------------------------------------ scene TOML
 def test_toml_unknown_key_names_key_and_line(tmp_path):
-    p = _write(tmp_path, "s.toml", '[[obstacle]]\ntype = "box"\nname = "crate"\nsize = [1, 1, 1]\n'
-               'colour = [1, 0, 0]\n')
+    p = _write(tmp_path, "s.toml", '[[obstacle]]\ntype = "box"\nname = "crate"\nsize = [1, 1, 1]\ncolour = [1, 0, 0]\n')
     with pytest.raises(SceneFormatError) as e:
         cm.Scene.from_file(p)
     assert e.value.line == 5 and e.value.key == "colour"
@@ -370,8 +393,12 @@ def test_toml_unknown_key_names_key_and_line(tmp_path):
 
 
 def test_toml_wrong_type_names_key_and_line(tmp_path):
-    p = _write(tmp_path, "s.toml", '[[obstacle]]\ntype = "sphere"\nname = "ball"\nradius = 0.1\n\n'
-               '[[obstacle]]\ntype = "capsule"\nname = "pill"\nradius = 0.1\nlength = true\n')
+    p = _write(
+        tmp_path,
+        "s.toml",
+        '[[obstacle]]\ntype = "sphere"\nname = "ball"\nradius = 0.1\n\n'
+        '[[obstacle]]\ntype = "capsule"\nname = "pill"\nradius = 0.1\nlength = true\n',
+    )
     with pytest.raises(SceneFormatError) as e:
         cm.Scene.from_file(p)
     assert e.value.line == 10 and e.value.key == "length"
@@ -379,7 +406,9 @@ def test_toml_wrong_type_names_key_and_line(tmp_path):
 
 
 def test_toml_negative_radius_names_line(tmp_path):
-    p = _write(tmp_path, "s.toml", '[[obstacle]]\ntype = "sphere"\nname = "ball"\nposition = [0, 0, 0]\nradius = -0.1\n')
+    p = _write(
+        tmp_path, "s.toml", '[[obstacle]]\ntype = "sphere"\nname = "ball"\nposition = [0, 0, 0]\nradius = -0.1\n'
+    )
     with pytest.raises(SceneFormatError) as e:
         cm.Scene.from_file(p)
     assert e.value.line == 5
@@ -387,9 +416,10 @@ def test_toml_negative_radius_names_line(tmp_path):
 
 
 def test_toml_non_finite_position(tmp_path):
-    p = _write(tmp_path, "s.toml", '[[obstacle]]\ntype = "sphere"\nname = "ball"\nradius = 0.1\nposition = [0, nan, 0]\n')
+    p = _write(
+        tmp_path, "s.toml", '[[obstacle]]\ntype = "sphere"\nname = "ball"\nradius = 0.1\nposition = [0, nan, 0]\n'
+    )
     with pytest.raises(SceneFormatError) as e:
         cm.Scene.from_file(p)
     assert e.value.line == 5 and e.value.key == "position"
     _has_all(_msg(e), "line 5", "non-finite")
-

@@ -39,14 +39,18 @@ def _installed_location() -> Path:
     """
     dists = [d for d in importlib.metadata.distributions(name=DIST, path=_site_dirs())]
     if not dists:
-        pytest.skip(f"{DIST} is not installed in the site-packages of {sys.executable} "
-                    "(CI installs it non-editable with `pip install .[test]`)")
+        pytest.skip(
+            f"{DIST} is not installed in the site-packages of {sys.executable} "
+            "(CI installs it non-editable with `pip install .[test]`)"
+        )
     dist = dists[0]
     direct = dist.read_text("direct_url.json")
     if direct:
         info = json.loads(direct)
         if info.get("dir_info", {}).get("editable", False):
-            pytest.skip(f"{DIST} is installed editable ({info.get('url')}): the package-data check needs `pip install .`")
+            pytest.skip(
+                f"{DIST} is installed editable ({info.get('url')}): the package-data check needs `pip install .`"
+            )
     files = [str(f) for f in (dist.files or [])]
     if not any(f.startswith("ccbf_manip/") and f.endswith(".py") for f in files):
         pytest.skip(f"{DIST} in site-packages does not contain the ccbf_manip package (editable/path install)")
@@ -66,8 +70,9 @@ for name in {NAMES!r}:
 print(json.dumps(out))
 """
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONSAFEPATH")}
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
 

@@ -72,9 +72,7 @@ def assert_valid_structure(w: np.ndarray, n: int) -> None:
 # --------------------------------------------------------------------- paper
 def test_paper_n4_example_exact():
     # paper §IV-B: pairs (1,3), (2,4) (1-based)
-    expected = np.array(
-        [[0, 0, 1, 0], [0, 0, 0, 1], [-1, 0, 0, 0], [0, -1, 0, 0]], dtype=float
-    )
+    expected = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-1, 0, 0, 0], [0, -1, 0, 0]], dtype=float)
     got = omega_from_pairs(4, [(0, 2), (1, 3)])
     np.testing.assert_array_equal(got, expected)
     # order of pairs does not matter
@@ -116,9 +114,7 @@ def test_pair_entries_sign_convention():
 def test_paper_arm_omega():
     w = paper_arm_omega()
     s = np.sqrt(3) / 3
-    expected = s * np.array(
-        [[0, 1, -1, 1], [-1, 0, 1, 1], [1, -1, 0, 1], [-1, -1, -1, 0]], dtype=float
-    )
+    expected = s * np.array([[0, 1, -1, 1], [-1, 0, 1, 1], [1, -1, 0, 1], [-1, -1, -1, 0]], dtype=float)
     np.testing.assert_allclose(w, expected, rtol=0, atol=1e-15)
     out = check_omega(w, 4)
     np.testing.assert_array_equal(out, w)

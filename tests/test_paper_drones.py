@@ -47,7 +47,9 @@ def test_set_up_matches_the_paper(sc):
     c = sc.ccbf
     assert c.box is None and not c.normalize_tangent
     np.testing.assert_array_equal(c.omega, drone_omega(15))
-    assert c.alpha(1.0) == pytest.approx(-0.5) and c.beta(0.0) == pytest.approx(0.9) and c.beta(1.0) == pytest.approx(-5.1)
+    assert (
+        c.alpha(1.0) == pytest.approx(-0.5) and c.beta(0.0) == pytest.approx(0.9) and c.beta(1.0) == pytest.approx(-5.1)
+    )
     q = np.arange(15.0)
     np.testing.assert_allclose(sc.nominal(q), sc.goal - q)  # V = 1/2 sum |p - p_g|^2
 
@@ -74,7 +76,7 @@ def test_every_straight_path_is_blocked(sc):
         worst = np.inf
         for s in np.linspace(0.0, 1.0, 60):
             q = sc.q0.copy()
-            q[3 * k: 3 * k + 3] = (1 - s) * sc.q0[3 * k: 3 * k + 3] + s * sc.goal[3 * k: 3 * k + 3]
+            q[3 * k : 3 * k + 3] = (1 - s) * sc.q0[3 * k : 3 * k + 3] + s * sc.goal[3 * k : 3 * k + 3]
             worst = min(worst, float(np.min(sc.field(q).values[rows])))
         assert worst < 0, f"drone {k}: the straight path is free (min distance {worst:.3f} m)"
 

@@ -45,7 +45,7 @@ def test_ccbf_reaches_from_every_start_the_cbf_reaches_and_more(grids):
 
 def test_no_trajectory_enters_the_obstacle(grids, sc):
     for res in grids.values():
-        for path, st in zip(res.paths, res.status):
+        for path, _st in zip(res.paths, res.status):
             if path is None:
                 continue
             D = np.array([sc.field(q).D for q in path[:: max(1, len(path) // 50)]])

@@ -16,17 +16,26 @@ minute on one core; raise them with ``HYPOTHESIS_SCALE=10`` for a longer search.
 from __future__ import annotations
 
 import math
-import warnings
 import os
+import warnings
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from strategies import (
+    chain_specs,
+    fd_jacobian,
+    load_urdf_text,
+    make_obstacles,
+    obstacle_specs,
+    point_robot_urdf,
+    serial_chain_urdf,
+)
 
 import ccbf_manip as cm
 from ccbf_manip.omega import omega_kernel, random_omega
-from strategies import chain_specs, fd_jacobian, load_urdf_text, make_obstacles, obstacle_specs, point_robot_urdf, serial_chain_urdf
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -45,9 +54,13 @@ EXAMPLES = {
 def _settings(key: str):
     # derandomize: CI and a developer see the same examples (a random search found a
     # legitimate feature switch in an 8-entry Jacobian and failed 1 run in 2).
-    return settings(max_examples=max(1, int(EXAMPLES[key] * _SCALE)), deadline=None,
-                    derandomize=_SCALE == 1, database=None,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    return settings(
+        max_examples=max(1, int(EXAMPLES[key] * _SCALE)),
+        deadline=None,
+        derandomize=_SCALE == 1,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
 
 
 seeds = st.integers(0, 2**32 - 1)
@@ -72,7 +85,9 @@ def test_every_gradient_matches_finite_differences(chain, obstacles, seed):
     smooth = np.abs(J1 - J2) <= 1e-4 * (1.0 + np.abs(J1))
     # one switching entry is allowed in small Jacobians (seen: a sphere centred on the base
     # joint, 1 of 8 entries straddling an EPA feature switch)
-    assert (~smooth).sum() <= max(1, 0.1 * smooth.size), f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
+    assert (~smooth).sum() <= max(1, 0.1 * smooth.size), (
+        f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
+    )
     err = np.abs(ev.jacobian - J1)
     # In penetration Coal's EPA witness points are a convex combination of polytope
     # vertices, not exact support points, and DistanceField floors EPA's tolerance at 1e-6
@@ -81,9 +96,7 @@ def test_every_gradient_matches_finite_differences(chain, obstacles, seed):
     # separated pairs.
     rtol = np.where(ev.values < 0, 1e-2, 1e-4)[:, None]
     bad = smooth & (err > rtol * (1.0 + np.abs(J1)))
-    assert not bad.any(), [
-        (field.labels[i], j, ev.jacobian[i, j], J1[i, j]) for i, j in np.argwhere(bad)[:5]
-    ]
+    assert not bad.any(), [(field.labels[i], j, ev.jacobian[i, j], J1[i, j]) for i, j in np.argwhere(bad)[:5]]
 
     D = lambda x: np.array([field.evaluate(x).D])  # noqa: E731
     g1 = fd_jacobian(D, robot.model, q, 1e-5)[0]
@@ -313,8 +326,13 @@ obstacle_tuples = st.tuples(planar_kinds, st.floats(-3, 3), st.floats(0.15, 0.45
 
 
 @_settings("invariance_point")
-@given(first=obstacle_tuples, others=st.lists(st.tuples(obstacle_tuples, st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))), max_size=3),
-       angle=st.floats(-math.pi, math.pi), gap=st.floats(0.01, 0.4), circulation=st.booleans())
+@given(
+    first=obstacle_tuples,
+    others=st.lists(st.tuples(obstacle_tuples, st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))), max_size=3),
+    angle=st.floats(-math.pi, math.pi),
+    gap=st.floats(0.01, 0.4),
+    circulation=st.booleans(),
+)
 def test_forward_invariance_point_robot(first, others, angle, gap, circulation):
     """Start ``gap`` outside the first obstacle, goal straight behind it."""
     robot = _registry_robot("point_2d")
@@ -330,9 +348,14 @@ def test_forward_invariance_point_robot(first, others, angle, gap, circulation):
 
 
 @_settings("invariance_arm")
-@given(first=obstacle_tuples, link=st.integers(1, 4), along=st.floats(0.1, 0.9),
-       others=st.lists(st.tuples(obstacle_tuples, st.floats(-math.pi, math.pi), st.floats(0.8, 2.4)), max_size=2),
-       seed=seeds, circulation=st.booleans())
+@given(
+    first=obstacle_tuples,
+    link=st.integers(1, 4),
+    along=st.floats(0.1, 0.9),
+    others=st.lists(st.tuples(obstacle_tuples, st.floats(-math.pi, math.pi), st.floats(0.8, 2.4)), max_size=2),
+    seed=seeds,
+    circulation=st.booleans(),
+)
 def test_forward_invariance_planar_arm(first, link, along, others, seed, circulation):
     """The first obstacle sits on the arm at the midpoint of the joint-space path."""
     robot = _registry_robot("planar_4dof")
@@ -344,7 +367,9 @@ def test_forward_invariance_planar_arm(first, link, along, others, seed, circula
     kind, yaw, size = first
     xy = (M.act(np.array([0.7 * along, 0.0, 0.0])))[:2]
     obstacles = [_planar_obstacle(kind, xy, yaw, 0.5 * size, "o0")]
-    obstacles += [_planar_obstacle(k, (r * math.cos(a), r * math.sin(a)), y, s, f"o{i + 1}")
-                  for i, ((k, y, s), a, r) in enumerate(others)]
+    obstacles += [
+        _planar_obstacle(k, (r * math.cos(a), r * math.sin(a)), y, s, f"o{i + 1}")
+        for i, ((k, y, s), a, r) in enumerate(others)
+    ]
     nominal = cm.GoalPotential(goal, robot=robot, gain=0.4, power=1.5)
     _run_invariance(robot, cm.Scene(obstacles), q0, nominal, circulation)

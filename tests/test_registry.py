@@ -18,8 +18,21 @@ import pytest
 from ccbf_manip import DistanceField, RobotLoadError, load_robot, registry, robot_names
 
 SLOW = {"kinova", "z1", "so101", "ur3", "ur10", "panda_collision"}
-REQUIRED = {"panda", "ur3", "ur5", "ur10", "kinova", "z1", "so100", "so101", "xarm7", "talos_left_arm",
-            "point_2d", "planar_4dof", "drones5"}
+REQUIRED = {
+    "panda",
+    "ur3",
+    "ur5",
+    "ur10",
+    "kinova",
+    "z1",
+    "so100",
+    "so101",
+    "xarm7",
+    "talos_left_arm",
+    "point_2d",
+    "planar_4dof",
+    "drones5",
+}
 
 
 def _params():

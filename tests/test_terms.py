@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 
 from ccbf_manip import DistanceField, load_robot
-from ccbf_manip.scene import Box, Capsule, Scene, Sphere
 from ccbf_manip.scenarios.drones import interdrone_term
+from ccbf_manip.scene import Box, Capsule, Scene, Sphere
 from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, Term
 
 STEP = 1e-5
@@ -53,11 +53,13 @@ def panda():
 
 
 def test_collision_pairs_rows_match_finite_differences(panda):
-    scene = Scene([
-        Sphere("ball", radius=0.08, pose=[0.45, 0.25, 0.45]),
-        Box("crate", size=(0.2, 0.3, 0.2), pose=[0.5, -0.3, 0.3]),
-        Capsule("bar", radius=0.03, length=0.4, pose=[0.3, 0.0, 0.8]),
-    ])
+    scene = Scene(
+        [
+            Sphere("ball", radius=0.08, pose=[0.45, 0.25, 0.45]),
+            Box("crate", size=(0.2, 0.3, 0.2), pose=[0.5, -0.3, 0.3]),
+            Capsule("bar", radius=0.03, length=0.4, pose=[0.3, 0.0, 0.8]),
+        ]
+    )
     term = CollisionPairs(panda, scene, self_collision=True, tolerance=1e-10)
     assert len(term.labels) > 27  # 9 geometries × 3 obstacles, plus self pairs
     check_contract(term, panda.model, panda.q0, atol=1e-6)

@@ -43,19 +43,27 @@ def _doc(doctype: str, *, name: str = "r", extra: str = "") -> str:
 
 def _cases(secret: Path) -> dict[str, str]:
     uri = secret.as_uri()
-    lol = "".join(f'<!ENTITY lol{i} "{"&lol%d;" % (i - 1) * 10}">' for i in range(1, 10))
+    lol = "".join(f'<!ENTITY lol{i} "{"&lol%d;" % (i - 1) * 10}">' for i in range(1, 10))  # noqa: UP031
     return {
         "external entity in attribute": _doc(f'<!DOCTYPE robot [<!ENTITY xxe SYSTEM "{uri}">]>', name="&xxe;"),
         "external entity in text": _doc(f'<!DOCTYPE robot [<!ENTITY xxe SYSTEM "{uri}">]>', extra="<note>&xxe;</note>"),
         "parameter entity": _doc(f'<!DOCTYPE robot [<!ENTITY % p SYSTEM "{uri}"> %p;]>'),
         "internal entity": _doc('<!DOCTYPE robot [<!ENTITY n "base2">]>', extra="<note>&n;</note>"),
         "billion laughs": _doc(f'<!DOCTYPE robot [<!ENTITY lol0 "lol">{lol}]>', name="&lol9;"),
-        "quadratic blowup": _doc(f'<!DOCTYPE robot [<!ENTITY a "{"x" * 50000}">]>', extra="<note>" + "&a;" * 2000 + "</note>"),
+        "quadratic blowup": _doc(
+            f'<!DOCTYPE robot [<!ENTITY a "{"x" * 50000}">]>', extra="<note>" + "&a;" * 2000 + "</note>"
+        ),
     }
 
 
-CASE_NAMES = ["external entity in attribute", "external entity in text", "parameter entity",
-              "internal entity", "billion laughs", "quadratic blowup"]
+CASE_NAMES = [
+    "external entity in attribute",
+    "external entity in text",
+    "parameter entity",
+    "internal entity",
+    "billion laughs",
+    "quadratic blowup",
+]
 
 
 @pytest.mark.parametrize("case", CASE_NAMES)
@@ -79,7 +87,9 @@ def test_urdf_string_with_entities_is_refused(secret, case):
 
 def test_utf16_encoded_entity_is_refused(tmp_path, secret):
     # The raw-bytes b"<!ENTITY" test cannot see UTF-16; the parsed DTD check must.
-    text = _cases(secret)["external entity in text"].replace('<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>')
+    text = _cases(secret)["external entity in text"].replace(
+        '<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>'
+    )
     path = tmp_path / "evil16.urdf"
     path.write_bytes(text.encode("utf-16"))
     with pytest.raises(RobotLoadError, match="not allowed"):
@@ -90,9 +100,9 @@ def test_utf16_encoded_entity_is_refused(tmp_path, secret):
 def test_srdf_with_entities_is_refused(tmp_path, secret, case):
     # Same documents, with the URDF body replaced by an SRDF body for planar_4dof.
     xml = _cases(secret)[case]
-    head, body = xml[: xml.index("<robot")], xml[xml.index("<robot"):]
+    head, body = xml[: xml.index("<robot")], xml[xml.index("<robot") :]
     name = body.split('name="', 1)[1].split('"', 1)[0]
-    note = body[body.index("<note>"): body.index("</note>") + 7] if "<note>" in body else ""
+    note = body[body.index("<note>") : body.index("</note>") + 7] if "<note>" in body else ""
     srdf = tmp_path / "evil.srdf"
     srdf.write_text(f'{head}<robot name="{name}"><disable_collisions link1="link1" link2="link3"/>{note}</robot>')
     with pytest.raises(RobotLoadError) as e:
@@ -165,8 +175,10 @@ def test_package_mesh_inside_is_accepted(layout):
 
 
 @pytest.mark.parametrize("kind", ["collision", "visual"])
-@pytest.mark.parametrize("fname", ["package://arm/../../outside.stl", "package://../outside.stl",
-                                   "package://arm/meshes/../../../outside.stl"])
+@pytest.mark.parametrize(
+    "fname",
+    ["package://arm/../../outside.stl", "package://../outside.stl", "package://arm/meshes/../../../outside.stl"],
+)
 def test_package_mesh_escape_is_refused(layout, fname, kind):
     tmp, pkgs = layout
     with pytest.raises(RobotLoadError) as e:
@@ -176,13 +188,19 @@ def test_package_mesh_escape_is_refused(layout, fname, kind):
     assert str(pkgs) in msg
 
 
-@pytest.mark.parametrize("fname", ["../../outside.stl", "../../../../../../etc/hostname", "meshes/../../../outside.stl"])
+@pytest.mark.parametrize(
+    "fname", ["../../outside.stl", "../../../../../../etc/hostname", "meshes/../../../outside.stl"]
+)
 def test_relative_mesh_escape_is_refused(layout, fname):
     tmp, pkgs = layout
     with pytest.raises(RobotLoadError) as e:
         cm.load_robot(_urdf(pkgs / "robot", fname), package_dirs=[pkgs])
     msg = str(e.value)
-    assert f"mesh '{fname}'" in msg and "refused" in msg and "escapes the URDF directory and every package directory" in msg
+    assert (
+        f"mesh '{fname}'" in msg
+        and "refused" in msg
+        and "escapes the URDF directory and every package directory" in msg
+    )
 
 
 def test_relative_mesh_into_package_dir_is_accepted(layout):
