@@ -146,8 +146,14 @@ def test_bench_is_forwarded(capsys):
 
 def test_python_dash_m(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "ccbf_manip", "--help"], capture_output=True, text=True, env=env,
-                       cwd=tmp_path, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "ccbf_manip", "--help"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert r.returncode == 0
     for cmd in ("robots", "inspect", "demo", "run", "bench"):
         assert cmd in r.stdout
@@ -158,8 +164,14 @@ def _start_viewer_demo(tmp_path):
     """Start the real ``python -m ccbf_manip demo ur5_pillar --viewer``; return (process, web port, server pids)."""
     psutil = pytest.importorskip("psutil")
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+    )
     port = None
     for line in proc.stdout:  # "meshcat viewer: http://127.0.0.1:7000/static/  (open it in a browser)"
         if line.startswith("meshcat viewer: http://127.0.0.1:"):

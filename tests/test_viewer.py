@@ -11,10 +11,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from meshcat.servers.tree import find_node
 
 from ccbf_manip import Box, CCBFController, DistanceField, GoalPotential, Scene, Sphere, simulate
 from ccbf_manip.viewer import Viewer, _RecordingWindow
-from meshcat.servers.tree import find_node
 
 
 @pytest.fixture(scope="module")
@@ -23,10 +23,12 @@ def arm(get_robot):
 
 
 def _scene():
-    return Scene([
-        Sphere("ball", 0.3, pose=[1.5, 1.3, 0.0], color=(0.9, 0.1, 0.1, 1.0)),
-        Box("crate", (0.3, 0.3, 0.3), pose=[-1.0, 1.0, 0.0]),
-    ])
+    return Scene(
+        [
+            Sphere("ball", 0.3, pose=[1.5, 1.3, 0.0], color=(0.9, 0.1, 0.1, 1.0)),
+            Box("crate", (0.3, 0.3, 0.3), pose=[-1.0, 1.0, 0.0]),
+        ]
+    )
 
 
 def _node(v: Viewer, path: str):
@@ -57,7 +59,7 @@ def test_display_streams_pose_trail_and_closest_pair(arm):
     v = Viewer(arm, scene, server=False, max_rate=1e6)
     field = DistanceField(arm, scene, joint_limits=False)
     q = np.zeros(4)
-    for k in range(5):
+    for _ in range(5):
         q = q + 0.05
         v.display(q)
     # the last visual link is where Pinocchio puts it
@@ -128,7 +130,7 @@ def test_static_html_is_self_contained_with_animation(arm, tmp_path):
     assert text.startswith("<!DOCTYPE html>")
     assert "MeshCat.Viewer" in text and "handle_command_bytearray" in text
     assert "http://" not in text.split("<script>", 1)[0]  # no external resources in the head
-    assert not re.search(r'<script[^>]+src=', text)
+    assert not re.search(r"<script[^>]+src=", text)
     assert "CCBF-QP: " in text  # outcome overlay
     # the animation command is the last one and covers every visual node
     blobs = re.findall(r'"([A-Za-z0-9+/=]{20,})"', text)
