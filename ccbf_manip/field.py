@@ -329,7 +329,7 @@ class DistanceField:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
         q = self.robot.check_configuration(q)
         self._sync_scene()
-        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
@@ -364,7 +364,7 @@ class DistanceField:
         """
         q = self.robot.check_configuration(q)
         self._sync_scene()
-        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self._evaluate(state, full_jacobian, math.inf if full_jacobian else self.cutoff * self.h)
 

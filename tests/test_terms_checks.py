@@ -319,3 +319,34 @@ def test_fd_contract_example_robot_data(name):
     path, kw = ERD[name]
     robot = load_robot(share / "example-robot-data" / "robots" / path, package_dirs=[share], **kw)
     fd_contract(robot, samples=1)
+
+
+def test_degenerate_contact_is_repaired_by_a_tiny_shift():
+    """A sphere centred exactly on a cylinder link's cap centre (found by hypothesis): Coal
+    returns a zero normal and coincident witness points; the repair's shifted query gives a
+    consistent, finite result instead of NaN."""
+    from strategies import ChainSpec, LinkSpec, load_urdf_text, make_obstacles, serial_chain_urdf
+
+    link = dict(joint="revolute", axis=(0.0, 0.0, 1.0), length=0.5, size=0.03125, rpy=(0.0, 0.0, 0.0))
+    chain = ChainSpec(links=(LinkSpec(shape="cylinder", **link), LinkSpec(shape="box", **link)))
+    robot = load_urdf_text(serial_chain_urdf(chain))
+    field = DistanceField(robot, make_obstacles([("sphere", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.25,))]))
+    q = robot.random_configuration(np.random.default_rng(0))
+    raw = field.pairs._results
+    field.pair_distances(q)
+    assert np.linalg.norm(np.asarray(raw[0].normal)) == 0.0  # the degenerate Coal answer
+    ev = field.evaluate(q)
+    assert np.all(np.isfinite(ev.values)) and np.all(np.isfinite(ev.jacobian))
+    assert ev.values[0] < 0 and abs(np.linalg.norm(np.diff(ev.witnesses[0], axis=0)) - abs(ev.values[0])) < 1e-9
+
+
+def test_slightly_off_manifold_q_is_normalised_not_nan(get_robot):
+    """A continuous joint's (cos θ, sin θ) rounded to 6 decimals (norm 1 ± 1e-6, e.g. a q read
+    from a file) is projected back: every pair stays consistent and D matches the exact q."""
+    robot = get_robot("kinova")
+    q = robot.random_configuration(np.random.default_rng(4))
+    rounded = np.round(q, 6)
+    field = DistanceField(robot, None, self_collision=True)
+    exact, near = field.evaluate(q), field.evaluate(rounded)
+    assert np.isfinite(near.D) and np.all(np.isfinite(near.values))
+    assert abs(near.D - exact.D) < 1e-5

@@ -120,18 +120,27 @@ def manifold_blocks(model: pin.Model) -> ManifoldBlocks:
     return ManifoldBlocks(s, n, tuple(names), index, block)
 
 
-def check_manifold(q: np.ndarray, blocks: ManifoldBlocks, *, name: str = "q") -> None:
-    """Raise :class:`ConfigurationError` when a unit-norm block of ``q`` is off the unit sphere.
+def check_manifold(q: np.ndarray, blocks: ManifoldBlocks, *, name: str = "q") -> np.ndarray:
+    """q with its unit-norm blocks checked, and projected onto the unit sphere when needed.
 
-    Kinematics of such a q use non-orthonormal "rotations", on which Coal's distances contradict
-    themselves (module docstring). Cost: ~3 µs when the model has such joints, nothing otherwise.
+    Kinematics of an off-manifold q use non-orthonormal "rotations", on which Coal's distances
+    contradict themselves (module docstring). A block whose norm is off by more than
+    ``MANIFOLD_TOLERANCE`` (1e-6) raises :class:`ConfigurationError`; a smaller error (rounded
+    or integrated q: seen, a kinova start rounded to 6 decimals had norm 1 + 5e-7, and every
+    self pair contradicted itself at tolerance 1e-10) is removed by normalising the block,
+    on a copy, when it exceeds 1e-12. Cost: ~3 µs when the model has such joints, nothing otherwise.
     """
     if blocks.index.size == 0:
-        return
+        return q
     sq = np.bincount(blocks.block, weights=q[blocks.index] ** 2, minlength=blocks.starts.size)
-    err = np.abs(np.sqrt(sq) - 1.0)
+    norm = np.sqrt(sq)
+    err = np.abs(norm - 1.0)
+    if np.all(err <= 1e-12):
+        return q
     if np.all(err <= MANIFOLD_TOLERANCE):  # NaN fails this test too
-        return
+        q = q.copy()
+        q[blocks.index] /= norm[blocks.block]
+        return q
     bad = np.flatnonzero(~(err <= MANIFOLD_TOLERANCE))
     detail = ", ".join(
         f"joint '{blocks.names[b]}' entries {blocks.starts[b]}..{blocks.starts[b] + blocks.sizes[b] - 1} "
@@ -271,6 +280,30 @@ def _query(g1, M1: pin.SE3, g2, M2: pin.SE3, tol: float, epa_tol: float):
     )
 
 
+#: Shifts of the second geometry tried for a degenerate contact (see :func:`_shifted`).
+SHIFTS = (1e-9, 1e-8, 1e-7, 1e-6)
+_SHIFT_DIRECTION = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258])
+
+
+def _shifted(G, M, check: PairCheck, tol: float, epa_tol: float):
+    """(score, result) of the query with geometry 2 shifted by s ∈ ``SHIFTS`` m, or None.
+
+    A singular contact feature makes Coal return a zero normal and coincident witness points
+    (seen: a sphere whose centre is exactly a cylinder's cap centre, in penetration: 1e-9 and
+    1e-8 m still give a zero normal, 1e-7 m a consistent result). Moving one body by s along a
+    fixed generic direction makes the contact regular; the distance changes by at most s, which
+    is below EPA's own tolerance (≥ 1e-6). The witness points are mapped back (p₂ = p₁ + d n).
+    """
+    for s in SHIFTS:
+        step = s * _SHIFT_DIRECTION
+        M2 = pin.SE3(M[1].rotation, M[1].translation + step)
+        ds, q1, _, ns = _query(G[0], M[0], G[1], M2, tol, max(tol, epa_tol))
+        q2 = q1 + ds * ns
+        if not inconsistent(np.array([ds]), q1[None], q2[None], ns[None], check)[0]:
+            return 0.0, (ds, q1, q2, ns)
+    return None
+
+
 def repair(
     bad: np.ndarray,
     d: np.ndarray,
@@ -290,7 +323,7 @@ def repair(
 
     For each k with ``bad[k]``: (1) the same query with the two geometries swapped (results mapped
     back: p₁ ↔ p₂, n → −n), (2) the original order with a fresh solver, (3) both again at 100×
-    the tolerance. The first consistent answer is kept — among consistent answers the one whose
+    the tolerance, (4) geometry 2 shifted by 1e-9…1e-6 m (:func:`_shifted`, a degenerate contact). The first consistent answer is kept — among consistent answers the one whose
     witness points pass the support test (:func:`off_support`) best. If none is consistent, d, p₁,
     p₂ and n become NaN (D and ∇D are then NaN and the controller returns its fallback) and a
     warning names the pair the first time; ``check.repaired`` / ``check.failed`` count.
@@ -323,6 +356,8 @@ def repair(
                     best = (score, c)
             if best is not None:
                 break
+        if best is None:
+            best = _shifted(G, M, check, tolerance, epa_tolerance)
         if best is not None:
             d[k], p1[k], p2[k], n[k] = best[1]
             check.repaired += 1
