@@ -54,7 +54,7 @@ def test_inspect_errors(capsys):
 def test_demo_list_and_unknown(capsys):
     assert main(["demo", "--list"]) == 0
     out = capsys.readouterr().out
-    for name in ("panda_wall", "ur5_pillar", "z1_wall", "teleop"):
+    for name in ("panda_wall", "ur5_pillar", "z1_wall", "teleop", "dodge"):
         assert name in out
     assert main(["demo", "nope"]) == 2
     assert "unknown demo" in capsys.readouterr().err
@@ -146,8 +146,14 @@ def test_bench_is_forwarded(capsys):
 
 def test_python_dash_m(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "ccbf_manip", "--help"], capture_output=True, text=True, env=env,
-                       cwd=tmp_path, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "ccbf_manip", "--help"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert r.returncode == 0
     for cmd in ("robots", "inspect", "demo", "run", "bench"):
         assert cmd in r.stdout
@@ -158,8 +164,14 @@ def _start_viewer_demo(tmp_path):
     """Start the real ``python -m ccbf_manip demo ur5_pillar --viewer``; return (process, web port, server pids)."""
     psutil = pytest.importorskip("psutil")
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+    )
     port = None
     for line in proc.stdout:  # "meshcat viewer: http://127.0.0.1:7000/static/  (open it in a browser)"
         if line.startswith("meshcat viewer: http://127.0.0.1:"):
@@ -205,3 +217,14 @@ def test_viewer_demo_sigkill_still_stops_its_server(tmp_path):
     finally:
         proc.stdout.close()
     _assert_server_gone(children, port)
+
+
+def test_dodge_demo_prints_the_four_filters_side_by_side(capsys):
+    """issue 11: with the velocity term min distance > 0, the quasi-static filters penetrate."""
+    assert main(["demo", "dodge", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"CBF-QP \+ dD/dt\s+0\.\d+\s+no", out), out
+    assert re.search(r"CCBF-QP \+ dD/dt\s+0\.\d+\s+no", out), out
+    assert re.search(r"CBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
+    assert re.search(r"CCBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
+    assert "the box absorbs" in out
