@@ -66,11 +66,15 @@ from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term
 
 #: With ``full_jacobian=False`` (the controller) only pair rows within weight e^-REFINE_CUTOFF (9e-4)
-#: of the largest get the exact cylinder witnesses of terms/refine.py (~3 slab queries, ~20 µs a
+#: of the largest get the exact cylinder witnesses of terms/refine.py (3–4 slab queries, 20–45 µs a
 #: row); lighter rows keep Coal's (their ∇F_i error ≤ 6e-3 measured, at distances ≥ 7h beyond the
 #: closest). Measured against refining every row, max ‖Δ∇D‖/‖∇D‖ over 30 random scenes each of
 #: panda_collision, z1, talos_left_arm, panda, ur5, anymal: 2.4e-7 at 7 (z1), 1.3e-8 at 9.2,
-#: 8.5e-6 at 5. ``full_jacobian=True`` refines every computed row.
+#: 8.5e-6 at 5. ``full_jacobian=True`` refines every computed row. Cost, interleaved A/B in one
+#: process (``python -m ccbf_manip.bench`` set-up, 1500 steps, 2 shared cores): filter median panda
+#: 377 → 474 µs (1.5 refined rows a step), z1 392 → 826 µs (~5 rows: cylinder links), panda_collision
+#: 721 → 889 µs; ``evaluate(q)`` (every row) +0.55, +1.5, +2.9 ms. ``DistanceField.refine_cutoff =
+#: -math.inf`` restores Coal's witnesses (and the cost) in the controller's path.
 REFINE_CUTOFF = 7.0
 
 __all__ = ["DistanceField", "Evaluation", "softmin"]
@@ -223,11 +227,18 @@ class DistanceField:
         Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by
         the tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst
         relative ∇F error of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots,
-        at 1e-10 ≤ 1.9e-5 (so101 2.7e-6, panda 2.3e-7), at no measurable cost on the panda
-        bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs stay at
-        1e-4–4e-3 (Coal's curved support). EPA (penetration depth) never uses less than
+        at 1e-10 ≤ 2.2e-6 (pr2; so101 1.9e-6, panda 5.4e-7; FD contract of
+        tests/test_terms_checks.py), at no measurable cost on the panda bench (filter median
+        335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved support: 1e-5–6e-3 at
+        1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact witnesses
+        from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,
+        solo12, pr2 (cost: see :data:`REFINE_CUTOFF`). EPA (penetration depth) never uses less than
         1e-6: tighter EPA tolerances make Coal return wrong depths.
     """
+
+    #: Controller rows (``full_jacobian=False``) within weight e^-refine_cutoff of the largest get
+    #: exact cylinder witnesses (:data:`REFINE_CUTOFF`); −∞ turns that off (Coal's witnesses).
+    refine_cutoff: float = REFINE_CUTOFF
 
     def __init__(
         self,
@@ -383,7 +394,7 @@ class DistanceField:
         values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
         smin, w = softmin(values, self.h)
         threshold = values.min() + self.cutoff * self.h
-        self.pairs.refine_limit = math.inf if full_jacobian else values.min() + REFINE_CUTOFF * self.h
+        self.pairs.refine_limit = math.inf if full_jacobian else values.min() + self.refine_cutoff * self.h
         culled = np.zeros(self.m, dtype=bool)
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []

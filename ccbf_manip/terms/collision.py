@@ -20,6 +20,14 @@ Pinocchio's ``data.J`` has ``nvExtended`` columns (one per joint, mimic joints i
 the rows are then mapped to the nv independent velocities by J = J_ext E (see
 :func:`mimic_map`).
 
+Exact witnesses of cylinder pairs. ∇d needs n and p to ~1e-6; GJK's stopping test bounds only
+the distance by the tolerance τ, and on a curved support (a coal.Cylinder: URDF ``<cylinder>``
+links, Cylinder obstacles) the witness points and normal are then off by ~√(2ρτ) (∇F errors
+1e-4…6e-3 at τ = 1e-10; tightening Coal's criteria saturates at ~1e-6 and breaks below 1e-13).
+:meth:`CollisionPairs.rows` therefore re-solves the separated cylinder rows exactly
+(:mod:`ccbf_manip.terms.refine`: Newton over the cylinder's half-plane sections, each an exact
+polytope query), keeping Coal's d (F is unchanged).
+
 Fixed pairs are not terms (issue 9.2). A pair whose two geometries cannot move relative to
 each other under any q̇ — a robot geometry attached to the world (directly or through
 fixed or locked joints) against a static obstacle, two geometries on one body — has a
