@@ -120,7 +120,6 @@ class Chromium:
 
     def screenshot(self, url: str, out: Path, *, min_meshes: int, timeout: float = 25.0) -> np.ndarray:
 
-
         self.call("Page.enable")
         self.call("Page.navigate", url=url)
         count = "(function(){try{var n=0;viewer.scene.traverse(function(o){if(o.isMesh&&o.visible)n++});return n}catch(e){return -1}})()"

@@ -89,3 +89,16 @@ print(json.dumps(out))
     assert out["robots"]["point_2d"]["nq"] == 2
     assert out["robots"]["planar_4dof"]["nq"] == 4
     assert out["robots"]["drones5"]["nq"] == 15
+
+
+def test_every_subpackage_is_packaged():
+    """Every ccbf_manip subpackage on disk is in pyproject's setuptools package list (a missing
+    one installs fine in editable mode and breaks only a real install)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(p.parent.relative_to(root).parts) for p in (root / "ccbf_manip").rglob("__init__.py")}
+    assert on_disk <= listed, sorted(on_disk - listed)

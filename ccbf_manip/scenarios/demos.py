@@ -312,7 +312,7 @@ def teleop(
         DD.append(info.D)
         MD.append(ev.min_distance if ev is not None else np.nan)
         CL.append(ev.closest if ev is not None else "")
-        FS.append(info.status)
+        FS.append(str(info.status))
         poses.append({"ball": ball_pose(t)})
         if viewer is not None:
             viewer.display(q, info)
@@ -350,5 +350,14 @@ def teleop(
     traj.status = "done"
     st = np.array(times)
     modified = float(np.mean(np.linalg.norm(traj.u - traj.u_nominal, axis=1) > 1e-6))
-    return TeleopResult(traj, rate, len(T) / wall, float(st.max()), float(st.mean()), int(np.sum(st > dt)), modified,
-                        max_loop_time=max_loop, paced=bool(realtime))
+    return TeleopResult(
+        traj,
+        rate,
+        len(T) / wall,
+        float(st.max()),
+        float(st.mean()),
+        int(np.sum(st > dt)),
+        modified,
+        max_loop_time=max_loop,
+        paced=bool(realtime),
+    )
