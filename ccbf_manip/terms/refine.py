@@ -4,12 +4,15 @@ Why. GJK's stopping test (Coal's default criterion) bounds the *distance* error 
 ‖x_k‖ − ‖x*‖ ≤ τ(1 + ‖x_k‖), x being the closest point of the Minkowski difference C = A − B to
 the origin. On a curved patch of ∂C (a cylinder's side or rim; radius of curvature ρ) the iterate x_k
 lies on a chord, and the distance error only bounds the *position* error by ‖x_k − x*‖ ≈ √(2ρτ): the
-normal n = x_k/‖x_k‖, hence ∇F_i, is wrong by ~√(2ρτ)/d. Measured at τ = 1e-10 (random scenes of
-every primitive, d > 2 mm): cylinder pairs 1e-4…4e-3 relative ∇F error, against ≤ 2.3e-5 for
-polytopes, spheres and capsules (Coal treats the last two as a point / a segment plus a radius, so
-C has no curved patch). A tighter τ does not help: even the duality-gap criterion at τ = 1e-14 only
-gives ‖x_k − x*‖ ≤ 1e-7, i.e. a normal error of 5e-5 at d = 2 mm, and smaller τ is below the
-rounding of ‖x_k‖².
+normal n = x_k/‖x_k‖, hence ∇F_i, is wrong by ~√(2ρτ)/d. Measured at τ = 1e-10 (FD contract of
+tests/test_terms_checks.py, registry robots + tiago, anymal, baxter, solo12, pr2): cylinder pairs
+1e-5…6e-3 relative ∇F error, against ≤ 2.2e-6 for polytopes, spheres and capsules (Coal treats the
+last two as a point / a segment plus a radius, so C has no curved patch). Coal's own options do not
+help (252 random separated cylinder pairs, normal error against this module's): the default
+criterion saturates at ~1e-6 (cylinder–cylinder 1.3e-5) from τ = 1e-12 down to 1e-16, Nesterov
+acceleration at ~2e-6, and the duality-gap criterion (absolute, 1e-18…1e-24) at ~1e-6 while
+returning wrong answers on hulls and boxes (normal errors 1.5e-2, 0.16); τ ≤ 1e-14 also makes
+polytope queries fail (d = 0 for separated pairs).
 
 How (exact geometry, no approximation). A cylinder of radius r and half length ℓ (axis z of its
 frame, centre c) is the union over φ of the planar half-sections
