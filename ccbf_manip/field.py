@@ -33,6 +33,18 @@ Pairs whose geometries cannot move relative to each other (the robot's base agai
 static obstacle, e.g. the table it stands on) are not terms: they would be constant with
 ∇F_i = 0 and, as the smallest F_i, flatten ∇D. They do not count in m and are listed in
 :attr:`DistanceField.excluded_pairs` (see :mod:`ccbf_manip.terms.collision`).
+
+Moving obstacles (issue 11). At fixed q, D changes with time because obstacles move; by the
+chain rule through the softmin (δ is constant)
+
+.. math:: \frac{\partial D}{\partial t} = \sum_i w_i \frac{\partial F_i}{\partial t},
+
+each term giving ∂F_i/∂t (``time_derivative``, :class:`~ccbf_manip.terms.term.TimeVaryingTerm`;
+a collision pair from its obstacle's twist at the witness point,
+:mod:`ccbf_manip.terms.collision`). Skipped and culled rows contribute 0: their weight is
+below e^{-cutoff}·w_max ≈ 1e-13·w_max, so with |∂F_i/∂t| ≤ s·(‖v‖ + ‖ω‖ρ) (ρ: distance of
+the witness point from the obstacle origin) their share of ∂D/∂t is below 1e-13 times that
+speed per row — far below any solver tolerance.
 """
 
 from __future__ import annotations
@@ -52,6 +64,18 @@ from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term
+
+#: With ``full_jacobian=False`` (the controller) only pair rows within weight e^-REFINE_CUTOFF (9e-4)
+#: of the largest get the exact cylinder witnesses of terms/refine.py (3–4 slab queries, 20–45 µs a
+#: row); lighter rows keep Coal's (their ∇F_i error ≤ 6e-3 measured, at distances ≥ 7h beyond the
+#: closest). Measured against refining every row, max ‖Δ∇D‖/‖∇D‖ over 30 random scenes each of
+#: panda_collision, z1, talos_left_arm, panda, ur5, anymal: 2.4e-7 at 7 (z1), 1.3e-8 at 9.2,
+#: 8.5e-6 at 5. ``full_jacobian=True`` refines every computed row. Cost, interleaved A/B in one
+#: process (``python -m ccbf_manip.bench`` set-up, 1500 steps, 2 shared cores): filter median panda
+#: 377 → 474 µs (1.5 refined rows a step), z1 392 → 826 µs (~5 rows: cylinder links), panda_collision
+#: 721 → 889 µs; ``evaluate(q)`` (every row) +0.55, +1.5, +2.9 ms. ``DistanceField.refine_cutoff =
+#: -math.inf`` restores Coal's witnesses (and the cost) in the controller's path.
+REFINE_CUTOFF = 7.0
 
 __all__ = ["DistanceField", "Evaluation", "softmin"]
 
@@ -111,6 +135,11 @@ class Evaluation:
         World witness points [p₁, p₂] of every row (m × 2 × 3), built on first access: on
         geometry 1 and 2 of a collision pair; NaN for rows that are not pairs or were not
         computed (the pair of the smallest F_i is always computed).
+    dD_dt:
+        ∂D/∂t = Σ w_i ∂F_i/∂t at fixed q (moving obstacles; 0 in a static scene).
+    row_time_derivatives:
+        ∂F_i/∂t of the computed rows (aligned with ``row_index``); ``dF_dt`` gives all m
+        (0 for rows not computed, see the module docstring).
     """
 
     D: float
@@ -127,6 +156,8 @@ class Evaluation:
     min_label: str | None
     witness_index: np.ndarray
     witness_points: np.ndarray
+    dD_dt: float = 0.0
+    row_time_derivatives: np.ndarray | None = None
 
     @property
     def closest(self) -> str:
@@ -139,6 +170,14 @@ class Evaluation:
         jac = np.zeros((self.values.size, self.gradient.size))
         jac[self.row_index] = self.rows
         return jac
+
+    @cached_property
+    def dF_dt(self) -> np.ndarray:
+        """∂F_i/∂t of every row (size m); 0 where not computed."""
+        out = np.zeros(self.values.size)
+        if self.row_time_derivatives is not None:
+            out[self.row_index] = self.row_time_derivatives
+        return out
 
     @cached_property
     def witnesses(self) -> np.ndarray:
@@ -188,11 +227,18 @@ class DistanceField:
         Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by
         the tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst
         relative ∇F error of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots,
-        at 1e-10 ≤ 1.9e-5 (so101 2.7e-6, panda 2.3e-7), at no measurable cost on the panda
-        bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs stay at
-        1e-4–4e-3 (Coal's curved support). EPA (penetration depth) never uses less than
+        at 1e-10 ≤ 2.2e-6 (pr2; so101 1.9e-6, panda 5.4e-7; FD contract of
+        tests/test_terms_checks.py), at no measurable cost on the panda bench (filter median
+        335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved support: 1e-5–6e-3 at
+        1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact witnesses
+        from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,
+        solo12, pr2 (cost: see :data:`REFINE_CUTOFF`). EPA (penetration depth) never uses less than
         1e-6: tighter EPA tolerances make Coal return wrong depths.
     """
+
+    #: Controller rows (``full_jacobian=False``) within weight e^-refine_cutoff of the largest get
+    #: exact cylinder witnesses (:data:`REFINE_CUTOFF`); −∞ turns that off (Coal's witnesses).
+    refine_cutoff: float = REFINE_CUTOFF
 
     def __init__(
         self,
@@ -302,7 +348,7 @@ class DistanceField:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
         q = self.robot.check_configuration(q)
         self._sync_scene()
-        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
@@ -337,7 +383,7 @@ class DistanceField:
         """
         q = self.robot.check_configuration(q)
         self._sync_scene()
-        checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
+        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self._evaluate(state, full_jacobian, math.inf if full_jacobian else self.cutoff * self.h)
 
@@ -348,9 +394,11 @@ class DistanceField:
         values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
         smin, w = softmin(values, self.h)
         threshold = values.min() + self.cutoff * self.h
+        self.pairs.refine_limit = math.inf if full_jacobian else values.min() + self.refine_cutoff * self.h
         culled = np.zeros(self.m, dtype=bool)
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []
+        times: list[np.ndarray] = []
         witness_index, witness_points = _NO_ROWS, _NO_WITNESS
         for i, term in enumerate(self.term_list):
             vals, start = blocks[i], self._offsets[i]
@@ -367,6 +415,8 @@ class DistanceField:
                 idx = self._all_rows[i]
             index.append(start + idx)
             rows.append(term.rows(state, idx))
+            time_derivative = getattr(term, "time_derivative", None)  # optional (TimeVaryingTerm)
+            times.append(time_derivative(idx) if time_derivative is not None else np.zeros(idx.size))
             if term is self.pairs:
                 witness_index, witness_points = start + idx, term.witnesses(idx)
         if self.pairs.revised:  # a re-queried pair changed its F_i (issue 9)
@@ -378,6 +428,7 @@ class DistanceField:
         row_index = np.concatenate(index) if len(index) > 1 else index[0]
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
         grad = w[row_index] @ jac_rows
+        time_rows = np.concatenate(times) if len(times) > 1 else times[0]
         computed = np.zeros(self.m, dtype=bool)
         computed[row_index] = True
         dmin, dlabel = self._min_distance()
@@ -396,6 +447,8 @@ class DistanceField:
             dlabel,
             witness_index,
             witness_points,
+            float(w[row_index] @ time_rows),
+            time_rows,
         )
 
     def _values(self, state: KinematicState, slack: float) -> list[np.ndarray]:

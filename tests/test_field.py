@@ -11,9 +11,10 @@ differences, steps s = 1e-5 and 2s, along every joint direction.
   witness points are exact and the analytic rows match FD to ≤ 3e-9 (panda, ur5,
   planar arm, 20 samples each): asserted at ``ATOL_EXACT = 1e-6``.
 * A Cylinder is a genuinely curved GJK support: the distance converges to the tolerance
-  ε but the witness points (hence the normal in ∇d) only to ~√ε. Measured gradient
-  errors: 3e-4…8e-4 at ε = 1e-6, 3e-6…8e-6 at ε = 1e-10, 2e-7…6e-7 at ε = 1e-12.
-  Rows involving a cylinder are asserted at ``ATOL_CURVED = 1e-4`` (≥ 10× margin).
+  ε but Coal's witness points (hence the normal in ∇d) only to ~√ε (gradient errors
+  3e-6…8e-6 at ε = 1e-10). The field refines them exactly (ccbf_manip/terms/refine.py):
+  rows involving a cylinder are asserted at ``ATOL_CURVED = 1e-6`` like the others
+  (9 of 47 cases fail at that bound without the refinement).
 * Rows where the FD itself is unreliable (a witness feature switches within the step, so
   F is not differentiable there) are detected by comparing the two step sizes:
   ``|FD(s) − FD(2s)|∞ > 1e-5`` ⇒ the row is skipped. At most 10% of rows may be skipped.
@@ -29,12 +30,13 @@ import pinocchio as pin
 import pytest
 
 from ccbf_manip import DistanceField, softmin
+from ccbf_manip.field import REFINE_CUTOFF
 from ccbf_manip.scene import Scene, Sphere
 
 TOL = 1e-10
 STEP = 1e-5
 ATOL_EXACT = 1e-6
-ATOL_CURVED = 1e-4
+ATOL_CURVED = 1e-6
 FD_CONSISTENCY = 1e-5
 
 FD_ROBOTS = ["panda", "ur5", "planar_4dof"]
@@ -105,12 +107,22 @@ def test_sparse_jacobian_gives_same_gradient(get_robot, sample_free, name):
         assert full.D - 1e-15 <= part.D + field.h * c.sum() * np.exp(-field.cutoff) and part.D <= full.D + 1e-15
         np.testing.assert_array_equal(part.values[~c], full.values[~c])
         assert np.all(part.values[c] <= full.values[c])
+        # light cylinder rows (weight < e^-REFINE_CUTOFF of the largest) keep Coal's witnesses in the
+        # controller's path (field.REFINE_CUTOFF): their rows differ, ∇D by ≤ 2.4e-7 (measured)
+        npairs = len(field.pairs.labels)
+        light = np.zeros(field.m, dtype=bool)
+        light[:npairs] = field.pairs.refined & (part.values[:npairs] > part.values.min() + REFINE_CUTOFF * field.h)
         scale = np.linalg.norm(full.gradient)
-        assert np.linalg.norm(part.gradient - full.gradient) <= 1e-9 * scale
+        assert np.linalg.norm(part.gradient - full.gradient) <= (1e-6 if light.any() else 1e-9) * scale
         # skipped rows carry negligible weight and are flagged
         assert np.all(part.weights[~part.computed] < 1e-12)
         np.testing.assert_array_equal(part.jacobian[~part.computed], 0.0)
-        np.testing.assert_allclose(part.jacobian[part.computed], full.jacobian[part.computed], atol=1e-14)
+        same = part.computed & ~light
+        np.testing.assert_allclose(part.jacobian[same], full.jacobian[same], atol=1e-14)
+        rows = part.computed & light
+        np.testing.assert_allclose(
+            part.jacobian[rows], full.jacobian[rows], atol=1e-2 * max(1.0, np.abs(full.jacobian).max())
+        )
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])

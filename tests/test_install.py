@@ -39,14 +39,18 @@ def _installed_location() -> Path:
     """
     dists = [d for d in importlib.metadata.distributions(name=DIST, path=_site_dirs())]
     if not dists:
-        pytest.skip(f"{DIST} is not installed in the site-packages of {sys.executable} "
-                    "(CI installs it non-editable with `pip install .[test]`)")
+        pytest.skip(
+            f"{DIST} is not installed in the site-packages of {sys.executable} "
+            "(CI installs it non-editable with `pip install .[test]`)"
+        )
     dist = dists[0]
     direct = dist.read_text("direct_url.json")
     if direct:
         info = json.loads(direct)
         if info.get("dir_info", {}).get("editable", False):
-            pytest.skip(f"{DIST} is installed editable ({info.get('url')}): the package-data check needs `pip install .`")
+            pytest.skip(
+                f"{DIST} is installed editable ({info.get('url')}): the package-data check needs `pip install .`"
+            )
     files = [str(f) for f in (dist.files or [])]
     if not any(f.startswith("ccbf_manip/") and f.endswith(".py") for f in files):
         pytest.skip(f"{DIST} in site-packages does not contain the ccbf_manip package (editable/path install)")
@@ -66,8 +70,9 @@ for name in {NAMES!r}:
 print(json.dumps(out))
 """
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONSAFEPATH")}
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -84,3 +89,16 @@ print(json.dumps(out))
     assert out["robots"]["point_2d"]["nq"] == 2
     assert out["robots"]["planar_4dof"]["nq"] == 4
     assert out["robots"]["drones5"]["nq"] == 15
+
+
+def test_every_subpackage_is_packaged():
+    """Every ccbf_manip subpackage on disk is in pyproject's setuptools package list (a missing
+    one installs fine in editable mode and breaks only a real install)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(p.parent.relative_to(root).parts) for p in (root / "ccbf_manip").rglob("__init__.py")}
+    assert on_disk <= listed, sorted(on_disk - listed)

@@ -247,16 +247,27 @@ def _fd(field, model, q, h):
     return J
 
 
-#: Relative error allowed on ∇F_i of pairs whose shapes GJK solves exactly (polytopes: hulls, boxes,
-#: ConvexMesh; spheres and capsules, which Coal treats as a point / a segment plus a radius).
-EXACT_RTOL = 1e-5
-#: Pairs involving a Cylinder (curved: GJK converges only asymptotically; its normal is accurate to
-#: ~sqrt(2·tol/d), measured 1e-4..4e-3 at tolerance 1e-10, see the closing note of issue 9).
-CURVED_RTOL = 1e-2
+#: Relative error allowed on every ∇F_i of a separated pair. Cylinder pairs included: their witnesses
+#: are refined exactly (ccbf_manip/terms/refine.py; before: 1e-4..6e-3 at tolerance 1e-10).
+RTOL = 1e-5
+
+
+def _richardson(field, model, q, h):
+    """O(h⁴) central differences from steps h and 2h (the 2h set is returned for reuse)."""
+    J1, J2 = _fd(field, model, q, h), _fd(field, model, q, 2 * h)
+    return (4 * J1 - J2) / 3, J2
 
 
 def fd_contract(robot, *, samples: int = 2, seed: int = 0, tolerance: float | None = None):
-    """Every ∇F_i of separated pairs (d > 2 mm) against Richardson central differences of a 1e-12 field."""
+    """Every ∇F_i of separated pairs (d > 2 mm) against Richardson central differences of a 1e-12 field.
+
+    Entries where a feature switch (the closest features change) lies within the stencil are not
+    differentiable there and are skipped: they are found by comparing three extrapolations, from
+    steps (h, 2h), (2h, 4h) and (h/4, h/2). The third set is needed: measured on so101 (seed 1, third
+    sample), an entry of ``lower_arm_link_0 | obs_sphere`` (a hull whose closest feature to the sphere
+    changes inside the stencil) had the (h, 2h) and (2h, 4h) sets agreeing to 9.5e-7 yet 2.3e-5 away
+    from ∇F, which the (h/4, h/2) set matches to 3e-13: an artefact of the stencil, not of ∇F.
+    """
     rng = np.random.default_rng(seed)
     kw = {} if tolerance is None else {"tolerance": tolerance}
     worst = {"exact": 0.0, "curved": 0.0}
@@ -268,22 +279,23 @@ def fd_contract(robot, *, samples: int = 2, seed: int = 0, tolerance: float | No
         ev = field(q)
         assert np.isfinite(ev.jacobian).all()
         h = 5e-4
-        J1, J2, J4 = (_fd(ref, robot.model, q, s * h) for s in (1, 2, 4))
-        R1, R2 = (4 * J1 - J2) / 3, (4 * J2 - J4) / 3  # O(h^4)
+        R1, J2 = _richardson(ref, robot.model, q, h)
+        R2 = (4 * J2 - _fd(ref, robot.model, q, 4 * h)) / 3
+        R3, _ = _richardson(ref, robot.model, q, h / 4)
         scale = np.maximum(np.abs(R1).max(axis=1, keepdims=True), 1e-3)
-        # entries where the two extrapolations disagree straddle a feature switch: not differentiable, skipped
-        smooth = np.abs(R1 - R2) <= 1e-6 * scale
+        # the (h/4, h/2) set carries 4x the rounding noise of the ref distances (~1e-12 / h): 3e-6 there
+        smooth = (np.abs(R1 - R2) <= 1e-6 * scale) & (np.abs(R1 - R3) <= 3e-6 * scale)
         assert smooth.mean() >= 0.7, f"too many non-smooth entries ({(~smooth).sum()} of {smooth.size})"
         gos = field.geometry_model.geometryObjects
         curved = np.array(
             [any(isinstance(gos[int(g)].geometry, coal.Cylinder) for g in pg) for pg in field.pairs.pair_geoms]
         )
         rel = np.where(smooth & (ev.values > 2e-3)[:, None], np.abs(ev.jacobian - R1) / scale, 0.0).max(axis=1)
-        for kind, mask, rtol in (("exact", ~curved, EXACT_RTOL), ("curved", curved, CURVED_RTOL)):
+        for kind, mask in (("exact", ~curved), ("curved", curved)):
             if mask.any():
                 worst[kind] = max(worst[kind], float(rel[mask].max()))
-                bad = np.flatnonzero(mask & (rel > rtol))
-                assert bad.size == 0, [(field.labels[i], rel[i]) for i in bad[:5]]
+        bad = np.flatnonzero(rel > RTOL)
+        assert bad.size == 0, [(field.labels[i], rel[i]) for i in bad[:5]]
     return worst
 
 
@@ -319,3 +331,34 @@ def test_fd_contract_example_robot_data(name):
     path, kw = ERD[name]
     robot = load_robot(share / "example-robot-data" / "robots" / path, package_dirs=[share], **kw)
     fd_contract(robot, samples=1)
+
+
+def test_degenerate_contact_is_repaired_by_a_tiny_shift():
+    """A sphere centred exactly on a cylinder link's cap centre (found by hypothesis): Coal
+    returns a zero normal and coincident witness points; the repair's shifted query gives a
+    consistent, finite result instead of NaN."""
+    from strategies import ChainSpec, LinkSpec, load_urdf_text, make_obstacles, serial_chain_urdf
+
+    link = dict(joint="revolute", axis=(0.0, 0.0, 1.0), length=0.5, size=0.03125, rpy=(0.0, 0.0, 0.0))
+    chain = ChainSpec(links=(LinkSpec(shape="cylinder", **link), LinkSpec(shape="box", **link)))
+    robot = load_urdf_text(serial_chain_urdf(chain))
+    field = DistanceField(robot, make_obstacles([("sphere", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.25,))]))
+    q = robot.random_configuration(np.random.default_rng(0))
+    raw = field.pairs._results
+    field.pair_distances(q)
+    assert np.linalg.norm(np.asarray(raw[0].normal)) == 0.0  # the degenerate Coal answer
+    ev = field.evaluate(q)
+    assert np.all(np.isfinite(ev.values)) and np.all(np.isfinite(ev.jacobian))
+    assert ev.values[0] < 0 and abs(np.linalg.norm(np.diff(ev.witnesses[0], axis=0)) - abs(ev.values[0])) < 1e-9
+
+
+def test_slightly_off_manifold_q_is_normalised_not_nan(get_robot):
+    """A continuous joint's (cos θ, sin θ) rounded to 6 decimals (norm 1 ± 1e-6, e.g. a q read
+    from a file) is projected back: every pair stays consistent and D matches the exact q."""
+    robot = get_robot("kinova")
+    q = robot.random_configuration(np.random.default_rng(4))
+    rounded = np.round(q, 6)
+    field = DistanceField(robot, None, self_collision=True)
+    exact, near = field.evaluate(q), field.evaluate(rounded)
+    assert np.isfinite(near.D) and np.all(np.isfinite(near.values))
+    assert abs(near.D - exact.D) < 1e-5

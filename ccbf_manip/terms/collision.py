@@ -20,6 +20,14 @@ Pinocchio's ``data.J`` has ``nvExtended`` columns (one per joint, mimic joints i
 the rows are then mapped to the nv independent velocities by J = J_ext E (see
 :func:`mimic_map`).
 
+Exact witnesses of cylinder pairs. ∇d needs n and p to ~1e-6; GJK's stopping test bounds only
+the distance by the tolerance τ, and on a curved support (a coal.Cylinder: URDF ``<cylinder>``
+links, Cylinder obstacles) the witness points and normal are then off by ~√(2ρτ) (∇F errors
+1e-4…6e-3 at τ = 1e-10; tightening Coal's criteria saturates at ~1e-6 and breaks below 1e-13).
+:meth:`CollisionPairs.rows` therefore re-solves the separated cylinder rows exactly
+(:mod:`ccbf_manip.terms.refine`: Newton over the cylinder's half-plane sections, each an exact
+polytope query), keeping Coal's d (F is unchanged).
+
 Fixed pairs are not terms (issue 9.2). A pair whose two geometries cannot move relative to
 each other under any q̇ — a robot geometry attached to the world (directly or through
 fixed or locked joints) against a static obstacle, two geometries on one body — has a
@@ -48,6 +56,19 @@ F(d̲) < F̄ + s; the others are *culled*: they report F(d̲) (never a distance 
 compute), are flagged in :attr:`CollisionPairs.culled` and have F ≥ F(d̲) ≥ min_i F_i + s.
 Finally every culled pair whose d̲ is below the smallest computed distance is queried too,
 so that the smallest distance reported is always a true one.
+
+Time derivative (moving obstacles, issue 11). In a robot–obstacle pair the robot geometry
+is geometry 1 and the obstacle geometry 2, so n points from the robot to the obstacle. An
+obstacle with world twist [v; ω] (v: velocity of its frame origin c) moves its witness point
+p₂ at v + ω × (p₂ − c); at fixed q the distance changes by that velocity's component along n:
+
+.. math::
+
+    \frac{\partial d}{\partial t} = n^T\big(v + \omega \times (p_2 - c)\big),
+
+negative when the obstacle approaches (v against n). It is the same formula as the gradient
+with the obstacle as the moving body b (p₂ − p₁ ∥ n, so any point of the segment serves).
+F = s·d gives ∂F/∂t = s·∂d/∂t, F = s·d|d| gives s·2|d|·∂d/∂t. Self pairs: 0.
 """
 
 from __future__ import annotations
@@ -63,7 +84,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks
+from . import checks, refine
 from .term import KinematicState
 
 if TYPE_CHECKING:
@@ -269,12 +290,16 @@ class CollisionPairs:
         #: set by :meth:`rows` when a re-queried pair changed its distance (the field then
         #: re-folds the softmin with :meth:`last_values`)
         self.revised = False
+        #: rows with F above this get no cylinder refinement (set per evaluation by the field from
+        #: the softmin weights, see ``field.REFINE_CUTOFF``; ∞: every computed row)
+        self.refine_limit = math.inf
         self._geom_sel = robot_geometries
         self.masks = support_masks(robot.model)
         self.mimic = mimic_map(robot.model)
         self.build()
         self._d = np.zeros(len(self.labels))
         self._witness = np.zeros((0, 2, 3))
+        self._normal = np.zeros((0, 3))
         #: rows of the last :meth:`values` call reported at their lower bound
         self.culled = np.zeros(len(self.labels), dtype=bool)
         #: number of pairs Coal was asked for in the last :meth:`values` call
@@ -326,6 +351,8 @@ class CollisionPairs:
             self.obstacle_ids[obs.name] = oid = gm.addGeometryObject(go)
             if self.keeps_fixed_pairs(obs):
                 keep_all.add(oid)
+        #: obstacle names in the order of :attr:`pair_obstacle`'s indices
+        self.obstacle_names = list(self.obstacle_ids)
         for i in robot_ids:
             for oid in self.obstacle_ids.values():
                 candidates.append((i, oid))
@@ -350,6 +377,11 @@ class CollisionPairs:
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self.pair_masks = masks[movable]
+        #: pairs whose witnesses are refined exactly in :meth:`rows` (a cylinder: see refine.py)
+        self.refined = np.array([refine.refinable(gos[i].geometry, gos[j].geometry) for i, j in pairs], dtype=bool)
+        #: per pair: index of its obstacle (geometry 2) in :attr:`obstacle_names`, −1 for self pairs
+        obstacle_index = {gid: k for k, gid in enumerate(self.obstacle_ids.values())}
+        self.pair_obstacle = np.array([obstacle_index.get(j, -1) for _, j in pairs], dtype=int)
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
         self._build_bounds(robot_ids, pairs)
@@ -651,6 +683,7 @@ class CollisionPairs:
             raise ValueError("rows(idx): idx holds culled pairs (no Coal query was made for them)")
         if k == 0:
             self._witness = np.zeros((0, 2, 3))
+            self._normal = np.zeros((0, 3))
             return np.zeros((0, nv))
         d = self._d[idx]
         sel = operator.itemgetter(*idx.tolist())(self._results) if k > 1 else (self._results[int(idx[0])],)
@@ -671,7 +704,9 @@ class CollisionPairs:
             if not np.array_equal(d, d_before, equal_nan=True):
                 self._d[idx] = d
                 self.revised = True
+        n, pts = self._refine_witnesses(idx, d, n, pts)
         self._witness = pts.reshape(2, k, 3).transpose(1, 0, 2)  # (k, 2, 3) view: [p₁, p₂] per row
+        self._normal = n
         # p₁ × n = p₂ × n (the witness points differ along n), so one moment serves both
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
@@ -683,6 +718,37 @@ class CollisionPairs:
         elif self.distance_scale != 1.0:
             rows *= self.distance_scale
         return rows
+
+    def _refine_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
+        """Exact witness points and normal of the separated cylinder rows (:mod:`.refine`).
+
+        GJK's normal on a cylinder is accurate only to ~√(2ρτ)/d (∇F errors 1e-4…4e-3 at τ = 1e-10);
+        Newton on the cylinder's slab angle makes it exact (≤ 1e-7 measured). Rows with d below
+        ``self.coincident`` (nearly touching) or penetrating, or with F above :attr:`refine_limit`,
+        keep Coal's answer; d is not changed.
+        """
+        sel = self.refined[idx] & (d > self.coincident)
+        if self.refine_limit < math.inf:
+            sel &= self.last_values()[idx] <= self.refine_limit
+        sel = np.flatnonzero(sel)
+        if sel.size == 0:
+            return n, pts
+        k = idx.size
+        n, pts = n.copy(), pts.copy()
+        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
+        for j in sel:
+            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
+            out = refine.refine_pair(
+                (gos[ga].geometry, gos[gb].geometry),
+                (oMg[ga], oMg[gb]),
+                pts[j],
+                pts[k + j],
+                float(d[j]),
+                tolerance=self.tolerance,
+            )
+            if out is not None:
+                pts[j], pts[k + j], n[j] = out
+        return n, pts
 
     def _suspect(self, d: np.ndarray, n: np.ndarray, pts: np.ndarray, derived: bool) -> bool:
         """Whether :func:`checks.inconsistent` may flag a row (then :func:`checks.checked` runs).
@@ -703,6 +769,42 @@ class CollisionPairs:
         if idx.size != self._witness.shape[0]:
             raise ValueError("witnesses(idx) must be called with the rows of the last rows() call")
         return self._witness
+
+    def obstacle_twists(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """World twists [v; ω] (n_obstacles × 6) and frame origins c (n_obstacles × 3) of the
+        obstacles, in :attr:`obstacle_names` order; ``None`` when every obstacle is at rest."""
+        if self.scene is None or not self.obstacle_names:
+            return None
+        obstacles = [self.scene[name] for name in self.obstacle_names]
+        twists = np.array([o.velocity for o in obstacles], dtype=float)
+        if not twists.any():
+            return None
+        return twists, np.array([o.pose.translation for o in obstacles], dtype=float)
+
+    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
+        """∂F/∂t of the pairs ``idx`` of the last :meth:`rows` call (module doc; 0 for self
+        pairs and when every obstacle is at rest)."""
+        out = np.zeros(idx.size)
+        if idx.size != self._witness.shape[0]:
+            raise ValueError("time_derivative(idx) must be called with the rows of the last rows() call")
+        moving = self.obstacle_twists()
+        if moving is None or idx.size == 0:
+            return out
+        twists, origins = moving
+        obs = self.pair_obstacle[idx]
+        sel = np.flatnonzero(obs >= 0)
+        if not sel.size:
+            return out
+        o = obs[sel]
+        p2 = self._witness[sel, 1]
+        point_velocity = twists[o, :3] + _cross(twists[o, 3:], p2 - origins[o])
+        dd = (self._normal[sel] * point_velocity).sum(axis=1)
+        if self.squared:
+            dd *= (2.0 * self.distance_scale) * np.abs(self._d[idx[sel]])
+        elif self.distance_scale != 1.0:
+            dd *= self.distance_scale
+        out[sel] = dd
+        return out
 
     def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
         """Recompute pairs whose witness points / normal came back non-finite (hardening).
