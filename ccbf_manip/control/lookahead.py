@@ -21,6 +21,8 @@ The private controllers share the caller's :class:`~ccbf_manip.field.DistanceFie
 Pinocchio/Coal data are recomputed at every evaluation, so the caller's next call is
 unaffected) and copy its α, β, velocity box and user rows; each has its own QP backend,
 cold-started per rollout. A rollout never touches the caller's controller or policy state.
+Obstacles stay where they are during a rollout (the scene is not advanced in time): with
+moving obstacles the look-ahead predicts the static picture of the current instant.
 """
 
 from __future__ import annotations
@@ -92,6 +94,7 @@ class Lookahead:
             normalize_tangent=controller.normalize_tangent,
             gradient_tolerance=controller.gradient_tolerance,
             feasibility_tolerance=controller.feasibility_tolerance,
+            obstacle_velocity=getattr(controller, "obstacle_velocity", True),
         )
 
     @property
