@@ -174,8 +174,9 @@ class AutoCirculation:
     * **standstill** — q moved less than ``still_distance`` over ``still_calls`` calls (a
       spurious equilibrium): switch at once;
     * **switch order** — with a look-ahead, the best candidate by look-ahead from the current
-      q among those not yet tried since the entry (all tried: among all others); without, first −Ω_cur if not yet tried in this band episode, then
-      the best-agreeing untried candidate, then the best-agreeing other one;
+      q among those not yet tried since the entry (all tried: among all others); without,
+      first −Ω_cur if not yet tried in this band episode, then the best-agreeing untried
+      candidate, then the best-agreeing other one;
     * **hysteresis** — every switch doubles ``window``, ``stall_window`` and ``still_calls`` (up to
       ``max_window``), clears the orbit history and ends the entry choice (later entries keep
       Ω): each new choice is kept longer, so the policy cannot chatter.
@@ -188,8 +189,7 @@ class AutoCirculation:
     (w₀ = min(window, stall_window, still_calls): the switch clears the orbit samples, the stall
     window and the standstill history), so T calls hold at most
     ⌈log₂(max_window / w₀)⌉ + 1 + T / max_window switches (10 + T/6000 with the defaults). The
-    look-ahead runs on a private controller
-    and changes only which valid Ω is chosen. What does not hold: the paper's argument against
+    look-ahead runs on a private controller and changes only which valid Ω is chosen. What does not hold: the paper's argument against
     spurious equilibria and for convergence assumes one fixed Ω; across a switch the robot may
     retrace its path, a look-ahead only predicts the first seconds, and no reach guarantee is
     claimed (the escape benchmark measures it, ``ccbf-manip escape``).
@@ -217,7 +217,8 @@ class AutoCirculation:
         none, ``None`` (default): one if ``nominal`` is given. The controller binds it
         (:meth:`bind`) to its field, gains and box.
     entry_pair:
-        Entry look-ahead over {Ω_cur, −Ω_cur} (default) or, ``False``, over all candidates.
+        ``True``: the entry look-ahead scores only {Ω_cur, −Ω_cur}; ``False`` (default): every
+        candidate (measured above: 95–97.5 % vs 100 % on panda ``single``).
     window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
         See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
         samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
@@ -288,7 +289,7 @@ class AutoCirculation:
         if lookahead is False or (lookahead is None and nominal is None):
             return None
         if nominal is None or self.potential is None:
-            raise ValueError("lookahead=True needs nominal and a potential (or goal)")
+            raise ValueError("a look-ahead (nominal or lookahead=True) needs nominal and a potential or goal")
         return Lookahead(nominal, self.potential)
 
     def bind(self, controller: Any) -> None:
