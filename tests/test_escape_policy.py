@@ -77,6 +77,8 @@ def test_controller_option_auto():
     goal = np.array([1.2, 0.0])
     ctrl = cm.CCBFController(dfield, omega="auto", goal=goal, velocity_limit=1.0)
     assert isinstance(ctrl.policy, AutoCirculation)
+    assert ctrl.policy.lookahead is not None and ctrl.policy.lookahead.bound  # on with a goal
+    assert cm.CCBFController(dfield, omega="auto").policy.lookahead is None  # no goal: no V to score
     u, info = ctrl.filter(np.array([-0.6, 0.01]), np.array([1.0, 0.0]))
     assert info.ok and set(info.policy) >= {"index", "switches", "entries", "in_band", "window", "reason"}
     assert float(info.T @ u) >= info.beta * np.linalg.norm(info.T) - 1e-6
@@ -171,3 +173,17 @@ def test_lookahead_rescues_a_panda_scene_the_agreement_choice_loses():
         out[ahead] = tr
         assert float(np.min(tr.min_distance)) > 0.0
     assert out[False].status == "timeout" and out[True].status == "reached"
+
+
+def test_lookahead_arguments():
+    from ccbf_manip.control.lookahead import Lookahead
+
+    nominal = cm.GoalPotential(np.zeros(2))
+    with pytest.raises(ValueError, match="horizon"):
+        Lookahead(nominal, lambda q: 0.0, horizon=0.0)
+    with pytest.raises(ValueError, match="final_weight"):
+        Lookahead(nominal, lambda q: 0.0, final_weight=-1.0)
+    with pytest.raises(RuntimeError, match="bind"):
+        Lookahead(nominal, lambda q: 0.0).score(np.zeros(2), cm.default_omega(2))
+    with pytest.raises(ValueError, match="potential or goal"):
+        AutoCirculation(2, nominal=nominal)
