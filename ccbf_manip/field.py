@@ -65,16 +65,15 @@ from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term
 
-#: With ``full_jacobian=False`` (the controller) only pair rows within weight e^-REFINE_CUTOFF (9e-4)
-#: of the largest get the exact cylinder witnesses of terms/refine.py (3–4 slab queries, 20–45 µs a
-#: row); lighter rows keep Coal's (their ∇F_i error ≤ 6e-3 measured, at distances ≥ 7h beyond the
-#: closest). Measured against refining every row, max ‖Δ∇D‖/‖∇D‖ over 30 random scenes each of
-#: panda_collision, z1, talos_left_arm, panda, ur5, anymal: 2.4e-7 at 7 (z1), 1.3e-8 at 9.2,
-#: 8.5e-6 at 5. ``full_jacobian=True`` refines every computed row. Cost, interleaved A/B in one
-#: process (``python -m ccbf_manip.bench`` set-up, 1500 steps, 2 shared cores): filter median panda
-#: 377 → 474 µs (1.5 refined rows a step), z1 392 → 826 µs (~5 rows: cylinder links), panda_collision
-#: 721 → 889 µs; ``evaluate(q)`` (every row) +0.55, +1.5, +2.9 ms. ``DistanceField.refine_cutoff =
-#: -math.inf`` restores Coal's witnesses (and the cost) in the controller's path.
+#: Recommended ``refine_cutoff`` when the controller's rows should get exact cylinder witnesses
+#: too: rows within weight e^-7 (9e-4) of the largest get terms/refine.py's witnesses (3–4 slab
+#: queries, 20–45 µs a row); lighter rows keep Coal's. Measured against refining every row, max
+#: ‖Δ∇D‖/‖∇D‖ over 30 random scenes each of panda_collision, z1, talos_left_arm, panda, ur5,
+#: anymal: 2.4e-7 at 7, 1.3e-8 at 9.2, 8.5e-6 at 5. Its cost (interleaved A/B in one process,
+#: ``python -m ccbf_manip.bench`` set-up, 1500 steps, 2 shared cores): filter median panda
+#: 294 → 383 µs, z1 328 → 784 µs (cylinder links). That is why the default is −∞ (Coal's
+#: witnesses in the controller's path: N of a cylinder pair accurate to ~1e-4, harmless for the
+#: barrier), while ``evaluate(q)`` (``full_jacobian=True``) always refines every computed row.
 REFINE_CUTOFF = 7.0
 
 __all__ = ["DistanceField", "Evaluation", "softmin"]
@@ -232,13 +231,14 @@ class DistanceField:
         335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved support: 1e-5–6e-3 at
         1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact witnesses
         from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,
-        solo12, pr2 (cost: see :data:`REFINE_CUTOFF`). EPA (penetration depth) never uses less than
-        1e-6: tighter EPA tolerances make Coal return wrong depths.
+        solo12, pr2, in every full evaluation (``evaluate(q)``). EPA (penetration depth) never
+        uses less than 1e-6: tighter EPA tolerances make Coal return wrong depths.
+    refine_cutoff:
+        In the controller's path (``full_jacobian=False``), refine the cylinder rows within
+        weight e^-refine_cutoff of the largest (:data:`REFINE_CUTOFF` = 7 is the measured
+        choice); the default −∞ keeps Coal's witnesses there (cost and accuracy: see
+        :data:`REFINE_CUTOFF`).
     """
-
-    #: Controller rows (``full_jacobian=False``) within weight e^-refine_cutoff of the largest get
-    #: exact cylinder witnesses (:data:`REFINE_CUTOFF`); −∞ turns that off (Coal's witnesses).
-    refine_cutoff: float = REFINE_CUTOFF
 
     def __init__(
         self,
@@ -257,6 +257,7 @@ class DistanceField:
         cutoff: float = 30.0,
         tolerance: float = 1e-10,
         culling: bool = True,
+        refine_cutoff: float = -math.inf,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -271,6 +272,8 @@ class DistanceField:
         self.terms = tuple(terms)
         self.cutoff = float(cutoff)
         self.tolerance = float(tolerance)
+        #: see the ``refine_cutoff`` parameter; may be changed between evaluations
+        self.refine_cutoff = float(refine_cutoff)
         self.culling = bool(culling)
         self.data = robot.model.createData()
         self.pairs = CollisionPairs(

@@ -31,7 +31,7 @@ import pytest
 
 from ccbf_manip import DistanceField, softmin
 from ccbf_manip.field import REFINE_CUTOFF
-from ccbf_manip.scene import Scene, Sphere
+from ccbf_manip.scene import Cylinder, Scene, Sphere
 
 TOL = 1e-10
 STEP = 1e-5
@@ -99,6 +99,7 @@ def test_sparse_jacobian_gives_same_gradient(get_robot, sample_free, name):
     rng = np.random.default_rng(7)
     for _ in range(3):
         q, field = sample_free(robot, rng, tolerance=TOL)
+        field.refine_cutoff = REFINE_CUTOFF  # the controller's path with refinement of the dominant rows
         full = field.evaluate(q, full_jacobian=True)
         part = field.evaluate(q, full_jacobian=False)
         # culled pairs (the default) enter at a lower bound: D moves by ≤ h·n_c·e^-cutoff, downwards
@@ -268,3 +269,20 @@ def test_bad_arguments(get_robot):
         DistanceField(robot, None, smoothing=0.0)
     with pytest.raises(ValueError, match="no terms"):
         DistanceField(robot, None, joint_limits=False)
+
+
+def test_controller_path_keeps_coal_witnesses_by_default(get_robot):
+    """refine_cutoff = −∞ by default: the controller's rows use Coal's witnesses (a cylinder
+    row's ∇F within ~√tol, measured ≤ 6e-3 relative) while evaluate(q) refines them exactly."""
+    robot = get_robot("panda")
+    scene = Scene([Cylinder("post", 0.05, 0.6, pose=[0.45, 0.0, 0.45])])
+    field = DistanceField(robot, scene)
+    assert field.refine_cutoff == -math.inf
+    q = robot.q0
+    full, part = field.evaluate(q), field.evaluate(q, full_jacobian=False)
+    assert part.D == full.D
+    rel = np.linalg.norm(part.gradient - full.gradient) / np.linalg.norm(full.gradient)
+    assert 0.0 < rel < 1e-2
+    field.refine_cutoff = REFINE_CUTOFF
+    part = field.evaluate(q, full_jacobian=False)
+    assert np.linalg.norm(part.gradient - full.gradient) / np.linalg.norm(full.gradient) < 1e-6

@@ -105,6 +105,7 @@ def test_every_gradient_matches_finite_differences(chain, obstacles, seed):
     tol = 1e-2 if ev.values.min() < 0 else 1e-4
     np.testing.assert_allclose(ev.gradient[ok], g1[ok], rtol=tol, atol=tol)
     # the sparse evaluation the controller uses (rows with negligible weight skipped)
+    field.refine_cutoff = math.inf  # refine every computed row, as the full evaluation does
     sparse = field.evaluate(q, full_jacobian=False)
     np.testing.assert_allclose(sparse.gradient, ev.gradient, rtol=1e-9, atol=1e-12)
     assert sparse.D == ev.D
