@@ -379,6 +379,7 @@ class CollisionPairs:
         self.pair_masks = masks[movable]
         #: pairs whose witnesses are refined exactly in :meth:`rows` (a cylinder: see refine.py)
         self.refined = np.array([refine.refinable(gos[i].geometry, gos[j].geometry) for i, j in pairs], dtype=bool)
+        self._any_refined = bool(self.refined.any())
         #: per pair: index of its obstacle (geometry 2) in :attr:`obstacle_names`, −1 for self pairs
         obstacle_index = {gid: k for k, gid in enumerate(self.obstacle_ids.values())}
         self.pair_obstacle = np.array([obstacle_index.get(j, -1) for _, j in pairs], dtype=int)
@@ -727,6 +728,8 @@ class CollisionPairs:
         ``self.coincident`` (nearly touching) or penetrating, or with F above :attr:`refine_limit`,
         keep Coal's answer; d is not changed.
         """
+        if self.refine_limit == -math.inf or not self._any_refined:  # the controller's default path
+            return n, pts
         sel = self.refined[idx] & (d > self.coincident)
         if self.refine_limit < math.inf:
             sel &= self.last_values()[idx] <= self.refine_limit
