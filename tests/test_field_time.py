@@ -102,3 +102,19 @@ def test_builtin_terms_are_time_varying_terms(ball_field):
     field, _ = ball_field
     for term in field.term_list:
         assert isinstance(term, Term) and isinstance(term, TimeVaryingTerm)
+
+
+def test_velocity_set_after_an_evaluation_is_seen():
+    """The obstacle twists are cached per scene version: a later set_velocity must show up."""
+    import ccbf_manip as cm
+
+    robot = cm.load_robot("planar_4dof")
+    scene = cm.Scene([cm.Sphere("ball", radius=0.2, pose=[1.0, 0.6, 0.0])])
+    field = cm.DistanceField(robot, scene)
+    q = np.array([0.3, 0.2, -0.1, 0.0])
+    assert field.evaluate(q, full_jacobian=False).dD_dt == 0.0
+    scene.set_velocity("ball", (-0.5, -0.3, 0.0))
+    moving = field.evaluate(q, full_jacobian=False).dD_dt
+    assert moving < 0.0
+    scene.set_velocity("ball", (0.0, 0.0, 0.0))
+    assert field.evaluate(q, full_jacobian=False).dD_dt == 0.0
