@@ -475,27 +475,38 @@ def _rss_kib() -> int:
 
 
 def _memory(robot: Robot, K: int, calls: int, *, seed: int, self_collision: bool) -> dict:
-    """tracemalloc and RSS growth over ``calls`` filter calls at K obstacles (after a warm-up)."""
+    """Memory growth over ``calls`` filter calls at K obstacles (after a warm-up).
+
+    tracemalloc (the Python heap) slows every call ~5x, so it traces only the first
+    ``min(calls, 10000)`` calls; the process's resident set size is read at 10 %, 50 % and 100 %.
+    """
     import tracemalloc
 
     setup = make_obstacle_setup(robot, K, steps=1000, seed=seed, self_collision=self_collision)
     ctrl, qs, vs = setup.controller, setup.q_ref, setup.v_ref
     for k in range(1000):
         ctrl.filter(qs[k], vs[k])
+    traced = min(calls, 10_000)
     tracemalloc.start()
     base_py, base_rss = tracemalloc.get_traced_memory()[0], _rss_kib()
-    print(f"  memory, K = {K}: {calls} filter calls (tracemalloc: Python heap; RSS: the process)")
+    print(f"  memory, K = {K}: {calls} filter calls (tracemalloc over the first {traced}; RSS: the process)")
     marks = sorted({calls // 10, calls // 2, calls})
-    out = {}
+    out: dict = {}
+    t0 = time.perf_counter()
     for i in range(calls):
         k = i % 1000
         ctrl.filter(qs[k], vs[k])
-        if i + 1 in marks:
+        if i + 1 == traced:
             py = tracemalloc.get_traced_memory()[0] - base_py
+            tracemalloc.stop()
+            out["python_bytes"] = {traced: py}
+            print(f"    after {traced:7d} calls: Python heap {py / 1024:+8.1f} KiB (tracemalloc stopped)", flush=True)
+        if i + 1 in marks:
             rss = _rss_kib() - base_rss
-            out[i + 1] = {"python_bytes": py, "rss_kib": rss}
-            print(f"    after {i + 1:7d} calls: Python heap {py / 1024:+8.1f} KiB, RSS {rss:+7d} KiB", flush=True)
-    tracemalloc.stop()
+            out[i + 1] = {"rss_kib": rss}
+            print(f"    after {i + 1:7d} calls: RSS {rss:+7d} KiB ({time.perf_counter() - t0:.0f} s)", flush=True)
+    if tracemalloc.is_tracing():
+        tracemalloc.stop()
     return out
 
 
