@@ -14,3 +14,12 @@ def test_bench_runs(capsys):
     for key in ("filter", "evaluate", "qp", "rest", "floor", "kin", "place", "dist", "floor_qp"):
         assert out[key]["median"] <= out[key]["p95"] <= out[key]["p99"]
     assert out["min_distance"] > 0
+
+
+def test_scaling_bench_runs(capsys):
+    """``--obstacles`` (bench_scale) prints pairs, pairs queried and the ratios per K."""
+    from ccbf_manip import bench
+
+    bench.main(["--obstacles", "2", "--steps", "30", "--warmup", "5"])
+    out = capsys.readouterr().out
+    assert "queried" in out and "f/floor" in out

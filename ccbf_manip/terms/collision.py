@@ -69,6 +69,11 @@ p₂ at v + ω × (p₂ − c); at fixed q the distance changes by that velocity
 negative when the obstacle approaches (v against n). It is the same formula as the gradient
 with the obstacle as the moving body b (p₂ − p₁ ∥ n, so any point of the segment serves).
 F = s·d gives ∂F/∂t = s·∂d/∂t, F = s·d|d| gives s·2|d|·∂d/∂t. Self pairs: 0.
+
+The class is assembled from parts, one concern each: :class:`~.culling.CullingMixin`
+(bounding capsules, lower bounds, staged queries), :class:`~.repair.RepairMixin` (retries,
+NaN repair, consistency checks, cylinder refinement, the fixed-pair report) and
+:class:`~.motion.MotionMixin` (obstacle twists, ∂F/∂t).
 """
 
 from __future__ import annotations
@@ -77,7 +82,6 @@ import math
 import operator
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import coal
@@ -85,120 +89,28 @@ import numpy as np
 import pinocchio as pin
 
 from . import checks, refine
+from ._common import COAL_FAILED, CONTACT_DISTANCE, EPA_MIN_TOLERANCE, ExcludedPair, _cross
+from .culling import BOUND_SLACK, CullingMixin, bounding_capsule
+from .motion import MotionMixin
+from .repair import RepairMixin
 from .term import KinematicState
 
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["CONTACT_DISTANCE", "CollisionPairs", "ExcludedPair", "mimic_map", "support_masks"]
+__all__ = [
+    "BOUND_SLACK",
+    "COAL_FAILED",
+    "CONTACT_DISTANCE",
+    "EPA_MIN_TOLERANCE",
+    "CollisionPairs",
+    "ExcludedPair",
+    "bounding_capsule",
+    "mimic_map",
+    "support_masks",
+]
 
 _get_distance = operator.attrgetter("min_distance")
-#: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
-COAL_FAILED = 1e300
-#: Floor on Coal's EPA (penetration) tolerance. Below 1e-6, EPA on curved shapes fails
-#: often (cylinder–cylinder at 1e-10: ~10 % of penetrating poses report -DBL_MAX, ~3 %
-#: a finite but wrong depth, e.g. -0.18 instead of -0.009) — silently, in the second case.
-EPA_MIN_TOLERANCE = 1e-6
-#: Coal queries of the smallest lower bounds made first to bound min F from above.
-_SEED = 4
-#: Subtracted from every lower bound (metres): covers the rounding of the bound's arithmetic.
-BOUND_SLACK = 1e-9
-
-#: An excluded pair at or below this signed distance (metres) is reported as in contact.
-CONTACT_DISTANCE = 1e-4
-
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
-
-
-@dataclass(frozen=True)
-class ExcludedPair:
-    """A pair left out of D: its geometries cannot move relative to each other.
-
-    Attributes
-    ----------
-    label:
-        ``"geometry 1 | geometry 2"``.
-    distance:
-        The signed distance (metres) at ``robot.q0`` — the same at every q.
-    """
-
-    label: str
-    distance: float
-
-    @property
-    def in_contact(self) -> bool:
-        """Touching or penetrating (distance ≤ :data:`CONTACT_DISTANCE`)."""
-        return self.distance <= CONTACT_DISTANCE
-
-    @property
-    def penetrating(self) -> bool:
-        """Overlapping (distance < 0): normal for a base resting in its mounting plate."""
-        return self.distance < 0
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (k, 3) arrays (np.cross is slow for small k)."""
-    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
-
-
-def _capsule_of_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """A capsule [a, b], r containing the points (hence their convex hull).
-
-    Axis: the principal direction of the points; r = the largest distance to the axis; the
-    segment is shortened as far as every point stays within r of it.
-    """
-    pts = np.asarray(pts, dtype=float).reshape(-1, 3)
-    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    x = pts - c
-    if pts.shape[0] < 2 or not np.any(x):
-        return c.copy(), c.copy(), 0.0
-    u = np.linalg.eigh(x.T @ x)[1][:, -1]
-    t = x @ u
-    rho = np.linalg.norm(x - t[:, None] * u, axis=1)
-    r = float(rho.max())
-    reach = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
-    t0, t1 = float((t + reach).min()), float((t - reach).max())
-    if t0 > t1:  # a sphere is enough: centre on the axis, radius to the farthest point
-        tm = 0.5 * (t0 + t1)
-        centre = c + tm * u
-        return centre, centre.copy(), float(np.linalg.norm(pts - centre, axis=1).max())
-    return c + t0 * u, c + t1 * u, r
-
-
-def bounding_capsule(geometry: Any) -> tuple[np.ndarray, np.ndarray, float]:
-    """Segment [a, b] and radius r (geometry frame) of a capsule containing ``geometry``.
-
-    Convex and BVH models: from their vertices; Sphere, Capsule, Cylinder, Box, Ellipsoid:
-    analytically; other shapes: the corners of Coal's local AABB; Halfspace and Plane:
-    r = ∞ (never culled). The swept-sphere radius (inflation, rounded boxes) is added.
-    """
-    zero = np.zeros(3)
-    inflate = float(geometry.getSweptSphereRadius()) if hasattr(geometry, "getSweptSphereRadius") else 0.0
-    if isinstance(geometry, (coal.Halfspace, coal.Plane)):
-        return zero, zero.copy(), math.inf
-    if isinstance(geometry, coal.Sphere):
-        return zero, zero.copy(), float(geometry.radius) + inflate
-    if isinstance(geometry, (coal.Capsule, coal.Cylinder)):
-        half = np.array([0.0, 0.0, float(geometry.halfLength)])
-        return -half, half, float(geometry.radius) + inflate
-    if isinstance(geometry, coal.Ellipsoid):
-        return zero, zero.copy(), float(np.max(geometry.radii)) + inflate
-    if isinstance(geometry, coal.Box):
-        hs = np.asarray(geometry.halfSide, dtype=float)
-        pts = hs * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-    elif isinstance(geometry, coal.ConvexBase):
-        pts = np.asarray(geometry.points(), dtype=float)
-    elif isinstance(geometry, coal.BVHModelBase):
-        pts = np.asarray(geometry.vertices(), dtype=float)
-    else:
-        geometry.computeLocalAABB()
-        box = geometry.aabb_local
-        lo, hi = np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)
-        pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    if pts.size == 0 or not np.all(np.isfinite(pts)):
-        return zero, zero.copy(), math.inf
-    a, b, r = _capsule_of_points(pts)
-    return a, b, r + inflate
 
 
 def support_masks(model: pin.Model) -> np.ndarray:
@@ -231,7 +143,7 @@ def mimic_map(model: pin.Model) -> np.ndarray | None:
     return E
 
 
-class CollisionPairs:
+class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
     """Robot–obstacle and self-collision pairs, evaluated with Coal (see module doc).
 
     Parameters
@@ -389,92 +301,6 @@ class CollisionPairs:
         self._all_active = True
         self.culled = np.zeros(len(pairs), dtype=bool)
 
-    def _build_bounds(self, robot_ids: list[int], pairs: list[tuple[int, int]]) -> None:
-        """Bounding capsules of the robot geometries (in their joint frames) and bounding
-        spheres of the obstacles (in the world), once per build (see module doc)."""
-        gos = self.geometry_model.geometryObjects
-        caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
-        # every robot geometry of a pair, in pair order (robot-obstacle block first)
-        geoms = list(
-            dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()])
-        )
-        slot = {g: k for k, g in enumerate(geoms)}
-        joints = sorted({int(gos[g].parentJoint) for g in geoms})
-        self._bound_joints = joints
-        self._geom_joint = np.array([joints.index(int(gos[g].parentJoint)) for g in geoms], dtype=int)
-        ends = np.zeros((len(geoms), 2, 3))
-        for k, g in enumerate(geoms):
-            a, b, _ = caps[g]
-            M = gos[g].placement
-            ends[k] = [M.act(a), M.act(b)]
-        self._ends_local = ends  # (G, 2, 3) in the parent joint's frame
-        self._radius = np.array([caps[g][2] for g in geoms])
-        names = list(self.obstacle_ids)
-        self._obstacle_slot = {name: k for k, name in enumerate(names)}
-        self._obs_local = [caps[self.obstacle_ids[n]] for n in names]
-        self._obs_centre = np.zeros((len(names), 3))
-        self._obs_radius = np.zeros(len(names))
-        for name in names:
-            self._place_obstacle_bound(name)
-        # the robot–obstacle pairs come first (build order): a dense (G × K) block of bounds,
-        # gathered when some of its pairs are excluded (fixed pairs)
-        obstacle_slot = {oid: self._obstacle_slot[n] for n, oid in self.obstacle_ids.items()}
-        self._n_robot_obs = sum(1 for _, j in pairs if j in obstacle_slot)
-        n_obs = len(names)
-        G = len({i for i, _ in pairs[: self._n_robot_obs]}) if n_obs else 0
-        self._block_shape = (G, n_obs)
-        flat = np.array([slot[i] * n_obs + obstacle_slot[j] for i, j in pairs[: self._n_robot_obs]], dtype=int)
-        if not np.all(flat < G * n_obs):
-            raise RuntimeError("robot–obstacle pairs must come before the self pairs (culling bounds)")
-        self._block_index = None if np.array_equal(flat, np.arange(G * n_obs)) else flat
-        self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
-        self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
-        # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
-        self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
-        self._refresh_obstacle_cache()
-
-    def _refresh_obstacle_cache(self) -> None:
-        """q-independent parts of the robot × obstacle bounds (after obstacles moved)."""
-        self._obs_centre_t = np.ascontiguousarray(self._obs_centre.T)
-        self._obs_norm2 = (self._obs_centre * self._obs_centre).sum(axis=1)[None, :]
-        G = self._block_shape[0] if hasattr(self, "_block_shape") else 0
-        self._obs_reach = self._radius[:G, None] + self._obs_radius[None, :] + BOUND_SLACK
-
-    def _place_obstacle_bound(self, name: str) -> None:
-        """World bounding sphere of an obstacle (centre of its capsule, radius r + half-length)."""
-        a, b, r = self._obs_local[self._obstacle_slot[name]]
-        M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
-        k = self._obstacle_slot[name]
-        self._obs_centre[k] = M.act(0.5 * (a + b))
-        self._obs_radius[k] = r + 0.5 * float(np.linalg.norm(b - a))
-
-    def _fixed_pair_report(self, gm: pin.GeometryModel, fixed: list[tuple[int, int]]) -> list[ExcludedPair]:
-        """Signed distances at ``robot.q0`` of the pairs ``fixed`` (constant in q)."""
-        if not fixed:
-            return []
-        model = self.robot.model
-        data = model.createData()
-        pin.framesForwardKinematics(model, data, self.robot.q0)
-        gdata = pin.GeometryData(gm)
-        pin.updateGeometryPlacements(model, data, gm, gdata)
-        req = coal.DistanceRequest()
-        req.gjk_tolerance = self.tolerance
-        req.epa_tolerance = self.epa_tolerance
-        gos, out = gm.geometryObjects, []
-        for i, j in fixed:
-            res = coal.DistanceResult()
-            Mi, Mj = gdata.oMg[i], gdata.oMg[j]
-            coal.distance(
-                gos[i].geometry,
-                coal.Transform3s(Mi.rotation, Mi.translation),
-                gos[j].geometry,
-                coal.Transform3s(Mj.rotation, Mj.translation),
-                req,
-                res,
-            )
-            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(res.min_distance)))
-        return out
-
     def _configure_requests(self) -> None:
         for req in self.geometry_data.distanceRequests:
             req.gjk_tolerance = self.tolerance
@@ -522,54 +348,6 @@ class CollisionPairs:
         d = np.fromiter(map(_get_distance, self._results), float, len(self._results))
         return d if np.all(np.abs(d) < COAL_FAILED) else self._retry_failed_pairs(d, np.arange(d.size))
 
-    def lower_bounds(self, state: KinematicState) -> np.ndarray:
-        """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (module doc).
-
-        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. The squared
-        point–segment distances of the (robot geometry × obstacle) block come from one matrix
-        product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
-        to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m) is subtracted to keep d̲ ≤ d.
-        """
-        oMi = state.data.oMi
-        H = np.array([oMi[j].homogeneous for j in self._bound_joints])[self._geom_joint]
-        # ends (G, 2, 3) = R·ends_local + p, written as a batched product (faster than einsum here)
-        ends = np.matmul(self._ends_local, H[:, :3, :3].transpose(0, 2, 1)) + H[:, None, :3, 3]
-        a = ends[:, 0]
-        e = ends[:, 1] - a
-        ee = (e * e).sum(axis=1)
-        ae = (a * e).sum(axis=1)
-        inv = self._inv_len2(ee)
-        G, K = self._block_shape
-        if K:
-            ce = e[:G] @ self._obs_centre_t  # (G, K)
-            ca = a[:G] @ self._obs_centre_t
-            ce -= ae[:G, None]  # cᵀe − aᵀe
-            t = ce * inv[:G, None]
-            np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-            d2 = self._obs_norm2 - 2.0 * ca
-            d2 += ((a[:G] * a[:G]).sum(axis=1))[:, None]
-            d2 -= t * (2.0 * ce - t * ee[:G, None])
-            np.maximum(d2, 0.0, out=d2)
-            block = np.sqrt(d2, out=d2)
-            block -= self._obs_reach[:G]
-            block = block.ravel() if self._block_index is None else block.ravel()[self._block_index]
-            if not self._self_a.size:
-                return block
-        ia, ib = self._self_a, self._self_b
-        w = a[ib] + 0.5 * e[ib] - a[ia]
-        t = (w * e[ia]).sum(axis=1) * inv[ia]
-        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        x = w - t[:, None] * e[ia]
-        self_lb = np.sqrt((x * x).sum(axis=1)) - self._self_reach - 0.5 * np.sqrt(ee[ib])
-        return np.concatenate((block, self_lb)) if K else self_lb
-
-    @staticmethod
-    def _inv_len2(ee: np.ndarray) -> np.ndarray:
-        """1/‖e‖² (0 for a point: t = 0)."""
-        inv = np.zeros_like(ee)
-        np.divide(1.0, ee, out=inv, where=ee > 0.0)
-        return inv
-
     def _to_values(self, d: np.ndarray) -> np.ndarray:
         """F = s·d or s·d|d| (increasing in d)."""
         f = d * np.abs(d) if self.squared else d
@@ -599,80 +377,10 @@ class CollisionPairs:
         """F of the last distances (after any repair by :meth:`rows`; F(d̲) for culled pairs)."""
         return self._to_values(self._d)
 
-    def _culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
-        pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
-        lower = self.lower_bounds(state)
-        lower_f = self._to_values(lower)
-        d = lower.copy()
-        computed = np.zeros(d.size, dtype=bool)
-        # the pairs of the smallest bounds first: they give an upper bound on min F
-        seed = np.argpartition(lower_f, _SEED - 1)[:_SEED] if d.size > _SEED else np.arange(d.size)
-        self._query(seed, d, computed)
-        upper = float(self._to_values(d[seed]).min())
-        if bound < upper:
-            upper = bound
-        self._query(np.flatnonzero(~computed & (lower_f < upper + slack)), d, computed)
-        # the smallest distance reported is a true one
-        best = float(d[computed].min())
-        if best == best:  # not NaN
-            self._query(np.flatnonzero(~computed & (lower <= best)), d, computed)
-        self.culled = ~computed
-        self.n_computed = int(computed.sum())
-        return d
-
-    def _query(self, idx: np.ndarray, d: np.ndarray, computed: np.ndarray) -> None:
-        """Coal distances of the pairs ``idx`` only (one ``computeDistances`` on them)."""
-        if not idx.size:
-            return
-        gd = self.geometry_data
-        gd.deactivateAllCollisionPairs()
-        self._all_active = False
-        activate = gd.activateCollisionPair
-        sel = idx.tolist()
-        # (de)activating pairs and one computeDistances beat one pinocchio.computeDistance call
-        # per pair (A/B in one process: K = 100 obstacles 712 vs 743 µs, K = 300 1454 vs 1558 µs)
-        for k in sel:
-            activate(k)
-        pin.computeDistances(self.geometry_model, gd)
-        res = self._results
-        dk = np.fromiter((res[k].min_distance for k in sel), float, len(sel))
-        if not np.all(np.abs(dk) < COAL_FAILED):
-            dk = self._retry_failed_pairs(dk, idx)
-        d[idx] = dk
-        computed[idx] = True
-
     def distances(self) -> np.ndarray:
         """Signed distances (metres) of the last :meth:`values` call (lower bounds d̲ for
         the :attr:`culled` pairs)."""
         return self._d
-
-    def _retry_failed_pairs(self, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """Re-run pairs whose Coal query failed (hardening, issue 5); ``d[j]`` is pair ``idx[j]``.
-
-        EPA can fail in penetration (seen: cylinder–cylinder, mostly at tolerances below
-        1e-6) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
-        recomputed with looser GJK/EPA tolerances (1e-5, 1e-4); a pair that still fails
-        becomes NaN, so that D is NaN and the controller returns its fallback.
-        """
-        reqs = self.geometry_data.distanceRequests
-        for j in np.flatnonzero(~(np.abs(d) < COAL_FAILED)):
-            k = int(idx[j])
-            req = reqs[k]
-            for tol in (1e-5, 1e-4):
-                if tol <= self.epa_tolerance:
-                    continue
-                req.gjk_tolerance = req.epa_tolerance = tol
-                try:
-                    pin.computeDistance(self.geometry_model, self.geometry_data, k)
-                finally:
-                    req.gjk_tolerance = self.tolerance
-                    req.epa_tolerance = self.epa_tolerance
-                d[j] = self._results[k].min_distance
-                if abs(d[j]) < COAL_FAILED:
-                    break
-            if not abs(d[j]) < COAL_FAILED:
-                d[j] = math.nan
-        return d
 
     def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
         """∇F rows of the pairs ``idx`` (vectorised chain rule, see module doc).
@@ -722,129 +430,9 @@ class CollisionPairs:
             rows *= self.distance_scale
         return rows
 
-    def _refine_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
-        """Exact witness points and normal of the separated cylinder rows (:mod:`.refine`).
-
-        GJK's normal on a cylinder is accurate only to ~√(2ρτ)/d (∇F errors 1e-4…4e-3 at τ = 1e-10);
-        Newton on the cylinder's slab angle makes it exact (≤ 1e-7 measured). Rows with d below
-        ``self.coincident`` (nearly touching) or penetrating, or with F above :attr:`refine_limit`,
-        keep Coal's answer; d is not changed.
-        """
-        if self.refine_limit == -math.inf or not self._any_refined:  # the controller's default path
-            return n, pts
-        sel = self.refined[idx] & (d > self.coincident)
-        if self.refine_limit < math.inf:
-            sel &= self.last_values()[idx] <= self.refine_limit
-        sel = np.flatnonzero(sel)
-        if sel.size == 0:
-            return n, pts
-        k = idx.size
-        n, pts = n.copy(), pts.copy()
-        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
-        for j in sel:
-            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
-            out = refine.refine_pair(
-                (gos[ga].geometry, gos[gb].geometry),
-                (oMg[ga], oMg[gb]),
-                pts[j],
-                pts[k + j],
-                float(d[j]),
-                tolerance=self.tolerance,
-            )
-            if out is not None:
-                pts[j], pts[k + j], n[j] = out
-        return n, pts
-
-    def _suspect(self, d: np.ndarray, n: np.ndarray, pts: np.ndarray, derived: bool) -> bool:
-        """Whether :func:`checks.inconsistent` may flag a row (then :func:`checks.checked` runs).
-
-        Where n = (p₂ − p₁)/d, ‖p₂ − p₁‖ − |d| = (‖n‖ − 1)|d|, so both of its tests read
-        ‖n‖ alone (one pass instead of two; 2e-16 rounding against tolerances ≥ 1e-9).
-        """
-        if not derived:  # n was read from Coal (or repaired): the full test
-            k = d.size
-            return bool(checks.inconsistent(d, pts[:k], pts[k:], n, self.pair_check).any())
-        err = np.abs(np.sqrt((n * n).sum(axis=1)) - 1.0)
-        check = self.pair_check
-        return not (float(err.max()) <= check.normal_tol and float((err * np.abs(d)).max()) <= check.gap_tol)
-
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,
         in the order of that call's ``idx`` (``idx`` must be those rows)."""
         if idx.size != self._witness.shape[0]:
             raise ValueError("witnesses(idx) must be called with the rows of the last rows() call")
         return self._witness
-
-    def obstacle_twists(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """World twists [v; ω] (n_obstacles × 6) and frame origins c (n_obstacles × 3) of the
-        obstacles, in :attr:`obstacle_names` order; ``None`` when every obstacle is at rest."""
-        if self.scene is None or not self.obstacle_names:
-            return None
-        version = getattr(self.scene, "version", None)
-        cached = getattr(self, "_twist_cache", None)
-        # rebuilt only when the scene changed (A/B in one process, filter median: K = 100 obstacles
-        # 810 → 761 µs, K = 300 1378 → 1261 µs)
-        if cached is not None and version is not None and cached[0] == version:
-            return cached[1]
-        obstacles = [self.scene[name] for name in self.obstacle_names]
-        twists = np.array([o.velocity for o in obstacles], dtype=float)
-        out = (twists, np.array([o.pose.translation for o in obstacles], dtype=float)) if twists.any() else None
-        self._twist_cache = (version, out)
-        return out
-
-    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
-        """∂F/∂t of the pairs ``idx`` of the last :meth:`rows` call (module doc; 0 for self
-        pairs and when every obstacle is at rest)."""
-        out = np.zeros(idx.size)
-        if idx.size != self._witness.shape[0]:
-            raise ValueError("time_derivative(idx) must be called with the rows of the last rows() call")
-        moving = self.obstacle_twists()
-        if moving is None or idx.size == 0:
-            return out
-        twists, origins = moving
-        obs = self.pair_obstacle[idx]
-        sel = np.flatnonzero(obs >= 0)
-        if not sel.size:
-            return out
-        o = obs[sel]
-        p2 = self._witness[sel, 1]
-        point_velocity = twists[o, :3] + _cross(twists[o, 3:], p2 - origins[o])
-        dd = (self._normal[sel] * point_velocity).sum(axis=1)
-        if self.squared:
-            dd *= (2.0 * self.distance_scale) * np.abs(self._d[idx[sel]])
-        elif self.distance_scale != 1.0:
-            dd *= self.distance_scale
-        out[sel] = dd
-        return out
-
-    def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
-        """Recompute pairs whose witness points / normal came back non-finite (hardening).
-
-        Seen with Coal 3: a box (geometry 1) and a sphere whose centre lies exactly on a
-        box face give a finite penetration depth but NaN witness points and normal. The
-        pair is queried again with the geometries swapped (sphere–box works), then with
-        the second body shifted by 1e-9 m; a pair that still fails keeps NaN rows, so ∇D
-        is NaN and the controller returns its fallback.
-        """
-        k = idx.size
-        n, pts = n.copy(), pts.copy()
-        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
-        req = coal.DistanceRequest()
-        req.gjk_tolerance = self.tolerance
-        req.epa_tolerance = self.epa_tolerance
-        bad = ~np.isfinite(n).all(axis=1) | ~np.isfinite(pts[:k]).all(axis=1) | ~np.isfinite(pts[k:]).all(axis=1)
-        for j in np.flatnonzero(bad):
-            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
-            Ma, Mb = oMg[ga], oMg[gb]
-            for shift in (0.0, 1e-9):
-                res = coal.DistanceResult()
-                Tb = coal.Transform3s(Mb.rotation, Mb.translation + shift)
-                coal.distance(
-                    gos[gb].geometry, Tb, gos[ga].geometry, coal.Transform3s(Ma.rotation, Ma.translation), req, res
-                )
-                p1, p2 = np.asarray(res.getNearestPoint2()), np.asarray(res.getNearestPoint1()) - shift
-                nn = (p2 - p1) / d[j] if abs(d[j]) >= self.coincident else -np.asarray(res.normal)
-                if np.all(np.isfinite(nn)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)):
-                    n[j], pts[j], pts[k + j] = nn, p1, p2
-                    break
-        return n, pts
