@@ -172,7 +172,7 @@ def simulate(
         DD.append(info.D)
         MD.append(ev.min_distance if ev is not None else np.nan)
         CL.append(ev.closest if ev is not None else "")
-        FS.append(info.status)
+        FS.append(str(info.status))
         if callback is not None:
             callback(k, t, q, u, info)
         if status == "reached" and stop_at_goal:
