@@ -1,4 +1,4 @@
-r"""The configuration-space distance D(q) of the paper (§IV-A, "The function D").
+"""The configuration-space distance D(q) of the paper (§IV-A, "The function D").
 
 The constraints are m scalar functions F_i(q) ≥ 0 supplied by *terms*
 (:mod:`ccbf_manip.terms`):
@@ -13,14 +13,13 @@ The constraints are m scalar functions F_i(q) ≥ 0 supplied by *terms*
 
 They are folded into one function by the averaged, shift-stabilised softmin
 
-.. math::
+::
 
-    \min{}^h_i F_i = F_{\min} - h \ln\Big(\frac1m \sum_i e^{-(F_i - F_{\min})/h}\Big),
-    \qquad D(q) = \min{}^h_i F_i(q) - \delta,
+    softmin_h(F) = F_min − h ln( (1/m) Σᵢ exp(−(Fᵢ − F_min)/h) ),    D(q) = softmin_h(F(q)) − δ,
 
-with :math:`\min_i F_i \le \min^h_i F_i \le \min_i F_i + h\ln m`, so that δ ≥ h ln m
-makes D > 0 imply F_i > 0 for every i. Its gradient is the softmax-weighted sum
-:math:`\nabla D = \sum_i w_i \nabla F_i`, :math:`w_i \propto e^{-(F_i - F_{\min})/h}`.
+with min F ≤ softmin_h(F) ≤ min F + h ln m, so that δ ≥ h ln m makes D > 0 imply F_i > 0
+for every i. Its gradient is the softmax-weighted sum ∇D = Σᵢ wᵢ ∇Fᵢ,
+wᵢ ∝ exp(−(Fᵢ − F_min)/h).
 When only ∇D is needed, rows of sparse terms (collision pairs) whose softmax weight is
 below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped, and (``culling``,
 the default) so are the Coal queries of pairs whose bounding-capsule lower bound d̲ already
@@ -37,7 +36,9 @@ static obstacle, e.g. the table it stands on) are not terms: they would be const
 Moving obstacles (issue 11). At fixed q, D changes with time because obstacles move; by the
 chain rule through the softmin (δ is constant)
 
-.. math:: \frac{\partial D}{\partial t} = \sum_i w_i \frac{\partial F_i}{\partial t},
+::
+
+    ∂D/∂t = Σᵢ wᵢ ∂Fᵢ/∂t,
 
 each term giving ∂F_i/∂t (``time_derivative``, :class:`~ccbf_manip.terms.term.TimeVaryingTerm`;
 a collision pair from its obstacle's twist at the witness point,
@@ -84,9 +85,9 @@ _NO_WITNESS = np.zeros((0, 2, 3))
 
 
 def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
-    r"""Averaged, shift-stabilised softmin and its gradient (the softmax weights).
+    """Averaged, shift-stabilised softmin and its gradient (the softmax weights).
 
-    .. math:: \min{}^h(g) = g_{\min} - h\ln\Big(\frac1m\sum_k e^{-(g_k-g_{\min})/h}\Big)
+    softmin_h(g) = g_min − h ln( (1/m) Σₖ exp(−(gₖ − g_min)/h) )
 
     Every exponent is ≤ 0 and at least one is 0, so neither overflow nor log(0) occurs
     (paper §IV-A).
@@ -356,7 +357,7 @@ class DistanceField:
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
-        r"""Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
+        """Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
 
         Parameters
         ----------
@@ -373,7 +374,7 @@ class DistanceField:
         each culled one being ≤ e^{−cutoff} (F_min is a computed row), hence, with n_c culled
         rows and D⁰ the value without culling,
 
-        .. math:: 0 \le D^0 - D \le h \ln\big(1 + n_c e^{-\mathrm{cutoff}}\big) \le h\, n_c\, e^{-\mathrm{cutoff}},
+        0 ≤ D⁰ − D ≤ h ln(1 + n_c e^(−cutoff)) ≤ h n_c e^(−cutoff),
 
         and min F ≤ softmin_h ≤ D + δ: D > 0 still implies every F_i > 0 (δ = h ln m, all m
         rows counted in 1/m). ∇D is the same sum over the same rows as without culling,

@@ -1,9 +1,8 @@
-r"""The CBF-QP (paper eq. 1) and CCBF-QP (paper eq. 2) joint-velocity filters.
+"""The CBF-QP (paper eq. 1) and CCBF-QP (paper eq. 2) joint-velocity filters.
 
-.. math::
+::
 
-    u(q) = \arg\min_\mu \|\mu - u_d(q)\|^2 \quad\text{s.t.}\quad
-    N^T\mu \ge \alpha(D),\quad T^T\mu \ge \beta(D)\ \text{(circulation)},\quad A\mu \ge b,
+    u(q) = argmin_μ ‖μ − u_d(q)‖²   s.t.   Nᵀμ ≥ α(D),   Tᵀμ ≥ β(D) (circulation),   Aμ ≥ b,
 
 with N = ∇D/‖∇D‖ (pointing away from the obstacle region: D grows along N) and
 T = ΩN, Ω picked by a circulation policy (:mod:`ccbf_manip.control.policies`; a fixed Ω by
@@ -30,7 +29,9 @@ D = D(q, t) and along a run Ḋ = ∇Dᵀμ + ∂D/∂t (∂D/∂t from the fiel
 Ḋ ≥ ‖∇D‖·α(D) (its row Nᵀμ ≥ α(D), eq. 1) becomes the time-varying CBF condition
 ∇Dᵀμ + ∂D/∂t ≥ ‖∇D‖·α(D), in the normalised form of the QP
 
-.. math:: N^T\mu \ge \alpha(D) - \frac{\partial D/\partial t}{\|\nabla D\|}.
+::
+
+    Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖.
 
 Derivation of what the circulation row does. D(·, t) = c is a level set moving in
 configuration space; D alone only reveals its *normal* speed: a point following it satisfies

@@ -1,10 +1,12 @@
-r"""Short look-ahead rollouts that score circulation candidates (issue 12, :class:`AutoCirculation`).
+"""Short look-ahead rollouts that score circulation candidates (issue 12, :class:`AutoCirculation`).
 
 At a band entry or a switch event, :class:`Lookahead` simulates, from the current q, the
 closed loop q̇ = u_k(q) of a private CCBF-QP (paper eq. 2) with each candidate Ω_k held fixed,
 for ``horizon`` seconds of forward Euler at ``dt``, and scores each rollout by the potential
 
-.. math:: s_k = \min_{0 \le j \le H} V(q_k(j\,dt)) \;+\; w \, V(q_k(H\,dt)),
+::
+
+    s_k = min_{0 ≤ j ≤ H} V(q_k(j·dt)) + w·V(q_k(H·dt)),
 
 (the best V reached plus ``final_weight`` times where it ends: the best alone rewards a
 rollout that dives in and then turns away; the end alone punishes a detour that has just

@@ -1,11 +1,10 @@
-r"""The filter's QP (paper eq. 1, eq. 2) as arrays, the solver protocol, and the checks.
+"""The filter's QP (paper eq. 1, eq. 2) as arrays, the solver protocol, and the checks.
 
 Every backend solves
 
-.. math::
+::
 
-    \min_\mu \tfrac12\|\mu\|^2 + g^T\mu \quad\text{s.t.}\quad l \le C\mu,\qquad
-    -r \le \mu \le r \ \text{(if a box is given)},
+    min_μ ½‖μ‖² + gᵀμ   s.t.   l ≤ Cμ,   −r ≤ μ ≤ r (if a box is given),
 
 with g = −u_d (so the objective is ½‖μ − u_d‖² up to a constant) and the rows of C
 
@@ -21,9 +20,9 @@ both treat ±1e20 as "no bound").
 Dual convention (proxsuite's; every backend returns it): z has n_in + n entries, the rows'
 duals then the box duals, and the KKT conditions (paper eq. 10) read
 
-.. math::
+::
 
-    \mu = u_d - C^T z_C - z_{box},\qquad z_C \le 0,\quad z_C^T(C\mu - l) = 0,
+    μ = u_d − Cᵀ z_C − z_box,   z_C ≤ 0,   z_Cᵀ(Cμ − l) = 0,
 
 so λ = −z_C ≥ 0 are the multipliers of the rows (u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − z_box)
 and z_box,i > 0 when the upper bound μ_i = r_i is active, < 0 when the lower one is.

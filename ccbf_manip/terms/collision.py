@@ -1,4 +1,4 @@
-r"""Collision-pair terms: signed Coal distances between robot geometries and obstacles, and
+"""Collision-pair terms: signed Coal distances between robot geometries and obstacles, and
 between two robot geometries (self-collision).
 
 F = s·d (or the signed square s·d|d|, as in the paper's arm example), d being the signed
@@ -10,9 +10,9 @@ and p₂ (on geometry 2, joint b), and the normal n pointing from geometry 1 to 
 J_j = [J_v; J_ω] (velocity of the point at the world origin), the velocity of a point p is
 J_v q̇ + J_ω q̇ × p, hence
 
-.. math::
+::
 
-    \nabla d = \big(n^T J_v + (p \times n)^T J_\omega\big)\odot (s_b - s_a),
+    ∇d = (nᵀ J_v + (p × n)ᵀ J_ω) ⊙ (s_b − s_a),
 
 where p is either witness point (p₁ × n = p₂ × n since p₂ − p₁ = d·n) and s_j masks the
 columns that move joint j. All rows are computed at once with NumPy. With mimic joints
@@ -45,7 +45,9 @@ a = b): from the vertices of a Convex/BVH, analytically for primitives, from the
 otherwise; infinite for half-spaces and planes. Each step the robot capsules are placed from
 the joint placements ``data.oMi`` and every pair gets the lower bound
 
-.. math:: \underline d = \lVert c_b - \pi_{[a,b]}(c_b)\rVert - r_a - R_b \le d,
+::
+
+    d̲ = ‖c_b − π_[a,b](c_b)‖ − r_a − R_b ≤ d,
 
 the distance from the centre c_b of geometry b's bounding sphere (radius R_b) to the capsule
 segment of geometry a (one vectorised NumPy pass over all pairs). ``F = s·d|d|`` and
@@ -62,9 +64,9 @@ is geometry 1 and the obstacle geometry 2, so n points from the robot to the obs
 obstacle with world twist [v; ω] (v: velocity of its frame origin c) moves its witness point
 p₂ at v + ω × (p₂ − c); at fixed q the distance changes by that velocity's component along n:
 
-.. math::
+::
 
-    \frac{\partial d}{\partial t} = n^T\big(v + \omega \times (p_2 - c)\big),
+    ∂d/∂t = nᵀ(v + ω × (p₂ − c)),
 
 negative when the obstacle approaches (v against n). It is the same formula as the gradient
 with the obstacle as the moving body b (p₂ − p₁ ∥ n, so any point of the segment serves).

@@ -1,4 +1,4 @@
-r"""Exact witness points and normals for pairs involving a cylinder (issue 9: ∇F_i to 1e-5).
+"""Exact witness points and normals for pairs involving a cylinder (issue 9: ∇F_i to 1e-5).
 
 Why. GJK's stopping test (Coal's default criterion) bounds the *distance* error by the tolerance τ,
 ‖x_k‖ − ‖x*‖ ≤ τ(1 + ‖x_k‖), x being the closest point of the Minkowski difference C = A − B to
@@ -17,16 +17,16 @@ polytope queries fail (d = 0 for separated pairs).
 How (exact geometry, no approximation). A cylinder of radius r and half length ℓ (axis z of its
 frame, centre c) is the union over φ of the planar half-sections
 
-.. math::
+::
 
-    Q(φ) = \{c + R\,(ρ\cos φ, ρ\sin φ, z) : 0 ≤ ρ ≤ r,\ |z| ≤ ℓ\},
+    Q(φ) = {c + R·(ρ cos φ, ρ sin φ, z) : 0 ≤ ρ ≤ r, |z| ≤ ℓ},
 
 each a rectangle: a polytope, on which GJK terminates exactly. Since Q(φ) ⊂ A and the closest point
 of A to B lies in Q(φ*) for its own angle φ*,
 
-.. math::
+::
 
-    d(A, B) = \min_φ f(φ), \qquad f(φ) = d(Q(φ), B),
+    d(A, B) = min_φ f(φ),   f(φ) = d(Q(φ), B),
 
 and the minimiser's Coal query returns the exact witness points and normal. f is smooth near φ*
 and, by the envelope theorem (Q(φ) rotates rigidly about the axis a through c),
