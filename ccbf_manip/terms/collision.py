@@ -36,8 +36,10 @@ panda/xarm7/kinova on a table, ‖∇D‖ ≈ 1e-13…1e-8 and 38–73 % of rand
 ``degenerate_gradient``). Such pairs are exactly those whose support mask s_b − s_a is
 zero, and they are left out of D at construction and listed in
 :attr:`CollisionPairs.excluded` with their (constant) signed distance at ``robot.q0``.
-Exclusion is by relative mobility with respect to q only: an obstacle that moves in time
-keeps its pairs (:meth:`CollisionPairs.keeps_fixed_pairs` is the hook).
+Exclusion is by relative mobility with respect to q only, so it also holds for an obstacle
+that moves in time: ∇_q F = 0 still, no command can act on such a pair (a ball thrown at the
+base), and as a term it would only corrupt N (:meth:`CollisionPairs.keeps_fixed_pairs` is the
+hook to keep them).
 
 Culling (exact, issue 10). Every geometry gets, once at construction, a bounding capsule
 (segment [a, b] and radius r in its own frame, inflation/rounding included; a sphere when
