@@ -193,6 +193,28 @@ def _floor_qp(ctrl: CCBFController, name: str | None = None):
     return qp
 
 
+def floor_times(model, data, gmodel, gdata, q, ud, info, ctrl: CCBFController, rows: QPRows, qp) -> tuple:
+    """One C++ floor step at q, timed (ns): ``computeJointJacobians``, ``updateGeometryPlacements``,
+    ``computeDistances`` (on ``gdata``'s active pairs) and one solve of the filter's QP (the rows
+    of ``info``) by ``qp``. Returns (kin, place, dist, qp, g) with g = −u_d."""
+    perf = time.perf_counter_ns
+    t0 = perf()
+    pin.computeJointJacobians(model, data, q)
+    t1 = perf()
+    pin.updateGeometryPlacements(model, data, gmodel, gdata)
+    t2 = perf()
+    pin.computeDistances(gmodel, gdata)
+    t3 = perf()
+    nt = float(np.linalg.norm(info.T))
+    rows.set_barrier(info.N, info.alpha)
+    rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
+    g = -ud
+    t4 = perf()
+    qp.solve(g, rows.C, rows.lower)
+    t5 = perf()
+    return t1 - t0, t2 - t1, t3 - t2, t5 - t4, g
+
+
 def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     """Time ``filter`` and the floor at every step; return the raw per-step arrays (ns)."""
     robot, scene, field, ctrl = setup.robot, setup.scene, setup.field, setup.controller
@@ -204,7 +226,6 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     # every backend solves the same QP at every step (the default is picked by these figures)
     others = {name: _floor_qp(ctrl, name) for name in sorted(BACKENDS)}
     rows = QPRows(ctrl.n, ctrl._n_user)  # user rows (none in this bench) stay free: l = -INF
-    C, lo = rows.C, rows.lower
     K = setup.q_ref.shape[0]
     names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp", "computed")
     out: dict[str, Any] = {k: np.zeros(K, dtype=np.int64) for k in (*names, *(f"qp:{b}" for b in others))}
@@ -222,34 +243,18 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
             _, info = ctrl.filter(q, ud)
             t_filter = perf() - t0
             # ---- floor at the same q (the field's own model/geometry data and pairs)
-            t0 = perf()
-            pin.computeJointJacobians(model, data, q)
-            t1 = perf()
-            pin.updateGeometryPlacements(model, data, gmodel, gdata)
-            t2 = perf()
-            pin.computeDistances(gmodel, gdata)
-            t3 = perf()
-            nt = float(np.linalg.norm(info.T))
-            rows.set_barrier(info.N, info.alpha)
-            rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
-            g = -ud
-            t4 = perf()
-            qp.solve(g, C, lo)
-            t5 = perf()
+            t_kin, t_place, t_dist, t_qp, g = floor_times(model, data, gmodel, gdata, q, ud, info, ctrl, rows, qp)
             t_backend = {}
             for name, other in others.items():
                 t6 = perf()
-                other.solve(g, C, lo)
+                other.solve(g, rows.C, rows.lower)
                 t_backend[name] = perf() - t6
             if not timing:
                 continue
             out["filter"][k] = t_filter
             out["evaluate"][k] = timed.last_ns
             out["qp"][k] = int(info.solve_time * 1e9)
-            out["kin"][k] = t1 - t0
-            out["place"][k] = t2 - t1
-            out["dist"][k] = t3 - t2
-            out["floor_qp"][k] = t5 - t4
+            out["kin"][k], out["place"][k], out["dist"][k], out["floor_qp"][k] = t_kin, t_place, t_dist, t_qp
             out["computed"][k] = field.n_computed
             for name, t in t_backend.items():
                 out[f"qp:{name}"][k] = t

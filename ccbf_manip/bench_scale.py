@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .bench import _NS, _floor_geometry_data, _floor_qp, _reference
+from .bench import _NS, _floor_geometry_data, _floor_qp, _reference, floor_times
 from .control import CCBFController
 from .control.qp import QPRows
 from .distance import DistanceField
@@ -109,7 +109,6 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
     slack = field.cutoff * field.h
     qp = _floor_qp(ctrl)
     rows = QPRows(ctrl.n, ctrl._n_user)
-    C, lo = rows.C, rows.lower
     results = list(g_all.distanceResults)
     K = setup.q_ref.shape[0]
     keys = ("filter", "baseline", "kin", "place", "dist", "qp", "cull_dist", "computed", "oracle")
@@ -123,19 +122,7 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
         t1 = perf()
         setup.baseline.filter(q, ud)
         t2 = perf()
-        pin.computeJointJacobians(model, data, q)
-        t3 = perf()
-        pin.updateGeometryPlacements(model, data, gm, g_all)
-        t4 = perf()
-        pin.computeDistances(gm, g_all)
-        t_dist = perf()
-        nt = float(np.linalg.norm(info.T))
-        rows.set_barrier(info.N, info.alpha)
-        rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
-        g = -ud
-        t5 = perf()
-        qp.solve(g, C, lo)
-        t6 = perf()
+        t_kin, t_place, t_dist, t_qp, _ = floor_times(model, data, gm, g_all, q, ud, info, ctrl, rows, qp)
         # the culled floor: only the pairs with F_i < min F + cutoff·h (oracle, untimed choice)
         d = np.fromiter((r.min_distance for r in results), float, n_pairs)
         f = field.pairs._to_values(d)
@@ -152,7 +139,7 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
         if it < min(warmup, K):
             continue
         out["filter"][k], out["baseline"][k] = t1 - t0, t2 - t1
-        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t3 - t2, t4 - t3, t_dist - t4, t6 - t5
+        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t_kin, t_place, t_dist, t_qp
         out["cull_dist"][k] = t8 - t7
         out["computed"][k], out["oracle"][k] = field.n_computed, near.size
     out["dist_floor"] = out["kin"] + out["place"] + out["dist"]
