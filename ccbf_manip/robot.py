@@ -153,7 +153,7 @@ class Robot:
         or ``v`` when its size is not nq or nv.
         """
         q = self.check_configuration(q)
-        v = as_finite_vector(v, self.nv, name="v", owner=f" (nv) for robot '{self.name}'")
+        v = as_finite_vector(v, self.nv, name="v", owner=" (nv) for robot '{}'", robot=self.name)
         return pin.integrate(self.model, q, v)
 
     def random_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -175,11 +175,14 @@ class Robot:
 
     def check_configuration(self, q: np.ndarray, *, name: str = "q") -> np.ndarray:
         """Return ``q`` as a float vector, or raise ValueError naming the problem."""
-        return as_finite_vector(q, self.nq, name=name, owner=f" for robot '{self.name}'")
+        return as_finite_vector(q, self.nq, name=name, owner=" for robot '{}'", robot=self.name)
 
 
-def as_finite_vector(value, size: int, *, name: str, owner: str = "") -> np.ndarray:
+def as_finite_vector(value, size: int, *, name: str, owner: str = "", robot: str = "") -> np.ndarray:
     """``value`` as a float vector of ``size`` finite entries.
+
+    ``owner`` (formatted with ``robot`` only when raising, so that the hot path builds no
+    string) ends the shape error, e.g. ``" for robot '{}'"``.
 
     Raises
     ------
@@ -191,7 +194,7 @@ def as_finite_vector(value, size: int, *, name: str, owner: str = "") -> np.ndar
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(f"{name} must be a numeric vector of size {size}: {exc}") from None
     if v.shape != (size,):
-        raise ConfigurationError(f"{name} has shape {v.shape}, expected ({size},){owner}")
+        raise ConfigurationError(f"{name} has shape {v.shape}, expected ({size},){owner.format(robot)}")
     if not np.all(np.isfinite(v)):
         bad = np.flatnonzero(~np.isfinite(v)).tolist()
         raise ConfigurationError(f"{name} contains non-finite values at indices {bad}")
