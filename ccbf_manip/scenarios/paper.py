@@ -152,15 +152,6 @@ class DemoScenario(PaperScenario):
         return traj
 
 
-def _reset_warm_start(ctrl: CCBFController) -> None:
-    """Cold-start the controller's QP so that a run does not depend on earlier runs."""
-    reset = getattr(ctrl, "reset", None)
-    if callable(reset):
-        reset()
-    elif hasattr(ctrl, "_initialized"):
-        ctrl._initialized = False
-
-
 def outcome_row(label: str, traj: Trajectory) -> dict[str, Any]:
     """One row of the outcome table (see :func:`outcome_table`)."""
     s = traj.summary()
