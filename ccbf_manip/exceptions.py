@@ -12,6 +12,8 @@ Every error kind also derives from :class:`ValueError` (what the first release r
         ├── ObstacleError      an invalid obstacle parameter
         └── SceneFormatError   an invalid scene/scenario dict or TOML file (names key and line)
             └── ScenarioFormatError
+
+Warnings: :class:`PerformanceWarning` (a faster path could not be used; results are unchanged).
 """
 
 from __future__ import annotations
@@ -22,11 +24,16 @@ __all__ = [
     "CCBFError",
     "ConfigurationError",
     "ObstacleError",
+    "PerformanceWarning",
     "RobotLoadError",
     "ScenarioFormatError",
     "SceneError",
     "SceneFormatError",
 ]
+
+
+class PerformanceWarning(UserWarning):
+    """A faster code path could not be used (e.g. the compiled Coal reader); results are unchanged."""
 
 
 class CCBFError(ValueError):

@@ -83,7 +83,6 @@ NaN repair, consistency checks, cylinder refinement, the fixed-pair report) and
 from __future__ import annotations
 
 import math
-import operator
 import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -94,6 +93,7 @@ import pinocchio as pin
 
 from . import checks, refine
 from ._common import COAL_FAILED, CONTACT_DISTANCE, EPA_MIN_TOLERANCE, ExcludedPair, _cross
+from .coal_results import make_results
 from .culling import BOUND_SLACK, CullingMixin, bounding_capsule
 from .motion import MotionMixin
 from .repair import RepairMixin
@@ -113,8 +113,6 @@ __all__ = [
     "mimic_map",
     "support_masks",
 ]
-
-_get_distance = operator.attrgetter("min_distance")
 
 
 def support_masks(model: pin.Model) -> np.ndarray:
@@ -289,6 +287,8 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self.geometry_data = pin.GeometryData(gm)
         self._configure_requests()
         self._results = list(self.geometry_data.distanceResults)
+        #: the Coal reader (compiled or Python, :mod:`.coal_results`)
+        self.results = make_results(gm, self.geometry_data)
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
@@ -302,7 +302,6 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
         self._build_bounds(robot_ids, pairs)
-        self._all_active = True
         self.culled = np.zeros(len(pairs), dtype=bool)
 
     def _configure_requests(self) -> None:
@@ -343,14 +342,18 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
     def pair_distances(self, state: KinematicState) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at ``state`` (no culling)."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
-        if not self._all_active:
-            for k in range(len(self._results)):
-                self.geometry_data.activateCollisionPair(k)
-            self._all_active = True
-        if self._results:
-            pin.computeDistances(self.geometry_model, self.geometry_data)
-        d = np.fromiter(map(_get_distance, self._results), float, len(self._results))
-        return d if np.all(np.abs(d) < COAL_FAILED) else self._retry_failed_pairs(d, np.arange(d.size))
+        return self._checked_query(None)
+
+    def _checked_query(self, idx: np.ndarray | None) -> np.ndarray:
+        """Coal distances of the pairs ``idx`` (``None``: all); failed queries are retried."""
+        d = self.results.query(idx)
+        if not d.size or float(np.abs(d).max()) < COAL_FAILED:  # NaN fails the test too
+            return d
+        idx = self.results.all_pairs if idx is None else idx
+        bad = np.flatnonzero(~(np.abs(d) < COAL_FAILED))
+        d = self._retry_failed_pairs(d, idx)
+        self.results.refresh(idx[bad])
+        return d
 
     def _to_values(self, d: np.ndarray) -> np.ndarray:
         """F = s·d or s·d|d| (increasing in d)."""
@@ -401,15 +404,14 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
             self._normal = np.zeros((0, 3))
             return np.zeros((0, nv))
         d = self._d[idx]
-        sel = operator.itemgetter(*idx.tolist())(self._results) if k > 1 else (self._results[int(idx[0])],)
-        pts = np.array([r.getNearestPoint1() for r in sel] + [r.getNearestPoint2() for r in sel])
         # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
         # normal only where the witness points (nearly) coincide.
         derived = float(np.abs(d).min()) >= self.coincident
-        if derived:
+        pts, coal_normal = self.results.witnesses(idx, normals=not derived)
+        if derived or coal_normal is None:
             n = (pts[k:] - pts[:k]) / d[:, None]
         else:
-            n = np.array([r.normal for r in sel])
+            n = coal_normal
         if not math.isfinite(float(n.sum() + pts.sum())):  # Coal returned NaN witnesses
             n, pts = self._repair_witnesses(idx, d, n, pts)
             derived = False

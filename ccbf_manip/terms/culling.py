@@ -11,7 +11,6 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ._common import COAL_FAILED
 from .term import KinematicState
 
 #: pairs queried first (smallest bounds): they give an upper bound on min F
@@ -89,9 +88,8 @@ class CullingMixin:
     geometry_model: pin.GeometryModel
     geometry_data: pin.GeometryData
     obstacle_ids: dict[str, int]
-    _results: list[Any]
     _to_values: Any
-    _retry_failed_pairs: Any
+    _checked_query: Any
 
     def _build_bounds(self, robot_ids: list[int], pairs: list[tuple[int, int]]) -> None:
         """Bounding capsules of the robot geometries (in their joint frames) and bounding
@@ -222,22 +220,8 @@ class CullingMixin:
         return d
 
     def _query(self, idx: np.ndarray, d: np.ndarray, computed: np.ndarray) -> None:
-        """Coal distances of the pairs ``idx`` only (one ``computeDistances`` on them)."""
+        """Coal distances of the pairs ``idx`` only (:meth:`CollisionPairs._checked_query`)."""
         if not idx.size:
             return
-        gd = self.geometry_data
-        gd.deactivateAllCollisionPairs()
-        self._all_active = False
-        activate = gd.activateCollisionPair
-        sel = idx.tolist()
-        # (de)activating pairs and one computeDistances beat one pinocchio.computeDistance call
-        # per pair (A/B in one process: K = 100 obstacles 712 vs 743 µs, K = 300 1454 vs 1558 µs)
-        for k in sel:
-            activate(k)
-        pin.computeDistances(self.geometry_model, gd)
-        res = self._results
-        dk = np.fromiter((res[k].min_distance for k in sel), float, len(sel))
-        if not np.all(np.abs(dk) < COAL_FAILED):
-            dk = self._retry_failed_pairs(dk, idx)
-        d[idx] = dk
+        d[idx] = self._checked_query(idx)
         computed[idx] = True

@@ -1,0 +1,212 @@
+"""The Coal result readers (issue 10): the compiled reader gives exactly what the Python
+bindings give, falls back when it cannot be trusted, and rejects bad input with a clear error.
+
+``CCBF_MANIP_REQUIRE_COMPILED=1`` (set by .ci/run) turns "compiled reader not available" from a
+skip into a failure, so CI proves the install built it.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ccbf_manip.exceptions import PerformanceWarning
+from ccbf_manip.field import DistanceField
+from ccbf_manip.robot import load_robot
+from ccbf_manip.scene import Box, Capsule, Cylinder, Scene, Sphere
+from ccbf_manip.terms import coal_results
+from ccbf_manip.terms.coal_results import CompiledResults, PythonResults, make_results
+from ccbf_manip.terms.term import KinematicState
+
+REQUIRED = os.environ.get("CCBF_MANIP_REQUIRE_COMPILED", "") == "1"
+
+
+def _need_compiled() -> None:
+    if coal_results._COMPILED is None:
+        if REQUIRED:
+            pytest.fail(f"CCBF_MANIP_REQUIRE_COMPILED=1 but {coal_results.compiled_status()}")
+        pytest.skip(coal_results.compiled_status())
+
+
+def test_compiled_reader_is_available_when_required():
+    """CI installs with a compiler: the build must have produced a usable reader."""
+    _need_compiled()
+    assert coal_results.compiled_status().startswith("compiled reader")
+
+
+def _scene(rng: np.random.Generator, k: int) -> Scene:
+    out = []
+    for i in range(k):
+        pose = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3)), rng.uniform([-0.6, -0.6, 0.0], 0.6))
+        kind = i % 4
+        if kind == 0:
+            out.append(Sphere(f"o{i}", rng.uniform(0.02, 0.08), pose=pose))
+        elif kind == 1:
+            out.append(Box(f"o{i}", tuple(rng.uniform(0.03, 0.15, 3)), pose=pose))
+        elif kind == 2:
+            out.append(Cylinder(f"o{i}", 0.04, 0.2, pose=pose))
+        else:
+            out.append(Capsule(f"o{i}", 0.03, 0.15, pose=pose))
+    return Scene(out)
+
+
+@pytest.fixture(scope="module", params=["panda", "z1", "ur5"])
+def field(request):
+    robot = load_robot(request.param)
+    return DistanceField(robot, _scene(np.random.default_rng(3), 12), self_collision=True)
+
+
+def _python_table(pairs, idx) -> np.ndarray:
+    res = [pairs._results[k] for k in idx.tolist()]
+    return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res])
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
+def test_compiled_and_python_readers_agree_bitwise(robot_name):
+    """Two identical fields, one per reader, fed the same queries (all pairs, then random
+    subsets as culling makes them): every field of every result identical, and the compiled
+    table is what the bindings read back. Random q in the joint limits among 12 obstacles, so
+    penetration (EPA) results are covered too.
+
+    (Coal keeps a support-point hint per pair between queries, so a pair's result depends on
+    its previous queries by up to ~1e-10: hence one geometry data per reader, same history.)
+    """
+    _need_compiled()
+    robot = load_robot(robot_name)
+    scene = _scene(np.random.default_rng(3), 12)
+    fields = [DistanceField(robot, scene, self_collision=True) for _ in range(2)]
+    readers = [
+        make_results(f.pairs.geometry_model, f.pairs.geometry_data, compiled=c)
+        for f, c in zip(fields, (True, False), strict=True)
+    ]
+    compiled, python = readers
+    rng = np.random.default_rng(0)
+    penetrating = 0
+    for trial in range(40):
+        q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
+        for f in fields:
+            KinematicState.compute(robot.model, f.data, q)
+            pin.updateGeometryPlacements(robot.model, f.data, f.pairs.geometry_model, f.pairs.geometry_data)
+        n = compiled.n_pairs
+        idx = None if trial % 2 == 0 else np.sort(rng.choice(n, size=n // 3, replace=False))
+        sel = compiled.all_pairs if idx is None else idx
+        d_c, d_py = compiled.query(idx), python.query(idx)
+        assert np.array_equal(d_c, d_py, equal_nan=True)
+        assert np.array_equal(compiled.table[sel], _python_table(fields[0].pairs, sel), equal_nan=True)
+        pts_c, n_c = compiled.witnesses(sel, normals=True)
+        pts_p, n_p = python.witnesses(sel, normals=True)
+        assert np.array_equal(pts_c, pts_p) and np.array_equal(n_c, n_p)
+        penetrating += int((d_c < 0).sum())
+    assert penetrating > 0  # the comparison covered penetration (EPA) results too
+    assert not compiled._fallback
+
+
+def test_field_evaluations_agree_with_either_reader():
+    """D, ∇D, values and witnesses of the controller's path (culling on, K = 40) do not depend
+    on the reader."""
+    _need_compiled()
+    robot = load_robot("panda")
+    scene = _scene(np.random.default_rng(5), 40)
+    a = DistanceField(robot, scene, self_collision=True)
+    b = DistanceField(robot, scene, self_collision=True)
+    b.pairs.results = make_results(b.pairs.geometry_model, b.pairs.geometry_data, compiled=False)
+    assert a.pairs.results.compiled and not b.pairs.results.compiled
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        q = rng.uniform(robot.lower, robot.upper)
+        for full in (True, False):
+            ea, eb = a.evaluate(q, full_jacobian=full), b.evaluate(q, full_jacobian=full)
+            assert ea.D == eb.D or (np.isnan(ea.D) and np.isnan(eb.D))
+            assert np.array_equal(ea.gradient, eb.gradient, equal_nan=True)
+            assert np.array_equal(ea.values, eb.values, equal_nan=True)
+            assert np.array_equal(ea.witness_points, eb.witness_points, equal_nan=True)
+
+
+def test_bad_input_is_rejected_with_a_clear_error(field):
+    _need_compiled()
+    pairs = field.pairs
+    reader = coal_results._COMPILED
+    n = len(pairs._results)
+    table = np.zeros((n, coal_results.COLUMNS))
+    with pytest.raises(IndexError, match=r"pair index .* outside \[0, "):
+        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([n], dtype=np.int64), table, 1e300)
+    with pytest.raises(ValueError, match="int64"):
+        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([0.0]), table, 1e300)
+    with pytest.raises(ValueError, match=r"shape \(n_pairs, 10\)"):
+        reader.read(pairs.geometry_data, np.array([0], dtype=np.int64), np.zeros((n, 9)))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        reader.read(pairs.geometry_data, np.array([0], dtype=np.int64), np.zeros((10, n)).T)
+
+
+def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkeypatch):
+    """The first query is checked against the Python bindings; a reader whose table differs
+    (here: the real reader, then one value corrupted) is dropped with one warning."""
+    _need_compiled()
+    real = coal_results._COMPILED
+
+    class Corrupting:
+        PINOCCHIO_VERSION, COAL_VERSION = real.PINOCCHIO_VERSION, real.COAL_VERSION
+
+        @staticmethod
+        def query(gm, gd, idx, table, failed):
+            out = real.query(gm, gd, idx, table, failed)
+            table[idx[0], 4] += 1e-3  # p₂.x of the first pair
+            return out
+
+        read = staticmethod(real.read)
+
+    monkeypatch.setattr(coal_results, "_COMPILED", Corrupting)
+    pairs = field.pairs
+    reader = CompiledResults(pairs.geometry_model, pairs.geometry_data)
+    with pytest.warns(PerformanceWarning, match="other results than the Python bindings"):
+        d = reader.query(None)
+    assert reader._fallback
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d2 = reader.query(None)  # now the Python reader: no second warning, the true results
+    assert np.array_equal(d2, [r.min_distance for r in pairs._results])
+    assert np.allclose(d, d2, rtol=0, atol=1e-9)  # Coal's hint history (see the bitwise test)
+    pts, _ = reader.witnesses(np.array([0]), normals=False)
+    assert np.array_equal(pts[1], np.asarray(pairs._results[0].getNearestPoint2()))
+
+
+def test_version_mismatch_selects_the_python_reader(monkeypatch):
+    _need_compiled()
+    monkeypatch.setattr(coal_results._COMPILED, "PINOCCHIO_VERSION", "0.0.1")
+    module, status = coal_results._load_compiled()
+    assert module is None
+    assert "built for pinocchio 0.0.1" in status and pin.__version__ in status and "reinstall" in status
+
+
+def test_environment_variable_forces_the_python_reader():
+    code = (
+        "import pinocchio as pin\n"
+        "from ccbf_manip.terms.coal_results import compiled_status, make_results\n"
+        "from ccbf_manip.field import DistanceField\nfrom ccbf_manip.robot import load_robot\n"
+        "f = DistanceField(load_robot('planar_4dof'), None)\n"
+        "print(compiled_status(), '|', type(f.pairs.results).__name__)\n"
+        "gm = pin.GeometryModel()\n"
+        "try:\n    make_results(gm, pin.GeometryData(gm), compiled=True)\n"
+        "except RuntimeError as e:\n    print('RuntimeError:', e)\n"
+    )
+    env = dict(os.environ, CCBF_MANIP_COMPILED="0")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert "Python reader (CCBF_MANIP_COMPILED=0) | PythonResults" in out
+    assert "RuntimeError: the compiled Coal reader is not available: Python reader (CCBF_MANIP_COMPILED=0)" in out
+
+
+def test_python_reader_is_the_reference(field):
+    """The Python reader's distances are Coal's (the bindings' results, read back)."""
+    pairs = field.pairs
+    reader = PythonResults(pairs.geometry_model, pairs.geometry_data)
+    robot = field.robot
+    KinematicState.compute(robot.model, field.data, robot.q0)
+    pin.updateGeometryPlacements(robot.model, field.data, pairs.geometry_model, pairs.geometry_data)
+    d = reader.query(None)
+    assert np.array_equal(d, [r.min_distance for r in pairs._results])
