@@ -164,7 +164,7 @@ def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkey
     monkeypatch.setattr(coal_results, "_COMPILED", Corrupting)
     pairs = field.pairs
     reader = CompiledResults(pairs.geometry_model, pairs.geometry_data)
-    with pytest.warns(PerformanceWarning, match="other results than the Python bindings"):
+    with pytest.warns(PerformanceWarning, match="query returned other results than its Python reference"):
         d = reader.query(None)
     assert reader._fallback
     with warnings.catch_warnings():
@@ -210,3 +210,28 @@ def test_python_reader_is_the_reference(field):
     pin.updateGeometryPlacements(robot.model, field.data, pairs.geometry_model, pairs.geometry_data)
     d = reader.query(None)
     assert np.array_equal(d, [r.min_distance for r in pairs._results])
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
+def test_compiled_lower_bounds_match_numpy_and_bound_the_distance(robot_name):
+    """The compiled culling bounds equal the NumPy reference to 1e-12 m (both well inside
+    BOUND_SLACK = 1e-9 m) and never exceed Coal's distance, for every pair, moved obstacles too."""
+    _need_compiled()
+    robot = load_robot(robot_name)
+    scene = _scene(np.random.default_rng(8), 30)
+    field = DistanceField(robot, scene, self_collision=True)
+    pairs = field.pairs
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for trial in range(30):
+        if trial % 3 == 0:  # move an obstacle: the cached centres must follow
+            name = scene.names[trial % len(scene.names)]
+            scene.set_pose(name, rng.uniform([-0.6, -0.6, 0.0], 0.6))
+        q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
+        d = field.pair_distances(q)  # syncs the scene, places the geometries
+        state = KinematicState(q, robot.model, field.data)
+        fast, ref = pairs.lower_bounds(state), pairs.lower_bounds_numpy(state)
+        worst = max(worst, float(np.abs(fast - ref).max()))
+        assert np.all(fast <= d)
+    assert worst <= 1e-12
+    assert pairs._kernel_ok

@@ -14,12 +14,14 @@
 
 #include <pinocchio/collision/distance.hpp>
 #include <pinocchio/geometry.hpp>
+#include <pinocchio/multibody.hpp>
 
 #include <boost/python.hpp>
 
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace bp = boost::python;
 
@@ -118,12 +120,107 @@ void read_pairs(const pinocchio::GeometryData& gd, const bp::object& idx, const 
     write_row(gd.distanceResults[static_cast<std::size_t>(ix[k])], t + kColumns * ix[k]);
 }
 
+
+// A C-contiguous 1-D int64 array.
+const long long* int_array(const Buffer& b, const char* name, Py_ssize_t& count) {
+  const Py_buffer& v = b.view();
+  if (v.ndim != 1 || v.itemsize != 8 || !is_format(v, "lq"))
+    throw std::invalid_argument(std::string(name) + " must be a 1-D int64 array");
+  count = v.shape[0];
+  return static_cast<const long long*>(v.buf);
+}
+
+// A C-contiguous float64 array of `rows` rows of `cols` values (cols = 0: 1-D).
+double* float_array(const Buffer& b, const char* name, Py_ssize_t rows, Py_ssize_t cols) {
+  const Py_buffer& v = b.view();
+  const bool shape_ok = cols == 0 ? (v.ndim == 1 && v.shape[0] == rows)
+                                  : (v.ndim == 2 && v.shape[0] == rows && v.shape[1] == cols);
+  if (v.itemsize != 8 || !is_format(v, "d") || !shape_ok)
+    throw std::invalid_argument(std::string(name) + " must be a C-contiguous float64 array of shape (" +
+                                std::to_string(rows) + (cols ? ", " + std::to_string(cols) : std::string(",")) +
+                                ")");
+  return static_cast<double*>(v.buf);
+}
+
+// Distance from point c to the segment [a, a + e] (ee = e.e; t = 0 for a point).
+double point_segment(const Eigen::Vector3d& c, const Eigen::Vector3d& a, const Eigen::Vector3d& e, double ee) {
+  const Eigen::Vector3d w = c - a;
+  double t = ee > 0.0 ? w.dot(e) / ee : 0.0;
+  t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+  return (w - t * e).norm();
+}
+
+// Lower bounds d_low <= d of every pair from bounding capsules (ccbf_manip.terms.culling):
+// geometry g is the capsule [A_g, B_g] (ends_local[g] = [a, b] in the frame of joint
+// joints[geom_joint[g]], placed by data.oMi) of radius r_g. Robot-obstacle pair k (the first
+// ro_geom.size rows of out): |c_o - pi_[A,B](c_o)| - ro_reach[k], c_o the obstacle's bounding
+// sphere centre; self pair k: the distance from the centre m of b's segment to a's segment
+// minus self_reach[k] + |B_b - A_b| / 2.
+void lower_bounds(const pinocchio::Data& data, const bp::object& joints, const bp::object& geom_joint,
+                  const bp::object& ends_local, const bp::object& ro_geom, const bp::object& ro_obs,
+                  const bp::object& obs_centre, const bp::object& ro_reach, const bp::object& self_a,
+                  const bp::object& self_b, const bp::object& self_reach, const bp::object& out) {
+  Buffer bj(joints, false), bg(geom_joint, false), be(ends_local, false), bro(ro_geom, false), boo(ro_obs, false),
+      bc(obs_centre, false), brr(ro_reach, false), bsa(self_a, false), bsb(self_b, false), bsr(self_reach, false),
+      bout(out, true);
+  Py_ssize_t nj = 0, ng = 0, nro = 0, nro2 = 0, ns = 0, ns2 = 0;
+  const long long* jid = int_array(bj, "joints", nj);
+  const long long* gj = int_array(bg, "geom_joint", ng);
+  const double* ends = float_array(be, "ends_local", ng, 6);
+  const long long* rg = int_array(bro, "ro_geom", nro);
+  const long long* ro = int_array(boo, "ro_obs", nro2);
+  const Py_ssize_t nobs = bc.view().ndim == 2 ? bc.view().shape[0] : -1;
+  const double* centre = float_array(bc, "obs_centre", nobs, 3);
+  const double* rreach = float_array(brr, "ro_reach", nro, 0);
+  const long long* sa = int_array(bsa, "self_a", ns);
+  const long long* sb = int_array(bsb, "self_b", ns2);
+  const double* sreach = float_array(bsr, "self_reach", ns, 0);
+  double* o = float_array(bout, "out", nro + ns, 0);
+  if (nro2 != nro || ns2 != ns) throw std::invalid_argument("ro_geom/ro_obs and self_a/self_b must have equal sizes");
+  for (Py_ssize_t k = 0; k < nj; ++k)
+    if (jid[k] < 0 || jid[k] >= static_cast<long long>(data.oMi.size()))
+      throw std::out_of_range("joints holds a joint index outside the model");
+  auto check = [](const long long* ix, Py_ssize_t n, Py_ssize_t bound, const char* name) {
+    for (Py_ssize_t k = 0; k < n; ++k)
+      if (ix[k] < 0 || ix[k] >= bound) throw std::out_of_range(std::string(name) + " holds an index out of range");
+  };
+  check(gj, ng, nj, "geom_joint");
+  check(rg, nro, ng, "ro_geom");
+  check(ro, nro, nobs, "ro_obs");
+  check(sa, ns, ng, "self_a");
+  check(sb, ns, ng, "self_b");
+  std::vector<Eigen::Vector3d> A(static_cast<std::size_t>(ng)), E(static_cast<std::size_t>(ng));
+  std::vector<double> EE(static_cast<std::size_t>(ng));
+  for (Py_ssize_t g = 0; g < ng; ++g) {
+    const pinocchio::SE3& M = data.oMi[static_cast<std::size_t>(jid[gj[g]])];
+    const Eigen::Map<const Eigen::Vector3d> a(ends + 6 * g), b(ends + 6 * g + 3);
+    const std::size_t i = static_cast<std::size_t>(g);
+    A[i] = M.rotation() * a + M.translation();
+    E[i] = M.rotation() * (b - a);
+    EE[i] = E[i].squaredNorm();
+  }
+  for (Py_ssize_t k = 0; k < nro; ++k) {
+    const std::size_t g = static_cast<std::size_t>(rg[k]);
+    const Eigen::Map<const Eigen::Vector3d> c(centre + 3 * ro[k]);
+    o[k] = point_segment(c, A[g], E[g], EE[g]) - rreach[k];
+  }
+  for (Py_ssize_t k = 0; k < ns; ++k) {
+    const std::size_t a = static_cast<std::size_t>(sa[k]), b = static_cast<std::size_t>(sb[k]);
+    const Eigen::Vector3d m = A[b] + 0.5 * E[b];
+    o[nro + k] = point_segment(m, A[a], E[a], EE[a]) - sreach[k] - 0.5 * std::sqrt(EE[b]);
+  }
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_coal_reader) {
   bp::def("query", &query_pairs, (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table"),
                             bp::arg("failed")));
   bp::def("read", &read_pairs, (bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
+  bp::def("lower_bounds", &lower_bounds,
+          (bp::arg("data"), bp::arg("joints"), bp::arg("geom_joint"), bp::arg("ends_local"), bp::arg("ro_geom"),
+           bp::arg("ro_obs"), bp::arg("obs_centre"), bp::arg("ro_reach"), bp::arg("self_a"), bp::arg("self_b"),
+           bp::arg("self_reach"), bp::arg("out")));
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   bp::scope().attr("COAL_VERSION") = COAL_VERSION;
   bp::scope().attr("COLUMNS") = static_cast<int>(kColumns);

@@ -70,6 +70,9 @@ class Scene:
     pose_version : dict[str, int]
         ``pose_version[name]`` is the ``version`` right after the last pose
         change (or insertion) of ``name``. Treat as read-only.
+    velocity_version : int
+        Incremented by ``add``, ``remove``, ``set_velocity`` and ``set_pose(..., velocity=...)``:
+        the obstacle twists can only have changed when it did.
     """
 
     def __init__(self, obstacles: Sequence[Obstacle] | Iterator[Obstacle] = ()) -> None:
@@ -77,6 +80,7 @@ class Scene:
         self.version: int = 0
         self.structure_version: int = 0
         self.pose_version: dict[str, int] = {}
+        self.velocity_version: int = 0
         for obst in obstacles:
             self.add(obst)
 
@@ -119,6 +123,7 @@ class Scene:
         self._obstacles[obstacle.name] = obstacle
         self.version += 1
         self.structure_version += 1
+        self.velocity_version += 1
         self.pose_version[obstacle.name] = self.version
 
     def remove(self, name: str) -> Obstacle:
@@ -128,6 +133,7 @@ class Scene:
         del self.pose_version[name]
         self.version += 1
         self.structure_version += 1
+        self.velocity_version += 1
         return obst
 
     def set_pose(self, name: str, pose: Any, *, velocity: Any = None) -> None:
@@ -151,6 +157,7 @@ class Scene:
         obst.pose = new_pose
         if twist is not None:
             obst.velocity = twist
+            self.velocity_version += 1
         self.version += 1
         self.pose_version[name] = self.version
 
@@ -174,6 +181,7 @@ class Scene:
             raise ObstacleError(str(exc), obstacle=name, field="velocity") from None
         obst.velocity = twist
         self.version += 1
+        self.velocity_version += 1
 
     @staticmethod
     def _twist(name: str, velocity: Any) -> Any:

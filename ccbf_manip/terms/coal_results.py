@@ -36,7 +36,16 @@ import pinocchio as pin
 from ..exceptions import PerformanceWarning
 from ._common import COAL_FAILED
 
-__all__ = ["COLUMNS", "CompiledResults", "PythonResults", "compiled_status", "make_results"]
+__all__ = [
+    "COLUMNS",
+    "CompiledResults",
+    "PythonResults",
+    "compiled_status",
+    "has_kernel",
+    "lower_bounds",
+    "make_results",
+    "warn_fallback",
+]
 
 #: table columns: d, p₁ (3), p₂ (3), n (3)
 COLUMNS = 10
@@ -61,6 +70,33 @@ def _load_compiled() -> tuple[Any, str]:
 
 
 _COMPILED, _STATUS = _load_compiled()
+
+
+def warn_fallback(what: str) -> None:
+    """Warn that a compiled kernel disagreed with its Python reference and is not used."""
+    warnings.warn(
+        f"ccbf_manip._coal_reader.{what} returned other results than its Python reference "
+        "(a build that does not match the installed libraries?): using the Python path",
+        PerformanceWarning,
+        stacklevel=4,
+    )
+
+
+def has_kernel() -> bool:
+    """Whether the compiled kernels (:func:`lower_bounds`) can be used."""
+    return _COMPILED is not None
+
+
+def lower_bounds(data: pin.Data, *args: np.ndarray) -> None:
+    """The culling lower bounds of every pair, compiled (``ccbf_manip._coal_reader.lower_bounds``).
+
+    Geometry g is the capsule [A_g, B_g] of radius r_g (its local ends placed by ``data.oMi``
+    of its joint). A robot–obstacle pair k gets ‖c − π_[A,B](c)‖ − reach_k (c: the obstacle's
+    bounding-sphere centre, reach_k = r_g + R_o + slack); a self pair (a, b) the distance from
+    the centre of b's segment to a's segment minus r_a + r_b + slack + ‖B_b − A_b‖/2. The
+    arguments are those of :meth:`~.culling.CullingMixin.lower_bounds`; the last one is filled.
+    """
+    _COMPILED.lower_bounds(data, *args)
 
 
 def compiled_status() -> str:
@@ -153,12 +189,7 @@ class CompiledResults(PythonResults):
             [[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]
         ).reshape(-1, COLUMNS)
         if not np.array_equal(self.table[sel], ref, equal_nan=True):
-            warnings.warn(
-                "ccbf_manip._coal_reader returned other results than the Python bindings of Coal "
-                "(a build that does not match the installed libraries?): using the Python reader",
-                PerformanceWarning,
-                stacklevel=4,
-            )
+            warn_fallback("query")
             self._fallback = True
 
     def witnesses(self, idx: np.ndarray, *, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:

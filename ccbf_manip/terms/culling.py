@@ -11,6 +11,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from . import coal_results
 from .term import KinematicState
 
 #: pairs queried first (smallest bounds): they give an upper bound on min F
@@ -115,7 +116,9 @@ class CullingMixin:
         self._obstacle_slot = {name: k for k, name in enumerate(names)}
         self._obs_local = [caps[self.obstacle_ids[n]] for n in names]
         self._obs_centre = np.zeros((len(names), 3))
-        self._obs_radius = np.zeros(len(names))
+        # centre (local) and radius r + half-length of each obstacle's bounding sphere
+        self._obs_local_centre = np.array([0.5 * (a + b) for a, b, _ in self._obs_local]).reshape(-1, 3)
+        self._obs_radius = np.array([r + 0.5 * float(np.linalg.norm(b - a)) for a, b, r in self._obs_local])
         for name in names:
             self._place_obstacle_bound(name)
         # the robot–obstacle pairs come first (build order): a dense (G × K) block of bounds,
@@ -131,33 +134,74 @@ class CullingMixin:
         self._block_index = None if np.array_equal(flat, np.arange(G * n_obs)) else flat
         self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
         self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
+        self._self_a_64, self._self_b_64 = self._self_a.astype(np.int64), self._self_b.astype(np.int64)
         # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
         self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
+        # the same bounds pair by pair, for the compiled kernel (coal_results.lower_bounds)
+        self._ro_geom = np.array([slot[i] for i, _ in pairs[: self._n_robot_obs]], dtype=np.int64)
+        self._ro_obs = np.array([obstacle_slot[j] for _, j in pairs[: self._n_robot_obs]], dtype=np.int64)
+        self._kernel_args = (
+            np.array(joints, dtype=np.int64),
+            self._geom_joint.astype(np.int64),
+            np.ascontiguousarray(ends.reshape(-1, 6)),
+            self._ro_geom,
+            self._ro_obs,
+        )
+        self._ro_reach = self._radius[self._ro_geom] + self._obs_radius[self._ro_obs] + BOUND_SLACK
         self._refresh_obstacle_cache()
 
     def _refresh_obstacle_cache(self) -> None:
-        """q-independent parts of the robot × obstacle bounds (after obstacles moved)."""
+        """Mark the q-independent parts of the robot × obstacle bounds stale (obstacles moved)."""
+        self._obs_cache_stale = True
+
+    def _obstacle_cache(self) -> None:
+        """Rebuild them (NumPy path only: the compiled kernel reads the centres directly)."""
         self._obs_centre_t = np.ascontiguousarray(self._obs_centre.T)
         self._obs_norm2 = (self._obs_centre * self._obs_centre).sum(axis=1)[None, :]
-        G = self._block_shape[0] if hasattr(self, "_block_shape") else 0
+        G = self._block_shape[0]
         self._obs_reach = self._radius[:G, None] + self._obs_radius[None, :] + BOUND_SLACK
+        self._obs_cache_stale = False
 
     def _place_obstacle_bound(self, name: str) -> None:
         """World bounding sphere of an obstacle (centre of its capsule, radius r + half-length)."""
-        a, b, r = self._obs_local[self._obstacle_slot[name]]
-        M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
         k = self._obstacle_slot[name]
-        self._obs_centre[k] = M.act(0.5 * (a + b))
-        self._obs_radius[k] = r + 0.5 * float(np.linalg.norm(b - a))
+        M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
+        self._obs_centre[k] = M.act(self._obs_local_centre[k])
 
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
         """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (module doc).
 
-        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. The squared
+        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. Computed by the
+        compiled kernel when it is available (:func:`.coal_results.lower_bounds`: the direct
+        point–segment distance, one pass over the pairs), else by :meth:`lower_bounds_numpy`;
+        they agree to ~1e-15 m (tests/test_terms_coal_results.py), far inside ``BOUND_SLACK``.
+        """
+        use = getattr(self, "_kernel_ok", None)
+        if use is False or not coal_results.has_kernel():
+            return self.lower_bounds_numpy(state)
+        out = np.empty(self._n_robot_obs + self._self_a.size)
+        coal_results.lower_bounds(
+            state.data, *self._kernel_args, self._obs_centre, self._ro_reach, self._self_a_64, self._self_b_64,
+            self._self_reach, out,
+        )  # fmt: skip
+        if use is None:  # first call: check the kernel against NumPy (as coal_results checks its reader)
+            ref = self.lower_bounds_numpy(state)
+            self._kernel_ok = bool(np.allclose(out, ref, rtol=0.0, atol=1e-12))
+            if not self._kernel_ok:
+                coal_results.warn_fallback("lower_bounds")
+                return ref
+        return out
+
+    def lower_bounds_numpy(self, state: KinematicState) -> np.ndarray:
+        """:meth:`lower_bounds` in NumPy (the reference, and the path without the compiled kernel).
+
+        The squared
         point–segment distances of the (robot geometry × obstacle) block come from one matrix
         product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
         to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m) is subtracted to keep d̲ ≤ d.
         """
+        if self._obs_cache_stale:
+            self._obstacle_cache()
         oMi = state.data.oMi
         H = np.array([oMi[j].homogeneous for j in self._bound_joints])[self._geom_joint]
         # ends (G, 2, 3) = R·ends_local + p, written as a batched product (faster than einsum here)

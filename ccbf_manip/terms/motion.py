@@ -31,17 +31,30 @@ class MotionMixin:
         obstacles, in :attr:`obstacle_names` order; ``None`` when every obstacle is at rest."""
         if self.scene is None or not self.obstacle_names:
             return None
-        version = getattr(self.scene, "version", None)
+        # twists re-read only when they can have changed (scene.velocity_version; scenes without
+        # it: on every change), origins when poses changed (A/B in one process, filter median:
+        # K = 100 obstacles 810 → 761 µs, K = 300 1378 → 1261 µs; panda bench −14 µs)
+        scene = self.scene
+        velocity_key = getattr(scene, "velocity_version", None)
+        pose_key = getattr(scene, "version", None)
+        if velocity_key is None:
+            velocity_key = pose_key
         cached = getattr(self, "_twist_cache", None)
-        # rebuilt only when the scene changed (A/B in one process, filter median: K = 100 obstacles
-        # 810 → 761 µs, K = 300 1378 → 1261 µs)
-        if cached is not None and version is not None and cached[0] == version:
-            return cached[1]
-        obstacles = [self.scene[name] for name in self.obstacle_names]
-        twists = np.array([o.velocity for o in obstacles], dtype=float)
-        out = (twists, np.array([o.pose.translation for o in obstacles], dtype=float)) if twists.any() else None
-        self._twist_cache = (version, out)
-        return out
+        if cached is None or velocity_key is None or cached[0] != velocity_key:
+            obstacles = [scene[name] for name in self.obstacle_names]
+            twists = np.array([o.velocity for o in obstacles], dtype=float)
+            cached = self._twist_cache = (velocity_key, twists if twists.any() else None)
+            self._origin_cache = None
+        twists = cached[1]
+        if twists is None:
+            return None
+        origins = getattr(self, "_origin_cache", None)
+        if origins is None or pose_key is None or origins[0] != pose_key:
+            origins = self._origin_cache = (
+                pose_key,
+                np.array([scene[name].pose.translation for name in self.obstacle_names], dtype=float),
+            )
+        return twists, origins[1]
 
     def time_derivative(self, idx: np.ndarray) -> np.ndarray:
         """∂F/∂t of the pairs ``idx`` of the last :meth:`rows` call (module doc; 0 for self
