@@ -42,8 +42,8 @@ class MotionMixin:
         cached = getattr(self, "_twist_cache", None)
         if cached is None or velocity_key is None or cached[0] != velocity_key:
             obstacles = [scene[name] for name in self.obstacle_names]
-            twists = np.array([o.velocity for o in obstacles], dtype=float)
-            cached = self._twist_cache = (velocity_key, twists if twists.any() else None)
+            read = np.array([o.velocity for o in obstacles], dtype=float)
+            cached = self._twist_cache = (velocity_key, read if read.any() else None)
             self._origin_cache = None
         twists = cached[1]
         if twists is None:
