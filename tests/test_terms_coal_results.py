@@ -104,12 +104,12 @@ def test_compiled_and_python_readers_agree_bitwise(robot_name):
         assert np.array_equal(pts_c, pts_p) and np.array_equal(n_c, n_p)
         penetrating += int((d_c < 0).sum())
     assert penetrating > 0  # the comparison covered penetration (EPA) results too
-    assert not compiled._fallback
+    assert not compiled.fallback
 
 
 def test_field_evaluations_agree_with_either_reader():
-    """D, ∇D, values and witnesses of the controller's path (culling on, K = 40) do not depend
-    on the reader."""
+    """D, values and witnesses (bitwise) and ∇D (to rounding) of the controller's path (culling
+    on, K = 40) and of full evaluations do not depend on the reader."""
     _need_compiled()
     robot = load_robot("panda")
     scene = _scene(np.random.default_rng(5), 40)
@@ -123,7 +123,8 @@ def test_field_evaluations_agree_with_either_reader():
         for full in (True, False):
             ea, eb = a.evaluate(q, full_jacobian=full), b.evaluate(q, full_jacobian=full)
             assert ea.D == eb.D or (np.isnan(ea.D) and np.isnan(eb.D))
-            assert np.array_equal(ea.gradient, eb.gradient, equal_nan=True)
+            # rows: compiled kernel vs NumPy's matrix product (summation order): ~1e-17
+            assert np.allclose(ea.gradient, eb.gradient, rtol=1e-12, atol=1e-15)
             assert np.array_equal(ea.values, eb.values, equal_nan=True)
             assert np.array_equal(ea.witness_points, eb.witness_points, equal_nan=True)
 
@@ -166,7 +167,7 @@ def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkey
     reader = CompiledResults(pairs.geometry_model, pairs.geometry_data)
     with pytest.warns(PerformanceWarning, match="query returned other results than its Python reference"):
         d = reader.query(None)
-    assert reader._fallback
+    assert reader.fallback
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         d2 = reader.query(None)  # now the Python reader: no second warning, the true results
@@ -235,3 +236,38 @@ def test_compiled_lower_bounds_match_numpy_and_bound_the_distance(robot_name):
         assert np.all(fast <= d)
     assert worst <= 1e-12
     assert pairs._kernel_ok
+
+
+@pytest.mark.parametrize(
+    ("robot_name", "squared", "scale"), [("panda", False, 1.0), ("z1", True, 2.0), ("ur5", False, 0.5)]
+)
+def test_compiled_rows_match_the_numpy_rows(robot_name, squared, scale):
+    """The compiled ∇F rows, normals and witnesses equal the NumPy path's to 1e-12 (relative),
+    F = s·d and s·d|d| alike; the kernel declines (None) rows it must not handle."""
+    _need_compiled()
+    robot = load_robot(robot_name)
+    field = DistanceField(robot, _scene(np.random.default_rng(4), 20), self_collision=True, squared=squared,
+                          distance_scale=scale)  # fmt: skip
+    pairs = field.pairs
+    pairs.refine_limit = -np.inf
+    rng = np.random.default_rng(6)
+    used = 0
+    for _ in range(25):
+        q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
+        field.pair_distances(q)
+        pairs.values(KinematicState(q, robot.model, field.data))
+        state = KinematicState(q, robot.model, field.data)
+        idx = np.sort(rng.choice(len(pairs.labels), size=15, replace=False))
+        fast = pairs._kernel_rows(state, idx, pairs._d[idx])
+        if fast is None:
+            continue
+        used += 1
+        w_fast, n_fast = pairs._witness.copy(), pairs._normal.copy()
+        results, pairs.results = pairs.results, make_results(pairs.geometry_model, pairs.geometry_data, compiled=False)
+        try:
+            slow = pairs.rows(state, idx)
+        finally:
+            pairs.results = results
+        assert np.allclose(fast, slow, rtol=1e-12, atol=1e-14 * np.abs(slow).max())
+        assert np.array_equal(w_fast, pairs._witness) and np.allclose(n_fast, pairs._normal, rtol=0, atol=1e-15)
+    assert used >= 10

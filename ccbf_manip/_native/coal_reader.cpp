@@ -18,6 +18,7 @@
 
 #include <boost/python.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -211,6 +212,58 @@ void lower_bounds(const pinocchio::Data& data, const bp::object& joints, const b
   }
 }
 
+// Gradient rows of the pairs idx from their stored witnesses (ccbf_manip.terms.collision):
+// n = (p2 - p1) / d, and row = ([n; p1 x n]^T J) * masks[pair], J = data.J (6 x nv, WORLD
+// frame). Fills rows_out (k x nv), n_out (k x 3) and pts_out (2k x 3: p1 rows, then p2 rows).
+// Returns (status, max | |n| - 1 |, max | |n| - 1 | |d|): status 1 when some |d| < coincident
+// (the normal must then be read from Coal: the caller's general path), 2 when a value is not
+// finite; 0 otherwise.
+bp::tuple pair_rows(const pinocchio::Data& data, const bp::object& table, const bp::object& idx, const bp::object& d,
+                    const bp::object& masks, double coincident, const bp::object& rows_out, const bp::object& n_out,
+                    const bp::object& pts_out) {
+  Buffer bt(table, false), bi(idx, false), bd(d, false), bm(masks, false), br(rows_out, true), bn(n_out, true),
+      bp_(pts_out, true);
+  const Py_ssize_t n_pairs = bt.view().ndim == 2 ? bt.view().shape[0] : -1;
+  const double* t = float_array(bt, "table", n_pairs, kColumns);
+  Py_ssize_t k = 0;
+  const long long* ix = pair_indices(bi, static_cast<std::size_t>(n_pairs), k);
+  const double* dist = float_array(bd, "d", k, 0);
+  const Eigen::Index nv = data.J.cols();
+  const double* mask = float_array(bm, "masks", n_pairs, nv);
+  double* rows = float_array(br, "rows_out", k, nv);
+  double* normal = float_array(bn, "n_out", k, 3);
+  double* pts = float_array(bp_, "pts_out", 2 * k, 3);
+  if (data.J.rows() != 6) throw std::invalid_argument("data.J must have 6 rows");
+  double max_err = 0.0, max_gap = 0.0;
+  bool finite = true;
+  for (Py_ssize_t j = 0; j < k; ++j)
+    if (!(std::fabs(dist[j]) >= coincident)) return bp::make_tuple(1, 0.0, 0.0);
+  for (Py_ssize_t j = 0; j < k; ++j) {
+    const double* row = t + kColumns * ix[j];
+    const Eigen::Map<const Eigen::Vector3d> p1(row + 1), p2(row + 4);
+    const Eigen::Vector3d n = (p2 - p1) / dist[j];
+    const Eigen::Vector3d m = p1.cross(n);
+    const double err = std::fabs(n.norm() - 1.0);
+    max_err = std::max(max_err, err);
+    max_gap = std::max(max_gap, err * std::fabs(dist[j]));
+    finite = finite && std::isfinite(err) && p1.allFinite();
+    Eigen::Map<Eigen::Vector3d>(normal + 3 * j) = n;
+    Eigen::Map<Eigen::Vector3d>(pts + 3 * j) = p1;
+    Eigen::Map<Eigen::Vector3d>(pts + 3 * (k + j)) = p2;
+    const double* mk = mask + nv * ix[j];
+    double* out = rows + nv * j;
+    for (Eigen::Index c = 0; c < nv; ++c) {
+      if (mk[c] == 0.0) {
+        out[c] = 0.0;
+        continue;
+      }
+      const auto col = data.J.col(c);
+      out[c] = (n.dot(col.head<3>()) + m.dot(col.tail<3>())) * mk[c];
+    }
+  }
+  return bp::make_tuple(finite ? 0 : 2, max_err, max_gap);
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_coal_reader) {
@@ -221,6 +274,9 @@ BOOST_PYTHON_MODULE(_coal_reader) {
           (bp::arg("data"), bp::arg("joints"), bp::arg("geom_joint"), bp::arg("ends_local"), bp::arg("ro_geom"),
            bp::arg("ro_obs"), bp::arg("obs_centre"), bp::arg("ro_reach"), bp::arg("self_a"), bp::arg("self_b"),
            bp::arg("self_reach"), bp::arg("out")));
+  bp::def("pair_rows", &pair_rows,
+          (bp::arg("data"), bp::arg("table"), bp::arg("idx"), bp::arg("d"), bp::arg("masks"), bp::arg("coincident"),
+           bp::arg("rows_out"), bp::arg("n_out"), bp::arg("pts_out")));
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   bp::scope().attr("COAL_VERSION") = COAL_VERSION;
   bp::scope().attr("COLUMNS") = static_cast<int>(kColumns);

@@ -44,6 +44,7 @@ __all__ = [
     "has_kernel",
     "lower_bounds",
     "make_results",
+    "pair_rows",
     "warn_fallback",
 ]
 
@@ -99,6 +100,29 @@ def lower_bounds(data: pin.Data, *args: np.ndarray) -> None:
     _COMPILED.lower_bounds(data, *args)
 
 
+def pair_rows(
+    data: pin.Data,
+    table: np.ndarray,
+    idx: np.ndarray,
+    d: np.ndarray,
+    masks: np.ndarray,
+    coincident: float,
+    rows: np.ndarray,
+    n: np.ndarray,
+    pts: np.ndarray,
+) -> tuple[int, float, float]:
+    """∇d rows of the pairs ``idx`` from the table's witnesses, compiled
+    (``ccbf_manip._coal_reader.pair_rows``; math: :mod:`ccbf_manip.terms.collision`).
+
+    n = (p₂ − p₁)/d and row = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a), J = ``data.J``; fills ``rows``
+    (k × nv), ``n`` (k × 3) and ``pts`` (2k × 3: p₁ rows then p₂ rows). Returns (status,
+    max |‖n‖ − 1|, max |‖n‖ − 1|·|d|), status 1 when some |d| < ``coincident`` (nothing filled),
+    2 when a value is not finite, 0 otherwise.
+    """
+    status, err, gap = _COMPILED.pair_rows(data, table, idx, d, masks, coincident, rows, n, pts)
+    return int(status), float(err), float(gap)
+
+
 def compiled_status() -> str:
     """Which reader :func:`make_results` gives, and why (for ``inspect`` and the benchmarks)."""
     return _STATUS
@@ -114,6 +138,8 @@ class PythonResults:
     """
 
     compiled = False
+    #: True once a compiled reader has fallen back to this one
+    fallback = False
 
     def __init__(self, geometry_model: pin.GeometryModel, geometry_data: pin.GeometryData) -> None:
         self.geometry_model = geometry_model
@@ -170,10 +196,10 @@ class CompiledResults(PythonResults):
         super().__init__(geometry_model, geometry_data)
         self.table = np.full((self.n_pairs, COLUMNS), np.nan)
         self._verified = False
-        self._fallback = False
+        self.fallback = False
 
     def query(self, idx: np.ndarray | None = None) -> np.ndarray:
-        if self._fallback:
+        if self.fallback:
             return super().query(idx)
         sel = self.all_pairs if idx is None else np.ascontiguousarray(idx, dtype=np.int64)
         _COMPILED.query(self.geometry_model, self.geometry_data, sel, self.table, COAL_FAILED)
@@ -190,16 +216,16 @@ class CompiledResults(PythonResults):
         ).reshape(-1, COLUMNS)
         if not np.array_equal(self.table[sel], ref, equal_nan=True):
             warn_fallback("query")
-            self._fallback = True
+            self.fallback = True
 
     def witnesses(self, idx: np.ndarray, *, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        if self._fallback:
+        if self.fallback:
             return super().witnesses(idx, normals=normals)
         rows = self.table[idx]
         return np.concatenate((rows[:, 1:4], rows[:, 4:7])), rows[:, 7:10]
 
     def refresh(self, idx: np.ndarray) -> None:
-        if not self._fallback and idx.size:
+        if not self.fallback and idx.size:
             _COMPILED.read(self.geometry_data, np.ascontiguousarray(idx, dtype=np.int64), self.table)
 
 

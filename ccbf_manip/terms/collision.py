@@ -91,7 +91,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks, refine
+from . import checks, coal_results, refine
 from ._common import COAL_FAILED, CONTACT_DISTANCE, EPA_MIN_TOLERANCE, ExcludedPair, _cross
 from .coal_results import make_results
 from .culling import BOUND_SLACK, CullingMixin, bounding_capsule
@@ -292,7 +292,7 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
-        self.pair_masks = masks[movable]
+        self.pair_masks = np.ascontiguousarray(masks[movable], dtype=float)
         #: pairs whose witnesses are refined exactly in :meth:`rows` (a cylinder: see refine.py)
         self.refined = np.array([refine.refinable(gos[i].geometry, gos[j].geometry) for i, j in pairs], dtype=bool)
         self._any_refined = bool(self.refined.any())
@@ -404,6 +404,9 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
             self._normal = np.zeros((0, 3))
             return np.zeros((0, nv))
         d = self._d[idx]
+        fast = self._kernel_rows(state, idx, d)
+        if fast is not None:
+            return fast
         # n = (p2 - p1)/d holds for d > 0 and (signed distance) d < 0 alike; read Coal's
         # normal only where the witness points (nearly) coincide.
         derived = float(np.abs(d).min()) >= self.coincident
@@ -428,6 +431,10 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
         rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        return self._scaled_rows(rows, d)
+
+    def _scaled_rows(self, rows: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """∇d rows → ∇F rows: mimic columns folded (J = J_ext E), then F = s·d or s·d|d|."""
         if self.mimic is not None:
             rows = rows @ self.mimic
         if self.squared:
@@ -435,6 +442,29 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         elif self.distance_scale != 1.0:
             rows *= self.distance_scale
         return rows
+
+    def _kernel_rows(self, state: KinematicState, idx: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        """:meth:`rows` by the compiled kernel (:func:`.coal_results.pair_rows`), or ``None``
+        when the general path must run: no kernel, witnesses refined, a (nearly) touching row
+        (Coal's normal needed), a non-finite value, or a row that fails the consistency test
+        of :meth:`_suspect` (same test, same tolerances)."""
+        results = self.results
+        if not results.compiled or results.fallback or (self.refine_limit != -math.inf and self._any_refined):
+            return None
+        if self.pair_masks.shape[1] != state.data.J.shape[1]:
+            return None
+        k = idx.size
+        rows = np.empty((k, self.pair_masks.shape[1]))
+        n, pts = np.empty((k, 3)), np.empty((2 * k, 3))
+        status, err, gap = coal_results.pair_rows(
+            state.data, results.table, idx, d, self.pair_masks, self.coincident, rows, n, pts
+        )
+        check = self.pair_check
+        if status != 0 or not (err <= check.normal_tol and gap <= check.gap_tol):
+            return None
+        self._witness = pts.reshape(2, k, 3).transpose(1, 0, 2)
+        self._normal = n
+        return self._scaled_rows(rows, d)
 
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,
