@@ -140,6 +140,8 @@ class PythonResults:
     compiled = False
     #: True once a compiled reader has fallen back to this one
     fallback = False
+    #: the (P × 10) result table [d, p₁, p₂, n] (compiled reader only)
+    table: np.ndarray
 
     def __init__(self, geometry_model: pin.GeometryModel, geometry_data: pin.GeometryData) -> None:
         self.geometry_model = geometry_model
