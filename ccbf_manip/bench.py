@@ -319,9 +319,18 @@ def main(argv=None) -> dict:
         metavar="N",
         help="with --obstacles: also run N filter calls at the largest K and print the memory growth",
     )
+    ap.add_argument(
+        "--block",
+        type=int,
+        default=50,
+        metavar="B",
+        help="with --obstacles: interleave the timings in blocks of B steps (default 50; 1: step by step)",
+    )
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
+    if args.block < 1:
+        ap.error("--block must be >= 1")
     if args.obstacles is not None:
         try:
             Ks = [int(x) for x in args.obstacles.split(",") if x.strip()]

@@ -4,12 +4,16 @@
 
 ``--obstacles K1,K2,...`` (issue 10) instead scales the scene: panda, K random small
 obstacles (spheres, boxes, cylinders, capsules of 2–6 cm, seeded) in a 2 m cube around the
-robot, kept clear of the reference path. For each K, every step times, interleaved at the
-same q: the filter (culling on, the default), the filter with ``culling=False``, the C++
-floor on all pairs (computeJointJacobians + updateGeometryPlacements + computeDistances, + one
+robot, kept clear of the reference path. For each K, every step times, at the same q: the
+filter (culling on, the default), the filter with ``culling=False``, the C++ floor on all pairs (computeJointJacobians + updateGeometryPlacements + computeDistances, + one
 warm QP) and the *culled floor*: the same on the pairs closer than the culling threshold
 only (F_i < min F + cutoff·h, read from the all-pairs results: an oracle no bound can beat).
 It prints pairs, pairs the filter queried (median), median/p95/p99 and the ratios.
+
+The four are interleaved in blocks of ``--block`` consecutive steps (default :data:`BLOCK`):
+the filter on steps k…k+B−1, then the unculled filter on the same steps, then the floors, so
+that slow drifts of the machine hit all four alike while each runs with its own data in the
+caches, as it would in a control loop. ``--block 1`` interleaves them step by step.
 
 ``--memory N`` runs N filter calls at the largest K and prints the tracemalloc and RSS growth.
 """
@@ -32,7 +36,13 @@ from .distance import DistanceField
 from .robot import Robot, load_robot
 from .scene import Box, Capsule, Cylinder, Scene, Sphere
 
-__all__ = ["ObstacleSetup", "make_obstacle_setup", "obstacles_main", "run_obstacles"]
+__all__ = ["BLOCK", "ObstacleSetup", "make_obstacle_setup", "obstacles_main", "run_obstacles"]
+
+#: steps per interleaved block (module doc). Per-step interleaving (``--block 1``) runs three
+#: other geometry models of 1.6k–4.8k pairs between two filter steps, whose data evicts the
+#: filter's from the caches: measured at K = 100, filter median 405 µs interleaved per step,
+#: 269 µs in a loop of filter calls alone.
+BLOCK = 50
 
 
 @dataclass
@@ -97,9 +107,9 @@ def make_obstacle_setup(
     return ObstacleSetup(K, scene, field, CCBFController(field), CCBFController(base), q_ref, v_ref)
 
 
-def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
-    """Interleaved per-step timings (ns) of the filter (culling on/off), the all-pairs floor and
-    the culled floor at the same q; see the module doc."""
+def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100, block: int = BLOCK) -> dict:
+    """Per-step timings (ns) of the filter (culling on/off), the all-pairs floor and the culled
+    floor at the same q, interleaved in blocks of ``block`` consecutive steps (module doc)."""
     field, ctrl = setup.field, setup.controller
     model = field.robot.model
     data = model.createData()
@@ -114,34 +124,49 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100) -> dict:
     keys = ("filter", "baseline", "kin", "place", "dist", "qp", "cull_dist", "computed", "oracle")
     out = {k: np.zeros(K, dtype=np.int64) for k in keys}
     perf = time.perf_counter_ns
-    order = list(range(min(warmup, K))) + list(range(K))
-    for it, k in enumerate(order):
-        q, ud = setup.q_ref[k], setup.v_ref[k]
-        t0 = perf()
-        _, info = ctrl.filter(q, ud)
-        t1 = perf()
-        setup.baseline.filter(q, ud)
-        t2 = perf()
-        t_kin, t_place, t_dist, t_qp, _ = floor_times(model, data, gm, g_all, q, ud, info, ctrl, rows, qp)
-        # the culled floor: only the pairs with F_i < min F + cutoff·h (oracle, untimed choice)
-        d = np.fromiter((r.min_distance for r in results), float, n_pairs)
-        f = field.pairs._to_values(d)
-        f_min = float(f.min()) if info.evaluation is None else min(float(f.min()), float(info.evaluation.values.min()))
-        near = np.flatnonzero(f < f_min + slack)
-        g_cull.deactivateAllCollisionPairs()
-        for i in near.tolist():
-            g_cull.activateCollisionPair(i)
-        t7 = perf()
-        pin.computeJointJacobians(model, data, q)
-        pin.updateGeometryPlacements(model, data, gm, g_cull)
-        pin.computeDistances(gm, g_cull)
-        t8 = perf()
-        if it < min(warmup, K):
-            continue
-        out["filter"][k], out["baseline"][k] = t1 - t0, t2 - t1
-        out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = t_kin, t_place, t_dist, t_qp
-        out["cull_dist"][k] = t8 - t7
-        out["computed"][k], out["oracle"][k] = field.n_computed, near.size
+    block = max(int(block), 1)
+    n_warm = min(warmup, K)
+    chunks = [list(range(i, min(i + block, n_warm))) for i in range(0, n_warm, block)]
+    chunks += [list(range(i, min(i + block, K))) for i in range(0, K, block)]
+    for c, ks in enumerate(chunks):
+        timed = c >= len(chunks) - math.ceil(K / block)
+        infos, near_sets = {}, {}
+        for k in ks:
+            t0 = perf()
+            _, infos[k] = ctrl.filter(setup.q_ref[k], setup.v_ref[k])
+            t1 = perf()
+            if timed:
+                out["filter"][k], out["computed"][k] = t1 - t0, field.n_computed
+        for k in ks:
+            t0 = perf()
+            setup.baseline.filter(setup.q_ref[k], setup.v_ref[k])
+            t1 = perf()
+            if timed:
+                out["baseline"][k] = t1 - t0
+        for k in ks:
+            info = infos[k]
+            times = floor_times(model, data, gm, g_all, setup.q_ref[k], setup.v_ref[k], info, ctrl, rows, qp)
+            # the culled floor's pairs: F_i < min F + cutoff·h (oracle, from the all-pairs results)
+            d = np.fromiter((r.min_distance for r in results), float, n_pairs)
+            f = field.pairs._to_values(d)
+            f_min = (
+                float(f.min()) if info.evaluation is None else min(float(f.min()), float(info.evaluation.values.min()))
+            )
+            near_sets[k] = np.flatnonzero(f < f_min + slack)
+            if timed:
+                out["kin"][k], out["place"][k], out["dist"][k], out["qp"][k] = times[:4]
+                out["oracle"][k] = near_sets[k].size
+        for k in ks:
+            g_cull.deactivateAllCollisionPairs()
+            for i in near_sets[k].tolist():
+                g_cull.activateCollisionPair(i)
+            t0 = perf()
+            pin.computeJointJacobians(model, data, setup.q_ref[k])
+            pin.updateGeometryPlacements(model, data, gm, g_cull)
+            pin.computeDistances(gm, g_cull)
+            t1 = perf()
+            if timed:
+                out["cull_dist"][k] = t1 - t0
     out["dist_floor"] = out["kin"] + out["place"] + out["dist"]
     out["floor"] = out["dist_floor"] + out["qp"]
     out["cull_floor"] = out["cull_dist"] + out["qp"]
@@ -153,7 +178,8 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
     print(
         f"ccbf_manip.bench --obstacles — panda (n = {robot.nv}), K random obstacles (2–6 cm) in a 2 m cube, "
         f"self-collision {'off' if args.no_self_collision else 'on'}, {args.steps} timed steps per K "
-        f"after {args.warmup} warm-up; medians of interleaved repetitions [µs]"
+        f"after {args.warmup} warm-up; medians, the four timings interleaved in blocks of "
+        f"{getattr(args, 'block', BLOCK)} steps [µs]"
     )
     head = (
         f"{'K':>5s}{'pairs':>7s}{'queried':>8s}{'oracle':>7s} | {'filter':>7s}{'p95':>7s}{'p99':>7s} | "
@@ -166,7 +192,7 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
         setup = make_obstacle_setup(
             robot, K, steps=args.steps, seed=args.seed, self_collision=not args.no_self_collision
         )
-        res = run_obstacles(setup, warmup=args.warmup)
+        res = run_obstacles(setup, warmup=args.warmup, block=getattr(args, "block", BLOCK))
         med = {k: float(np.median(v)) * (1.0 if k in ("computed", "oracle") else _NS) for k, v in res.items()}
         p95, p99 = (float(np.percentile(res["filter"], p)) * _NS for p in (95, 99))
         n_pairs = len(setup.field.geometry_model.collisionPairs)

@@ -98,10 +98,18 @@ def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
         The softmin and ∂softmin/∂g_k (non-negative, summing to 1).
     """
     g = np.asarray(values, dtype=float)
-    gmin = g.min()
-    e = np.exp(-(g - gmin) / h)
-    s = e.sum()
-    return float(gmin - h * math.log(s / g.size)), e / s
+    return _softmin(g, h, float(g.min()))
+
+
+def _softmin(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
+    """:func:`softmin` of a float array whose minimum ``gmin`` is known."""
+    # in place: one temporary instead of four (m = 4858 rows: 39 → 27 µs)
+    e = np.subtract(g, gmin)
+    e *= -1.0 / h
+    np.exp(e, out=e)
+    s = float(e.sum())
+    e /= s
+    return gmin - h * math.log(s / g.size), e
 
 
 @dataclass
@@ -396,9 +404,10 @@ class DistanceField:
     def _evaluate(self, state: KinematicState, full_jacobian: bool, slack: float) -> Evaluation:
         blocks = self._values(state, slack)
         values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-        smin, w = softmin(values, self.h)
-        threshold = values.min() + self.cutoff * self.h
-        self.pairs.refine_limit = math.inf if full_jacobian else values.min() + self.refine_cutoff * self.h
+        vmin = float(values.min())
+        smin, w = _softmin(values, self.h, vmin)
+        threshold = vmin + self.cutoff * self.h
+        self.pairs.refine_limit = math.inf if full_jacobian else vmin + self.refine_cutoff * self.h
         culled = np.zeros(self.m, dtype=bool)
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []
@@ -412,8 +421,9 @@ class DistanceField:
                 active = vals <= threshold
                 if self._cullable[i]:
                     mask = term.culled
-                    culled[start : start + vals.size] = mask
-                    active &= ~mask
+                    if mask.any():
+                        culled[start : start + vals.size] = mask
+                        active &= ~mask  # (culled rows are above the threshold anyway)
                 idx = np.flatnonzero(active)
             else:
                 idx = self._all_rows[i]

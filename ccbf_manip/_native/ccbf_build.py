@@ -72,7 +72,7 @@ class BuildExt(build_ext):
             ext.library_dirs += [str(prefix / "lib")]
             ext.libraries += ["pinocchio_collision", "pinocchio_default", "coal", python_lib]
             ext.define_macros += DEFINES
-            ext.extra_compile_args += ["-std=c++17", "-O2", "-g0", "-Wno-deprecated-declarations"]
+            ext.extra_compile_args += ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]
             # installed next to site-packages/cmeel.prefix; `import pinocchio` (always first)
             # has loaded these libraries already, which also serves editable installs
             ext.extra_link_args += ["-s", "-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"]

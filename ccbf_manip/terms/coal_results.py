@@ -41,6 +41,7 @@ __all__ = [
     "CompiledResults",
     "PythonResults",
     "compiled_status",
+    "culled_query",
     "has_kernel",
     "lower_bounds",
     "make_results",
@@ -88,16 +89,16 @@ def has_kernel() -> bool:
     return _COMPILED is not None
 
 
-def lower_bounds(data: pin.Data, *args: np.ndarray) -> None:
+def lower_bounds(data: pin.Data, bounds: tuple, out: np.ndarray) -> None:
     """The culling lower bounds of every pair, compiled (``ccbf_manip._coal_reader.lower_bounds``).
 
     Geometry g is the capsule [A_g, B_g] of radius r_g (its local ends placed by ``data.oMi``
     of its joint). A robot–obstacle pair k gets ‖c − π_[A,B](c)‖ − reach_k (c: the obstacle's
     bounding-sphere centre, reach_k = r_g + R_o + slack); a self pair (a, b) the distance from
     the centre of b's segment to a's segment minus r_a + r_b + slack + ‖B_b − A_b‖/2. The
-    arguments are those of :meth:`~.culling.CullingMixin.lower_bounds`; the last one is filled.
+    ``bounds`` packs the arrays of :meth:`~.culling.CullingMixin._build_bounds`; ``out`` is filled.
     """
-    _COMPILED.lower_bounds(data, *args)
+    _COMPILED.lower_bounds(data, bounds, out)
 
 
 def pair_rows(
@@ -121,6 +122,36 @@ def pair_rows(
     """
     status, err, gap = _COMPILED.pair_rows(data, table, idx, d, masks, coincident, rows, n, pts)
     return int(status), float(err), float(gap)
+
+
+def culled_query(
+    geometry_model: pin.GeometryModel,
+    geometry_data: pin.GeometryData,
+    data: pin.Data,
+    bounds: tuple,
+    squared: bool,
+    scale: float,
+    bound: float,
+    slack: float,
+    seeds: int,
+    d: np.ndarray,
+    computed: np.ndarray,
+    table: np.ndarray,
+) -> tuple[int, bool]:
+    """The staged culled query of :class:`~.culling.CullingMixin`, compiled
+    (``ccbf_manip._coal_reader.culled_query``; math: :mod:`ccbf_manip.terms.collision`, "Culling").
+
+    Lower bounds d̲ of every pair (:func:`lower_bounds`); Coal for the ``seeds`` pairs of smallest
+    F(d̲), whose smallest F, or ``bound`` if lower, is an upper bound F̄ ≥ min F; then for every
+    pair with F(d̲) < F̄ + ``slack``; then for every pair with d̲ below the smallest computed
+    distance. Fills ``d`` (distances, d̲ where not queried), ``computed`` and the queried rows of
+    ``table``. Returns (pairs queried, whether a query failed: then stop and retry elsewhere).
+    """
+    n, failed = _COMPILED.culled_query(
+        geometry_model, geometry_data, data, bounds, squared, scale, bound, slack, seeds, COAL_FAILED, table, d,
+        computed,
+    )  # fmt: skip
+    return int(n), bool(failed)
 
 
 def compiled_status() -> str:

@@ -91,6 +91,12 @@ class CullingMixin:
     obstacle_ids: dict[str, int]
     _to_values: Any
     _checked_query: Any
+    results: Any
+    labels: list[str]
+    squared: bool
+    distance_scale: float
+    culled: np.ndarray
+    n_computed: int
 
     def _build_bounds(self, robot_ids: list[int], pairs: list[tuple[int, int]]) -> None:
         """Bounding capsules of the robot geometries (in their joint frames) and bounding
@@ -134,7 +140,6 @@ class CullingMixin:
         self._block_index = None if np.array_equal(flat, np.arange(G * n_obs)) else flat
         self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
         self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
-        self._self_a_64, self._self_b_64 = self._self_a.astype(np.int64), self._self_b.astype(np.int64)
         # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
         self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
         # the same bounds pair by pair, for the compiled kernel (coal_results.lower_bounds)
@@ -148,6 +153,13 @@ class CullingMixin:
             self._ro_obs,
         )
         self._ro_reach = self._radius[self._ro_geom] + self._obs_radius[self._ro_obs] + BOUND_SLACK
+        self._self_a_64, self._self_b_64 = self._self_a.astype(np.int64), self._self_b.astype(np.int64)
+        #: the arguments of the compiled bounds (arrays updated in place: _obs_centre)
+        dense = G if self._block_index is None and self._n_robot_obs else -1
+        self._bound_pack = (
+            *self._kernel_args, self._obs_centre, self._ro_reach, self._self_a_64, self._self_b_64, self._self_reach,
+            dense, np.ascontiguousarray(self._radius, dtype=float), self._obs_radius, BOUND_SLACK,
+        )  # fmt: skip
         self._refresh_obstacle_cache()
 
     def _refresh_obstacle_cache(self) -> None:
@@ -180,10 +192,7 @@ class CullingMixin:
         if use is False or not coal_results.has_kernel():
             return self.lower_bounds_numpy(state)
         out = np.empty(self._n_robot_obs + self._self_a.size)
-        coal_results.lower_bounds(
-            state.data, *self._kernel_args, self._obs_centre, self._ro_reach, self._self_a_64, self._self_b_64,
-            self._self_reach, out,
-        )  # fmt: skip
+        coal_results.lower_bounds(state.data, self._bound_pack, out)
         if use is None:  # first call: check the kernel against NumPy (as coal_results checks its reader)
             ref = self.lower_bounds_numpy(state)
             self._kernel_ok = bool(np.allclose(out, ref, rtol=0.0, atol=1e-12))
@@ -244,6 +253,31 @@ class CullingMixin:
 
     def _culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
+        d = self._kernel_culled_distances(state, bound, slack)
+        return d if d is not None else self._staged_distances(state, bound, slack)
+
+    def _kernel_culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray | None:
+        """:meth:`_staged_distances` in one compiled call (:func:`.coal_results.culled_query`), or
+        ``None`` (no kernel, bounds not verified yet, or a failed Coal query: the caller's path
+        retries it)."""
+        results = self.results
+        if not (results.compiled and not results.fallback and getattr(self, "_kernel_ok", None)):
+            return None
+        n = len(self.labels)
+        d, computed = np.empty(n), np.empty(n, dtype=bool)
+        scale = self.distance_scale
+        n_queried, failed = coal_results.culled_query(
+            self.geometry_model, self.geometry_data, state.data, self._bound_pack, self.squared, scale, bound, slack,
+            _SEED, d, computed, results.table,
+        )  # fmt: skip
+        if failed:
+            return None
+        self.culled = ~computed
+        self.n_computed = n_queried
+        return d
+
+    def _staged_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
+        """The staged queries (module doc) with NumPy and :meth:`_query` (placements updated)."""
         lower = self.lower_bounds(state)
         lower_f = self._to_values(lower)
         d = lower.copy()
