@@ -271,3 +271,38 @@ def test_compiled_rows_match_the_numpy_rows(robot_name, squared, scale):
         assert np.allclose(fast, slow, rtol=1e-12, atol=1e-14 * np.abs(slow).max())
         assert np.array_equal(w_fast, pairs._witness) and np.allclose(n_fast, pairs._normal, rtol=0, atol=1e-15)
     assert used >= 10
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
+def test_compiled_culled_query_matches_the_staged_python_path(robot_name, monkeypatch):
+    """The one-call culled query (lower bounds, seeds, band, smallest-distance pass) queries the
+    same pairs as the staged NumPy path and gets the same distances (bitwise: same pairs, same
+    Coal history per pair); culled rows carry the same lower bounds to 1e-12 m."""
+    _need_compiled()
+    calls = []
+    real = coal_results.culled_query
+
+    def counted(*args, **kwargs):
+        out = real(*args, **kwargs)
+        calls.append(out)
+        return out
+
+    monkeypatch.setattr(coal_results, "culled_query", counted)
+    robot = load_robot(robot_name)
+    scene = _scene(np.random.default_rng(11), 60)
+    fast = DistanceField(robot, scene, self_collision=True)
+    slow = DistanceField(robot, scene, self_collision=True)
+    slow.pairs.results = make_results(slow.pairs.geometry_model, slow.pairs.geometry_data, compiled=False)
+    assert len(fast.pairs.labels) >= fast.pairs.cull_min_pairs
+    for _ in range(30):
+        q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
+        ea, eb = fast.evaluate(q, full_jacobian=False), slow.evaluate(q, full_jacobian=False)
+        assert np.array_equal(fast.pairs.culled, slow.pairs.culled)
+        assert fast.n_computed == slow.n_computed
+        c = ~fast.pairs.culled
+        da, db = fast.pairs.distances(), slow.pairs.distances()
+        assert np.array_equal(da[c], db[c])
+        assert np.allclose(da[~c], db[~c], rtol=0, atol=1e-12)
+        assert ea.D == pytest.approx(eb.D, abs=1e-12)
+    # the first evaluation verifies the bounds on the NumPy path, every later one used the kernel
+    assert len(calls) == 29 and not any(failed for _, failed in calls)
