@@ -8,17 +8,23 @@ the 1e-11 level (loading the registry robots first moves panda_wall's D by 1.5e-
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 RECORD = Path(__file__).resolve().parent / "golden" / "record.py"
 
 
-def test_golden_outputs_unchanged():
+@pytest.mark.parametrize("compiled", ["1", "0"], ids=["compiled-reader", "python-reader"])
+def test_golden_outputs_unchanged(compiled):
+    """Both Coal readers (terms/coal_results.py) reproduce the golden file."""
     root = RECORD.parents[2]
+    env = dict(os.environ, CCBF_MANIP_COMPILED=compiled)
     proc = subprocess.run(
-        [sys.executable, str(RECORD), "--check"], capture_output=True, text=True, cwd=root, timeout=240
+        [sys.executable, str(RECORD), "--check"], capture_output=True, text=True, cwd=root, timeout=240, env=env
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "identical" in proc.stdout
