@@ -45,6 +45,7 @@ from .control.qp import QPRows
 from .distance import DistanceField
 from .robot import Robot, load_robot
 from .scene import Box, Cylinder, Scene, Sphere
+from .terms.coal_results import compiled_status
 
 __all__ = ["BenchSetup", "main", "make_setup", "run"]
 
@@ -362,7 +363,7 @@ def main(argv=None) -> dict:
     print(
         f"  terms m = {field.m}: {n_obs_pairs} obstacle pairs, {n_pairs - n_obs_pairs} self pairs, "
         f"{field.m - n_pairs} joint-limit/user terms; QP: {setup.controller.n} variables, "
-        f"{2 + setup.controller._n_user} rows + box"
+        f"{2 + setup.controller._n_user} rows + box; Coal results: {compiled_status()}"
     )
     print(
         f"  {K} timed steps after {min(args.warmup, K)} warm-up steps (set-up {t_setup:.1f} s); "

@@ -35,6 +35,7 @@ from .control.qp import QPRows
 from .distance import DistanceField
 from .robot import Robot, load_robot
 from .scene import Box, Capsule, Cylinder, Scene, Sphere
+from .terms.coal_results import compiled_status
 
 __all__ = ["BLOCK", "ObstacleSetup", "make_obstacle_setup", "obstacles_main", "run_obstacles"]
 
@@ -179,7 +180,7 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
         f"ccbf_manip.bench --obstacles — panda (n = {robot.nv}), K random obstacles (2–6 cm) in a 2 m cube, "
         f"self-collision {'off' if args.no_self_collision else 'on'}, {args.steps} timed steps per K "
         f"after {args.warmup} warm-up; medians, the four timings interleaved in blocks of "
-        f"{getattr(args, 'block', BLOCK)} steps [µs]"
+        f"{getattr(args, 'block', BLOCK)} steps [µs]; Coal results: {compiled_status()}"
     )
     head = (
         f"{'K':>5s}{'pairs':>7s}{'queried':>8s}{'oracle':>7s} | {'filter':>7s}{'p95':>7s}{'p99':>7s} | "

@@ -1,8 +1,8 @@
 """PEP 517 build backend of ccbf-manip: setuptools, plus the compiled Coal reader.
 
 ``pyproject.toml`` names this module as its build backend (``backend-path``). It is
-setuptools' own backend; its only addition is :class:`BuildExt`, which compiles
-``ccbf_manip._coal_reader`` (``coal_reader.cpp``, next to this file) against the headers and
+setuptools' own backend; its only addition is :class:`BuildExt`, which compiles the top-level
+module ``ccbf_manip_native`` (``coal_reader.cpp``, next to this file) against the headers and
 libraries of the libpinocchio, libcoal, cmeel-boost and cmeel-eigen wheels installed in the
 build environment (``[build-system] requires``). They all unpack into one ``cmeel.prefix``
 directory of site-packages.
@@ -73,7 +73,7 @@ class BuildExt(build_ext):
             ext.libraries += ["pinocchio_collision", "pinocchio_default", "coal", python_lib]
             ext.define_macros += DEFINES
             ext.extra_compile_args += ["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"]
-            # installed next to site-packages/cmeel.prefix; `import pinocchio` (always first)
+            # installed in site-packages next to cmeel.prefix; `import pinocchio` (always first)
             # has loaded these libraries already, which also serves editable installs
-            ext.extra_link_args += ["-s", "-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"]
+            ext.extra_link_args += ["-s", "-Wl,-rpath,$ORIGIN/cmeel.prefix/lib"]
         super().build_extensions()

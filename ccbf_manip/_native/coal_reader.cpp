@@ -1,4 +1,4 @@
-// ccbf_manip._coal_reader: Coal distance queries of chosen collision pairs, and their results
+// ccbf_manip_native: Coal distance queries of chosen collision pairs, and their results
 // written straight into a NumPy table (issue 10).
 //
 // Through the Python bindings each pair costs a Python object per result and one call per
@@ -391,7 +391,7 @@ bp::tuple pair_rows(const pinocchio::Data& data, const bp::object& table, const 
 
 }  // namespace
 
-BOOST_PYTHON_MODULE(_coal_reader) {
+BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::def("query", &query_pairs, (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table"),
                             bp::arg("failed")));
   bp::def("read", &read_pairs, (bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));

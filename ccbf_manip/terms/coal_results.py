@@ -4,8 +4,9 @@ A :class:`~ccbf_manip.terms.collision.CollisionPairs` step asks Coal for a set o
 them, or the ones culling keeps) and then needs, per pair, the signed distance d and, for the
 rows of ∇D, the witness points p₁, p₂ and the normal n. Two interchangeable readers serve it:
 
-* :class:`CompiledResults` — ``ccbf_manip._coal_reader`` (``ccbf_manip/_native/coal_reader.cpp``,
-  built at install): one call runs ``pinocchio::computeDistance`` on each requested pair (the
+* :class:`CompiledResults` — ``ccbf_manip_native`` (``ccbf_manip/_native/coal_reader.cpp``,
+  built at install; a top-level module, so that it is found also when a checkout's
+  ``ccbf_manip`` shadows the installed one, as under ``python -m pytest`` in the repository): one call runs ``pinocchio::computeDistance`` on each requested pair (the
   function ``pinocchio.computeDistances`` runs on every active pair, so the results are bitwise
   the same) and writes row ``pair`` of a (P × 10) table [d, p₁, p₂, n]; reading rows is a
   NumPy gather.
@@ -58,14 +59,14 @@ def _load_compiled() -> tuple[Any, str]:
     if os.environ.get("CCBF_MANIP_COMPILED", "1").strip() == "0":
         return None, "Python reader (CCBF_MANIP_COMPILED=0)"
     try:
-        _coal_reader = importlib.import_module("ccbf_manip._coal_reader")  # built at install (optional)
+        _coal_reader = importlib.import_module("ccbf_manip_native")  # built at install (optional)
     except ImportError as exc:
-        return None, f"Python reader (ccbf_manip._coal_reader not built: {exc})"
+        return None, f"Python reader (ccbf_manip_native not built: {exc})"
     built = (_coal_reader.PINOCCHIO_VERSION, _coal_reader.COAL_VERSION)
     running = (pin.__version__, coal.__version__)
     if built != running:
         return None, (
-            f"Python reader (ccbf_manip._coal_reader was built for pinocchio {built[0]} / coal {built[1]}, "
+            f"Python reader (ccbf_manip_native was built for pinocchio {built[0]} / coal {built[1]}, "
             f"running {running[0]} / {running[1]}: reinstall ccbf-manip)"
         )
     return _coal_reader, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
@@ -77,7 +78,7 @@ _COMPILED, _STATUS = _load_compiled()
 def warn_fallback(what: str) -> None:
     """Warn that a compiled kernel disagreed with its Python reference and is not used."""
     warnings.warn(
-        f"ccbf_manip._coal_reader.{what} returned other results than its Python reference "
+        f"ccbf_manip_native.{what} returned other results than its Python reference "
         "(a build that does not match the installed libraries?): using the Python path",
         PerformanceWarning,
         stacklevel=4,
@@ -90,7 +91,7 @@ def has_kernel() -> bool:
 
 
 def lower_bounds(data: pin.Data, bounds: tuple, out: np.ndarray) -> None:
-    """The culling lower bounds of every pair, compiled (``ccbf_manip._coal_reader.lower_bounds``).
+    """The culling lower bounds of every pair, compiled (``ccbf_manip_native.lower_bounds``).
 
     Geometry g is the capsule [A_g, B_g] of radius r_g (its local ends placed by ``data.oMi``
     of its joint). A robot–obstacle pair k gets ‖c − π_[A,B](c)‖ − reach_k (c: the obstacle's
@@ -113,7 +114,7 @@ def pair_rows(
     pts: np.ndarray,
 ) -> tuple[int, float, float]:
     """∇d rows of the pairs ``idx`` from the table's witnesses, compiled
-    (``ccbf_manip._coal_reader.pair_rows``; math: :mod:`ccbf_manip.terms.collision`).
+    (``ccbf_manip_native.pair_rows``; math: :mod:`ccbf_manip.terms.collision`).
 
     n = (p₂ − p₁)/d and row = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a), J = ``data.J``; fills ``rows``
     (k × nv), ``n`` (k × 3) and ``pts`` (2k × 3: p₁ rows then p₂ rows). Returns (status,
@@ -139,7 +140,7 @@ def culled_query(
     table: np.ndarray,
 ) -> tuple[int, bool]:
     """The staged culled query of :class:`~.culling.CullingMixin`, compiled
-    (``ccbf_manip._coal_reader.culled_query``; math: :mod:`ccbf_manip.terms.collision`, "Culling").
+    (``ccbf_manip_native.culled_query``; math: :mod:`ccbf_manip.terms.collision`, "Culling").
 
     Lower bounds d̲ of every pair (:func:`lower_bounds`); Coal for the ``seeds`` pairs of smallest
     F(d̲), whose smallest F, or ``bound`` if lower, is an upper bound F̄ ≥ min F; then for every
@@ -221,7 +222,7 @@ class PythonResults:
 
 
 class CompiledResults(PythonResults):
-    """The same through ``ccbf_manip._coal_reader``: one compiled call per query (module doc)."""
+    """The same through ``ccbf_manip_native``: one compiled call per query (module doc)."""
 
     compiled = True
 

@@ -74,6 +74,15 @@ negative when the obstacle approaches (v against n). It is the same formula as t
 with the obstacle as the moving body b (p₂ − p₁ ∥ n, so any point of the segment serves).
 F = s·d gives ∂F/∂t = s·∂d/∂t, F = s·d|d| gives s·2|d|·∂d/∂t. Self pairs: 0.
 
+Compiled kernels (issue 10). Coal is asked through :mod:`.coal_results`: by default the
+compiled reader ``ccbf_manip_native`` (built at install), which queries the chosen
+pairs and writes [d, p₁, p₂, n] into one table, computes the culling bounds and the staged
+culled query in one call, and the gradient rows above in one pass; the NumPy code here is the
+reference and the path without it. Each kernel is checked against the Python path on first use
+(and in tests/test_terms_coal_results.py); rows that need more than the plain formula
+(touching pairs, non-finite or inconsistent results, refined cylinder witnesses) always take
+the Python path.
+
 The class is assembled from parts, one concern each: :class:`~.culling.CullingMixin`
 (bounding capsules, lower bounds, staged queries), :class:`~.repair.RepairMixin` (retries,
 NaN repair, consistency checks, cylinder refinement, the fixed-pair report) and
