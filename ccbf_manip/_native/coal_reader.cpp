@@ -297,6 +297,7 @@ bp::tuple culled_query(const pinocchio::GeometryModel& gm, pinocchio::GeometryDa
   if (cv.ndim != 1 || cv.shape[0] != P || cv.itemsize != 1 || !is_format(cv, "B?"))
     throw std::invalid_argument("computed_out must be a 1-D uint8 or bool array of size n_pairs");
   auto* computed = static_cast<unsigned char*>(cv.buf);
+  if (P == 0) return bp::make_tuple(0L, 0);
   b.compute(data, d);
   std::vector<double> lower(d, d + P), lower_f(static_cast<std::size_t>(P));
   for (Py_ssize_t k = 0; k < P; ++k) lower_f[static_cast<std::size_t>(k)] = to_value(d[k], squared, scale);

@@ -186,7 +186,7 @@ class CullingMixin:
         Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. Computed by the
         compiled kernel when it is available (:func:`.coal_results.lower_bounds`: the direct
         point–segment distance, one pass over the pairs), else by :meth:`lower_bounds_numpy`;
-        they agree to ~1e-15 m (tests/test_terms_coal_results.py), far inside ``BOUND_SLACK``.
+        they agree to 1e-12 m (tests/test_terms_coal_results.py), far inside ``BOUND_SLACK``.
         """
         use = getattr(self, "_kernel_ok", None)
         if use is False or not coal_results.has_kernel():
@@ -204,9 +204,8 @@ class CullingMixin:
     def lower_bounds_numpy(self, state: KinematicState) -> np.ndarray:
         """:meth:`lower_bounds` in NumPy (the reference, and the path without the compiled kernel).
 
-        The squared
-        point–segment distances of the (robot geometry × obstacle) block come from one matrix
-        product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
+        The squared point–segment distances of the (robot geometry × obstacle) block come from
+        one matrix product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
         to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m) is subtracted to keep d̲ ≤ d.
         """
         if self._obs_cache_stale:
