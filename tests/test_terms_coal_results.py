@@ -306,3 +306,50 @@ def test_compiled_culled_query_matches_the_staged_python_path(robot_name, monkey
         assert ea.D == pytest.approx(eb.D, abs=1e-12)
     # the first evaluation verifies the bounds on the NumPy path, every later one used the kernel
     assert len(calls) == 29 and not any(failed for _, failed in calls)
+
+
+def test_a_failed_query_in_the_culled_kernel_falls_back_to_the_staged_path(monkeypatch):
+    """culled_query stops at a failed Coal query; the caller then runs the staged Python path
+    (which retries it): same culling, same distances as a field that never used the kernel."""
+    _need_compiled()
+    robot = load_robot("panda")
+    scene = _scene(np.random.default_rng(21), 40)
+    fast, ref = DistanceField(robot, scene, self_collision=True), DistanceField(robot, scene, self_collision=True)
+    ref.pairs.results = make_results(ref.pairs.geometry_model, ref.pairs.geometry_data, compiled=False)
+    real, seen = coal_results.culled_query, []
+
+    def failing(*args, **kwargs):
+        n, _ = real(*args, **kwargs)
+        seen.append(n)
+        return n, True  # as if the last query had failed
+
+    monkeypatch.setattr(coal_results, "culled_query", failing)
+    for q in [robot.q0, *(pin.randomConfiguration(robot.model, robot.lower, robot.upper) for _ in range(5))]:
+        a, b = fast.evaluate(q, full_jacobian=False), ref.evaluate(q, full_jacobian=False)
+        assert np.array_equal(a.culled, b.culled)
+        assert np.allclose(a.values, b.values, rtol=0, atol=1e-9) and a.D == pytest.approx(b.D, abs=1e-9)
+    assert len(seen) == 5  # every evaluation after the first tried the kernel, then fell back
+
+
+def test_lower_bounds_that_disagree_with_numpy_are_dropped(monkeypatch):
+    """A compiled bound that differs from the NumPy reference (here: shifted by 1 mm) is caught
+    on first use, warned about once, and never used: culling then runs on the NumPy bounds."""
+    _need_compiled()
+    real = coal_results.lower_bounds
+
+    def shifted(data, bounds, out):
+        real(data, bounds, out)
+        out += 1e-3
+
+    monkeypatch.setattr(coal_results, "lower_bounds", shifted)
+    robot = load_robot("panda")
+    field = DistanceField(robot, _scene(np.random.default_rng(22), 40), self_collision=True)
+    with pytest.warns(PerformanceWarning, match="lower_bounds returned other results"):
+        field.evaluate(robot.q0, full_jacobian=False)
+    assert field.pairs._kernel_ok is False
+    state = KinematicState.compute(robot.model, field.data, robot.q0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(3):
+            assert np.array_equal(field.pairs.lower_bounds(state), field.pairs.lower_bounds_numpy(state))
+            field.evaluate(robot.q0, full_jacobian=False)
