@@ -41,8 +41,8 @@ __all__ = ["BLOCK", "ObstacleSetup", "make_obstacle_setup", "obstacles_main", "r
 
 #: steps per interleaved block (module doc). Per-step interleaving (``--block 1``) runs three
 #: other geometry models of 1.6k–4.8k pairs between two filter steps, whose data evicts the
-#: filter's from the caches: measured at K = 100, filter median 405 µs interleaved per step,
-#: 269 µs in a loop of filter calls alone.
+#: filter's from the caches: measured at K = 100 (same code, quiet machine), filter median
+#: 378 µs step by step against 281 µs in blocks of 50 (the floors: 910 and 896 µs).
 BLOCK = 50
 
 
