@@ -6,10 +6,12 @@ rows of ∇D, the witness points p₁, p₂ and the normal n. Two interchangeabl
 
 * :class:`CompiledResults` — ``ccbf_manip_native`` (``ccbf_manip/_native/coal_reader.cpp``,
   built at install; a top-level module, so that it is found also when a checkout's
-  ``ccbf_manip`` shadows the installed one, as under ``python -m pytest`` in the repository): one call runs ``pinocchio::computeDistance`` on each requested pair (the
-  function ``pinocchio.computeDistances`` runs on every active pair, so the results are bitwise
-  the same) and writes row ``pair`` of a (P × 10) table [d, p₁, p₂, n]; reading rows is a
-  NumPy gather.
+  ``ccbf_manip`` shadows the installed one, as under ``python -m pytest`` in the repository):
+  one call runs ``pinocchio::computeDistance`` on each requested pair (the function
+  ``pinocchio.computeDistances`` runs on every active pair, so the results are bitwise the
+  same) and writes row ``pair`` of a (P × 10) table [d, p₁, p₂, n]; reading rows is a NumPy
+  gather. The same module holds the kernels :func:`lower_bounds`, :func:`culled_query` and
+  :func:`pair_rows`, each with a Python reference it is tested (and first checked) against.
 * :class:`PythonResults` — the same through the Python bindings: (de)activate the pairs, one
   ``computeDistances``, d read pair by pair, witnesses by ``getNearestPoint1/2`` (~0.4 µs a
   call) for the rows that are asked for.
@@ -59,17 +61,17 @@ def _load_compiled() -> tuple[Any, str]:
     if os.environ.get("CCBF_MANIP_COMPILED", "1").strip() == "0":
         return None, "Python reader (CCBF_MANIP_COMPILED=0)"
     try:
-        _coal_reader = importlib.import_module("ccbf_manip_native")  # built at install (optional)
+        module = importlib.import_module("ccbf_manip_native")  # built at install (optional)
     except ImportError as exc:
         return None, f"Python reader (ccbf_manip_native not built: {exc})"
-    built = (_coal_reader.PINOCCHIO_VERSION, _coal_reader.COAL_VERSION)
+    built = (module.PINOCCHIO_VERSION, module.COAL_VERSION)
     running = (pin.__version__, coal.__version__)
     if built != running:
         return None, (
             f"Python reader (ccbf_manip_native was built for pinocchio {built[0]} / coal {built[1]}, "
             f"running {running[0]} / {running[1]}: reinstall ccbf-manip)"
         )
-    return _coal_reader, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
+    return module, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
 
 
 _COMPILED, _STATUS = _load_compiled()
