@@ -241,6 +241,8 @@ class CompiledResults(PythonResults):
         _COMPILED.query(self.geometry_model, self.geometry_data, sel, self.table, COAL_FAILED)
         if not self._verified:
             self._verify(sel)
+            if self.fallback:  # this query's table cannot be trusted either
+                return super().query(idx)
         return self.table[:, 0].copy() if idx is None else self.table[sel, 0]
 
     def _verify(self, sel: np.ndarray) -> None:
