@@ -127,10 +127,10 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100, block: int = BLOCK
     perf = time.perf_counter_ns
     block = max(int(block), 1)
     n_warm = min(warmup, K)
-    chunks = [list(range(i, min(i + block, n_warm))) for i in range(0, n_warm, block)]
-    chunks += [list(range(i, min(i + block, K))) for i in range(0, K, block)]
-    for c, ks in enumerate(chunks):
-        timed = c >= len(chunks) - math.ceil(K / block)
+    # (steps, timed): the warm-up blocks first, untimed
+    chunks = [(range(i, min(i + block, n_warm)), False) for i in range(0, n_warm, block)]
+    chunks += [(range(i, min(i + block, K)), True) for i in range(0, K, block)]
+    for ks, timed in chunks:
         infos, near_sets = {}, {}
         for k in ks:
             t0 = perf()

@@ -21,7 +21,7 @@ from ccbf_manip.field import DistanceField
 from ccbf_manip.robot import load_robot
 from ccbf_manip.scene import Box, Capsule, Cylinder, Scene, Sphere
 from ccbf_manip.terms import coal_results
-from ccbf_manip.terms.coal_results import CompiledResults, PythonResults, make_results
+from ccbf_manip.terms.coal_results import CompiledResults, PythonResults, bindings_table, make_results
 from ccbf_manip.terms.term import KinematicState
 
 REQUIRED = os.environ.get("CCBF_MANIP_REQUIRE_COMPILED", "") == "1"
@@ -62,11 +62,6 @@ def field(request):
     return DistanceField(robot, _scene(np.random.default_rng(3), 12), self_collision=True)
 
 
-def _python_table(pairs, idx) -> np.ndarray:
-    res = [pairs._results[k] for k in idx.tolist()]
-    return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res])
-
-
 @pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
 def test_compiled_and_python_readers_agree_bitwise(robot_name):
     """Two identical fields, one per reader, fed the same queries (all pairs, then random
@@ -98,7 +93,7 @@ def test_compiled_and_python_readers_agree_bitwise(robot_name):
         sel = compiled.all_pairs if idx is None else idx
         d_c, d_py = compiled.query(idx), python.query(idx)
         assert np.array_equal(d_c, d_py, equal_nan=True)
-        assert np.array_equal(compiled.table[sel], _python_table(fields[0].pairs, sel), equal_nan=True)
+        assert np.array_equal(compiled.table[sel], bindings_table(fields[0].pairs._results, sel), equal_nan=True)
         pts_c, n_c = compiled.witnesses(sel, normals=True)
         pts_p, n_p = python.witnesses(sel, normals=True)
         assert np.array_equal(pts_c, pts_p) and np.array_equal(n_c, n_p)
@@ -136,9 +131,9 @@ def test_bad_input_is_rejected_with_a_clear_error(field):
     n = len(pairs._results)
     table = np.zeros((n, coal_results.COLUMNS))
     with pytest.raises(IndexError, match=r"pair index .* outside \[0, "):
-        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([n], dtype=np.int64), table, 1e300)
+        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([n], dtype=np.int64), table)
     with pytest.raises(ValueError, match="int64"):
-        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([0.0]), table, 1e300)
+        reader.query(pairs.geometry_model, pairs.geometry_data, np.array([0.0]), table)
     with pytest.raises(ValueError, match=r"shape \(n_pairs, 10\)"):
         reader.read(pairs.geometry_data, np.array([0], dtype=np.int64), np.zeros((n, 9)))
     with pytest.raises(ValueError, match="C-contiguous"):
@@ -155,10 +150,9 @@ def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkey
         PINOCCHIO_VERSION, COAL_VERSION = real.PINOCCHIO_VERSION, real.COAL_VERSION
 
         @staticmethod
-        def query(gm, gd, idx, table, failed):
-            out = real.query(gm, gd, idx, table, failed)
+        def query(gm, gd, idx, table):
+            real.query(gm, gd, idx, table)
             table[idx[0], 4] += 1e-3  # p₂.x of the first pair
-            return out
 
         read = staticmethod(real.read)
 

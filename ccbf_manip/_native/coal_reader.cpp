@@ -52,13 +52,18 @@ bool is_format(const Py_buffer& v, const char* codes) {
          std::string(codes).find(v.format[0]) != std::string::npos;
 }
 
-// Pair indices: a 1-D int64 array, each in [0, n_pairs).
-const long long* pair_indices(const Buffer& b, std::size_t n_pairs, Py_ssize_t& count) {
+// A C-contiguous 1-D int64 array.
+const long long* int_array(const Buffer& b, const char* name, Py_ssize_t& count) {
   const Py_buffer& v = b.view();
   if (v.ndim != 1 || v.itemsize != 8 || !is_format(v, "lq"))
-    throw std::invalid_argument("idx must be a 1-D int64 array of pair indices");
+    throw std::invalid_argument(std::string(name) + " must be a 1-D int64 array");
   count = v.shape[0];
-  const auto* ix = static_cast<const long long*>(v.buf);
+  return static_cast<const long long*>(v.buf);
+}
+
+// Pair indices: a 1-D int64 array, each in [0, n_pairs).
+const long long* pair_indices(const Buffer& b, std::size_t n_pairs, Py_ssize_t& count) {
+  const long long* ix = int_array(b, "idx (pair indices)", count);
   for (Py_ssize_t k = 0; k < count; ++k)
     if (ix[k] < 0 || static_cast<std::size_t>(ix[k]) >= n_pairs)
       throw std::out_of_range("idx holds pair index " + std::to_string(ix[k]) + ", outside [0, " +
@@ -84,19 +89,11 @@ void write_row(const coal::DistanceResult& r, double* row) {
   }
 }
 
-// Number of rows whose |d| is not below `failed` (Coal's failure value, or NaN).
-long count_failed(const long long* ix, Py_ssize_t count, const double* table, double failed) {
-  long bad = 0;
-  for (Py_ssize_t k = 0; k < count; ++k)
-    if (!(std::fabs(table[kColumns * ix[k]]) < failed)) ++bad;
-  return bad;
-}
-
 // Query Coal for the pairs idx (pinocchio::computeDistance, placements as they are in
-// geometry_data) and write their results into table[idx]. Returns the number of rows with
-// !(|d| < failed).
-long query_pairs(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd, const bp::object& idx,
-           const bp::object& table, double failed) {
+// geometry_data) and write their results into table[idx]. Failed queries (|d| = DBL_MAX or NaN)
+// are written as they are: the caller tests d (ccbf_manip.terms.collision, _checked_query).
+void query_pairs(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd, const bp::object& idx,
+                 const bp::object& table) {
   const std::size_t n_pairs = gm.collisionPairs.size();
   if (gd.distanceResults.size() != n_pairs)
     throw std::invalid_argument("geometry_data does not belong to geometry_model (pair counts differ)");
@@ -108,7 +105,6 @@ long query_pairs(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd
     const auto pair = static_cast<pinocchio::PairIndex>(ix[k]);
     write_row(pinocchio::computeDistance(gm, gd, pair), t + kColumns * ix[k]);
   }
-  return count_failed(ix, count, t, failed);
 }
 
 // Copy the stored results of the pairs idx into table[idx] (no query).
@@ -120,16 +116,6 @@ void read_pairs(const pinocchio::GeometryData& gd, const bp::object& idx, const 
   double* t = table_rows(bt, n_pairs);
   for (Py_ssize_t k = 0; k < count; ++k)
     write_row(gd.distanceResults[static_cast<std::size_t>(ix[k])], t + kColumns * ix[k]);
-}
-
-
-// A C-contiguous 1-D int64 array.
-const long long* int_array(const Buffer& b, const char* name, Py_ssize_t& count) {
-  const Py_buffer& v = b.view();
-  if (v.ndim != 1 || v.itemsize != 8 || !is_format(v, "lq"))
-    throw std::invalid_argument(std::string(name) + " must be a 1-D int64 array");
-  count = v.shape[0];
-  return static_cast<const long long*>(v.buf);
 }
 
 // A C-contiguous float64 array of `rows` rows of `cols` values (cols = 0: 1-D).
@@ -393,8 +379,7 @@ bp::tuple pair_rows(const pinocchio::Data& data, const bp::object& table, const 
 }  // namespace
 
 BOOST_PYTHON_MODULE(ccbf_manip_native) {
-  bp::def("query", &query_pairs, (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table"),
-                            bp::arg("failed")));
+  bp::def("query", &query_pairs, (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
   bp::def("read", &read_pairs, (bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
   bp::def("lower_bounds", &lower_bounds, (bp::arg("data"), bp::arg("bounds"), bp::arg("out")));
   bp::def("culled_query", &culled_query,

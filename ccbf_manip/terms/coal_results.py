@@ -43,6 +43,7 @@ __all__ = [
     "COLUMNS",
     "CompiledResults",
     "PythonResults",
+    "bindings_table",
     "compiled_status",
     "culled_query",
     "has_kernel",
@@ -162,6 +163,15 @@ def compiled_status() -> str:
     return _STATUS
 
 
+def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
+    """Rows [d, p₁, p₂, n] of the pairs ``idx``, read from ``coal.DistanceResult`` objects through
+    the Python bindings (the reference the compiled table is checked against)."""
+    res = [results[k] for k in idx.tolist()]
+    return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]).reshape(
+        -1, COLUMNS
+    )
+
+
 class PythonResults:
     """Coal queries and reads through the Python bindings (module doc).
 
@@ -238,7 +248,7 @@ class CompiledResults(PythonResults):
         if self.fallback:
             return super().query(idx)
         sel = self.all_pairs if idx is None else np.ascontiguousarray(idx, dtype=np.int64)
-        _COMPILED.query(self.geometry_model, self.geometry_data, sel, self.table, COAL_FAILED)
+        _COMPILED.query(self.geometry_model, self.geometry_data, sel, self.table)
         if not self._verified:
             self._verify(sel)
             if self.fallback:  # this query's table cannot be trusted either
@@ -248,11 +258,7 @@ class CompiledResults(PythonResults):
     def _verify(self, sel: np.ndarray) -> None:
         """Compare the first query with the Python bindings, field by field (module doc)."""
         self._verified = True
-        res = [self.results[k] for k in sel.tolist()]
-        ref = np.array(
-            [[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]
-        ).reshape(-1, COLUMNS)
-        if not np.array_equal(self.table[sel], ref, equal_nan=True):
+        if not np.array_equal(self.table[sel], bindings_table(self.results, sel), equal_nan=True):
             warn_fallback("query")
             self.fallback = True
 

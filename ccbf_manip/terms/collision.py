@@ -295,9 +295,9 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         self._configure_requests()
-        self._results = list(self.geometry_data.distanceResults)
         #: the Coal reader (compiled or Python, :mod:`.coal_results`)
         self.results = make_results(gm, self.geometry_data)
+        self._results = self.results.results  # the pairs' coal.DistanceResult objects
         self.pair_geoms = np.array(pairs, dtype=int).reshape(-1, 2)
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]

@@ -110,7 +110,7 @@ class CullingMixin:
         slot = {g: k for k, g in enumerate(geoms)}
         joints = sorted({int(gos[g].parentJoint) for g in geoms})
         self._bound_joints = joints
-        self._geom_joint = np.array([joints.index(int(gos[g].parentJoint)) for g in geoms], dtype=int)
+        self._geom_joint = np.array([joints.index(int(gos[g].parentJoint)) for g in geoms], dtype=np.int64)
         ends = np.zeros((len(geoms), 2, 3))
         for k, g in enumerate(geoms):
             a, b, _ = caps[g]
@@ -134,31 +134,26 @@ class CullingMixin:
         n_obs = len(names)
         G = len({i for i, _ in pairs[: self._n_robot_obs]}) if n_obs else 0
         self._block_shape = (G, n_obs)
-        flat = np.array([slot[i] * n_obs + obstacle_slot[j] for i, j in pairs[: self._n_robot_obs]], dtype=int)
+        # per robot–obstacle pair: its robot geometry's slot and its obstacle's slot
+        ro = pairs[: self._n_robot_obs]
+        self._ro_geom = np.array([slot[i] for i, _ in ro], dtype=np.int64)
+        self._ro_obs = np.array([obstacle_slot[j] for _, j in ro], dtype=np.int64)
+        flat = self._ro_geom * n_obs + self._ro_obs
         if not np.all(flat < G * n_obs):
             raise RuntimeError("robot–obstacle pairs must come before the self pairs (culling bounds)")
         self._block_index = None if np.array_equal(flat, np.arange(G * n_obs)) else flat
-        self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=int)
-        self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=int)
+        self._self_a = np.array([slot[i] for i, _ in pairs[self._n_robot_obs :]], dtype=np.int64)
+        self._self_b = np.array([slot[j] for _, j in pairs[self._n_robot_obs :]], dtype=np.int64)
         # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
         self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
-        # the same bounds pair by pair, for the compiled kernel (coal_results.lower_bounds)
-        self._ro_geom = np.array([slot[i] for i, _ in pairs[: self._n_robot_obs]], dtype=np.int64)
-        self._ro_obs = np.array([obstacle_slot[j] for _, j in pairs[: self._n_robot_obs]], dtype=np.int64)
-        self._kernel_args = (
-            np.array(joints, dtype=np.int64),
-            self._geom_joint.astype(np.int64),
-            np.ascontiguousarray(ends.reshape(-1, 6)),
-            self._ro_geom,
-            self._ro_obs,
-        )
         self._ro_reach = self._radius[self._ro_geom] + self._obs_radius[self._ro_obs] + BOUND_SLACK
-        self._self_a_64, self._self_b_64 = self._self_a.astype(np.int64), self._self_b.astype(np.int64)
-        #: the arguments of the compiled bounds (arrays updated in place: _obs_centre)
+        #: the arguments of the compiled bounds (coal_results.lower_bounds; _obs_centre is
+        #: updated in place when obstacles move)
         dense = G if self._block_index is None and self._n_robot_obs else -1
         self._bound_pack = (
-            *self._kernel_args, self._obs_centre, self._ro_reach, self._self_a_64, self._self_b_64, self._self_reach,
-            dense, np.ascontiguousarray(self._radius, dtype=float), self._obs_radius, BOUND_SLACK,
+            np.array(joints, dtype=np.int64), self._geom_joint, np.ascontiguousarray(ends.reshape(-1, 6)),
+            self._ro_geom, self._ro_obs, self._obs_centre, self._ro_reach, self._self_a, self._self_b,
+            self._self_reach, dense, np.ascontiguousarray(self._radius, dtype=float), self._obs_radius, BOUND_SLACK,
         )  # fmt: skip
         self._refresh_obstacle_cache()
 

@@ -33,7 +33,7 @@ class MotionMixin:
             return None
         # twists re-read only when they can have changed (scene.velocity_version; scenes without
         # it: on every change), origins when poses changed (A/B in one process, filter median:
-        # K = 100 obstacles 810 → 761 µs, K = 300 1378 → 1261 µs; panda bench −14 µs)
+        # K = 100 obstacles 810 → 761 µs, K = 300 1378 → 1261 µs, for the cache per version)
         scene = self.scene
         velocity_key = getattr(scene, "velocity_version", None)
         pose_key = getattr(scene, "version", None)
