@@ -1,5 +1,5 @@
 // ccbf_manip_native: Coal distance queries of chosen collision pairs, and their results
-// written straight into a NumPy table (issue 10).
+// written straight into a NumPy table.
 //
 // Through the Python bindings each pair costs a Python object per result and one call per
 // field: ~0.4 us for each of getNearestPoint1/2, ~0.1 us for min_distance, ~0.1 us to
@@ -7,9 +7,10 @@
 // pinocchio.computeDistances calls for every active pair, so the results are bitwise the same)
 // on each requested pair and copies [d, p1, p2, n] into row `pair` of a (P x 10) float64 table.
 //
-// Built by ccbf_manip/_native/ccbf_build.py against the headers of the installed libpinocchio,
-// libcoal and cmeel-boost wheels; ccbf_manip.terms.coal_results checks the versions it was built
-// for and verifies its first results against the Python bindings before using it.
+// Built by CMake (CMakeLists.txt, scikit-build-core) against the libpinocchio, libcoal and
+// cmeel-boost wheels of the build environment, whose versions the wheel then pins exactly;
+// ccbf_manip.terms.coal_results checks KERNEL_ABI and the versions it was built for, and
+// verifies its first results against the Python bindings before using it.
 #include <Python.h>
 
 #include <pinocchio/collision/distance.hpp>
@@ -30,6 +31,11 @@ namespace bp = boost::python;
 namespace {
 
 constexpr Py_ssize_t kColumns = 10;  // d, p1 (3), p2 (3), n (3)
+
+// The interface of the kernels below (names, arguments, table layout, return values). Bump it
+// with every change the Python side must know of; ccbf_manip.terms.coal_results uses the module
+// only when this equals its own KERNEL_ABI.
+constexpr int kKernelAbi = 1;
 
 // A C-contiguous buffer of a NumPy array, released on scope exit.
 class Buffer {
@@ -392,4 +398,5 @@ BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   bp::scope().attr("COAL_VERSION") = COAL_VERSION;
   bp::scope().attr("COLUMNS") = static_cast<int>(kColumns);
+  bp::scope().attr("KERNEL_ABI") = kKernelAbi;
 }
