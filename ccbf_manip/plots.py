@@ -10,7 +10,9 @@ from __future__ import annotations
 import os
 from typing import Any
 
-import matplotlib
+from ._optional import require
+
+matplotlib = require("matplotlib", extra="plots", needed_by="ccbf_manip.plots")
 
 if not os.environ.get("DISPLAY") and os.environ.get("MPLBACKEND") is None:
     matplotlib.use("Agg")

@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pinocchio as pin
 
+from .._optional import require
 from .suites import CLEARANCE, Problem, SceneSpec, build_problem
 
 __all__ = ["RESOLUTION", "OracleResult", "plan", "solvable"]
@@ -123,6 +124,7 @@ def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE
     """
     if not time_limit > 0:
         raise ValueError(f"time_limit must be > 0, got {time_limit}")
+    require("ompl", extra="escape", needed_by="the OMPL oracle (ccbf_manip.escape.oracle)")
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._optional import require
 from .rollout import CONTROLLERS
 from .runner import SuiteResult
 
@@ -130,8 +131,7 @@ def _json_default(o: Any) -> Any:
 
 def plot(result: SuiteResult | dict[str, Any], path: str | Path) -> Path:
     """Outcome shares per controller (stacked bars) and times to goal beside planner times."""
-    import matplotlib
-
+    matplotlib = require("matplotlib", extra="plots", needed_by="ccbf_manip.escape.report.plot")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._optional import require
 from .rollout import CONTROLLERS, run_rollout
 from .suites import SUITES, generate_scene
 
@@ -241,6 +242,7 @@ def _run_dask(
     scheduler: str | None,
     bar: Any,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    require("distributed", extra="escape", needed_by="the Dask runner (ccbf_manip.escape.runner)")
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None

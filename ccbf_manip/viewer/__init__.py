@@ -4,15 +4,19 @@
 split into this subpackage.
 """
 
-from .drawing import BACKGROUND as BACKGROUND
-from .drawing import CLOSEST_COLOR as CLOSEST_COLOR
-from .drawing import DEFAULT_OBSTACLE_COLOR as DEFAULT_OBSTACLE_COLOR
-from .drawing import TRAIL_COLOR as TRAIL_COLOR
-from .drawing import Color as Color
-from .drawing import RobotDrawing
-from .recording import RecordingWindow
-from .server import MeshcatServer, start_server
-from .viewer import Viewer
+from .._optional import require
+
+require("meshcat", extra="viewer", needed_by="ccbf_manip.viewer")
+
+from .drawing import BACKGROUND as BACKGROUND  # noqa: E402
+from .drawing import CLOSEST_COLOR as CLOSEST_COLOR  # noqa: E402
+from .drawing import DEFAULT_OBSTACLE_COLOR as DEFAULT_OBSTACLE_COLOR  # noqa: E402
+from .drawing import TRAIL_COLOR as TRAIL_COLOR  # noqa: E402
+from .drawing import Color as Color  # noqa: E402
+from .drawing import RobotDrawing  # noqa: E402
+from .recording import RecordingWindow  # noqa: E402
+from .server import MeshcatServer, start_server  # noqa: E402
+from .viewer import Viewer  # noqa: E402
 
 #: The name used before the split (tests import it).
 _RecordingWindow = RecordingWindow
