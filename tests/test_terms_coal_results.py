@@ -171,12 +171,66 @@ def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkey
     assert np.array_equal(pts[1], np.asarray(pairs._results[0].getNearestPoint2()))
 
 
-def test_version_mismatch_selects_the_python_reader(monkeypatch):
+def _reload_with(monkeypatch, module=None, error=None):
+    """``_load_compiled()`` with ``import ccbf_manip_native`` giving ``module`` or raising ``error``."""
+    real = coal_results.importlib.import_module
+
+    def import_module(name, *args):
+        if name != "ccbf_manip_native":
+            return real(name, *args)
+        if error is not None:
+            raise error
+        return module
+
+    monkeypatch.setattr(coal_results.importlib, "import_module", import_module)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded, status = coal_results._load_compiled()
+    return loaded, status, [w for w in caught if issubclass(w.category, PerformanceWarning)]
+
+
+def test_version_mismatch_selects_the_python_reader_and_warns(monkeypatch):
+    """A module built for another Pinocchio (a stale wheel) warns once, naming both versions."""
     _need_compiled()
     monkeypatch.setattr(coal_results._COMPILED, "PINOCCHIO_VERSION", "0.0.1")
-    module, status = coal_results._load_compiled()
+    module, status, caught = _reload_with(monkeypatch, coal_results._COMPILED)
     assert module is None
-    assert "built for pinocchio 0.0.1" in status and pin.__version__ in status and "reinstall" in status
+    assert "built for pinocchio 0.0.1" in status and pin.__version__ in status
+    assert len(caught) == 1 and "built for pinocchio 0.0.1" in str(caught[0].message)
+    assert "pip install ./native" in str(caught[0].message)
+
+
+def test_kernel_abi_mismatch_selects_the_python_reader_and_warns(monkeypatch):
+    """A module of another kernel interface (same library versions) is not used: it would raise
+    or, worse, misread its arguments on every step."""
+    _need_compiled()
+    assert coal_results._COMPILED.KERNEL_ABI == coal_results.KERNEL_ABI
+    monkeypatch.setattr(coal_results._COMPILED, "KERNEL_ABI", coal_results.KERNEL_ABI + 1)
+    module, status, caught = _reload_with(monkeypatch, coal_results._COMPILED)
+    assert module is None and "kernel interface" in status
+    assert len(caught) == 1 and f"needs {coal_results.KERNEL_ABI}" in str(caught[0].message)
+
+
+def test_a_module_that_does_not_import_warns(monkeypatch):
+    """Installed but unloadable (a library of another version): warned, with the loader's reason."""
+    error = ImportError("libpinocchio_default.so.4.0.0: cannot open shared object file")
+    module, status, caught = _reload_with(monkeypatch, error=error)
+    assert module is None and "does not import" in status
+    assert len(caught) == 1 and "libpinocchio_default.so.4.0.0" in str(caught[0].message)
+
+
+def test_an_absent_module_is_quiet(monkeypatch):
+    """No compiled part installed (no compiler, or never asked for): the Python reader, no warning."""
+    error = ModuleNotFoundError("No module named 'ccbf_manip_native'", name="ccbf_manip_native")
+    module, status, caught = _reload_with(monkeypatch, error=error)
+    assert module is None and "not installed" in status
+    assert caught == []
+
+
+def test_a_missing_dependency_of_the_module_is_not_absence(monkeypatch):
+    error = ModuleNotFoundError("No module named 'pinocchio.pinocchio_pywrap_default'", name="pinocchio.x")
+    module, status, caught = _reload_with(monkeypatch, error=error)
+    assert module is None and len(caught) == 1
 
 
 def test_environment_variable_forces_the_python_reader():

@@ -4,9 +4,8 @@ A :class:`~ccbf_manip.terms.collision.CollisionPairs` step asks Coal for a set o
 them, or the ones culling keeps) and then needs, per pair, the signed distance d and, for the
 rows of ∇D, the witness points p₁, p₂ and the normal n. Two interchangeable readers serve it:
 
-* :class:`CompiledResults` — ``ccbf_manip_native`` (``ccbf_manip/_native/coal_reader.cpp``,
-  built at install; a top-level module, so that it is found also when a checkout's
-  ``ccbf_manip`` shadows the installed one, as under ``python -m pytest`` in the repository):
+* :class:`CompiledResults` — ``ccbf_manip_native`` (``native/coal_reader.cpp``, the
+  optional ``ccbf-manip-native`` distribution, pinned to the libraries it was built against):
   one call runs ``pinocchio::computeDistance`` on each requested pair (the function
   ``pinocchio.computeDistances`` runs on every active pair, so the results are bitwise the
   same) and writes row ``pair`` of a (P × 10) table [d, p₁, p₂, n]; reading rows is a NumPy
@@ -19,9 +18,10 @@ rows of ∇D, the witness points p₁, p₂ and the normal n. Two interchangeabl
 Measured (panda bench scene, 92 pairs, one process): query + all witnesses 50.4 µs compiled,
 50.2 µs for ``computeDistances`` alone plus 57 µs to read the witnesses through Python.
 
-The compiled reader is used only when it was built for the running Pinocchio and Coal
-versions, and each instance checks its first query against the Python bindings (every field of
-every queried pair, exactly); any mismatch makes it warn once and fall back to
+The compiled reader is used only when its ``KERNEL_ABI`` is this module's and it was built
+for the running Pinocchio and Coal versions (else the import warns once and says why), and
+each instance checks its first query against the Python bindings (every field of every
+queried pair, exactly); any mismatch makes it warn once and fall back to
 :class:`PythonResults`. ``CCBF_MANIP_COMPILED=0`` in the environment forces the Python reader.
 """
 
@@ -41,6 +41,7 @@ from ._common import COAL_FAILED
 
 __all__ = [
     "COLUMNS",
+    "KERNEL_ABI",
     "CompiledResults",
     "PythonResults",
     "bindings_table",
@@ -57,22 +58,46 @@ __all__ = [
 COLUMNS = 10
 
 
+#: the kernel interface this module calls; ``ccbf_manip_native.KERNEL_ABI`` must equal it
+KERNEL_ABI = 1
+
+
 def _load_compiled() -> tuple[Any, str]:
-    """(module or None, a sentence saying which reader is used and why)."""
+    """(module or None, a sentence saying which reader is used and why).
+
+    An absent ``ccbf_manip_native`` (not installed) is quiet; one that is installed but cannot
+    be used (it fails to import, or was built for another kernel interface or other library
+    versions) warns once with a :class:`PerformanceWarning` that says why.
+    """
     if os.environ.get("CCBF_MANIP_COMPILED", "1").strip() == "0":
         return None, "Python reader (CCBF_MANIP_COMPILED=0)"
     try:
-        module = importlib.import_module("ccbf_manip_native")  # built at install (optional)
-    except ImportError as exc:
-        return None, f"Python reader (ccbf_manip_native not built: {exc})"
-    built = (module.PINOCCHIO_VERSION, module.COAL_VERSION)
-    running = (pin.__version__, coal.__version__)
-    if built != running:
-        return None, (
-            f"Python reader (ccbf_manip_native was built for pinocchio {built[0]} / coal {built[1]}, "
-            f"running {running[0]} / {running[1]}: reinstall ccbf-manip)"
-        )
-    return module, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
+        module = importlib.import_module("ccbf_manip_native")  # pip install ./native (optional)
+    except ModuleNotFoundError as exc:
+        if exc.name == "ccbf_manip_native":
+            return None, "Python reader (ccbf_manip_native is not installed: pip install ./native)"
+        problem = f"ccbf_manip_native is installed but does not import: {exc}"
+    except ImportError as exc:  # e.g. a library of another version: undefined symbol
+        problem = f"ccbf_manip_native is installed but does not import: {exc}"
+    else:
+        built = (getattr(module, "PINOCCHIO_VERSION", "?"), getattr(module, "COAL_VERSION", "?"))
+        running = (pin.__version__, coal.__version__)
+        abi = getattr(module, "KERNEL_ABI", None)
+        if abi != KERNEL_ABI:
+            problem = f"ccbf_manip_native has kernel interface {abi}, this ccbf_manip needs {KERNEL_ABI}"
+        elif built != running:
+            problem = (
+                f"ccbf_manip_native was built for pinocchio {built[0]} / coal {built[1]}, "
+                f"running {running[0]} / {running[1]}"
+            )
+        else:
+            return module, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
+    warnings.warn(
+        f"{problem}: using the Python reader (same results, slower); reinstall it with `pip install ./native`",
+        PerformanceWarning,
+        stacklevel=2,
+    )
+    return None, f"Python reader ({problem})"
 
 
 _COMPILED, _STATUS = _load_compiled()
