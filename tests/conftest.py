@@ -1,23 +1,55 @@
 """Shared fixtures: cached robots, random obstacle scenes, collision-free sampling.
 
 ``--runslow`` also runs the tests marked ``slow`` (robots that take seconds to load).
+
+The tests import whichever ``ccbf_manip`` comes first on ``sys.path``: ``pytest`` (the README's
+command) keeps the checkout's root off it, so an installed package is tested; ``python -m
+pytest`` puts the current directory first, so run from the checkout it tests the checkout's
+sources. The header line says which; ``CCBF_MANIP_TEST_INSTALLED=1`` (set by .ci/run) makes
+importing the checkout's sources an error.
 """
 
 from __future__ import annotations
 
 import functools
+import os
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+
+CHECKOUT = Path(__file__).resolve().parents[1]
 
 
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False, help="also run tests marked slow")
 
 
+def _tested_package() -> tuple[Path, bool]:
+    """(directory of the imported ccbf_manip, whether it is the checkout's own sources)."""
+    import ccbf_manip
+
+    where = Path(ccbf_manip.__file__).resolve().parent
+    return where, where.is_relative_to(CHECKOUT)
+
+
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: slow test (robots that take seconds to load); run with --runslow")
+    where, checkout = _tested_package()
+    if checkout and os.environ.get("CCBF_MANIP_TEST_INSTALLED", "") == "1":
+        raise pytest.UsageError(
+            f"CCBF_MANIP_TEST_INSTALLED=1 but ccbf_manip was imported from the checkout ({where}), not from "
+            "the installed package: run `pytest` (not `python -m pytest`, which puts the current directory "
+            "first on sys.path) or run from outside the checkout"
+        )
+
+
+def pytest_report_header(config):
+    from ccbf_manip.terms.coal_results import compiled_status
+
+    where, checkout = _tested_package()
+    return [f"ccbf_manip: {where} ({'the checkout' if checkout else 'installed'}); Coal: {compiled_status()}"]
 
 
 def pytest_collection_modifyitems(config, items):

@@ -12,9 +12,13 @@ from pathlib import Path
 
 import pytest
 
+import ccbf_manip
 from ccbf_manip.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
+#: the sys.path entry of the ccbf_manip under test (site-packages or the checkout): subprocesses
+#: run the same package
+PACKAGE_PARENT = str(Path(ccbf_manip.__file__).resolve().parents[1])
 
 
 def test_robots_lists_the_registry(capsys):
@@ -145,7 +149,7 @@ def test_bench_is_forwarded(capsys):
 
 
 def test_python_dash_m(tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=PACKAGE_PARENT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run(
         [sys.executable, "-m", "ccbf_manip", "--help"],
         capture_output=True,
@@ -163,7 +167,7 @@ def test_python_dash_m(tmp_path):
 def _start_viewer_demo(tmp_path):
     """Start the real ``python -m ccbf_manip demo ur5_pillar --viewer``; return (process, web port, server pids)."""
     psutil = pytest.importorskip("psutil")
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=PACKAGE_PARENT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(
         [sys.executable, "-m", "ccbf_manip", "demo", "ur5_pillar", "--viewer", "--quiet"],
         stdout=subprocess.PIPE,

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+import ccbf_manip
+
 RECORD = Path(__file__).resolve().parent / "golden" / "record.py"
 
 
@@ -22,7 +24,8 @@ RECORD = Path(__file__).resolve().parent / "golden" / "record.py"
 def test_golden_outputs_unchanged(compiled):
     """Both Coal readers (terms/coal_results.py) reproduce the golden file."""
     root = RECORD.parents[2]
-    env = dict(os.environ, CCBF_MANIP_COMPILED=compiled)
+    under_test = str(Path(ccbf_manip.__file__).resolve().parents[1])  # the same package as this process
+    env = dict(os.environ, CCBF_MANIP_COMPILED=compiled, CCBF_MANIP_UNDER_TEST=under_test)
     proc = subprocess.run(
         [sys.executable, str(RECORD), "--check"], capture_output=True, text=True, cwd=root, timeout=240, env=env
     )

@@ -15,6 +15,7 @@ in a commit that changes behaviour on purpose, and say why in its message.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -23,8 +24,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden.npz"
 # Run as a script, sys.path[0] is tests/golden: put this checkout's root first so that a git
-# worktree checks its own ccbf_manip, not the editable install's.
-sys.path.insert(0, str(HERE.parents[1]))
+# worktree checks its own ccbf_manip, not the installed one; tests/test_golden.py names the
+# directory of the package it tests instead (CCBF_MANIP_UNDER_TEST: site-packages for an install).
+sys.path.insert(0, os.environ.get("CCBF_MANIP_UNDER_TEST") or str(HERE.parents[1]))
 PER_SCENARIO = 50
 
 
