@@ -37,6 +37,10 @@ def _tested_package() -> tuple[Path, bool]:
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: slow test (robots that take seconds to load); run with --runslow")
     where, checkout = _tested_package()
+    if not checkout:
+        # the tests' own `python -c ...` subprocesses (run from the checkout) must not put the
+        # current directory first on sys.path either (Python >= 3.11)
+        os.environ.setdefault("PYTHONSAFEPATH", "1")
     if checkout and os.environ.get("CCBF_MANIP_TEST_INSTALLED", "") == "1":
         raise pytest.UsageError(
             f"CCBF_MANIP_TEST_INSTALLED=1 but ccbf_manip was imported from the checkout ({where}), not from "
