@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import numpy as np
+
 from ._optional import require
 
 matplotlib = require("matplotlib", extra="plots", needed_by="ccbf_manip.plots")
@@ -17,8 +19,7 @@ matplotlib = require("matplotlib", extra="plots", needed_by="ccbf_manip.plots")
 if not os.environ.get("DISPLAY") and os.environ.get("MPLBACKEND") is None:
     matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt
-import numpy as np
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend choice)
 
 __all__: list[str] = []
 

@@ -79,7 +79,9 @@ def test_the_resolver_refuses_another_libpinocchio(tmp_path):
     env = dict(os.environ, PIP_CONSTRAINT="", PIP_DISABLE_PIP_VERSION_CHECK="1")
     same = subprocess.run([*pip, DIST, f"libpinocchio=={built}"], capture_output=True, text=True, timeout=120, env=env)
     assert same.returncode == 0, same.stdout + same.stderr
-    refused = subprocess.run([*pip, DIST, f"libpinocchio=={other}"], capture_output=True, text=True, timeout=120, env=env)
+    refused = subprocess.run(
+        [*pip, DIST, f"libpinocchio=={other}"], capture_output=True, text=True, timeout=120, env=env
+    )
     out = refused.stdout + refused.stderr
     assert refused.returncode != 0, out
     assert "conflict" in out.lower(), out
