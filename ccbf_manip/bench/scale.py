@@ -1,8 +1,8 @@
-"""Scaling benchmark (issue 10): the filter step against the C++ floor as obstacles are added.
+"""Scaling benchmark: the filter step against the C++ floor as obstacles are added.
 
 ``python -m ccbf_manip.bench --obstacles K1,K2,... [--memory N]``.
 
-``--obstacles K1,K2,...`` (issue 10) instead scales the scene: panda, K random small
+``--obstacles K1,K2,...`` instead scales the scene: panda, K random small
 obstacles (spheres, boxes, cylinders, capsules of 2–6 cm, seeded) in a 2 m cube around the
 robot, kept clear of the reference path. For each K, every step times, at the same q: the
 filter (culling on, the default), the filter with ``culling=False``, the C++ floor on all pairs (computeJointJacobians + updateGeometryPlacements + computeDistances, + one
@@ -29,13 +29,14 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .bench import _NS, _floor_geometry_data, _floor_qp, _reference, floor_times
-from .control import CCBFController
-from .control.qp import QPRows
-from .distance import DistanceField
-from .robot import Robot, load_robot
-from .scene import Box, Capsule, Cylinder, Scene, Sphere
-from .terms.coal_results import compiled_status
+from ..control.filter import CCBFController
+from ..control.qp import QPRows
+from ..field import DistanceField
+from ..robot import Robot, load_robot
+from ..scene.scene import Scene
+from ..scene.shapes import Box, Capsule, Cylinder, Sphere
+from ..terms.coal_results import compiled_status
+from .floor import NS, floor_geometry_data, floor_qp, floor_times, reference_path
 
 __all__ = ["BLOCK", "ObstacleSetup", "make_obstacle_setup", "obstacles_main", "run_obstacles"]
 
@@ -85,7 +86,7 @@ def make_obstacle_setup(
     """panda, K random small obstacles in a 2 m cube around it (seeded), none closer than
     ``clearance`` to the robot along the reference path (checked every 20th step)."""
     rng = np.random.default_rng(seed)
-    q_ref, v_ref = _reference(robot, steps, dt, np.random.default_rng(seed), 0.5)
+    q_ref, v_ref = reference_path(robot, steps, dt, np.random.default_rng(seed), 0.5)
     centre = np.array([0.0, 0.0, 0.5])
     obstacles = [_random_obstacle(f"obs{i}", rng, centre, 1.0) for i in range(K)]
     for _ in range(50):
@@ -115,10 +116,10 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100, block: int = BLOCK
     model = field.robot.model
     data = model.createData()
     gm = field.geometry_model
-    g_all, g_cull = _floor_geometry_data(field), _floor_geometry_data(field)
+    g_all, g_cull = floor_geometry_data(field), floor_geometry_data(field)
     n_pairs = len(gm.collisionPairs)
     slack = field.cutoff * field.h
-    qp = _floor_qp(ctrl)
+    qp = floor_qp(ctrl)
     rows = QPRows(ctrl.n, ctrl._n_user)
     results = list(g_all.distanceResults)
     K = setup.q_ref.shape[0]
@@ -194,8 +195,8 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
             robot, K, steps=args.steps, seed=args.seed, self_collision=not args.no_self_collision
         )
         res = run_obstacles(setup, warmup=args.warmup, block=getattr(args, "block", BLOCK))
-        med = {k: float(np.median(v)) * (1.0 if k in ("computed", "oracle") else _NS) for k, v in res.items()}
-        p95, p99 = (float(np.percentile(res["filter"], p)) * _NS for p in (95, 99))
+        med = {k: float(np.median(v)) * (1.0 if k in ("computed", "oracle") else NS) for k, v in res.items()}
+        p95, p99 = (float(np.percentile(res["filter"], p)) * NS for p in (95, 99))
         n_pairs = len(setup.field.geometry_model.collisionPairs)
         row = dict(med, pairs=n_pairs, p95=p95, p99=p99)
         row["ratio_floor"] = med["filter"] / med["floor"]
@@ -218,7 +219,7 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
         if K in summary:
             r = summary[K]["ratio_dist_floor"]
             print(
-                f"  K = {K}: filter / unculled distance floor = {r:.2f} (issue 10 target ≤ {target}: "
+                f"  K = {K}: filter / unculled distance floor = {r:.2f} (target ≤ {target}: "
                 f"{'met' if r <= target else 'NOT met'})"
             )
     if args.memory:

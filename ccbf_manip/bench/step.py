@@ -20,36 +20,34 @@ At every step, at the same q and obstacle pose, the benchmark times
   (:mod:`ccbf_manip.control.backends`, same settings).
 
 It prints median / p95 / p99 in µs and the ratios median(filter) / median(floor) and
-median(filter) / median(distance floor without the QP) (issue 10: ≤ 3). Timings use
+median(filter) / median(distance floor without the QP) (the target: ≤ 3). Timings use
 ``time.perf_counter_ns`` after a warm-up.
 
-``--obstacles K1,K2,...`` and ``--memory N``: the scaling benchmark of :mod:`ccbf_manip.bench_scale`.
+``--obstacles K1,K2,...`` and ``--memory N``: the scaling benchmark of :mod:`ccbf_manip.bench.scale`.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from .control import CCBFController
-from .control.backends import BACKENDS, make_solver
-from .control.qp import QPRows
-from .distance import DistanceField
-from .robot import Robot, load_robot
-from .scene import Box, Cylinder, Scene, Sphere
-from .terms.coal_results import compiled_status
+from ..control.backends import BACKENDS
+from ..control.filter import CCBFController
+from ..control.qp import QPRows
+from ..field import DistanceField
+from ..robot import Robot, load_robot
+from ..scene.scene import Scene
+from ..scene.shapes import Box, Cylinder, Sphere
+from ..terms.coal_results import compiled_status
+from .floor import NS, floor_geometry_data, floor_qp, floor_times, reference_path, stats
 
-__all__ = ["BenchSetup", "main", "make_setup", "run"]
-
-_NS = 1e-3  # ns → µs
+__all__ = ["BenchSetup", "make_setup", "run", "step_main"]
 
 
 @dataclass
@@ -64,25 +62,6 @@ class BenchSetup:
     v_ref: np.ndarray  # (K, nv)
     sphere_path: np.ndarray  # (K, 3) positions of the moving sphere
     min_distance: float  # along the path
-
-
-def _reference(robot: Robot, steps: int, dt: float, rng: np.random.Generator, scale: float):
-    """q_ref(t) = q0 + A sin(ω t + φ) per joint, kept inside the joint limits."""
-    nv = robot.nv
-    q0 = robot.q0
-    amp = scale * rng.uniform(0.25, 0.5, nv)
-    lo, hi = robot.lower, robot.upper
-    if robot.nq == nv:  # keep clear of the limits
-        room = np.minimum(q0 - lo, hi - q0)
-        room = np.where(np.isfinite(room), room, np.inf)
-        amp = np.minimum(amp, 0.8 * np.maximum(room, 0.0))
-    omega = rng.uniform(0.6, 1.6, nv)
-    phase = rng.uniform(0, 2 * np.pi, nv)
-    t = np.arange(steps)[:, None] * dt
-    dq = amp * np.sin(omega * t + phase)
-    vel = amp * omega * np.cos(omega * t + phase)
-    q = np.array([pin.integrate(robot.model, q0, d) for d in dq])
-    return q, vel
 
 
 def _workspace(robot: Robot) -> tuple[np.ndarray, float, bool]:
@@ -123,7 +102,7 @@ def make_setup(
     dirs = {k: v / np.linalg.norm(v) for k, v in dirs.items()}
     circle = 0.1 * s
     for scale in (1.0, 0.7, 0.5, 0.35, 0.25):
-        q_ref, v_ref = _reference(robot, steps, dt, rng, scale)
+        q_ref, v_ref = reference_path(robot, steps, dt, rng, scale)
         ang = 2 * np.pi * np.arange(steps) * dt / 4.0  # one turn every 4 s
         offsets = {k: 0.35 * s for k in dirs}
         ok = False
@@ -187,45 +166,16 @@ class _TimedField:
         return ev
 
 
-def _floor_qp(ctrl: CCBFController, name: str | None = None):
-    """A second instance of the controller's QP backend (or of backend ``name``), same settings."""
-    qp = make_solver(name or ctrl.solver.name, eps_abs=ctrl._eps_abs)
-    qp.setup(ctrl.n, 2 + ctrl._n_user, ctrl.box)
-    return qp
-
-
-def floor_times(model, data, gmodel, gdata, q, ud, info, ctrl: CCBFController, rows: QPRows, qp) -> tuple:
-    """One C++ floor step at q, timed (ns): ``computeJointJacobians``, ``updateGeometryPlacements``,
-    ``computeDistances`` (on ``gdata``'s active pairs) and one solve of the filter's QP (the rows
-    of ``info``) by ``qp``. Returns (kin, place, dist, qp, g) with g = −u_d."""
-    perf = time.perf_counter_ns
-    t0 = perf()
-    pin.computeJointJacobians(model, data, q)
-    t1 = perf()
-    pin.updateGeometryPlacements(model, data, gmodel, gdata)
-    t2 = perf()
-    pin.computeDistances(gmodel, gdata)
-    t3 = perf()
-    nt = float(np.linalg.norm(info.T))
-    rows.set_barrier(info.N, info.alpha)
-    rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
-    g = -ud
-    t4 = perf()
-    qp.solve(g, rows.C, rows.lower)
-    t5 = perf()
-    return t1 - t0, t2 - t1, t3 - t2, t5 - t4, g
-
-
 def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     """Time ``filter`` and the floor at every step; return the raw per-step arrays (ns)."""
     robot, scene, field, ctrl = setup.robot, setup.scene, setup.field, setup.controller
     model, data = robot.model, field.data
-    gmodel, gdata = field.geometry_model, _floor_geometry_data(field)
+    gmodel, gdata = field.geometry_model, floor_geometry_data(field)
     timed = _TimedField(field)
     field.evaluate = timed  # type: ignore[method-assign]  # instance attribute: the controller calls self.field.evaluate
-    qp = _floor_qp(ctrl)
+    qp = floor_qp(ctrl)
     # every backend solves the same QP at every step (the default is picked by these figures)
-    others = {name: _floor_qp(ctrl, name) for name in sorted(BACKENDS)}
+    others = {name: floor_qp(ctrl, name) for name in sorted(BACKENDS)}
     rows = QPRows(ctrl.n, ctrl._n_user)  # user rows (none in this bench) stay free: l = -INF
     K = setup.q_ref.shape[0]
     names = ("filter", "evaluate", "qp", "kin", "place", "dist", "floor_qp", "computed")
@@ -271,82 +221,8 @@ def run(setup: BenchSetup, *, warmup: int = 300) -> dict:
     return out
 
 
-def _floor_geometry_data(field: DistanceField) -> pin.GeometryData:
-    """A GeometryData of the field's geometry model with the field's Coal request settings and
-    every pair active (the field's own data has only the pairs it queried active)."""
-    gdata = pin.GeometryData(field.geometry_model)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        for src, dst in zip(field.geometry_data.distanceRequests, gdata.distanceRequests, strict=True):
-            dst.gjk_tolerance = src.gjk_tolerance
-            dst.epa_tolerance = src.epa_tolerance
-            dst.gjk_initial_guess = src.gjk_initial_guess
-            dst.enable_cached_gjk_guess = False
-    return gdata
-
-
-# ---------------------------------------------------------------------------- obstacle scaling
-
-
-def _stats(x: np.ndarray) -> tuple[float, float, float]:
-    p = np.percentile(x, [50, 95, 99]) * _NS
-    return float(p[0]), float(p[1]), float(p[2])
-
-
-def main(argv=None) -> dict:
-    """Command-line entry point; returns the summary figures (µs) as a dict."""
-    ap = argparse.ArgumentParser(
-        prog="python -m ccbf_manip.bench",
-        description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "
-        "(kinematics + geometry placements + Coal distances + one QP solve).",
-    )
-    ap.add_argument(
-        "--steps", type=int, default=3000, help="timed steps along the path (default 3000, min 2000 recommended)"
-    )
-    ap.add_argument("--robot", default="panda", help="registry name or URDF (default: panda)")
-    ap.add_argument("--no-self-collision", action="store_true", help="drop the robot-robot pairs")
-    ap.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the reference path (default 0)")
-    ap.add_argument(
-        "--obstacles",
-        default=None,
-        metavar="K1,K2,...",
-        help="scale the scene instead: K random obstacles per run (e.g. 1,3,30,100,300)",
-    )
-    ap.add_argument(
-        "--memory",
-        type=int,
-        default=0,
-        metavar="N",
-        help="with --obstacles: also run N filter calls at the largest K and print the memory growth",
-    )
-    ap.add_argument(
-        "--block",
-        type=int,
-        default=50,
-        metavar="B",
-        help="with --obstacles: interleave the timings in blocks of B steps (default 50; 1: step by step)",
-    )
-    args = ap.parse_args(argv)
-    if args.steps < 1:
-        ap.error("--steps must be >= 1")
-    if args.block < 1:
-        ap.error("--block must be >= 1")
-    if args.obstacles is not None:
-        try:
-            Ks = [int(x) for x in args.obstacles.split(",") if x.strip()]
-        except ValueError:
-            ap.error(f"--obstacles must be comma-separated integers, got {args.obstacles!r}")
-        if not Ks or min(Ks) < 1:
-            ap.error(f"--obstacles needs integers >= 1, got {args.obstacles!r}")
-        if "--steps" not in (argv or sys.argv):
-            args.steps = 1000
-        if "--warmup" not in (argv or sys.argv):
-            args.warmup = 100
-        from .bench_scale import obstacles_main
-
-        return obstacles_main(args, Ks)
-
+def step_main(args: argparse.Namespace) -> dict:
+    """The per-step benchmark of the parsed command line: prints the table, returns the figures (µs)."""
     t_setup = time.perf_counter()
     setup = make_setup(args.robot, steps=args.steps, self_collision=not args.no_self_collision, seed=args.seed)
     t_setup = time.perf_counter() - t_setup
@@ -389,7 +265,7 @@ def main(argv=None) -> dict:
     print(f"  {'':34s}{'median':>9s}{'p95':>9s}{'p99':>9s}   [µs]")
     summary: dict = {}
     for label, key in rows:
-        med, p95, p99 = _stats(res[key])
+        med, p95, p99 = stats(res[key])
         summary[key] = {"median": med, "p95": p95, "p99": p99}
         print(f"  {label:34s}{med:9.1f}{p95:9.1f}{p99:9.1f}")
     med_f = summary["filter"]["median"]
@@ -405,11 +281,11 @@ def main(argv=None) -> dict:
     )
     print(f"  distance evaluation beyond its C++ floor (NumPy/Python): {overhead:.1f} µs")
     print(f"  ratio median(filter) / median(floor) = {med_f:.1f} / {med_floor:.1f} = {ratio:.2f}")
-    dist_floor = float(np.median(res["kin"] + res["place"] + res["dist"])) * _NS
+    dist_floor = float(np.median(res["kin"] + res["place"] + res["dist"])) * NS
     ratio_d = med_f / dist_floor
     print(
         f"  ratio median(filter) / median(distance floor, no QP) = {med_f:.1f} / {dist_floor:.1f} = {ratio_d:.2f}  "
-        f"(issue 10 target ≤ 3: {'met' if ratio_d <= 3 else 'NOT met'}); pairs queried by the filter: "
+        f"(target ≤ 3: {'met' if ratio_d <= 3 else 'NOT met'}); pairs queried by the filter: "
         f"median {np.median(res['computed']):.0f} of {n_pairs}"
     )
     summary.update(
@@ -421,7 +297,3 @@ def main(argv=None) -> dict:
         min_distance=setup.min_distance,
     )
     return summary
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

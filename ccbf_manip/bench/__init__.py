@@ -1,0 +1,26 @@
+"""Benchmarks of the filter step against its C++ floor, figures printed, never asserted.
+
+* :mod:`.step` -- the per-step benchmark (panda, three obstacles, self-collision);
+* :mod:`.scale` -- the scaling benchmark (``--obstacles K1,K2,...``, ``--memory N``);
+* :mod:`.floor` -- the C++ floor and the reference path both use;
+* :mod:`.cli` -- :func:`main`, the command line (``python -m ccbf_manip.bench``, ``ccbf-manip bench``).
+"""
+
+from __future__ import annotations
+
+from .cli import main
+from .scale import BLOCK, ObstacleSetup, make_obstacle_setup, obstacles_main, run_obstacles
+from .step import BenchSetup, make_setup, run, step_main
+
+__all__ = [
+    "BLOCK",
+    "BenchSetup",
+    "ObstacleSetup",
+    "main",
+    "make_obstacle_setup",
+    "make_setup",
+    "obstacles_main",
+    "run",
+    "run_obstacles",
+    "step_main",
+]

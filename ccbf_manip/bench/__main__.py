@@ -1,0 +1,5 @@
+"""``python -m ccbf_manip.bench``."""
+
+from .cli import main
+
+main()
