@@ -6,16 +6,28 @@ Data flows one way: robot + scene → distance field → controller → simulati
 >>> robot = cm.load_robot("planar_4dof")
 """
 
-from .control import CCBFController, CirculationPolicy, FilterInfo, FixedOmega, LinearAlpha, LinearBeta, Status
-from .distance import CustomTerm, DistanceField, Evaluation, softmin
+from .control import (
+    AutoCirculation,
+    CCBFController,
+    CirculationPolicy,
+    FilterInfo,
+    FixedOmega,
+    LinearAlpha,
+    LinearBeta,
+    Status,
+)
+from .exceptions import CCBFError, ConfigurationError, PerformanceWarning
+from .field import DistanceField, Evaluation, softmin
 from .nominal import GoalPotential
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
 from .scene import Box, Capsule, ConvexMesh, Cylinder, Scene, Sphere
 from .simulate import Trajectory, simulate
+from .terms.callable import CustomTerm
+from .terms.term import Term
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def __getattr__(name: str):
@@ -28,10 +40,13 @@ def __getattr__(name: str):
 
 
 __all__ = [
+    "AutoCirculation",
     "Box",
     "CCBFController",
+    "CCBFError",
     "Capsule",
     "CirculationPolicy",
+    "ConfigurationError",
     "ConvexMesh",
     "CustomTerm",
     "Cylinder",
@@ -42,11 +57,13 @@ __all__ = [
     "GoalPotential",
     "LinearAlpha",
     "LinearBeta",
+    "PerformanceWarning",
     "Robot",
     "RobotLoadError",
     "Scene",
     "Sphere",
     "Status",
+    "Term",
     "Trajectory",
     "Viewer",
     "check_omega",

@@ -1,13 +1,25 @@
-"""Guard rails of the layout (issue 8): no module over 600 lines, no import cycle between the
-package's modules (module-level imports; a function-local import is a deliberate lazy edge)."""
+"""Guard rails of the layout: module size, import cycles, imports through deprecated shims.
+
+The import graph holds *every* import statement of a module: module level, inside functions
+(a lazy import is still a dependency) and under ``TYPE_CHECKING`` (a type-only dependency is
+one too), so a cycle cannot hide behind a function-local import.
+"""
 
 from __future__ import annotations
 
 import ast
+import importlib
+import sys
+import warnings
 from pathlib import Path
 
-PKG = Path(__file__).resolve().parents[1] / "ccbf_manip"
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "ccbf_manip"
 MAX_LINES = 600
+# compatibility modules: they re-export names from their new home and warn on import
+SHIMS = {"ccbf_manip.controller", "ccbf_manip.distance"}
 
 
 def _modules() -> dict[str, Path]:
@@ -19,27 +31,61 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _imports(name: str, path: Path, known: set[str]) -> set[str]:
-    """Package modules imported at module level (not inside functions or TYPE_CHECKING)."""
+def _imported(name: str, path: Path, known: set[str]) -> list[tuple[str, int]]:
+    """Package modules imported anywhere in the module (with the line of each import).
+
+    ``from a.b import c`` depends on ``a.b.c`` when that is a module (``from . import x``), and
+    on ``a.b`` otherwise.
+    """
     tree = ast.parse(path.read_text())
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
-    found: set[str] = set()
-    for node in tree.body:
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            continue
-        for sub in [node] if isinstance(node, (ast.Import, ast.ImportFrom)) else []:
-            if isinstance(sub, ast.ImportFrom):
+    found: list[tuple[str, int]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
                 base = package.split(".")
-                if sub.level:
-                    base = base[: len(base) - (sub.level - 1)]
-                    mod = ".".join(base + ([sub.module] if sub.module else []))
-                else:
-                    mod = sub.module or ""
-                cands = [mod] + [f"{mod}.{a.name}" for a in sub.names]
+                base = base[: len(base) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
             else:
-                cands = [a.name for a in sub.names]
-            found |= {c for c in cands if c in known and c != name}
+                mod = node.module or ""
+            subs = [f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in known]
+            targets = subs if len(subs) == len(node.names) else [mod, *subs]
+        elif isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        else:
+            continue
+        found += [(t, node.lineno) for t in targets if t in known and t != name]
     return found
+
+
+def _graph() -> dict[str, set[str]]:
+    mods = _modules()
+    graph = {n: {m for m, _ in _imported(n, p, set(mods))} for n, p in mods.items()}
+    # every module imports its parent packages first: a submodule naming its own package
+    # (``from .. import x`` resolves through it) is not an edge back
+    return {n: {m for m in deps if not n.startswith(m + ".")} for n, deps in graph.items()}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n: str) -> list[str] | None:
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph[n]):
+            if state.get(m) == 1:
+                return [*stack[stack.index(m) :], m]
+            if m not in state and (found := visit(m)):
+                return found
+        stack.pop()
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := visit(n)):
+            return found
+    return None
 
 
 def test_no_module_over_600_lines():
@@ -47,26 +93,85 @@ def test_no_module_over_600_lines():
     assert not {n: k for n, k in long.items() if k > MAX_LINES}
 
 
-def test_no_import_cycle():
+def test_no_import_cycle_even_through_function_local_imports():
+    cycle = _cycle(_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_cycle_finder_sees_function_local_and_type_checking_imports(tmp_path):
+    """The checker itself: a cycle closed by a lazy import or a TYPE_CHECKING import is found."""
+    pkg = tmp_path / "ccbf_manip"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import f\n")
+    (pkg / "b.py").write_text("def f():\n    from .a import g\n")
+    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .a import g\n")
+    mods = {"ccbf_manip": pkg / "__init__.py", **{f"ccbf_manip.{m}": pkg / f"{m}.py" for m in "abc"}}
+    graph = {n: {m for m, _ in _imported(n, p, set(mods))} for n, p in mods.items()}
+    assert graph["ccbf_manip.c"] == {"ccbf_manip.a"}
+    assert _cycle(graph) == ["ccbf_manip.a", "ccbf_manip.b", "ccbf_manip.a"]
+
+
+def test_no_internal_import_through_a_shim():
+    """The package, its examples and its tests import names from their canonical modules."""
     mods = _modules()
-    graph = {n: _imports(n, p, set(mods)) for n, p in mods.items()}
-    # a package's __init__ importing its own submodules is not a cycle with them
-    for n in graph:
-        graph[n] = {m for m in graph[n] if not (m.startswith(n + ".") and mods[n].name == "__init__.py")}
-    state: dict[str, int] = {}
-    stack: list[str] = []
+    known = set(mods)
+    files = {n: p for n, p in mods.items() if n not in SHIMS}
+    for sub in ("examples", "tests"):
+        files |= {str(p.relative_to(ROOT)): p for p in (ROOT / sub).rglob("*.py")}
+    bad = []
+    for n, p in files.items():
+        if p == Path(__file__).resolve():
+            continue  # this file imports the shims on purpose, to check that they warn
+        for target, line in _imported(n if n in mods else "tests.x", p, known):
+            if target in SHIMS:
+                bad.append(f"{p.relative_to(ROOT)}:{line} imports {target}")
+    assert not bad, "\n".join(bad)
 
-    def visit(n: str) -> None:
-        state[n] = 1
-        stack.append(n)
-        for m in graph[n]:
-            if state.get(m) == 1:
-                raise AssertionError("import cycle: " + " -> ".join([*stack[stack.index(m) :], m]))
-            if m not in state:
-                visit(m)
-        stack.pop()
-        state[n] = 2
 
-    for n in graph:
-        if n not in state:
-            visit(n)
+def test_shims_are_only_re_exports():
+    """A shim defines nothing of its own (a definition there would have no canonical home)."""
+    for name in SHIMS:
+        tree = ast.parse(_modules()[name].read_text())
+        assert not [n for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))], name
+
+
+@pytest.mark.parametrize(
+    ("shim", "names", "new"),
+    [
+        ("ccbf_manip.controller", ["CCBFController", "FilterInfo", "LinearAlpha"], "ccbf_manip.control"),
+        ("ccbf_manip.distance", ["DistanceField", "CustomTerm", "softmin"], "ccbf_manip.field"),
+    ],
+)
+def test_shim_warns_and_still_works(shim, names, new):
+    sys.modules.pop(shim, None)
+    with pytest.warns(DeprecationWarning, match=new.replace(".", r"\.")):
+        mod = importlib.import_module(shim)
+    import ccbf_manip
+
+    for n in names:
+        assert getattr(mod, n) is getattr(ccbf_manip, n)
+
+
+def test_old_recording_window_name_warns():
+    import ccbf_manip.viewer as viewer
+    from ccbf_manip.viewer.recording import RecordingWindow
+
+    with pytest.warns(DeprecationWarning, match=r"ccbf_manip\.viewer\.recording\.RecordingWindow"):
+        assert viewer._RecordingWindow is RecordingWindow
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(AttributeError, match="no_such_name"):
+            viewer.no_such_name  # noqa: B018
+
+
+def test_top_level_exports():
+    import ccbf_manip as cm
+    from ccbf_manip.control.policies import AutoCirculation
+    from ccbf_manip.exceptions import CCBFError, ConfigurationError, PerformanceWarning
+    from ccbf_manip.terms.term import Term
+
+    assert (cm.Term, cm.CCBFError, cm.ConfigurationError) == (Term, CCBFError, ConfigurationError)
+    assert (cm.AutoCirculation, cm.PerformanceWarning) == (AutoCirculation, PerformanceWarning)
+    assert {"Term", "CCBFError", "ConfigurationError", "AutoCirculation", "PerformanceWarning"} <= set(cm.__all__)
+    assert all(hasattr(cm, n) for n in cm.__all__ if n != "Viewer")

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ccbf_manip.controller import CCBFController
+from ccbf_manip.control.filter import CCBFController
 from ccbf_manip.field import DistanceField
 from ccbf_manip.robot import load_robot
 from ccbf_manip.scene import Box, Capsule, Cylinder, Scene, Sphere

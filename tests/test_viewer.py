@@ -14,7 +14,8 @@ import umsgpack
 from meshcat.servers.tree import find_node
 
 from ccbf_manip import Box, CCBFController, DistanceField, GoalPotential, Scene, Sphere, simulate
-from ccbf_manip.viewer import Viewer, _RecordingWindow
+from ccbf_manip.viewer import Viewer
+from ccbf_manip.viewer.recording import RecordingWindow
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +181,7 @@ def test_recording_window_dedupes_properties():
     from meshcat.commands import SetProperty
     from meshcat.path import Path
 
-    w = _RecordingWindow()
+    w = RecordingWindow()
     for val in (True, False, True):
         w.send(SetProperty("visible", val, Path(("meshcat", "a"))))
     node = find_node(w.tree, ["meshcat", "a"])

@@ -36,9 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
 from ..exceptions import ScenarioFormatError
+from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import default_omega, omega_from_pairs
 from ..robot import Robot, load_robot

@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
 from ..exceptions import ScenarioFormatError
+from ..field import DistanceField
 from ..io.scenario_file import load_scenario
 from ..robot import Robot, load_robot
 from ..scene import Box, Scene, Sphere

@@ -34,13 +34,15 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import CustomTerm, DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
+from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import drone_omega
 from ..robot import load_robot
 from ..scene import Box, Cylinder, Obstacle, Scene, Sphere
 from ..simulate import Trajectory
+from ..terms.callable import CustomTerm
 from .paper import PaperScenario
 
 __all__ = ["BOX", "GOAL", "N_DRONES", "RADIUS", "START", "interdrone_term", "obstacles", "positions", "run", "scenario"]

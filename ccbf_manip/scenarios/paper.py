@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CCBFController
-from ..distance import DistanceField
+from ..control.filter import CCBFController
+from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..robot import Robot
 from ..scene import Scene

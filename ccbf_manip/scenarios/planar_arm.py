@@ -34,8 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
+from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import check_omega, paper_arm_omega
 from ..robot import load_robot

@@ -14,7 +14,18 @@ from .recording import RecordingWindow
 from .server import MeshcatServer, start_server
 from .viewer import Viewer
 
-#: The name used before the split (tests import it).
-_RecordingWindow = RecordingWindow
+
+def __getattr__(name: str) -> type[RecordingWindow]:
+    """``_RecordingWindow``: the deprecated name of :class:`~ccbf_manip.viewer.recording.RecordingWindow`."""
+    if name == "_RecordingWindow":
+        import warnings
+
+        warnings.warn(
+            "ccbf_manip.viewer._RecordingWindow is deprecated: use ccbf_manip.viewer.recording.RecordingWindow",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return RecordingWindow
+    raise AttributeError(f"module 'ccbf_manip.viewer' has no attribute {name!r}")
 
 __all__ = ["MeshcatServer", "RobotDrawing", "Viewer", "start_server"]

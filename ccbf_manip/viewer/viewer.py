@@ -325,7 +325,7 @@ class Viewer:
             if scene is None or len(scene) == 0:
                 return None
             if self._field is None or self._field.robot is not drawing.robot:
-                from ..distance import DistanceField
+                from ..field import DistanceField
 
                 self._field = DistanceField(drawing.robot, scene, joint_limits=False, self_collision=False)
             try:
