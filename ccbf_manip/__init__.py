@@ -18,6 +18,7 @@ from .control import (
 )
 from .exceptions import CCBFError, ConfigurationError, PerformanceWarning
 from .field import DistanceField, Evaluation, softmin
+from .io import scene_file as _scene_file  # noqa: F401  installs the readers of Scene.from_dict / Scene.from_file
 from .nominal import GoalPotential
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names

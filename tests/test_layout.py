@@ -59,11 +59,20 @@ def _imported(name: str, path: Path, known: set[str]) -> list[tuple[str, int]]:
 
 
 def _graph() -> dict[str, set[str]]:
+    """Module -> the package modules its import statements run (a.b.c runs a.b's ``__init__`` too).
+
+    A module's own parent packages are left out: they are being imported already when it runs
+    (a submodule naming its own package, as ``from .. import x`` does, is not an edge back).
+    """
     mods = _modules()
-    graph = {n: {m for m, _ in _imported(n, p, set(mods))} for n, p in mods.items()}
-    # every module imports its parent packages first: a submodule naming its own package
-    # (``from .. import x`` resolves through it) is not an edge back
-    return {n: {m for m in deps if not n.startswith(m + ".")} for n, deps in graph.items()}
+    graph: dict[str, set[str]] = {}
+    for n, p in mods.items():
+        deps: set[str] = set()
+        for target, _ in _imported(n, p, set(mods)):
+            parts = target.split(".")
+            deps |= {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
+        graph[n] = {m for m in deps if m in mods and m != n and not n.startswith(m + ".")}
+    return graph
 
 
 def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -162,7 +171,7 @@ def test_old_recording_window_name_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(AttributeError, match="no_such_name"):
-            viewer.no_such_name  # noqa: B018
+            viewer.no_such_name
 
 
 def test_top_level_exports():

@@ -215,6 +215,22 @@ class CCBFController:
             bind(self)
 
     # ------------------------------------------------------------------ set-up
+    def rollout_copy(self) -> CCBFController:
+        """A private controller for look-ahead rollouts: this one's field, α, β, box and user rows,
+        circulation on, its own QP backend (the default, cold-started per rollout)."""
+        return CCBFController(
+            self.field,
+            alpha=self.alpha,
+            beta=self.beta,
+            velocity_limit=self.box,
+            circulation=True,
+            constraints=self._user,
+            normalize_tangent=self.normalize_tangent,
+            gradient_tolerance=self.gradient_tolerance,
+            feasibility_tolerance=self.feasibility_tolerance,
+            obstacle_velocity=self.obstacle_velocity,
+        )
+
     def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:
         if isinstance(omega, str):
             if omega != "auto":

@@ -1,4 +1,4 @@
-"""Short look-ahead rollouts that score circulation candidates (issue 12, :class:`AutoCirculation`).
+"""Short look-ahead rollouts that score circulation candidates (:class:`AutoCirculation`).
 
 At a band entry or a switch event, :class:`Lookahead` simulates, from the current q, the
 closed loop q̇ = u_k(q) of a private CCBF-QP (paper eq. 2) with each candidate Ω_k held fixed,
@@ -83,21 +83,12 @@ class Lookahead:
         self.rollout_steps = 0
 
     def bind(self, controller: Any) -> None:
-        """Copy the caller's field, gains, box and user rows into a private CCBF-QP."""
-        from .filter import CCBFController
+        """Take a private CCBF-QP from ``controller.rollout_copy()`` (same field, gains, box, user rows).
 
-        self._ctrl = CCBFController(
-            controller.field,
-            alpha=controller.alpha,
-            beta=controller.beta,
-            velocity_limit=controller.box,
-            circulation=True,
-            constraints=controller._user,
-            normalize_tangent=controller.normalize_tangent,
-            gradient_tolerance=controller.gradient_tolerance,
-            feasibility_tolerance=controller.feasibility_tolerance,
-            obstacle_velocity=getattr(controller, "obstacle_velocity", True),
-        )
+        The controller builds the copy, so this module never imports the filter (the filter
+        imports the policies, which import this module).
+        """
+        self._ctrl = controller.rollout_copy()
 
     @property
     def bound(self) -> bool:

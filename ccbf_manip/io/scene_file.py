@@ -36,8 +36,10 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ObstacleError, SceneFormatError
-from ..scene import OBSTACLE_TYPES, Obstacle, Scene, as_se3
+from ..scene.poses import as_se3
+from ..scene.scene import READERS, Scene
 from ..scene.schema import COMMON_KEYS
+from ..scene.shapes import OBSTACLE_TYPES, Obstacle
 from .toml_locator import TomlLocator
 
 try:  # Python >= 3.11
@@ -221,3 +223,6 @@ def load_scene(path: str | Path) -> Scene:
     path = Path(path)
     text, data = read_toml(path)
     return scene_from_toml_data(data, text=text, path=path)
+
+
+READERS.update(from_dict=scene_from_dict, from_file=load_scene)

@@ -42,7 +42,7 @@ Files and dicts are read by :mod:`ccbf_manip.io.scene_file` (:meth:`Scene.from_f
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -208,9 +208,7 @@ class Scene:
         :class:`SceneFormatError` (no line information). Delegates to
         :func:`ccbf_manip.io.scene_file.scene_from_dict`.
         """
-        from ..io.scene_file import scene_from_dict  # io builds scenes: scene never imports io at import time
-
-        return scene_from_dict(data, base_dir=base_dir)
+        return _reader("from_dict")(data, base_dir=base_dir)
 
     @classmethod
     def from_file(cls, path: str | Path) -> Scene:
@@ -223,6 +221,19 @@ class Scene:
         SceneFormatError
             TOML syntax errors and invalid obstacle entries, with file and line.
         """
-        from ..io.scene_file import load_scene
+        return _reader("from_file")(path)
 
-        return load_scene(path)
+
+#: The scene-file readers behind :meth:`Scene.from_dict` and :meth:`Scene.from_file`. The file
+#: format lives in :mod:`ccbf_manip.io.scene_file`, which builds scenes and installs its readers
+#: here when imported (``import ccbf_manip`` imports it), so this module never imports io.
+READERS: dict[str, Callable[..., Scene]] = {}
+
+
+def _reader(kind: str) -> Callable[..., Scene]:
+    try:
+        return READERS[kind]
+    except KeyError:
+        raise RuntimeError(
+            f"Scene.{kind}: no scene-file reader installed (import ccbf_manip.io.scene_file first)"
+        ) from None
