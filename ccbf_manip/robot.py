@@ -34,15 +34,18 @@ import numpy as np
 import pinocchio as pin
 
 from . import registry
-from .collision_matrix import warn_if_q0_in_collision
 from .exceptions import ConfigurationError
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
-__all__ = ["Robot", "RobotLoadError", "load_robot"]
+__all__ = ["Robot", "RobotLoadError", "SelfCollisionWarning", "load_robot", "pairs_in_collision"]
 
 CollisionMode = Literal["convex", "mesh"]
 BaseMode = Literal["fixed", "free", "planar"]
 _ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
+
+
+class SelfCollisionWarning(UserWarning):
+    """Self-collision pairs are in collision at the reference posture q0."""
 
 
 @dataclass
@@ -436,3 +439,80 @@ def _reduce_q(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.nda
             full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]
         ]
     return q
+
+
+# ------------------------------------------------------------ self-collision at q0
+
+
+def pair_geometry_data(
+    robot: Robot, pairs: Sequence[tuple[int, int]], *, contact: bool = False
+) -> tuple[pin.GeometryModel, pin.GeometryData]:
+    """A copy of the collision model with only ``pairs`` active, one contact per pair."""
+    gm = robot.collision_model.copy()
+    gm.removeAllCollisionPairs()
+    for i, j in pairs:
+        gm.addCollisionPair(pin.CollisionPair(i, j))
+    gd = pin.GeometryData(gm)
+    for req in gd.collisionRequests:
+        req.num_max_contacts = 1
+        req.enable_contact = contact
+    return gm, gd
+
+
+def collide_pairs(robot: Robot, gm, gd, data, q: np.ndarray, count: int) -> np.ndarray:
+    """Coal's boolean collision test of every active pair of ``gm`` at q."""
+    pin.computeCollisions(robot.model, data, gm, gd, q, False)
+    return np.fromiter((r.isCollision() for r in gd.collisionResults), dtype=bool, count=count)
+
+
+def pairs_in_collision(robot: Robot, q: np.ndarray | None = None) -> list[tuple[str, str, float]]:
+    """Self-collision candidate pairs (:meth:`Robot.self_collision_pairs`) in collision at ``q``.
+
+    One :func:`pinocchio.computeCollisions` call (``q`` defaults to ``robot.q0``).
+
+    Returns
+    -------
+    list of (link1, link2, depth)
+        Link pairs (once each, sorted) with the largest penetration depth Coal reports
+        over their geometry pairs (metres, ≥ 0; NaN if Coal gives no contact).
+    """
+    q = robot.check_configuration(robot.q0 if q is None else q, name="q")
+    pairs = robot.self_collision_pairs()
+    if not pairs:
+        return []
+    gm, gd = pair_geometry_data(robot, pairs, contact=True)
+    hit = collide_pairs(robot, gm, gd, robot.model.createData(), q, len(pairs))
+    found: dict[tuple[str, str], float] = {}
+    for k in map(int, np.flatnonzero(hit)):
+        i, j = pairs[k]
+        a, b = sorted((robot.geometry_link(i), robot.geometry_link(j)))
+        res = gd.collisionResults[k]
+        depth = float(abs(res.getContact(0).penetration_depth)) if res.numContacts() else float("nan")
+        prev = found.get((a, b))
+        found[(a, b)] = depth if prev is None or not depth <= prev else prev
+    return [(a, b, d) for (a, b), d in sorted(found.items())]
+
+
+def warn_if_q0_in_collision(robot: Robot, *, source: str, stacklevel: int = 3) -> None:
+    """Warn (:class:`SelfCollisionWarning`) when self-collision pairs collide at ``robot.q0``.
+
+    ``source`` is the robot as the user named it (registry name or URDF path), used in the
+    suggested ``ccbf-manip srdf`` command.
+    """
+    hits = pairs_in_collision(robot)
+    if not hits:
+        return
+    shown = ", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" if np.isfinite(d) else f"{a}–{b}" for a, b, d in hits[:8])
+    more = f" and {len(hits) - 8} more" if len(hits) > 8 else ""
+    given = f"the SRDF {robot.srdf_path} leaves" if robot.srdf_path else "no SRDF was given, so"
+    fix = f"ccbf-manip srdf {source} -o {robot.name}.srdf" + (f" --srdf {robot.srdf_path}" if robot.srdf_path else "")
+    if source == robot.urdf_path:  # not a registry name: the options load_robot was given
+        fix += "".join(f" --package-dir {d}" for d in robot.package_dirs)
+        fix += "".join(f" --lock {j}" for j in robot.locked_joints)
+    warnings.warn(
+        f"robot '{robot.name}': {given} {len(hits)} self-collision link pair(s) in collision at q0: "
+        f"{shown}{more}. With self_collision=True, D(q0) < 0. Generate a collision matrix with: {fix} "
+        f"(then load_robot(..., srdf='{robot.name}.srdf'))",
+        SelfCollisionWarning,
+        stacklevel=stacklevel,
+    )

@@ -280,3 +280,31 @@ def test_static_html_animates_a_moving_obstacle(arm, tmp_path):
     assert np.all(np.diff(ys) <= 0) and len(set(ys)) > 5
     # the scene is restored after the export
     np.testing.assert_allclose(scene["ball"].pose.translation, traj.obstacle_poses[-1]["ball"][:3, 3])
+
+
+def test_obstacles_are_drawn_from_their_drawing_spec():
+    """The viewer draws what ``Obstacle.drawing()`` says; an unknown primitive falls back to the hull."""
+    import meshcat.geometry as mg
+
+    from ccbf_manip.scene import Box, Capsule, ConvexMesh, Cylinder, DrawingSpec, Sphere
+    from ccbf_manip.viewer.drawing import obstacle_geometry
+
+    kinds = {
+        Sphere("s", 0.1): mg.Sphere,
+        Box("b", (0.1, 0.2, 0.3)): mg.Box,
+        Cylinder("c", 0.1, 0.4): mg.Cylinder,
+        ConvexMesh("m", points=np.random.default_rng(0).normal(size=(20, 3))): mg.TriangularMeshGeometry,
+    }
+    for obs, kind in kinds.items():
+        geom, _ = obstacle_geometry(obs)
+        assert isinstance(geom, kind), obs.name
+    assert obstacle_geometry(Capsule("k", 0.1, 0.3))[0] is not None
+
+    class Odd(Sphere):
+        def drawing(self) -> DrawingSpec:
+            return DrawingSpec("torus", {"major": 0.2})
+
+    geom, M = obstacle_geometry(Odd("o", 0.1))
+    assert isinstance(geom, mg.TriangularMeshGeometry)
+    assert np.allclose(np.linalg.norm(geom.vertices, axis=1).max(), 0.1, atol=1e-6)
+    assert np.array_equal(M, np.eye(4))

@@ -81,9 +81,9 @@ def _joints_at_limit(robot) -> list[str]:
 def cmd_inspect(args: argparse.Namespace) -> int:
     import warnings
 
-    from ..collision_matrix import SelfCollisionWarning, compute_collision_matrix, pairs_in_collision
+    from ..collision_matrix import compute_collision_matrix
     from ..omega import check_omega, default_omega, omega_kernel
-    from ..robot import load_robot
+    from ..robot import SelfCollisionWarning, load_robot, pairs_in_collision
 
     kw: dict[str, Any] = {}
     if args.srdf:
@@ -201,8 +201,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 def cmd_srdf(args: argparse.Namespace) -> int:
     import warnings
 
-    from ..collision_matrix import REASONS, SelfCollisionWarning, compute_collision_matrix
-    from ..robot import load_robot
+    from ..collision_matrix import REASONS, compute_collision_matrix
+    from ..robot import SelfCollisionWarning, load_robot
 
     kw: dict[str, Any] = {"package_dirs": args.package_dir}
     if args.srdf:

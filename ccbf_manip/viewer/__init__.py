@@ -28,4 +28,5 @@ def __getattr__(name: str) -> type[RecordingWindow]:
         return RecordingWindow
     raise AttributeError(f"module 'ccbf_manip.viewer' has no attribute {name!r}")
 
+
 __all__ = ["MeshcatServer", "RobotDrawing", "Viewer", "start_server"]

@@ -7,15 +7,12 @@ import time
 import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import coal
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
-
-if TYPE_CHECKING:
-    from .viewer import Viewer
 
 __all__ = [
     "BACKGROUND",
@@ -24,10 +21,32 @@ __all__ = [
     "TRAIL_COLOR",
     "Color",
     "RobotDrawing",
+    "ViewerHost",
+    "obstacle_geometry",
     "witness_pair",
 ]
 
 Color = Sequence[float]
+
+
+class ViewerHost(Protocol):
+    """What a :class:`RobotDrawing` uses of the viewer that owns it (:class:`~ccbf_manip.viewer.Viewer`).
+
+    A protocol, so that this module does not import the viewer that imports it.
+    """
+
+    vis: Any
+    scene: Any
+    prefix: str
+    background: Any  # a colour, or (top, bottom) colours of a gradient
+    min_update_period: float
+
+    def _closest_pair(
+        self, drawing: RobotDrawing, q: np.ndarray, label: str | None
+    ) -> tuple[str, np.ndarray, np.ndarray, float] | None: ...
+
+    def _label_matrix(self, position: np.ndarray) -> np.ndarray: ...
+
 
 #: Colours (RGBA in [0, 1]).
 DEFAULT_OBSTACLE_COLOR = (0.85, 0.33, 0.25, 0.85)
@@ -85,29 +104,38 @@ def _material(color: Color, *, kind=mg.MeshPhongMaterial, **kw) -> mg.Material:
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js y-axis -> z
 
 
-def _obstacle_geometry(obs) -> tuple[mg.Geometry, np.ndarray]:
-    """meshcat geometry of an obstacle and the fixed transform obstacle frame <- geometry."""
-    from ..scene import Box, Capsule, ConvexMesh, Cylinder, Sphere
+def _capsule(radius: float, length: float) -> mg.Geometry:
+    from pinocchio.visualize.meshcat_visualizer import createCapsule
 
-    if isinstance(obs, Sphere):
-        return mg.Sphere(obs.radius), np.eye(4)
-    if isinstance(obs, Box):
-        return mg.Box(list(obs.size)), np.eye(4)
-    if isinstance(obs, Cylinder):
-        return mg.Cylinder(obs.length, obs.radius), _Y_TO_Z
-    if isinstance(obs, Capsule):
-        from pinocchio.visualize.meshcat_visualizer import createCapsule
+    return createCapsule(length, radius)
 
-        return createCapsule(obs.length, obs.radius), np.eye(4)
-    if isinstance(obs, ConvexMesh):
-        return mg.TriangularMeshGeometry(obs.vertices, obs.faces), np.eye(4)
-    # Unknown obstacle type: draw its coal geometry through Pinocchio's converter.
-    from pinocchio.visualize.meshcat_visualizer import loadMesh
 
-    g = obs.geometry()
-    if isinstance(g, coal.ConvexBase):
-        return loadMesh(g), np.eye(4)
-    raise TypeError(f"cannot draw obstacle '{obs.name}' of type {type(obs).__name__}")
+#: meshcat geometry of each :class:`~ccbf_manip.scene.geometry.DrawingSpec` primitive, and the
+#: fixed transform obstacle frame <- geometry (three.js cylinders run along y, coal's along z).
+_PRIMITIVES: dict[str, Callable[..., tuple[mg.Geometry, np.ndarray]]] = {
+    "sphere": lambda radius: (mg.Sphere(radius), np.eye(4)),
+    "box": lambda size, rounding=0.0: (mg.Box(list(size)), np.eye(4)),
+    "cylinder": lambda radius, length: (mg.Cylinder(length, radius), _Y_TO_Z),
+    "capsule": lambda radius, length: (_capsule(radius, length), np.eye(4)),
+    "mesh": lambda vertices, faces: (mg.TriangularMeshGeometry(vertices, faces), np.eye(4)),
+}
+
+
+def obstacle_geometry(obs: Any) -> tuple[mg.Geometry, np.ndarray]:
+    """meshcat geometry of an obstacle, from its :meth:`~ccbf_manip.scene.Obstacle.drawing`,
+    and the fixed transform obstacle frame <- geometry.
+
+    A primitive this viewer does not know is drawn as the convex hull of the obstacle's
+    surface points (the default :meth:`~ccbf_manip.scene.Obstacle.drawing`).
+    """
+    spec = obs.drawing()
+    build = _PRIMITIVES.get(spec.primitive)
+    if build is None:  # the hull of its surface points, as every Obstacle offers by default
+        from ..scene.shapes import Obstacle
+
+        spec = Obstacle.drawing(obs)
+        build = _PRIMITIVES[spec.primitive]
+    return build(**spec.params)
 
 
 def _segment_matrix(p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, float]:
@@ -161,7 +189,7 @@ class RobotDrawing:
 
     def __init__(
         self,
-        viewer: Viewer,
+        viewer: ViewerHost,
         robot,
         name: str,
         *,

@@ -18,8 +18,7 @@ from meshcat.animation import Animation
 from .drawing import _fade, _material, _segment_matrix
 
 if TYPE_CHECKING:
-    from .drawing import RobotDrawing
-    from .viewer import Viewer
+    from .drawing import RobotDrawing, ViewerHost
 
 __all__ = ["animate_drawing", "html_page", "overlay_text"]
 
@@ -83,7 +82,15 @@ def overlay_text(trajectory, others=None) -> str:
 
 
 def animate_drawing(
-    viewer: Viewer, anim: Animation, d: RobotDrawing, tr: Any, *, frames: int, fps: float, speed: float, t_end: float
+    viewer: ViewerHost,
+    anim: Animation,
+    d: RobotDrawing,
+    tr: Any,
+    *,
+    frames: int,
+    fps: float,
+    speed: float,
+    t_end: float,
 ) -> None:
     """Add the frames of one drawing's trajectory ``tr`` to ``anim`` (see :meth:`Viewer.animation`).
 

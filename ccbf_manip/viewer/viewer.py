@@ -56,7 +56,7 @@ from .drawing import (
     Color,
     RobotDrawing,
     _material,
-    _obstacle_geometry,
+    obstacle_geometry,
     witness_pair,
 )
 from .html import animate_drawing, overlay_text
@@ -297,7 +297,7 @@ class Viewer:
             self.vis[f"{self.prefix}/obstacles"].delete()
             self._obstacle_geoms = {}
             for obs in scene:
-                geom, intrinsic = _obstacle_geometry(obs)
+                geom, intrinsic = obstacle_geometry(obs)
                 node = self.vis[f"{self.prefix}/obstacles/{obs.name}"]
                 node["shape"].set_object(geom, _material(obs.color or DEFAULT_OBSTACLE_COLOR))
                 node["shape"].set_transform(intrinsic)
