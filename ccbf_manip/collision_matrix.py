@@ -62,19 +62,18 @@ REASONS = ("Adjacent", "Default", "Always", "Never")
 class LinkPair:
     """One pair of links carrying collision geometry.
 
-    Attributes
-    ----------
-    link1, link2:
-        Link names (sorted).
-    reason:
-        One of :data:`REASONS`, or ``None`` when the pair stays enabled.
-    fraction:
-        Fraction of the samples in which the pair is in collision (NaN for adjacent pairs,
-        which are not sampled).
-    in_collision_at_q0:
-        Whether the pair is in collision at q0.
-    geometry_pairs:
-        Number of geometry pairs between the two links.
+    Attributes:
+        link1, link2:
+            Link names (sorted).
+        reason:
+            One of :data:`REASONS`, or ``None`` when the pair stays enabled.
+        fraction:
+            Fraction of the samples in which the pair is in collision (NaN for adjacent pairs,
+            which are not sampled).
+        in_collision_at_q0:
+            Whether the pair is in collision at q0.
+        geometry_pairs:
+            Number of geometry pairs between the two links.
     """
 
     link1: str
@@ -94,20 +93,19 @@ class LinkPair:
 class CollisionMatrix:
     """Result of :func:`compute_collision_matrix`.
 
-    Attributes
-    ----------
-    robot_name:
-        Written as the SRDF ``<robot name>``.
-    pairs:
-        Every link pair with geometry on both links, sorted by link names.
-    samples, seed, always_fraction:
-        The options used.
-    q0:
-        The reference posture the ``Default`` test used.
-    seconds:
-        Wall time of the whole computation.
-    link_names:
-        Every link of the robot (to filter a base SRDF written for a bigger robot).
+    Attributes:
+        robot_name:
+            Written as the SRDF ``<robot name>``.
+        pairs:
+            Every link pair with geometry on both links, sorted by link names.
+        samples, seed, always_fraction:
+            The options used.
+        q0:
+            The reference posture the ``Default`` test used.
+        seconds:
+            Wall time of the whole computation.
+        link_names:
+            Every link of the robot (to filter a base SRDF written for a bigger robot).
     """
 
     robot_name: str
@@ -140,13 +138,12 @@ class CollisionMatrix:
     def to_srdf(self, *, base: str | Path | None = None) -> str:
         """The SRDF text: ``<disable_collisions link1 link2 reason>`` for every disabled pair.
 
-        Parameters
-        ----------
-        base:
-            An existing SRDF whose content (groups, ``group_state`` postures, its own
-            ``disable_collisions``) is kept; pairs it already disables are not repeated.
-            Its ``disable_collisions`` entries that name links this robot does not have
-            (an SRDF written for a bigger robot) are dropped.
+        Args:
+            base:
+                An existing SRDF whose content (groups, ``group_state`` postures, its own
+                ``disable_collisions``) is kept; pairs it already disables are not repeated.
+                Its ``disable_collisions`` entries that name links this robot does not have
+                (an SRDF written for a bigger robot) are dropped.
         """
         known = set(self.link_names) | {n for p in self.pairs for n in (p.link1, p.link2)}
         if base is not None:
@@ -296,27 +293,25 @@ def compute_collision_matrix(
 ) -> CollisionMatrix:
     """Decide, for every link pair, whether self-collision checking is disabled and why.
 
-    Parameters
-    ----------
-    robot:
-        The robot as it will be used (locked joints stay locked: their links are sampled
-        at their locked values).
-    samples:
-        Random configurations (MoveIt's default 10000; ~1 s for a 7-DoF arm here).
-    seed:
-        Seed of :func:`numpy.random.default_rng`; the same seed gives the same matrix.
-    always_fraction:
-        A pair in collision in at least this fraction of the samples is ``Always``
-        (MoveIt's ``min_collision_fraction``, 0.95).
-    q0:
-        Reference posture for ``Default`` (default ``robot.q0``).
-    progress:
-        Show a tqdm progress bar over the samples.
+    Args:
+        robot:
+            The robot as it will be used (locked joints stay locked: their links are sampled
+            at their locked values).
+        samples:
+            Random configurations (MoveIt's default 10000; ~1 s for a 7-DoF arm here).
+        seed:
+            Seed of :func:`numpy.random.default_rng`; the same seed gives the same matrix.
+        always_fraction:
+            A pair in collision in at least this fraction of the samples is ``Always``
+            (MoveIt's ``min_collision_fraction``, 0.95).
+        q0:
+            Reference posture for ``Default`` (default ``robot.q0``).
+        progress:
+            Show a tqdm progress bar over the samples.
 
-    Returns
-    -------
-    CollisionMatrix
-        Every link pair with its reason (or ``None``) and collision fraction.
+    Returns:
+        CollisionMatrix:
+            Every link pair with its reason (or ``None``) and collision fraction.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"samples must be an integer >= 1, got {samples!r}")

@@ -55,12 +55,11 @@ class SceneError(CCBFError):
 class ObstacleError(SceneError):
     """Invalid obstacle parameter.
 
-    Attributes
-    ----------
-    obstacle : str | None
-        Obstacle name (``None`` if the name itself is invalid).
-    field : str
-        Offending dataclass field (``"radius"``, ``"pose"``, ``"path"``, ...).
+    Attributes:
+        obstacle (str | None):
+            Obstacle name (``None`` if the name itself is invalid).
+        field (str):
+            Offending dataclass field (``"radius"``, ``"pose"``, ``"path"``, ...).
     """
 
     def __init__(self, message: str, *, obstacle: str | None, field: str) -> None:
@@ -72,16 +71,15 @@ class ObstacleError(SceneError):
 class SceneFormatError(SceneError):
     """Error in a scene dict / TOML file.
 
-    Attributes
-    ----------
-    path : pathlib.Path | None
-        Scene file (``None`` for :meth:`Scene.from_dict`).
-    line : int | None
-        1-based line in the file, when known.
-    obstacle : str | None
-        Obstacle name (or ``"#k"`` entry number if unnamed).
-    key : str | None
-        Offending key.
+    Attributes:
+        path (pathlib.Path | None):
+            Scene file (``None`` for :meth:`Scene.from_dict`).
+        line (int | None):
+            1-based line in the file, when known.
+        obstacle (str | None):
+            Obstacle name (or ``"#k"`` entry number if unnamed).
+        key (str | None):
+            Offending key.
     """
 
     def __init__(

@@ -23,18 +23,17 @@ __all__ = ["GoalPotential"]
 class GoalPotential:
     """u_d = −∇V for V = Σ c·|q_i − q_g,i|^p, optionally saturated.
 
-    Parameters
-    ----------
-    goal:
-        q_g (size nq).
-    gain:
-        c (scalar or per joint), > 0.
-    power:
-        p ≥ 1. p = 2 with gain 0.5 is the quadratic potential ½‖e‖².
-    saturation:
-        If given, u_d is scaled down so that ‖u_d‖∞ ≤ saturation.
-    robot:
-        Use ``pinocchio.difference`` on the robot's model for e (needed when nq ≠ nv).
+    Args:
+        goal:
+            q_g (size nq).
+        gain:
+            c (scalar or per joint), > 0.
+        power:
+            p ≥ 1. p = 2 with gain 0.5 is the quadratic potential ½‖e‖².
+        saturation:
+            If given, u_d is scaled down so that ‖u_d‖∞ ≤ saturation.
+        robot:
+            Use ``pinocchio.difference`` on the robot's model for e (needed when nq ≠ nv).
     """
 
     def __init__(
@@ -65,7 +64,7 @@ class GoalPotential:
         self.robot = robot
 
     def error(self, q: np.ndarray) -> np.ndarray:
-        """e = q ⊖ q_g (tangent vector)."""
+        """E = q ⊖ q_g (tangent vector)."""
         if self.robot is not None:
             return pin.difference(self.robot.model, self.goal, np.asarray(q, dtype=float))
         return np.asarray(q, dtype=float) - self.goal

@@ -107,12 +107,11 @@ def _default_pairs(n: int) -> list[tuple[int, int]]:
 def _validate_pairs(n: int, pairs: Sequence[tuple[int, int]]) -> tuple[list[tuple[int, int]], list[int]]:
     """Check a pairing of ``{0, ..., n-1}``; return ``(pairs, unpaired)``.
 
-    Raises
-    ------
-    ValueError
-        If a pair is malformed, pairs an index with itself, has an index out
-        of range, an index occurs in two pairs, or the pairing does not cover
-        all indices (even ``n``) / all but exactly one index (odd ``n``).
+    Raises:
+        ValueError:
+            If a pair is malformed, pairs an index with itself, has an index out
+            of range, an index occurs in two pairs, or the pairing does not cover
+            all indices (even ``n``) / all but exactly one index (odd ``n``).
     """
     out: list[tuple[int, int]] = []
     owner: dict[int, tuple[int, int]] = {}
@@ -176,35 +175,31 @@ def omega_from_pairs(n: int, pairs: Sequence[tuple[int, int]] | None = None) -> 
     ΩᵀΩ = I − e_u e_uᵀ with kernel e_u. See the module docstring for the
     induced rotation direction.
 
-    Parameters
-    ----------
-    n : int
-        Dimension, ``n >= 2``.
-    pairs : sequence of (int, int), optional
-        0-based index pairs. Every index may appear at most once; for even
-        ``n`` all indices must be covered, for odd ``n`` exactly one is left
-        out. Default: ``(0, 1), (2, 3), ...`` (odd ``n``: last index unpaired).
+    Args:
+        n (int):
+            Dimension, ``n >= 2``.
+        pairs (sequence of (int, int), optional):
+            0-based index pairs. Every index may appear at most once; for even
+            ``n`` all indices must be covered, for odd ``n`` exactly one is left
+            out. Default: ``(0, 1), (2, 3), ...`` (odd ``n``: last index unpaired).
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            ``(n, n)`` float matrix.
 
-    Raises
-    ------
-    ValueError
-        If ``n < 2`` or ``pairs`` is not a valid pairing (the message names the
-        offending index or pair).
+    Raises:
+        ValueError:
+            If ``n < 2`` or ``pairs`` is not a valid pairing (the message names the
+            offending index or pair).
 
-    Examples
-    --------
-    The paper's n = 4 example (1-based pairs (1,3), (2,4)):
+    Examples:
+        The paper's n = 4 example (1-based pairs (1,3), (2,4)):
 
-    >>> omega_from_pairs(4, [(0, 2), (1, 3)]).astype(int)
-    array([[ 0,  0,  1,  0],
-           [ 0,  0,  0,  1],
-           [-1,  0,  0,  0],
-           [ 0, -1,  0,  0]])
+        >>> omega_from_pairs(4, [(0, 2), (1, 3)]).astype(int)
+        array([[ 0,  0,  1,  0],
+               [ 0,  0,  0,  1],
+               [-1,  0,  0,  0],
+               [ 0, -1,  0,  0]])
     """
     n = _check_n(n)
     if pairs is None:
@@ -229,20 +224,17 @@ def cayley(B: np.ndarray) -> np.ndarray:
     A is skew-symmetric, so I − A is always invertible (its eigenvalues are
     1 − iλ) and QᵀQ = I, det Q = 1.
 
-    Parameters
-    ----------
-    B : array_like
-        Any real square matrix.
+    Args:
+        B (array_like):
+            Any real square matrix.
 
-    Returns
-    -------
-    numpy.ndarray
-        Orthonormal ``(n, n)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            Orthonormal ``(n, n)`` float matrix.
 
-    Raises
-    ------
-    ValueError
-        If ``B`` is not a finite real square 2-D array.
+    Raises:
+        ValueError:
+            If ``B`` is not a finite real square 2-D array.
     """
     b = np.asarray(B)
     if np.iscomplexobj(b):
@@ -272,19 +264,17 @@ def random_omega(
     Ω̂ᵀΩ̂ = I − (Q e_u)(Q e_u)ᵀ and the kernel is Q e_u. The result is
     re-skew-symmetrised, (Ω̂ − Ω̂ᵀ)/2, to remove rounding asymmetry.
 
-    Parameters
-    ----------
-    n : int
-        Dimension, ``n >= 2``.
-    rng : numpy.random.Generator or int or None, keyword-only
-        Generator or seed for :func:`numpy.random.default_rng`.
-    pairs : sequence of (int, int), optional, keyword-only
-        Pairing for the base matrix (see :func:`omega_from_pairs`).
+    Args:
+        n (int):
+            Dimension, ``n >= 2``.
+        rng (numpy.random.Generator or int or None, keyword-only):
+            Generator or seed for :func:`numpy.random.default_rng`.
+        pairs (sequence of (int, int), optional, keyword-only):
+            Pairing for the base matrix (see :func:`omega_from_pairs`).
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            ``(n, n)`` float matrix.
     """
     n = _check_n(n)
     base = omega_from_pairs(n, pairs)
@@ -307,10 +297,9 @@ def paper_arm_omega() -> np.ndarray:
     (signs copied from the paper). It is skew-symmetric and orthonormal but not
     of the pairing form: every off-diagonal entry is non-zero.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(4, 4)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            ``(4, 4)`` float matrix.
     """
     s = np.sqrt(3.0) / 3.0
     return s * np.array(
@@ -339,15 +328,13 @@ def drone_omega(n: int = 15) -> np.ndarray:
     n = 15 and q = [p₁; …; p₅], p_i ∈ ℝ³, that is the third coordinate of
     robot 5).
 
-    Parameters
-    ----------
-    n : int, default 15
-        Dimension, ``n >= 2``. For even ``n`` the trailing zero row is absent.
+    Args:
+        n (int, default 15):
+            Dimension, ``n >= 2``. For even ``n`` the trailing zero row is absent.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            ``(n, n)`` float matrix.
     """
     n = _check_n(n)
     eye = np.eye(n)
@@ -375,15 +362,13 @@ def default_omega(n: int) -> np.ndarray:
     changes obstacle distances, so ∂D/∂q_{n−1} is small and N is rarely
     (close to) the kernel direction. It coincides with :func:`drone_omega`.
 
-    Parameters
-    ----------
-    n : int
-        Dimension, ``n >= 2``.
+    Args:
+        n (int):
+            Dimension, ``n >= 2``.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(n, n)`` float matrix.
+    Returns:
+        numpy.ndarray:
+            ``(n, n)`` float matrix.
     """
     return omega_from_pairs(n)
 
@@ -405,25 +390,22 @@ def check_omega(omega: np.ndarray, n: int | None = None, *, atol: float = 1e-9) 
       max |ΩᵀΩ − (I − k kᵀ)| ≤ ``atol`` with k the eigenvector of the
       smallest eigenvalue of ΩᵀΩ.
 
-    Parameters
-    ----------
-    omega : array_like
-        Candidate matrix.
-    n : int, optional
-        Expected dimension.
-    atol : float, keyword-only, default 1e-9
-        Absolute tolerance of the entrywise checks.
+    Args:
+        omega (array_like):
+            Candidate matrix.
+        n (int, optional):
+            Expected dimension.
+        atol (float, keyword-only, default 1e-9):
+            Absolute tolerance of the entrywise checks.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``float`` copy of ``omega`` (values unchanged).
+    Returns:
+        numpy.ndarray:
+            ``float`` copy of ``omega`` (values unchanged).
 
-    Raises
-    ------
-    ValueError
-        Naming the failing property and by how much, e.g.
-        ``"omega is not skew-symmetric: max |Ω + Ωᵀ| = 0.3 > 1e-09"``.
+    Raises:
+        ValueError:
+            Naming the failing property and by how much, e.g.
+            ``"omega is not skew-symmetric: max |Ω + Ωᵀ| = 0.3 > 1e-09"``.
     """
     if not (np.isfinite(atol) and atol >= 0):
         raise ValueError(f"atol must be a finite non-negative number, got {atol!r}")
@@ -506,17 +488,15 @@ def omega_kernel(omega: np.ndarray, *, atol: float = 1e-9) -> np.ndarray | None:
     entry is positive. The tangent T = Ω N vanishes exactly when N = ±k. For
     even n, Ω is invertible and ``None`` is returned.
 
-    Parameters
-    ----------
-    omega : array_like
-        Circulation matrix.
-    atol : float, keyword-only, default 1e-9
-        Tolerance passed to :func:`check_omega`.
+    Args:
+        omega (array_like):
+            Circulation matrix.
+        atol (float, keyword-only, default 1e-9):
+            Tolerance passed to :func:`check_omega`.
 
-    Returns
-    -------
-    numpy.ndarray or None
-        Shape ``(n,)`` unit vector for odd ``n``; ``None`` for even ``n``.
+    Returns:
+        numpy.ndarray or None:
+            Shape ``(n,)`` unit vector for odd ``n``; ``None`` for even ``n``.
     """
     w = check_omega(omega, atol=atol)
     if w.shape[0] % 2 == 0:

@@ -37,20 +37,18 @@ def _short_label(label: str) -> str:
 def plot_time_series(runs, *, title: str | None = None, max_terms: int = 8):
     """D(t), minimum distance, ‖u − u_d‖ and the closest term over time.
 
-    Parameters
-    ----------
-    runs:
-        A :class:`~ccbf_manip.simulate.Trajectory` or a mapping label → trajectory (e.g.
-        ``{"CBF-QP": t1, "CCBF-QP": t2}``), drawn in one figure with one colour per run.
-    title:
-        Figure title.
-    max_terms:
-        The closest-term panel shows the ``max_terms`` labels that are closest most often
-        (others are grouped as "other").
+    Args:
+        runs:
+            A :class:`~ccbf_manip.simulate.Trajectory` or a mapping label → trajectory (e.g.
+            ``{"CBF-QP": t1, "CCBF-QP": t2}``), drawn in one figure with one colour per run.
+        title:
+            Figure title.
+        max_terms:
+            The closest-term panel shows the ``max_terms`` labels that are closest most often
+            (others are grouped as "other").
 
-    Returns
-    -------
-    matplotlib.figure.Figure
+    Returns:
+        matplotlib.figure.Figure
     """
     from collections.abc import Mapping as _Mapping
 
@@ -135,8 +133,10 @@ _OUTCOME_COLORS = {"reached": "tab:green", "stuck": "tab:red", "timeout": "tab:o
 
 
 def snapshot_indices(traj, k: int = 6, *, t_end: float | None = None, by: str = "time") -> np.ndarray:
-    """Indices of ``k`` samples of ``traj`` over [0, t_end] (default: the whole run), evenly
-    spaced in time (``by="time"``) or in configuration-space path length (``by="path"``)."""
+    """Indices of ``k`` samples of ``traj`` over [0, t_end] (default: the whole run).
+
+    Evenly spaced in time (``by="time"``) or in configuration-space path length (``by="path"``).
+    """
     t = np.asarray(traj.t)
     t_end = float(t[-1]) if t_end is None else float(t_end)
     if by == "time":
@@ -165,8 +165,10 @@ def plot_D_runs(
     marks: Mapping[str, Sequence[float]] | None = None,
     ylabel: str = "D(q(t))",
 ):
-    """D(t) of several trajectories on one axis, with the line D = 0; ``marks`` adds dots at
-    given times of a run (e.g. the snapshot instants)."""
+    """D(t) of several trajectories on one axis, with the line D = 0.
+
+    ``marks`` adds dots at given times of a run (e.g. the snapshot instants).
+    """
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
     for label, tr in runs.items():
         (line,) = ax.plot(tr.t, tr.D, label=label, lw=1.5)
@@ -291,8 +293,11 @@ def plot_arm_snapshots(
     link_width: float = 6.0,
     lim=(-1.0, 3.0, -1.0, 3.0),
 ):
-    """Planar-arm snapshots (top row) and the path of the joint centres (bottom row), one
-    column per run (paper Fig. 2). ``points_fn(q)`` gives the (k × 2) chain points."""
+    """Planar-arm snapshots and joint-centre paths, one column per run (paper Fig. 2).
+
+    Snapshots in the top row, the path of the joint centres in the bottom row. ``points_fn(q)``
+    gives the (k × 2) chain points.
+    """
     names = list(runs)
     fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 8.0), squeeze=False)
     for c, name in enumerate(names):
@@ -337,8 +342,10 @@ def plot_arm_snapshots(
 
 
 def cspace_slice(field, q_fixed: np.ndarray, i: int, j: int, xs: np.ndarray, ys: np.ndarray):
-    """D and min F on the 2-D slice of configuration space through ``q_fixed`` along
-    coordinates ``i`` (x axis, values ``xs``) and ``j`` (y axis, values ``ys``)."""
+    """D and min F on a 2-D slice of configuration space through ``q_fixed``.
+
+    Along coordinates ``i`` (x axis, values ``xs``) and ``j`` (y axis, values ``ys``).
+    """
     q = np.array(q_fixed, dtype=float)
 
     def q_of(x, y):
@@ -359,9 +366,12 @@ def plot_cspace_slices(
     ncols: int = 3,
     title: str | None = None,
 ):
-    """Configuration-space slices (paper Fig. 3). Each slice: ``title``, ``D``, ``F`` (grids),
-    ``point`` (current (x, y)) and optionally ``path`` (K × 2 projected path so far).
-    Light gray: D < 0; dark gray: min F < 0 (collision or joint limit)."""
+    """Configuration-space slices (paper Fig. 3).
+
+    Each slice: ``title``, ``D``, ``F`` (grids), ``point`` (current (x, y)) and optionally
+    ``path`` (K × 2 projected path so far). Light gray: D < 0; dark gray: min F < 0 (collision
+    or joint limit).
+    """
     n = len(slices)
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 3.3 * nrows), squeeze=False)
@@ -418,8 +428,9 @@ def plot_drone_views(
     title: str | None = None,
     views=("top", "side"),
 ):
-    """Top (x, y), side (y, z) and front (x, z) views of point drones at several instants
-    (paper Figs. 6–7).
+    """Top, side and front views of point drones at several instants (paper Figs. 6–7).
+
+    Top (x, y), side (y, z) and front (x, z).
 
     Columns are instants (``indices`` of ``traj``); each panel shows the obstacles' projections
     in black, the path of every drone so far, the drone (a disc of ``radius``) and its set-point

@@ -34,21 +34,20 @@ __all__ = [
 class RobotSpec:
     """How to load one registered robot.
 
-    Attributes
-    ----------
-    urdf, srdf:
-        Paths relative to the source root (example-robot-data ``robots/`` or ours).
-    source:
-        ``"example-robot-data"`` or ``"ccbf_manip"``.
-    locked_joints:
-        Joints locked by default (grippers), for arm work.
-    srdf_strict:
-        False where the SRDF was written for a bigger robot than the URDF.
-    srdf_source:
-        Where ``srdf`` lives when not in ``source``: ``"ccbf_manip"`` for the collision
-        matrices we generated (``robots/srdf/``, ``ccbf-manip srdf``) for example-robot-data robots.
-    description:
-        One line for ``ccbf-manip robots``.
+    Attributes:
+        urdf, srdf:
+            Paths relative to the source root (example-robot-data ``robots/`` or ours).
+        source:
+            ``"example-robot-data"`` or ``"ccbf_manip"``.
+        locked_joints:
+            Joints locked by default (grippers), for arm work.
+        srdf_strict:
+            False where the SRDF was written for a bigger robot than the URDF.
+        srdf_source:
+            Where ``srdf`` lives when not in ``source``: ``"ccbf_manip"`` for the collision
+            matrices we generated (``robots/srdf/``, ``ccbf-manip srdf``) for example-robot-data robots.
+        description:
+            One line for ``ccbf-manip robots``.
     """
 
     urdf: str

@@ -52,28 +52,27 @@ class SelfCollisionWarning(UserWarning):
 class Robot:
     """A fixed-base (or any) robot: Pinocchio model, geometry, limits and postures.
 
-    Attributes
-    ----------
-    name:
-        Robot name (registry name or the URDF's ``<robot name>``).
-    model:
-        The Pinocchio model (reduced if joints were locked).
-    collision_model, visual_model:
-        Pinocchio geometry models (collision meshes replaced by convex hulls when
-        ``collision="convex"``).
-    q0:
-        Reference configuration: the SRDF posture named ``posture`` (or the first one),
-        else the neutral configuration clipped into the joint limits.
-    postures:
-        Named SRDF postures as configuration vectors of the (reduced) model.
-    disabled_pairs:
-        Link-name pairs whose self-collision is disabled (SRDF).
-    report:
-        What the URDF check found (meshes, yourdfpy warnings).
-    base:
-        ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
-    mimic_joints:
-        Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
+    Attributes:
+        name:
+            Robot name (registry name or the URDF's ``<robot name>``).
+        model:
+            The Pinocchio model (reduced if joints were locked).
+        collision_model, visual_model:
+            Pinocchio geometry models (collision meshes replaced by convex hulls when
+            ``collision="convex"``).
+        q0:
+            Reference configuration: the SRDF posture named ``posture`` (or the first one),
+            else the neutral configuration clipped into the joint limits.
+        postures:
+            Named SRDF postures as configuration vectors of the (reduced) model.
+        disabled_pairs:
+            Link-name pairs whose self-collision is disabled (SRDF).
+        report:
+            What the URDF check found (meshes, yourdfpy warnings).
+        base:
+            ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
+        mimic_joints:
+            Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
     """
 
     name: str
@@ -150,7 +149,7 @@ class Robot:
         return pairs
 
     def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.
+        """Q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.
 
         Raises :class:`~ccbf_manip.exceptions.ConfigurationError` (a ValueError) naming ``q``
         or ``v`` when its size is not nq or nv.
@@ -187,10 +186,9 @@ def as_finite_vector(value, size: int, *, name: str, owner: str = "", robot: str
     ``owner`` (formatted with ``robot`` only when raising, so that the hot path builds no
     string) ends the shape error, e.g. ``" for robot '{}'"``.
 
-    Raises
-    ------
-    ConfigurationError
-        (a ValueError) naming ``name`` and the expected size.
+    Raises:
+        ConfigurationError:
+            (a ValueError) naming ``name`` and the expected size.
     """
     try:
         v = np.asarray(value, dtype=float)
@@ -266,32 +264,33 @@ def load_robot(
 ) -> Robot:
     """Load a robot from a URDF file or a registry name.
 
-    Parameters
-    ----------
-    name_or_urdf:
-        A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
-    srdf:
-        SRDF file: disabled self-collision pairs and named postures (``q0``).
-    package_dirs:
-        Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
-        single string or Path is one directory, ``~`` is expanded.
-    locked_joints:
-        Joint names to lock (a reduced model is built), or a mapping name → value. Locked
-        at the SRDF posture value when no value is given, else at 0 (clipped to limits).
-    collision:
-        ``"convex"`` (default) replaces collision meshes by their convex hulls;
-        ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
-    posture:
-        Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
-    srdf_strict:
-        Raise on SRDF entries that name links the robot does not have.
-    base:
-        ``"fixed"`` (default: the root link is the world), ``"free"`` (free-flyer root
-        joint: nv = 6 + joints) or ``"planar"`` (planar root joint: nv = 3 + joints). The
-        base's configuration starts at the identity (the origin) in ``q0``.
-    mimic:
-        Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
-        independent joints (the old behaviour).
+    Args:
+        name_or_urdf:
+            A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
+        srdf:
+            SRDF file: disabled self-collision pairs and named postures (``q0``).
+        name:
+            The robot's name (default: the registry name or the URDF's ``<robot name>``).
+        package_dirs:
+            Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
+            single string or Path is one directory, ``~`` is expanded.
+        locked_joints:
+            Joint names to lock (a reduced model is built), or a mapping name → value. Locked
+            at the SRDF posture value when no value is given, else at 0 (clipped to limits).
+        collision:
+            ``"convex"`` (default) replaces collision meshes by their convex hulls;
+            ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
+        posture:
+            Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
+        srdf_strict:
+            Raise on SRDF entries that name links the robot does not have.
+        base:
+            ``"fixed"`` (default: the root link is the world), ``"free"`` (free-flyer root
+            joint: nv = 6 + joints) or ``"planar"`` (planar root joint: nv = 3 + joints). The
+            base's configuration starts at the identity (the origin) in ``q0``.
+        mimic:
+            Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
+            independent joints (the old behaviour).
     """
     key = str(name_or_urdf)
     if registry.is_registered(key):
@@ -470,11 +469,10 @@ def pairs_in_collision(robot: Robot, q: np.ndarray | None = None) -> list[tuple[
 
     One :func:`pinocchio.computeCollisions` call (``q`` defaults to ``robot.q0``).
 
-    Returns
-    -------
-    list of (link1, link2, depth)
-        Link pairs (once each, sorted) with the largest penetration depth Coal reports
-        over their geometry pairs (metres, ≥ 0; NaN if Coal gives no contact).
+    Returns:
+        list of (link1, link2, depth):
+            Link pairs (once each, sorted) with the largest penetration depth Coal reports
+            over their geometry pairs (metres, ≥ 0; NaN if Coal gives no contact).
     """
     q = robot.check_configuration(robot.q0 if q is None else q, name="q")
     pairs = robot.self_collision_pairs()

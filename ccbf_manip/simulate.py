@@ -40,23 +40,22 @@ ObstacleMotion = Callable[[float], tuple[Any, Any]]
 class Trajectory:
     """A recorded closed-loop run.
 
-    Attributes
-    ----------
-    t, q, u, u_nominal, D, min_distance:
-        Time stamps (K,), configurations (K, nq), commands (K, nv), nominal commands,
-        D(q) and the true minimum geometric distance at each step.
-    closest:
-        Label of the smallest F_i at each step.
-    filter_status:
-        ``FilterInfo.status`` at each step.
-    status:
-        ``"reached"``, ``"stuck"`` or ``"timeout"``.
-    time_to_goal:
-        Time at which the goal was reached (None otherwise).
-    final_error:
-        ‖q ⊖ q_g‖ at the end.
-    wall_time:
-        Seconds spent simulating.
+    Attributes:
+        t, q, u, u_nominal, D, min_distance:
+            Time stamps (K,), configurations (K, nq), commands (K, nv), nominal commands,
+            D(q) and the true minimum geometric distance at each step.
+        closest:
+            Label of the smallest F_i at each step.
+        filter_status:
+            ``FilterInfo.status`` at each step.
+        status:
+            ``"reached"``, ``"stuck"`` or ``"timeout"``.
+        time_to_goal:
+            Time at which the goal was reached (None otherwise).
+        final_error:
+            ‖q ⊖ q_g‖ at the end.
+        wall_time:
+            Seconds spent simulating.
     """
 
     t: np.ndarray
@@ -110,32 +109,41 @@ def simulate(
 ) -> Trajectory:
     """Integrate q̇ = u(q), u = controller.filter(q, nominal(q)).
 
-    Parameters
-    ----------
-    controller:
-        A :class:`~ccbf_manip.controller.CCBFController` (anything with ``filter`` and
-        ``robot``).
-    nominal:
-        u_d(q); its ``goal`` attribute is used when ``goal`` is not given.
-    q0:
-        Initial configuration.
-    dt, duration:
-        Euler step and horizon (s).
-    goal_tolerance, stuck_speed, stuck_time:
-        Outcome thresholds (see the module docstring).
-    callback:
-        Called as ``callback(k, t, q, u, info)`` after each step (e.g. a viewer).
-    max_halvings:
-        Guarded Euler step. The barrier row holds in continuous time; a full Euler step
-        can still cross D = 0 where N turns quickly (softmin creases: N alternating
-        between two nearly active terms). When a step could reach the boundary
-        (D < 4·‖∇D‖·‖u‖·h), D is evaluated at the end point; if it is negative and below
-        D(q), the step h is halved (up to ``max_halvings`` times, h ≥ dt/2^max_halvings)
-        and the controller is re-run from the intermediate point at the next iteration.
-        ``0`` is plain fixed-step Euler.
-    obstacle_motion:
-        ``{name: fn}``, ``fn(t) -> (pose, twist)``: obstacles moved before each filter call
-        (module docstring). Unknown names raise ``ValueError`` before the run.
+    Args:
+        controller:
+            A :class:`~ccbf_manip.control.filter.CCBFController` (anything with ``filter`` and
+            ``robot``).
+        nominal:
+            u_d(q); its ``goal`` attribute is used when ``goal`` is not given.
+        q0:
+            Initial configuration.
+        dt:
+            Euler step (s).
+        duration:
+            Horizon (s).
+        goal:
+            Goal configuration of the outcome (default: ``nominal.goal``, if any).
+        stop_at_goal:
+            End the run when the goal is reached.
+        goal_tolerance:
+            Outcome threshold ‖q ⊖ q_g‖ of "reached" (see the module docstring).
+        stuck_speed:
+            Outcome threshold: speeds below it count as standing still (module docstring).
+        stuck_time:
+            Outcome threshold: standing still this long away from the goal is "stuck" (s).
+        callback:
+            Called as ``callback(k, t, q, u, info)`` after each step (e.g. a viewer).
+        max_halvings:
+            Guarded Euler step. The barrier row holds in continuous time; a full Euler step
+            can still cross D = 0 where N turns quickly (softmin creases: N alternating
+            between two nearly active terms). When a step could reach the boundary
+            (D < 4·‖∇D‖·‖u‖·h), D is evaluated at the end point; if it is negative and below
+            D(q), the step h is halved (up to ``max_halvings`` times, h ≥ dt/2^max_halvings)
+            and the controller is re-run from the intermediate point at the next iteration.
+            ``0`` is plain fixed-step Euler.
+        obstacle_motion:
+            ``{name: fn}``, ``fn(t) -> (pose, twist)``: obstacles moved before each filter call
+            (module docstring). Unknown names raise ``ValueError`` before the run.
     """
     if not (dt > 0 and duration > 0):
         raise ValueError(f"dt and duration must be > 0, got dt={dt}, duration={duration}")

@@ -68,19 +68,30 @@ def soak(
 ) -> dict:
     """Run ``calls`` filter calls; return a dict of figures (see the module docstring).
 
-    Parameters
-    ----------
-    robot:
-        A loaded :class:`~ccbf_manip.robot.Robot` (its name picks the scene), or ``None`` to
-        load ``robot_name``.
-    restart:
-        Every ``restart`` calls q is re-drawn uniformly in the joint limits (possibly in
-        penetration).
-    warmup:
-        Calls made before tracemalloc's baseline (they fill caches, solver workspaces).
-    progress_every:
-        If > 0, write a progress line (:func:`_progress_line`) to ``progress_stream`` (default
-        stderr) after every ``progress_every`` calls and after the last one.
+    Args:
+        calls:
+            Number of filter calls.
+        seed:
+            Seed of the scene and of the configurations.
+        robot_name:
+            Registry name of the robot when ``robot`` is ``None``.
+        dt:
+            Euler step of the closed loop between two calls (s).
+        circulation:
+            Use the circulation row (the CCBF-QP) or not (the CBF-QP).
+        progress_stream:
+            Where progress lines go (default stderr).
+        robot:
+            A loaded :class:`~ccbf_manip.robot.Robot` (its name picks the scene), or ``None`` to
+            load ``robot_name``.
+        restart:
+            Every ``restart`` calls q is re-drawn uniformly in the joint limits (possibly in
+            penetration).
+        warmup:
+            Calls made before tracemalloc's baseline (they fill caches, solver workspaces).
+        progress_every:
+            If > 0, write a progress line (:func:`_progress_line`) to ``progress_stream`` (default
+            stderr) after every ``progress_every`` calls and after the last one.
     """
     if progress_every < 0:
         raise ValueError(f"progress_every must be >= 0, got {progress_every}")
@@ -179,6 +190,7 @@ def _progress_line(done: int, calls: int, t_start: float, exceptions: int, nan_o
 
 
 def main(argv=None) -> int:
+    """Command-line entry point; returns the exit status."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--calls", type=int, default=100_000)
     p.add_argument("--robot", default="planar_4dof", choices=["planar_4dof", "point_2d"])

@@ -38,20 +38,19 @@ __all__ = [
 class UrdfReport:
     """What the URDF check found.
 
-    Attributes
-    ----------
-    path:
-        The URDF file (or ``"<string>"``).
-    robot_name:
-        The ``<robot name=...>`` attribute.
-    links, joints:
-        Element counts.
-    meshes:
-        ``(link, kind, original filename, resolved path)`` for every mesh.
-    warnings:
-        Non-fatal findings of yourdfpy's validator (e.g. missing inertials).
-    xml:
-        The validated XML with mesh filenames rewritten to absolute paths.
+    Attributes:
+        path:
+            The URDF file (or ``"<string>"``).
+        robot_name:
+            The ``<robot name=...>`` attribute.
+        links, joints:
+            Element counts.
+        meshes:
+            ``(link, kind, original filename, resolved path)`` for every mesh.
+        warnings:
+            Non-fatal findings of yourdfpy's validator (e.g. missing inertials).
+        xml:
+            The validated XML with mesh filenames rewritten to absolute paths.
     """
 
     path: str
@@ -79,17 +78,15 @@ def parse_xml(source: str | Path, *, what: str = "URDF") -> tuple[etree._Element
     Entity declarations are refused outright: an external entity could pull a local file
     into the model and an entity bomb could exhaust memory.
 
-    Parameters
-    ----------
-    source:
-        A path to the file, or the XML text itself (detected by a leading ``<``).
-    what:
-        Used in error messages ("URDF", "SRDF").
+    Args:
+        source:
+            A path to the file, or the XML text itself (detected by a leading ``<``).
+        what:
+            Used in error messages ("URDF", "SRDF").
 
-    Returns
-    -------
-    (root, label):
-        The root element and a label for messages (the path or ``"<string>"``).
+    Returns:
+        (root, label):
+            The root element and a label for messages (the path or ``"<string>"``).
     """
     text_given = isinstance(source, str) and source.lstrip().startswith("<")
     label = "<string>" if text_given else str(source)
@@ -131,8 +128,11 @@ def normalize_package_dirs(package_dirs: str | Path | Iterable[str | Path] | Non
 
 
 def _package_relative(filename: str) -> str:
-    """The path after ``package://``; ``package:///NAME/x`` is ``NAME/x`` (Pinocchio joins
-    the package directory and the rest, so the extra slash is harmless there too)."""
+    """The path after ``package://``.
+
+    ``package:///NAME/x`` is ``NAME/x`` (Pinocchio joins the package directory and the rest,
+    so the extra slash is harmless there too).
+    """
     return filename[len("package://") :].lstrip("/")
 
 
@@ -173,8 +173,10 @@ def _resolve_mesh(
 
 
 def _likely_package_roots(base_dir: Path | None) -> list[Path]:
-    """Cheap places to look for a missing package: the URDF's parent directories (up to 4
-    levels) and the example-robot-data share directory."""
+    """Cheap places to look for a missing package.
+
+    The URDF's parent directories (up to 4 levels) and the example-robot-data share directory.
+    """
     roots: list[Path] = []
     if base_dir is not None:
         roots += [base_dir, *list(base_dir.parents)[:4]]
@@ -190,8 +192,10 @@ def _likely_package_roots(base_dir: Path | None) -> list[Path]:
 def _missing_package_message(
     package: str, refs: list[tuple[str, str, list[Path]]], pkgs: Sequence[Path], base_dir: Path | None
 ) -> str:
-    """One short line for every mesh of a package that resolved nowhere: ``refs`` holds
-    (link, filename, paths searched) of each such mesh."""
+    """One short line for every mesh of a package that resolved nowhere.
+
+    ``refs`` holds (link, filename, paths searched) of each such mesh.
+    """
     link, fname, searched = refs[0]
     tried = ", ".join(str(p) for p in pkgs) or "none (no package_dirs given)"
     where = ", ".join(str(p) for p in searched)
@@ -277,25 +281,23 @@ def check_urdf(
 ) -> UrdfReport:
     """Parse and validate a URDF; resolve its meshes.
 
-    Parameters
-    ----------
-    source:
-        Path to a ``.urdf`` file or the XML text.
-    package_dirs:
-        Directories in which ``package://NAME/...`` (or ``package:///NAME/...``, as
-        Pinocchio accepts it) resolves to ``DIR/NAME/...``; one string or Path is one
-        directory; ``~`` is expanded. A resolved path must stay inside its directory.
-    require_meshes:
-        Raise when a referenced mesh cannot be found (the default).
+    Args:
+        source:
+            Path to a ``.urdf`` file or the XML text.
+        package_dirs:
+            Directories in which ``package://NAME/...`` (or ``package:///NAME/...``, as
+            Pinocchio accepts it) resolves to ``DIR/NAME/...``; one string or Path is one
+            directory; ``~`` is expanded. A resolved path must stay inside its directory.
+        require_meshes:
+            Raise when a referenced mesh cannot be found (the default).
 
-    Raises
-    ------
-    RobotLoadError
-        Malformed XML, a missing element or attribute, an undefined link, a mesh that
-        cannot be found (naming the link, the filename and every path searched; a missing
-        package in one line naming the package, the directories tried and, when one of
-        the URDF's parent directories or example-robot-data has it, the directory to
-        pass), or a mesh path that escapes the allowed directories.
+    Raises:
+        RobotLoadError:
+            Malformed XML, a missing element or attribute, an undefined link, a mesh that
+            cannot be found (naming the link, the filename and every path searched; a missing
+            package in one line naming the package, the directories tried and, when one of
+            the URDF's parent directories or example-robot-data has it, the directory to
+            pass), or a mesh path that escapes the allowed directories.
     """
     root, label = parse_xml(source, what="URDF")
     if root.tag != "robot":
@@ -355,14 +357,15 @@ class SrdfInfo:
 def parse_srdf(path: str | Path, *, link_names: Iterable[str], strict: bool = True) -> SrdfInfo:
     """Read ``<disable_collisions>`` and ``<group_state>`` entries of an SRDF.
 
-    Parameters
-    ----------
-    link_names:
-        The robot's links, to check every link the SRDF names.
-    strict:
-        Raise :class:`RobotLoadError` on a link the robot does not have; otherwise skip
-        that pair and list it in ``unknown_links`` (an SRDF written for a bigger robot,
-        e.g. the full TALOS for its left arm).
+    Args:
+        path:
+            The SRDF file.
+        link_names:
+            The robot's links, to check every link the SRDF names.
+        strict:
+            Raise :class:`RobotLoadError` on a link the robot does not have; otherwise skip
+            that pair and list it in ``unknown_links`` (an SRDF written for a bigger robot,
+            e.g. the full TALOS for its left arm).
     """
     root, label = parse_xml(path, what="SRDF")
     known = set(link_names)

@@ -51,9 +51,12 @@ def floor_qp(ctrl: CCBFController, name: str | None = None):
 
 
 def floor_times(model, data, gmodel, gdata, q, ud, info, ctrl: CCBFController, rows: QPRows, qp) -> tuple:
-    """One C++ floor step at q, timed (ns): ``computeJointJacobians``, ``updateGeometryPlacements``,
-    ``computeDistances`` (on ``gdata``'s active pairs) and one solve of the filter's QP (the rows
-    of ``info``) by ``qp``. Returns (kin, place, dist, qp, g) with g = −u_d."""
+    """One C++ floor step at q, timed (ns).
+
+    ``computeJointJacobians``, ``updateGeometryPlacements``, ``computeDistances`` (on ``gdata``'s
+    active pairs) and one solve of the filter's QP (the rows of ``info``) by ``qp``. Returns
+    (kin, place, dist, qp, g) with g = −u_d.
+    """
     perf = time.perf_counter_ns
     t0 = perf()
     pin.computeJointJacobians(model, data, q)
@@ -73,8 +76,11 @@ def floor_times(model, data, gmodel, gdata, q, ud, info, ctrl: CCBFController, r
 
 
 def floor_geometry_data(field: DistanceField) -> pin.GeometryData:
-    """A GeometryData of the field's geometry model with the field's Coal request settings and
-    every pair active (the field's own data has only the pairs it queried active)."""
+    """A GeometryData of the field's geometry model with every pair active.
+
+    It has the field's Coal request settings (the field's own data has only the pairs it
+    queried active).
+    """
     gdata = pin.GeometryData(field.geometry_model)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -87,5 +93,6 @@ def floor_geometry_data(field: DistanceField) -> pin.GeometryData:
 
 
 def stats(x: np.ndarray) -> tuple[float, float, float]:
+    """Median, p95 and p99 of per-step times in ns, in µs."""
     p = np.percentile(x, [50, 95, 99]) * NS
     return float(p[0]), float(p[1]), float(p[2])

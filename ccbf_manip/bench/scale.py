@@ -83,8 +83,11 @@ def make_obstacle_setup(
     dt: float = 0.005,
     clearance: float = 0.03,
 ) -> ObstacleSetup:
-    """panda, K random small obstacles in a 2 m cube around it (seeded), none closer than
-    ``clearance`` to the robot along the reference path (checked every 20th step)."""
+    """Panda and K random small obstacles in a 2 m cube around it (seeded).
+
+    None is closer than ``clearance`` to the robot along the reference path (checked every
+    20th step).
+    """
     rng = np.random.default_rng(seed)
     q_ref, v_ref = reference_path(robot, steps, dt, np.random.default_rng(seed), 0.5)
     centre = np.array([0.0, 0.0, 0.5])
@@ -110,8 +113,11 @@ def make_obstacle_setup(
 
 
 def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100, block: int = BLOCK) -> dict:
-    """Per-step timings (ns) of the filter (culling on/off), the all-pairs floor and the culled
-    floor at the same q, interleaved in blocks of ``block`` consecutive steps (module doc)."""
+    """Per-step timings (ns) of the filter, with and without culling, and of both floors.
+
+    The filter (culling on/off), the all-pairs floor and the culled floor run at the same q,
+    interleaved in blocks of ``block`` consecutive steps (module doc).
+    """
     field, ctrl = setup.field, setup.controller
     model = field.robot.model
     data = model.createData()
@@ -176,6 +182,7 @@ def run_obstacles(setup: ObstacleSetup, *, warmup: int = 100, block: int = BLOCK
 
 
 def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
+    """The scaling benchmark of the parsed command line, for each K: prints the table, returns the figures (µs)."""
     robot = load_robot("panda")
     print(
         f"ccbf_manip.bench --obstacles — panda (n = {robot.nv}), K random obstacles (2–6 cm) in a 2 m cube, "

@@ -40,6 +40,7 @@ def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ccbf-manip`` argument parser with its subcommands."""
     ap = argparse.ArgumentParser(
         prog="ccbf-manip", description="CCBF-QP safety filters for URDF robots (Pinocchio, Coal, proxsuite, meshcat)."
     )

@@ -155,6 +155,7 @@ def _replay_until_interrupt(viewer, main, others, args) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """``ccbf-manip demo``: run a named demo; returns the exit status."""
     from ..scenarios import demos
 
     name = args.name or demos.DEFAULT_DEMO
@@ -184,6 +185,7 @@ def _list_demos(stream=None) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``ccbf-manip run``: run a scenario file; returns the exit status."""
     from ..scenarios.demos import load_scenario
 
     sc = load_scenario(args.scene)

@@ -1,5 +1,7 @@
-"""``ccbf-manip robots``, ``inspect`` and ``srdf``: the registry, a robot's model checks, and its
-self-collision matrix (issue 9)."""
+"""``ccbf-manip robots``, ``inspect`` and ``srdf``.
+
+The registry, a robot's model checks, and its self-collision matrix.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ _BASES = {
 
 
 def cmd_robots(args: argparse.Namespace) -> int:
+    """``ccbf-manip robots``: list the registry; returns the exit status."""
     import pinocchio as pin
 
     from .. import registry
@@ -79,6 +82,7 @@ def _joints_at_limit(robot) -> list[str]:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
+    """``ccbf-manip inspect``: a robot's model checks and self-collision state; returns the exit status."""
     import warnings
 
     from ..collision_matrix import compute_collision_matrix
@@ -199,6 +203,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_srdf(args: argparse.Namespace) -> int:
+    """``ccbf-manip srdf``: compute a self-collision matrix and write it as an SRDF; returns the exit status."""
     import warnings
 
     from ..collision_matrix import REASONS, compute_collision_matrix

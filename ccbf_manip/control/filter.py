@@ -128,43 +128,42 @@ OmegaOption = np.ndarray | CirculationPolicy | str | None
 class CCBFController:
     """CCBF-QP joint-velocity safety filter (paper eq. 2), or CBF-QP (eq. 1).
 
-    Parameters
-    ----------
-    field:
-        The distance field D(q).
-    omega:
-        Ω (nv × nv) or a :class:`~ccbf_manip.control.policies.CirculationPolicy`.
-        ``None``: :func:`~ccbf_manip.omega.default_omega`. A matrix is validated by
-        :func:`~ccbf_manip.omega.check_omega` and used at every step (``FixedOmega``).
-        ``"auto"``: :class:`~ccbf_manip.control.policies.AutoCirculation` (Ω chosen per step
-        among valid candidates, starting from the default Ω; its stall test uses ``goal``,
-        and with a goal its look-ahead models u_d as −(q ⊖ q_g) capped at 1 rad/s, the demos'
-        nominal; for another nominal pass ``AutoCirculation(n, goal=..., nominal=u_d)``).
-    alpha, beta:
-        Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
-    velocity_limit:
-        ``"urdf"`` (default: the URDF's velocity limits), a scalar or a vector (|u_i| ≤ r_i),
-        or ``None`` for no box.
-    circulation:
-        Include the circulation row (CCBF-QP); ``False`` gives the CBF-QP.
-    constraints:
-        Extra rows A μ ≥ b: a pair ``(A, b)`` or a callable ``q -> (A, b)``.
-    goal:
-        If given, checks β(D(q_g)) < 0 (Assumption 1-7).
-    normalize_tangent:
-        See the module docstring (odd n).
-    gradient_tolerance:
-        ‖∇D‖ below this means q ∉ W.
-    feasibility_tolerance:
-        A QP solution violating a constraint by more than this is rejected.
-    eps_abs:
-        Absolute tolerance of the default QP backend.
-    solver:
-        QP backend: a name in :data:`~ccbf_manip.control.backends.BACKENDS` or a
-        :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: proxsuite.
-    obstacle_velocity:
-        Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
-        quasi-static filter; with every obstacle at rest both give identical commands.
+    Args:
+        field:
+            The distance field D(q).
+        omega:
+            Ω (nv × nv) or a :class:`~ccbf_manip.control.policies.CirculationPolicy`.
+            ``None``: :func:`~ccbf_manip.omega.default_omega`. A matrix is validated by
+            :func:`~ccbf_manip.omega.check_omega` and used at every step (``FixedOmega``).
+            ``"auto"``: :class:`~ccbf_manip.control.policies.AutoCirculation` (Ω chosen per step
+            among valid candidates, starting from the default Ω; its stall test uses ``goal``,
+            and with a goal its look-ahead models u_d as −(q ⊖ q_g) capped at 1 rad/s, the demos'
+            nominal; for another nominal pass ``AutoCirculation(n, goal=..., nominal=u_d)``).
+        alpha, beta:
+            Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
+        velocity_limit:
+            ``"urdf"`` (default: the URDF's velocity limits), a scalar or a vector (|u_i| ≤ r_i),
+            or ``None`` for no box.
+        circulation:
+            Include the circulation row (CCBF-QP); ``False`` gives the CBF-QP.
+        constraints:
+            Extra rows A μ ≥ b: a pair ``(A, b)`` or a callable ``q -> (A, b)``.
+        goal:
+            If given, checks β(D(q_g)) < 0 (Assumption 1-7).
+        normalize_tangent:
+            See the module docstring (odd n).
+        gradient_tolerance:
+            ‖∇D‖ below this means q ∉ W.
+        feasibility_tolerance:
+            A QP solution violating a constraint by more than this is rejected.
+        eps_abs:
+            Absolute tolerance of the default QP backend.
+        solver:
+            QP backend: a name in :data:`~ccbf_manip.control.backends.BACKENDS` or a
+            :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: proxsuite.
+        obstacle_velocity:
+            Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
+            quasi-static filter; with every obstacle at rest both give identical commands.
     """
 
     def __init__(
@@ -216,8 +215,11 @@ class CCBFController:
 
     # ------------------------------------------------------------------ set-up
     def rollout_copy(self) -> CCBFController:
-        """A private controller for look-ahead rollouts: this one's field, α, β, box and user rows,
-        circulation on, its own QP backend (the default, cold-started per rollout)."""
+        """A private controller for look-ahead rollouts.
+
+        It has this one's field, α, β, box and user rows, circulation on, and its own QP backend
+        (the default, cold-started per rollout).
+        """
         return CCBFController(
             self.field,
             alpha=self.alpha,
@@ -274,10 +276,9 @@ class CCBFController:
     def check_assumptions(self, *, goal: np.ndarray | None = None, _stacklevel: int = 2) -> None:
         """Check the paper's Assumption 1 items on α and β that can be checked.
 
-        Raises
-        ------
-        ConfigurationError
-            (a ``ValueError``) naming the failing assumption and the values involved.
+        Raises:
+            ConfigurationError:
+                (a ``ValueError``) naming the failing assumption and the values involved.
         """
         check_alpha(self.alpha, stacklevel=_stacklevel + 1)
         if not self.circulation:
@@ -295,15 +296,13 @@ class CCBFController:
     def filter(self, q: np.ndarray, u_nominal: np.ndarray) -> tuple[np.ndarray, FilterInfo]:
         """Filter a nominal joint velocity at configuration q.
 
-        Returns
-        -------
-        (u, info):
-            The safe joint velocity (size nv) and a :class:`FilterInfo`.
+        Returns:
+            (u, info):
+                The safe joint velocity (size nv) and a :class:`FilterInfo`.
 
-        Raises
-        ------
-        ValueError
-            Only for bad arguments (wrong size, NaN or inf in ``q`` or ``u_nominal``).
+        Raises:
+            ValueError:
+                Only for bad arguments (wrong size, NaN or inf in ``q`` or ``u_nominal``).
         """
         q = self.robot.check_configuration(q)
         ud = as_finite_vector(u_nominal, self.n, name="u_nominal")
@@ -414,7 +413,7 @@ class CCBFController:
         return self.box is not None and self._capacity(N) < bound + self.feasibility_tolerance
 
     def _capacity(self, N: np.ndarray) -> float:
-        """max over the box of Nᵀμ = Σ r_i|N_i| (inf if an unlimited joint moves N)."""
+        """Max over the box of Nᵀμ = Σ r_i|N_i| (inf if an unlimited joint moves N)."""
         assert self.box is not None
         return float(np.abs(N) @ np.where(N != 0.0, self.box, 0.0))
 
@@ -461,8 +460,10 @@ class CCBFController:
         return u if self.box is None else np.clip(u, -self.box, self.box)
 
     def _fallback(self, N: np.ndarray, bound: float) -> np.ndarray:
-        """Minimum-norm μ with Nᵀμ ≥ b_N (α(D) in a static scene): max(b_N, 0)·N, scaled
-        uniformly into the box."""
+        """Minimum-norm μ with Nᵀμ ≥ b_N (α(D) in a static scene).
+
+        That is max(b_N, 0)·N, scaled uniformly into the box.
+        """
         u = max(bound, 0.0) * N
         if self.box is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -471,8 +472,10 @@ class CCBFController:
         return u
 
     def _guarded_fallback(self, ev: Evaluation, exc: Exception) -> tuple[np.ndarray, FilterInfo]:
-        """Safe command when ``_solve`` raised: the barrier-row fallback if N and α(D) can
-        be computed, else zero velocity (hardening, issue 5: ``filter`` never raises)."""
+        """Safe command when ``_solve`` raised (``filter`` never raises).
+
+        The barrier-row fallback if N and α(D) can be computed, else zero velocity.
+        """
         zero = np.zeros(self.n)
         u, N, D, alpha = zero, zero, float(ev.D), math.nan
         try:

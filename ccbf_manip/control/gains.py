@@ -54,6 +54,7 @@ class LinearAlpha:
     recovery: float = 0.0
 
     def __call__(self, D: float) -> float:
+        """α(D)."""
         if D < 0.0 and self.recovery > 0.0:
             return max(-self.eta * D, self.recovery)
         return -self.eta * D
@@ -74,23 +75,22 @@ class LinearBeta:
     b: float = 10.0
 
     def __call__(self, D: float) -> float:
+        """β(D) = a − b·D."""
         return self.a - self.b * D
 
 
 def check_alpha(alpha: Gain, *, stacklevel: int = 2) -> None:
     """Check α(0) = 0 and α(D) < 0 for D > 0 (Assumption 1-6); warn if α(D) ≤ 0 for D < 0.
 
-    Parameters
-    ----------
-    alpha:
-        The barrier gain, a callable of D.
-    stacklevel:
-        Passed to :func:`warnings.warn` (the frame the warning points at).
+    Args:
+        alpha:
+            The barrier gain, a callable of D.
+        stacklevel:
+            Passed to :func:`warnings.warn` (the frame the warning points at).
 
-    Raises
-    ------
-    ConfigurationError
-        Naming the failing item and the value of α there.
+    Raises:
+        ConfigurationError:
+            Naming the failing item and the value of α there.
     """
     a0 = float(alpha(0.0))
     if abs(a0) > 1e-12:
@@ -115,18 +115,16 @@ def check_alpha(alpha: Gain, *, stacklevel: int = 2) -> None:
 def check_beta(beta: Gain, *, radius: float) -> None:
     """Check β(0) > 0, β(0) < r, β decreasing on [0, 10] and β(10) < 0 (Assumption 1-7).
 
-    Parameters
-    ----------
-    beta:
-        The circulation gain, a callable of D.
-    radius:
-        r: the radius of the largest ball centred at 0 inside the velocity box and the
-        static user rows (``math.inf`` without either).
+    Args:
+        beta:
+            The circulation gain, a callable of D.
+        radius:
+            r: the radius of the largest ball centred at 0 inside the velocity box and the
+            static user rows (``math.inf`` without either).
 
-    Raises
-    ------
-    ConfigurationError
-        Naming the failing item and the values involved.
+    Raises:
+        ConfigurationError:
+            Naming the failing item and the values involved.
     """
     b0 = float(beta(0.0))
     if not b0 > 0:
@@ -151,10 +149,9 @@ def check_beta(beta: Gain, *, radius: float) -> None:
 def check_beta_at_goal(beta: Gain, D_goal: float) -> None:
     """Check β(D(q_g)) < 0 (Assumption 1-7): otherwise the robot could never stop at its goal.
 
-    Raises
-    ------
-    ConfigurationError
-        With β(D(q_g)) and D(q_g).
+    Raises:
+        ConfigurationError:
+            With β(D(q_g)) and D(q_g).
     """
     bg = float(beta(D_goal))
     if not bg < 0:  # also NaN

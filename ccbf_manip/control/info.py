@@ -53,30 +53,29 @@ class Status(str, Enum):
 class FilterInfo:
     """What :meth:`CCBFController.filter` did (built once per step, never modified).
 
-    Attributes
-    ----------
-    status:
-        A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
-        ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
-    D, N, T:
-        The distance, the unit normal and the tangent ΩN (zeros if undefined).
-    alpha, beta:
-        α(D), β(D).
-    lambda_N, lambda_T:
-        Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
-        conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
-    lambda_box:
-        Box duals (positive: upper bound active, negative: lower bound active).
-    active:
-        ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
-    solve_time:
-        Wall time of the QP solve (s); ``iterations``: solver iterations.
-    message:
-        Human-readable detail for non-``"ok"`` statuses.
-    evaluation:
-        The distance-field :class:`~ccbf_manip.field.Evaluation`.
-    policy:
-        The circulation policy's ``state`` after this step (empty for a fixed Ω).
+    Attributes:
+        status:
+            A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
+            ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
+        D, N, T:
+            The distance, the unit normal and the tangent ΩN (zeros if undefined).
+        alpha, beta:
+            α(D), β(D).
+        lambda_N, lambda_T:
+            Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
+            conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
+        lambda_box:
+            Box duals (positive: upper bound active, negative: lower bound active).
+        active:
+            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
+        solve_time:
+            Wall time of the QP solve (s); ``iterations``: solver iterations.
+        message:
+            Human-readable detail for non-``"ok"`` statuses.
+        evaluation:
+            The distance-field :class:`~ccbf_manip.field.Evaluation`.
+        policy:
+            The circulation policy's ``state`` after this step (empty for a fixed Ω).
     """
 
     status: Status

@@ -42,20 +42,19 @@ __all__ = ["Lookahead"]
 class Lookahead:
     """Scores candidate Ω by short fixed-Ω rollouts of the CCBF-QP.
 
-    Parameters
-    ----------
-    nominal:
-        u_d(q) used inside the rollouts (the caller's nominal controller).
-    potential:
-        V(q) the score uses.
-    horizon:
-        Simulated time per candidate (s).
-    dt:
-        Euler step of the rollouts (s).
-    final_weight:
-        w in the score (module docstring).
-    goal_tolerance:
-        tol: a rollout whose V falls below ½·tol² has arrived (V = ½‖q ⊖ q_g‖²: ‖q ⊖ q_g‖ < tol).
+    Args:
+        nominal:
+            u_d(q) used inside the rollouts (the caller's nominal controller).
+        potential:
+            V(q) the score uses.
+        horizon:
+            Simulated time per candidate (s).
+        dt:
+            Euler step of the rollouts (s).
+        final_weight:
+            w in the score (module docstring).
+        goal_tolerance:
+            tol: a rollout whose V falls below ½·tol² has arrived (V = ½‖q ⊖ q_g‖²: ‖q ⊖ q_g‖ < tol).
     """
 
     def __init__(
@@ -96,7 +95,7 @@ class Lookahead:
         return self._ctrl is not None
 
     def score(self, q: np.ndarray, omega: np.ndarray) -> float:
-        """s for one candidate Ω from q (lower is better; see the module docstring)."""
+        """S for one candidate Ω from q (lower is better; see the module docstring)."""
         ctrl = self._ctrl
         if ctrl is None:
             raise RuntimeError("Lookahead.score: bind(controller) first (CCBFController does it)")

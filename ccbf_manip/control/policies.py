@@ -88,13 +88,12 @@ class CirculationPolicy(Protocol):
 class FixedOmega:
     """The same Ω at every step (the paper's choice; ``omega=ndarray`` of the controller).
 
-    Parameters
-    ----------
-    omega:
-        Ω, validated by :func:`~ccbf_manip.omega.check_omega` (skew-symmetric, orthonormal for
-        even n, rank n − 1 for odd n).
-    n:
-        Expected size (the robot's nv), if known.
+    Args:
+        omega:
+            Ω, validated by :func:`~ccbf_manip.omega.check_omega` (skew-symmetric, orthonormal for
+            even n, rank n − 1 for odd n).
+        n:
+            Expected size (the robot's nv), if known.
     """
 
     def __init__(self, omega: np.ndarray, *, n: int | None = None) -> None:
@@ -194,40 +193,39 @@ class AutoCirculation:
     retrace its path, a look-ahead only predicts the first seconds, and no reach guarantee is
     claimed (the escape benchmark measures it, ``ccbf-manip escape``).
 
-    Parameters
-    ----------
-    n:
-        Size of Ω (the robot's nv).
-    base:
-        The first candidate (used until the first entry); default Ω when ``None``.
-    candidates:
-        Explicit candidate list (overrides ``base``); default :func:`candidate_omegas`.
-    potential:
-        V(q) for the stall test; ``None`` with ``goal``: V = ½‖q ⊖ q_g‖² (``model`` gives ⊖,
-        else q − q_g). Neither: no stall test (entry choice and standstill switches only).
-    goal, model:
-        See ``potential``.
-    choose_at_entry:
-        ``False`` keeps the current Ω at band entries (only orbit/stall/standstill switches).
-    nominal:
-        u_d(q) for the look-ahead rollouts (with a potential or goal): builds a
-        :class:`~ccbf_manip.control.lookahead.Lookahead` with its defaults.
-    lookahead:
-        A :class:`~ccbf_manip.control.lookahead.Lookahead` (overrides ``nominal``), ``False`` for
-        none, ``None`` (default): one if ``nominal`` is given. The controller binds it
-        (:meth:`bind`) to its field, gains and box.
-    entry_pair:
-        ``True``: the entry look-ahead scores only {Ω_cur, −Ω_cur}; ``False`` (default): every
-        candidate (measured above: 95–97.5 % vs 100 % on panda ``single``).
-    window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
-        See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
-        samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
-        detour above lasts 11 s), max window 6000, no re-entry choice (``None``; measured on
-        panda ``single`` scene 3: re-choosing at every entry flipped ±Ω lap after lap, a
-        12.6 s orbit across two entries, timeout at 40 s; choosing once, it arrived at 17.5 s
-        after one orbit switch), standstill = less
-        than 3e-4 rad in 30 calls (1e-3 rad/s, the simulator's stuck speed, in 0.3 s instead
-        of its 1 s).
+    Args:
+        n:
+            Size of Ω (the robot's nv).
+        base:
+            The first candidate (used until the first entry); default Ω when ``None``.
+        candidates:
+            Explicit candidate list (overrides ``base``); default :func:`candidate_omegas`.
+        potential:
+            V(q) for the stall test; ``None`` with ``goal``: V = ½‖q ⊖ q_g‖² (``model`` gives ⊖,
+            else q − q_g). Neither: no stall test (entry choice and standstill switches only).
+        goal, model:
+            See ``potential``.
+        choose_at_entry:
+            ``False`` keeps the current Ω at band entries (only orbit/stall/standstill switches).
+        nominal:
+            u_d(q) for the look-ahead rollouts (with a potential or goal): builds a
+            :class:`~ccbf_manip.control.lookahead.Lookahead` with its defaults.
+        lookahead:
+            A :class:`~ccbf_manip.control.lookahead.Lookahead` (overrides ``nominal``), ``False`` for
+            none, ``None`` (default): one if ``nominal`` is given. The controller binds it
+            (:meth:`bind`) to its field, gains and box.
+        entry_pair:
+            ``True``: the entry look-ahead scores only {Ω_cur, −Ω_cur}; ``False`` (default): every
+            candidate (measured above: 95–97.5 % vs 100 % on panda ``single``).
+        window, orbit_distance, sample_every, progress, stall_window, max_window, reentry, still_calls, still_distance:
+            See above. Defaults (calls at dt = 0.01 s): orbit age 200 calls (2 s) within 0.05 rad,
+            samples every 10 calls, progress 5 %, stall window 1500 calls (15 s: the arm's
+            detour above lasts 11 s), max window 6000, no re-entry choice (``None``; measured on
+            panda ``single`` scene 3: re-choosing at every entry flipped ±Ω lap after lap, a
+            12.6 s orbit across two entries, timeout at 40 s; choosing once, it arrived at 17.5 s
+            after one orbit switch), standstill = less
+            than 3e-4 rad in 30 calls (1e-3 rad/s, the simulator's stuck speed, in 0.3 s instead
+            of its 1 s).
     """
 
     def __init__(
@@ -293,8 +291,10 @@ class AutoCirculation:
         return Lookahead(nominal, self.potential)
 
     def bind(self, controller: Any) -> None:
-        """Called by :class:`~ccbf_manip.control.filter.CCBFController` once built: the look-ahead
-        copies its field, gains and box (no-op without a look-ahead)."""
+        """Called by :class:`~ccbf_manip.control.filter.CCBFController` once built.
+
+        The look-ahead takes its private controller from it (no-op without a look-ahead).
+        """
         if self.lookahead is not None:
             self.lookahead.bind(controller)
 
@@ -409,7 +409,7 @@ class AutoCirculation:
                 self._t_check, self._V_check = self._t, self._V_best
 
     def _orbit(self, q: np.ndarray, V: float) -> bool:
-        """q is back near a sample ≥ window calls old, with V not lower by ``progress`` (band or not)."""
+        """Q is back near a sample ≥ window calls old, with V not lower by ``progress`` (band or not)."""
         q = np.array(q, dtype=float)
         for t, qs, Vs in self._samples:
             if self._t - t < self._window:

@@ -92,12 +92,11 @@ class QPSolver(Protocol):
 class QPRows:
     """The rows lower ≤ Cμ of the filter's QP, preallocated once (module docstring for the order).
 
-    Parameters
-    ----------
-    n:
-        Number of variables (the robot's nv).
-    n_user:
-        Number of user rows Aμ ≥ b.
+    Args:
+        n:
+            Number of variables (the robot's nv).
+        n_user:
+            Number of user rows Aμ ≥ b.
     """
 
     def __init__(self, n: int, n_user: int) -> None:
@@ -130,19 +129,17 @@ class QPRows:
 def velocity_box(limit: VelocityLimit, *, n: int, urdf_limit: np.ndarray) -> np.ndarray | None:
     """The box |μ_i| ≤ r_i from the ``velocity_limit`` option (None: no box).
 
-    Parameters
-    ----------
-    limit:
-        ``"urdf"`` (``urdf_limit``), a scalar, a vector of size n, or None.
-    n:
-        Number of variables.
-    urdf_limit:
-        The robot's URDF velocity limits (size n, inf where unlimited).
+    Args:
+        limit:
+            ``"urdf"`` (``urdf_limit``), a scalar, a vector of size n, or None.
+        n:
+            Number of variables.
+        urdf_limit:
+            The robot's URDF velocity limits (size n, inf where unlimited).
 
-    Returns
-    -------
-    numpy.ndarray or None
-        r (size n), or None if there is no limit at all (all r_i = ∞).
+    Returns:
+        numpy.ndarray or None:
+            r (size n), or None if there is no limit at all (all r_i = ∞).
     """
     if limit is None:
         return None
@@ -173,7 +170,7 @@ def check_rows(A: object, b: object, *, n: int) -> tuple[np.ndarray, np.ndarray]
 
 
 def ball_radius(box: np.ndarray | None, static_rows: tuple[np.ndarray, np.ndarray] | None) -> float:
-    """r of Assumption 1-5: the radius of the largest ball at 0 inside the box and static rows.
+    """R of Assumption 1-5: the radius of the largest ball at 0 inside the box and static rows.
 
     A row aᵀμ ≥ b with b ≤ 0 keeps the ball of radius −b/‖a‖; b > 0 excludes μ = 0.
     """
@@ -212,6 +209,7 @@ class KKTResiduals:
     complementarity: float
 
     def max(self) -> float:
+        """The largest of the four residuals."""
         return max(self.stationarity, self.primal, self.dual, self.complementarity)
 
 

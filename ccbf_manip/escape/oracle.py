@@ -37,19 +37,18 @@ RESOLUTION = 0.01
 class OracleResult:
     """Outcome of one planning query.
 
-    Attributes
-    ----------
-    found:
-        An exact solution path was found within the budget.
-    time:
-        Planner wall time (s, OMPL's own measurement).
-    path_length:
-        Joint-space length of the path after OMPL's shortcutting (≤ 0.5 s, not part of ``time``),
-        NaN when none was found.
-    checks:
-        Number of state-validity checks.
-    start_valid, goal_valid:
-        Whether start and goal pass the validity check.
+    Attributes:
+        found:
+            An exact solution path was found within the budget.
+        time:
+            Planner wall time (s, OMPL's own measurement).
+        path_length:
+            Joint-space length of the path after OMPL's shortcutting (≤ 0.5 s, not part of ``time``),
+            NaN when none was found.
+        checks:
+            Number of state-validity checks.
+        start_valid, goal_valid:
+            Whether start and goal pass the validity check.
     """
 
     found: bool
@@ -109,17 +108,16 @@ def _bounds(prob: Problem, to_v) -> tuple[np.ndarray, np.ndarray]:
 def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE, seed: int | None = 0) -> OracleResult:
     """Plan from ``prob.start`` to ``prob.goal`` with RRT-Connect for at most ``time_limit`` s.
 
-    Parameters
-    ----------
-    prob:
-        A built scene (:func:`~ccbf_manip.escape.suites.build_problem`).
-    time_limit:
-        Planner budget (s).
-    clearance:
-        Minimum pair distance of a valid state (m).
-    seed:
-        OMPL's random seed (set for the process before the first query only; OMPL ignores
-        later calls), ``None`` to leave it.
+    Args:
+        prob:
+            A built scene (:func:`~ccbf_manip.escape.suites.build_problem`).
+        time_limit:
+            Planner budget (s).
+        clearance:
+            Minimum pair distance of a valid state (m).
+        seed:
+            OMPL's random seed (set for the process before the first query only; OMPL ignores
+            later calls), ``None`` to leave it.
     """
     if not time_limit > 0:
         raise ValueError(f"time_limit must be > 0, got {time_limit}")

@@ -32,18 +32,17 @@ __all__ = ["SuiteResult", "run_suite", "scene_task"]
 class SuiteResult:
     """Everything a sweep produced (JSON-able through :meth:`to_dict`).
 
-    Attributes
-    ----------
-    robot, suite, seed, controllers:
-        What was run.
-    scenes:
-        One dict per scene, in index order: ``spec`` (a SceneSpec dict) and ``oracle``
-        (an OracleResult dict, or None when the oracle was off).
-    rollouts:
-        One row per (scene, controller) (see :func:`~ccbf_manip.escape.rollout.run_rollout`),
-        sorted by scene index then controller order.
-    workers, scheduler, wall_time:
-        How it ran.
+    Attributes:
+        robot, suite, seed, controllers:
+            What was run.
+        scenes:
+            One dict per scene, in index order: ``spec`` (a SceneSpec dict) and ``oracle``
+            (an OracleResult dict, or None when the oracle was off).
+        rollouts:
+            One row per (scene, controller) (see :func:`~ccbf_manip.escape.rollout.run_rollout`),
+            sorted by scene index then controller order.
+        workers, scheduler, wall_time:
+            How it ran.
     """
 
     robot: str
@@ -132,23 +131,28 @@ def run_suite(
 ) -> SuiteResult:
     """Run ``controllers`` on scenes 0 … ``scenes`` − 1 of ``(robot, suite, seed)``.
 
-    Parameters
-    ----------
-    robot, suite, scenes, seed:
-        The scenes (:func:`~ccbf_manip.escape.suites.generate_scene`).
-    controllers:
-        Subset of :data:`~ccbf_manip.escape.rollout.CONTROLLERS`.
-    workers:
-        Worker processes of the LocalCluster (default: ``os.cpu_count()``); ``0``: run in this
-        process without Dask. Ignored with ``scheduler``.
-    scheduler:
-        Address of an existing Dask scheduler (``"tcp://HOST:8786"``).
-    progress:
-        Show a tqdm progress bar (tasks done).
-    duration:
-        Simulated horizon (s); default per suite (20 s ``single``, 30 s otherwise).
-    oracle_time:
-        OMPL budget per scene (s); ``None`` or 0 skips the oracle.
+    Args:
+        robot:
+            Registry name of the robot.
+        suite:
+            Name of the suite (:func:`~ccbf_manip.escape.suites.generate_scene`).
+        scenes:
+            How many scenes of the suite to run.
+        seed:
+            Seed of the scene generator.
+        controllers:
+            Subset of :data:`~ccbf_manip.escape.rollout.CONTROLLERS`.
+        workers:
+            Worker processes of the LocalCluster (default: ``os.cpu_count()``); ``0``: run in this
+            process without Dask. Ignored with ``scheduler``.
+        scheduler:
+            Address of an existing Dask scheduler (``"tcp://HOST:8786"``).
+        progress:
+            Show a tqdm progress bar (tasks done).
+        duration:
+            Simulated horizon (s); default per suite (20 s ``single``, 30 s otherwise).
+        oracle_time:
+            OMPL budget per scene (s); ``None`` or 0 skips the oracle.
     """
     controllers = tuple(controllers)
     _check(robot, suite, scenes, controllers)

@@ -84,37 +84,36 @@ CLEARANCE = 0.02
 class RobotSetup:
     """How the suites sample one robot.
 
-    Attributes
-    ----------
-    home:
-        Configuration (size nq) around which starts and goals are sampled; ``None``: the
-        robot's ``q0`` (SRDF posture).
-    disable_collisions:
-        Extra link pairs removed from self-collision: pairs one joint apart whose distance
-        barely changes (measured over 100 perturbed home postures; e.g. kinova link_3–link_5
-        stays at 0.072 m), which would pin D below β's zero crossing.
-    hand_frame:
-        Frame whose origin is "the hand" (``None``: the model's last frame).
-    yaw_range:
-        Joint 0 (base yaw) offset of start/goal from home, uniform in ±yaw_range.
-    amplitude:
-        Offset of the other joints from home, uniform in ±amplitude (rad).
-    self_collision:
-        Whether the field has robot–robot pairs.
-    planar:
-        The robot lives in the plane z = 0: obstacles are prisms along z.
-    size_scale:
-        Obstacle sizes and distances are multiplied by this.
-    slot:
-        Width range (m) of the ``passage`` slot.
-    approach_axis:
-        Axis (``"x"``, ``"y"``, ``"z"``) of the hand frame along which the tool points (the
-        ``shelf`` cells open against it); ``None``: the direction from three joints up.
-    cell_back:
-        Distance (m, × scale) from the hand to the back plate of a ``shelf`` cell.
-    free_sampling:
-        Sample start and goal uniformly in ``[-free_sampling, free_sampling]`` on every
-        coordinate instead of around ``home`` (point robot).
+    Attributes:
+        home:
+            Configuration (size nq) around which starts and goals are sampled; ``None``: the
+            robot's ``q0`` (SRDF posture).
+        disable_collisions:
+            Extra link pairs removed from self-collision: pairs one joint apart whose distance
+            barely changes (measured over 100 perturbed home postures; e.g. kinova link_3–link_5
+            stays at 0.072 m), which would pin D below β's zero crossing.
+        hand_frame:
+            Frame whose origin is "the hand" (``None``: the model's last frame).
+        yaw_range:
+            Joint 0 (base yaw) offset of start/goal from home, uniform in ±yaw_range.
+        amplitude:
+            Offset of the other joints from home, uniform in ±amplitude (rad).
+        self_collision:
+            Whether the field has robot–robot pairs.
+        planar:
+            The robot lives in the plane z = 0: obstacles are prisms along z.
+        size_scale:
+            Obstacle sizes and distances are multiplied by this.
+        slot:
+            Width range (m) of the ``passage`` slot.
+        approach_axis:
+            Axis (``"x"``, ``"y"``, ``"z"``) of the hand frame along which the tool points (the
+            ``shelf`` cells open against it); ``None``: the direction from three joints up.
+        cell_back:
+            Distance (m, × scale) from the hand to the back plate of a ``shelf`` cell.
+        free_sampling:
+            Sample start and goal uniformly in ``[-free_sampling, free_sampling]`` on every
+            coordinate instead of around ``home`` (point robot).
     """
 
     home: tuple[float, ...] | None
@@ -176,19 +175,18 @@ ROBOTS: dict[str, RobotSetup] = {
 class SceneSpec:
     """One benchmark scene: plain data, picklable and JSON-able.
 
-    Attributes
-    ----------
-    robot, suite, index, seed:
-        Where it comes from (:func:`generate_scene` rebuilds it from these).
-    start, goal:
-        Configurations (size nq).
-    obstacles:
-        Obstacle tables in the scene-file format (``type``, ``name``, ``position``, ``rpy``,
-        shape keys), as accepted by :meth:`ccbf_manip.Scene.from_dict`.
-    duration:
-        Simulated horizon (s).
-    attempts:
-        Rejection-sampling draws it took.
+    Attributes:
+        robot, suite, index, seed:
+            Where it comes from (:func:`generate_scene` rebuilds it from these).
+        start, goal:
+            Configurations (size nq).
+        obstacles:
+            Obstacle tables in the scene-file format (``type``, ``name``, ``position``, ``rpy``,
+            shape keys), as accepted by :meth:`ccbf_manip.Scene.from_dict`.
+        duration:
+            Simulated horizon (s).
+        attempts:
+            Rejection-sampling draws it took.
     """
 
     robot: str
@@ -265,7 +263,7 @@ def build_problem(spec: SceneSpec) -> Problem:
 
 
 def straight_path_min_D(dfield: cm.DistanceField, start: np.ndarray, goal: np.ndarray, *, samples: int = 41) -> float:
-    """min over s ∈ [0, 1] (``samples`` points) of D(q_s ⊕ s (q_g ⊖ q_s))."""
+    """Min over s ∈ [0, 1] (``samples`` points) of D(q_s ⊕ s (q_g ⊖ q_s))."""
     model = dfield.robot.model
     return min(dfield(pin.interpolate(model, start, goal, float(s))).D for s in np.linspace(0.0, 1.0, samples))
 
@@ -316,8 +314,11 @@ class _Kinematics:
         return np.array(self.data.oMf[self.fid].translation)
 
     def approach(self, q: np.ndarray) -> np.ndarray:
-        """How the arm reaches in: the hand frame's ``axis`` column if given, else the unit
-        direction from the joint three joints above the hand to the hand."""
+        """How the arm reaches in.
+
+        The hand frame's ``axis`` column if given, else the unit direction from the joint three
+        joints above the hand to the hand.
+        """
         pin.framesForwardKinematics(self.model, self.data, q)
         if self.axis is not None:
             return np.array(self.data.oMf[self.fid].rotation[:, "xyz".index(self.axis)])
@@ -514,12 +515,11 @@ def generate_scene(
 ) -> SceneSpec:
     """Scene ``index`` of ``(robot, suite, seed)`` (see the module docstring).
 
-    Raises
-    ------
-    ConfigurationError
-        Unknown ``robot`` or ``suite``.
-    SceneError
-        No valid scene within :data:`MAX_ATTEMPTS` draws.
+    Raises:
+        ConfigurationError:
+            Unknown ``robot`` or ``suite``.
+        SceneError:
+            No valid scene within :data:`MAX_ATTEMPTS` draws.
     """
     setup = _setup(robot)
     if suite not in SUITES:

@@ -151,25 +151,23 @@ def load_scenario(
 ) -> DemoScenario:
     """Build a :class:`DemoScenario` from a scene file (or an already-parsed mapping).
 
-    Parameters
-    ----------
-    source:
-        A TOML file path, or a mapping with the same structure.
-    base_dir:
-        Directory for relative paths in a mapping (URDF, meshes); a file's own directory
-        otherwise.
-    duration:
-        Override ``[simulation] duration``.
-    overrides:
-        ``section__key=value`` overrides, e.g. ``controller__beta=[0.4, 8.0]``.
+    Args:
+        source:
+            A TOML file path, or a mapping with the same structure.
+        base_dir:
+            Directory for relative paths in a mapping (URDF, meshes); a file's own directory
+            otherwise.
+        duration:
+            Override ``[simulation] duration``.
+        overrides:
+            ``section__key=value`` overrides, e.g. ``controller__beta=[0.4, 8.0]``.
 
-    Raises
-    ------
-    ScenarioFormatError
-        Unknown sections or keys, wrong types, missing start/goal, bad sizes — naming the file,
-        the section and the key. Obstacle errors come from :mod:`ccbf_manip.io.scene_file`
-        with a line number. Assumption checks of the controller (β(0) < r, β(D(q_g)) < 0)
-        raise ValueError with the values involved.
+    Raises:
+        ScenarioFormatError:
+            Unknown sections or keys, wrong types, missing start/goal, bad sizes — naming the file,
+            the section and the key. Obstacle errors come from :mod:`ccbf_manip.io.scene_file`
+            with a line number. Assumption checks of the controller (β(0) < r, β(D(q_g)) < 0)
+            raise ValueError with the values involved.
     """
     if isinstance(source, Mapping):
         data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in source.items()}

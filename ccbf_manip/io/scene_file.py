@@ -184,12 +184,11 @@ def scene_from_dict(data: Mapping[str, Any], *, base_dir: str | Path | None = No
 def read_toml(path: Path) -> tuple[str, dict[str, Any]]:
     """The text and the parsed table of a TOML file.
 
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    SceneFormatError
-        On a TOML syntax error, with the file and the line ``tomllib`` reports.
+    Raises:
+        FileNotFoundError:
+            If the file does not exist.
+        SceneFormatError:
+            On a TOML syntax error, with the file and the line ``tomllib`` reports.
     """
     text = path.read_text(encoding="utf-8")
     try:
@@ -213,12 +212,11 @@ def scene_from_toml_data(data: Mapping[str, Any], *, text: str, path: Path) -> S
 def load_scene(path: str | Path) -> Scene:
     """Load the ``[[obstacle]]`` entries of a TOML file (what :meth:`Scene.from_file` calls).
 
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    SceneFormatError
-        TOML syntax errors and invalid obstacle entries, with file and line.
+    Raises:
+        FileNotFoundError:
+            If the file does not exist.
+        SceneFormatError:
+            TOML syntax errors and invalid obstacle entries, with file and line.
     """
     path = Path(path)
     text, data = read_toml(path)

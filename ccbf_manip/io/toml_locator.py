@@ -128,6 +128,7 @@ class TomlLocator:
             self.blocks = []
 
     def __call__(self, index: int | None, key: str | None = None) -> int | None:
+        """The line of entry ``index`` (its ``key`` if given), or of the table when unknown."""
         if index is None or not self.blocks:
             return self.root_line
         header, keys = self.blocks[index]

@@ -151,22 +151,21 @@ def robustness(
 class TeleopResult:
     """Outcome of :func:`teleop`.
 
-    Attributes
-    ----------
-    trajectory:
-        The run (``u_nominal`` is the operator's signal, ``u`` the filtered command;
-        ``meta["obstacle_poses"]`` the moving obstacle's poses, for replay and HTML export).
-    rate:
-        Loop rate (Hz); ``achieved_rate``: steps per second of wall time.
-    max_step_time:
-        Longest ``filter`` call (s); ``overruns``: ``filter`` calls that took longer than 1/rate.
-    modified:
-        Fraction of steps where the filter changed the command (‖u − u_d‖ > 1e-6).
-    max_loop_time:
-        Longest whole step (s): operator, ``filter``, viewer, integration; the sleep excluded.
-        The budget is 1/rate.
-    paced:
-        Whether the loop slept to each 1/rate tick (``realtime``); unpaced it runs as fast as it can.
+    Attributes:
+        trajectory:
+            The run (``u_nominal`` is the operator's signal, ``u`` the filtered command;
+            ``meta["obstacle_poses"]`` the moving obstacle's poses, for replay and HTML export).
+        rate:
+            Loop rate (Hz); ``achieved_rate``: steps per second of wall time.
+        max_step_time:
+            Longest ``filter`` call (s); ``overruns``: ``filter`` calls that took longer than 1/rate.
+        modified:
+            Fraction of steps where the filter changed the command (‖u − u_d‖ > 1e-6).
+        max_loop_time:
+            Longest whole step (s): operator, ``filter``, viewer, integration; the sleep excluded.
+            The budget is 1/rate.
+        paced:
+            Whether the loop slept to each 1/rate tick (``realtime``); unpaced it runs as fast as it can.
     """
 
     trajectory: Trajectory
@@ -249,7 +248,7 @@ def teleop(
     robot: Robot | None = None,
     scene: Scene | None = None,
 ) -> TeleopResult:
-    """ "Filter any velocity": wrap a controller that knows nothing about obstacles.
+    """Filter any velocity: wrap a controller that knows nothing about obstacles.
 
     A scripted operator commands a tool velocity (:func:`teleop_signal`), turned into joint
     velocities by damped least squares, u_d = Jᵀ(JJᵀ + λ²I)⁻¹ v. Each step of 1/``rate``

@@ -151,10 +151,12 @@ def dodge(
     setup: DodgeSetup | None = None,
     callback: Callable | None = None,
 ) -> Trajectory:
-    """One throw: the ball starts :data:`START_DISTANCE` from the hand along ``direction``
-    and flies through the hand's start position at ``speed`` (m/s) until it is
-    :data:`OVERSHOOT` past it. Returns the trajectory (``meta["obstacle_poses"]`` animates
-    the ball; ``meta["label"]`` names the filter)."""
+    """One throw of the ball at the hand; returns the trajectory.
+
+    The ball starts :data:`START_DISTANCE` from the hand along ``direction`` and flies through
+    the hand's start position at ``speed`` (m/s) until it is :data:`OVERSHOOT` past it
+    (``meta["obstacle_poses"]`` animates the ball; ``meta["label"]`` names the filter).
+    """
     if not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"speed must be > 0 (m/s), got {speed}")
     setup = setup or DodgeSetup.panda()
@@ -191,8 +193,11 @@ def compare(**kwargs: Any) -> dict[str, Trajectory]:
 
 
 def outcome(tr: Trajectory) -> dict[str, Any]:
-    """Min distance (m), penetrated (min distance < 0), min D, steps per filter status, and for
-    ``overwhelmed`` steps the pair most often closest and the largest D among them."""
+    """The outcome of one throw.
+
+    Min distance (m), penetrated (min distance < 0), min D, steps per filter status, and for
+    ``overwhelmed`` steps the pair most often closest and the largest D among them.
+    """
     md = float(np.min(tr.min_distance))
     over = [k for k, s in enumerate(tr.filter_status) if s == "overwhelmed"]
     return {
@@ -220,10 +225,12 @@ def format_table(runs: dict[str, Trajectory]) -> str:
 
 
 def absorbable_speed(setup: DodgeSetup, direction: str | Sequence[float], *, radius: float = RADIUS) -> float:
-    """Σ r_i |∂d/∂q_i| (m/s) of the closest robot–ball pair at q₀ with the ball touching the
-    clearance (centre at hand + (radius + CLEARANCE)·direction): the approach speed along n
-    that the velocity box can always absorb there (module docstring of
-    :mod:`ccbf_manip.control.filter`)."""
+    """The approach speed along n that the velocity box can always absorb at contact (m/s).
+
+    Σ r_i |∂d/∂q_i| of the closest robot–ball pair at q₀ with the ball touching the clearance
+    (centre at hand + (radius + CLEARANCE)·direction); module docstring of
+    :mod:`ccbf_manip.control.filter`.
+    """
     d = _unit(direction)
     scene = Scene([Sphere("ball", radius, pose=setup.hand + (radius + CLEARANCE) * d)])
     field = DistanceField(setup.robot, scene, smoothing=0.01, joint_limits=False)
@@ -256,9 +263,12 @@ def sweep(
 
 
 def format_sweep(rows: list[dict[str, Any]], setup: DodgeSetup | None = None) -> str:
-    """Two tables: collision-free fraction per filter and speed; and per direction the box's
-    absorbable speed at contact, the first speed with an ``overwhelmed`` step and the first
-    penetration of each filter with the velocity term."""
+    """Two tables of the dodge study.
+
+    The collision-free fraction per filter and speed; and per direction the box's absorbable
+    speed at contact, the first speed with an ``overwhelmed`` step and the first penetration
+    of each filter with the velocity term.
+    """
     speeds = sorted({r["speed"] for r in rows})
     directions = list(dict.fromkeys(r["direction"] for r in rows))
     out = []

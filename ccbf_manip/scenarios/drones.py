@@ -129,21 +129,24 @@ def scenario(
 ) -> PaperScenario:
     """Build the §V-B experiment (see the module docstring).
 
-    Parameters
-    ----------
-    start, goal:
-        5 × 3 positions (default :data:`START`, :data:`GOAL`).
-    obstacle_list:
-        Obstacles (default :func:`obstacles`).
-    normalize_tangent:
-        ``False`` (default) is the paper's literal row Tᵀμ ≥ β(D) with the singular Ω;
-        ``True`` uses T/‖T‖ (see :class:`~ccbf_manip.controller.CCBFController`).
-    dt, duration:
-        Default Euler step and horizon (s). dt = 0.005 s: with 0.01 s the explicit Euler step
-        is too coarse for the sharp softmin (h = 0.01 m at speeds up to 4.6 m/s): N flips
-        between the terms of two drones every step and D drifts to ≈ −0.5 (the CBF-QP run
-        then tunnels through the walls and "reaches"). With 0.005 s and 0.002 s D stays > 0
-        and the outcomes agree.
+    Args:
+        start:
+            5 × 3 start positions (default :data:`START`).
+        goal:
+            5 × 3 goal positions (default :data:`GOAL`).
+        obstacle_list:
+            Obstacles (default :func:`obstacles`).
+        normalize_tangent:
+            ``False`` (default) is the paper's literal row Tᵀμ ≥ β(D) with the singular Ω;
+            ``True`` uses T/‖T‖ (see :class:`~ccbf_manip.control.filter.CCBFController`).
+        duration:
+            Default horizon (s).
+        dt:
+            Default Euler step (s). dt = 0.005 s: with 0.01 s the explicit Euler step
+            is too coarse for the sharp softmin (h = 0.01 m at speeds up to 4.6 m/s): N flips
+            between the terms of two drones every step and D drifts to ≈ −0.5 (the CBF-QP run
+            then tunnels through the walls and "reaches"). With 0.005 s and 0.002 s D stays > 0
+            and the outcomes agree.
     """
     robot = load_robot("drones5")
     scene = Scene(obstacle_list if obstacle_list is not None else obstacles())

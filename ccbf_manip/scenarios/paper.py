@@ -33,26 +33,25 @@ __all__ = ["DemoScenario", "PaperScenario", "outcome_row", "outcome_table"]
 class PaperScenario:
     """One of the paper's experiments, ready to simulate.
 
-    Attributes
-    ----------
-    name:
-        Short name (``"point"``, ``"planar_arm"``, ``"drones"``).
-    robot, scene, field:
-        The robot, its obstacles and the distance field D(q).
-    ccbf, cbf:
-        CCBF-QP (paper eq. 2, with the circulation row) and CBF-QP (eq. 1) controllers on
-        the same field, with the same α, Ω and input constraints.
-    nominal:
-        u_d(q) = −∇V(q).
-    q0, goal:
-        Start and goal configurations.
-    dt, duration:
-        Default Euler step and horizon of :meth:`run`.
-    sim_options:
-        Other default keyword arguments of :func:`~ccbf_manip.simulate.simulate`
-        (goal tolerance, stuck detection).
-    notes:
-        Free-form facts about the set-up (parameter choices, conventions) for docs.
+    Attributes:
+        name:
+            Short name (``"point"``, ``"planar_arm"``, ``"drones"``).
+        robot, scene, field:
+            The robot, its obstacles and the distance field D(q).
+        ccbf, cbf:
+            CCBF-QP (paper eq. 2, with the circulation row) and CBF-QP (eq. 1) controllers on
+            the same field, with the same α, Ω and input constraints.
+        nominal:
+            u_d(q) = −∇V(q).
+        q0, goal:
+            Start and goal configurations.
+        dt, duration:
+            Default Euler step and horizon of :meth:`run`.
+        sim_options:
+            Other default keyword arguments of :func:`~ccbf_manip.simulate.simulate`
+            (goal tolerance, stuck detection).
+        notes:
+            Free-form facts about the set-up (parameter choices, conventions) for docs.
     """
 
     name: str
@@ -176,8 +175,11 @@ def _fmt(v: Any, spec: str) -> str:
 
 
 def outcome_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Markdown table: run, status, time to goal (s), min D, min distance (m), final error,
-    wall time (s), steps."""
+    """Markdown table of outcomes, one row per run.
+
+    Columns: run, status, time to goal (s), min D, min distance (m), final error, wall time (s),
+    steps.
+    """
     head = "| run | status | time to goal (s) | min D | min distance (m) | final ‖q − q_g‖ | wall time (s) | steps |"
     sep = "|---|---|---:|---:|---:|---:|---:|---:|"
     lines = [head, sep]

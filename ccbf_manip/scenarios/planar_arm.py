@@ -66,8 +66,11 @@ LINK_LENGTH = 0.70
 
 
 def arm_omega(omega: str | np.ndarray = "negated") -> np.ndarray:
-    """Ω for the arm: ``"negated"`` (−Ω of the paper, the convergent default),
-    ``"printed"`` (the paper's matrix as printed) or an explicit 4 × 4 matrix."""
+    """Ω for the arm.
+
+    ``"negated"`` (−Ω of the paper, the convergent default), ``"printed"`` (the paper's matrix
+    as printed) or an explicit 4 × 4 matrix.
+    """
     if isinstance(omega, str):
         if omega == "printed":
             return paper_arm_omega()
@@ -85,12 +88,13 @@ def scenario(
 ) -> PaperScenario:
     """Build the §V-A experiment (see the module docstring for every parameter).
 
-    Parameters
-    ----------
-    omega:
-        See :func:`arm_omega`.
-    dt, duration:
-        Default Euler step (s) and horizon (s) of :meth:`PaperScenario.run`.
+    Args:
+        omega:
+            See :func:`arm_omega`.
+        dt:
+            Default Euler step (s) of :meth:`PaperScenario.run`.
+        duration:
+            Default horizon (s) of :meth:`PaperScenario.run`.
     """
     robot = load_robot("planar_4dof")
     scene = Scene(

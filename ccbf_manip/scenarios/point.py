@@ -62,16 +62,17 @@ def scenario(
 ) -> PaperScenario:
     """Build the Fig. 1 set-up (see the module docstring).
 
-    Parameters
-    ----------
-    beta:
-        (a, b) of β(D) = a − b D.
-    alpha:
-        η of α(D) = −η D.
-    omega:
-        2 × 2 Ω (default Ω₂, clockwise circulation).
-    dt, duration:
-        Default Euler step and horizon (s).
+    Args:
+        beta:
+            (a, b) of β(D) = a − b D.
+        alpha:
+            η of α(D) = −η D.
+        omega:
+            2 × 2 Ω (default Ω₂, clockwise circulation).
+        dt:
+            Default Euler step (s).
+        duration:
+            Default horizon (s).
     """
     robot = load_robot("point_2d")
     scene = Scene(
@@ -129,7 +130,8 @@ class GridResult:
     """Outcome of every grid start for one controller.
 
     ``status[k]`` is ``"collision"`` for starts with D ≤ 0 (not simulated), else the
-    trajectory status; ``paths[k]`` the (K × 2) path (None when not simulated)."""
+    trajectory status; ``paths[k]`` the (K × 2) path (None when not simulated).
+    """
 
     starts: np.ndarray
     status: list[str]
@@ -139,10 +141,12 @@ class GridResult:
 
     @property
     def free(self) -> np.ndarray:
+        """Per run: collision-free."""
         return np.array([s != "collision" for s in self.status])
 
     @property
     def reached(self) -> np.ndarray:
+        """Per run: reached the goal."""
         return np.array([s == "reached" for s in self.status])
 
     def fraction(self) -> float:

@@ -97,35 +97,32 @@ def _rotation_from(value: Any, what: str, tol: float, *, kind: str | None = None
 def as_se3(pose: Any, *, what: str = "pose", tol: float = ROTATION_TOL) -> pin.SE3:
     """Convert a pose description to a validated :class:`pinocchio.SE3`.
 
-    Parameters
-    ----------
-    pose
-        One of
+    Args:
+        pose:
+            One of
 
-        * :class:`pinocchio.SE3` (copied);
-        * 4x4 homogeneous matrix (last row must be ``[0, 0, 0, 1]``);
-        * 3-vector: position, identity rotation;
-        * mapping with ``position`` (default origin) and at most one of
-          ``rpy`` (radians), ``quaternion`` (``x, y, z, w``) or ``rotation``
-          (3x3);
-        * 2-tuple/list ``(position, rotation)`` with ``rotation`` a 3x3
-          matrix, a quaternion (4 values, xyzw) or rpy (3 values).
-    what
-        Description used as prefix in error messages, e.g.
-        ``"obstacle 'wall' pose"``.
-    tol
-        Tolerance for the orthonormality / determinant check.
+            * :class:`pinocchio.SE3` (copied);
+            * 4x4 homogeneous matrix (last row must be ``[0, 0, 0, 1]``);
+            * 3-vector: position, identity rotation;
+            * mapping with ``position`` (default origin) and at most one of
+              ``rpy`` (radians), ``quaternion`` (``x, y, z, w``) or ``rotation``
+              (3x3);
+            * 2-tuple/list ``(position, rotation)`` with ``rotation`` a 3x3
+              matrix, a quaternion (4 values, xyzw) or rpy (3 values).
+        what:
+            Description used as prefix in error messages, e.g.
+            ``"obstacle 'wall' pose"``.
+        tol:
+            Tolerance for the orthonormality / determinant check.
 
-    Returns
-    -------
-    pinocchio.SE3
-        A new object (never aliases the input).
+    Returns:
+        pinocchio.SE3:
+            A new object (never aliases the input).
 
-    Raises
-    ------
-    ValueError
-        Non-finite values, wrong shapes, non-orthonormal or improper
-        rotations, non-unit quaternions, unknown mapping keys.
+    Raises:
+        ValueError:
+            Non-finite values, wrong shapes, non-orthonormal or improper
+            rotations, non-unit quaternions, unknown mapping keys.
     """
     if isinstance(pose, pin.SE3):
         R = np.array(pose.rotation, dtype=float)
@@ -184,10 +181,9 @@ def as_twist(value: Any, *, what: str = "velocity") -> np.ndarray:
     ``v + ω × (p − c)`` with ``c`` the frame origin. ``None`` gives zeros. Returns a new,
     read-only array.
 
-    Raises
-    ------
-    ValueError
-        Non-numeric or non-finite values, or a size other than 3 or 6 (the message starts with ``what``).
+    Raises:
+        ValueError:
+            Non-numeric or non-finite values, or a size other than 3 or 6 (the message starts with ``what``).
     """
     if value is None:
         out = np.zeros(6)

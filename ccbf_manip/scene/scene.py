@@ -56,23 +56,21 @@ __all__ = ["Scene"]
 class Scene:
     """Ordered collection of uniquely named obstacles with change counters.
 
-    Parameters
-    ----------
-    obstacles
-        Initial obstacles (added in order).
+    Args:
+        obstacles:
+            Initial obstacles (added in order).
 
-    Attributes
-    ----------
-    version : int
-        Incremented by every ``add``, ``remove``, ``set_pose`` and ``set_velocity``.
-    structure_version : int
-        Incremented by ``add`` and ``remove`` (consumers must rebuild).
-    pose_version : dict[str, int]
-        ``pose_version[name]`` is the ``version`` right after the last pose
-        change (or insertion) of ``name``. Treat as read-only.
-    velocity_version : int
-        Incremented by ``add``, ``remove``, ``set_velocity`` and ``set_pose(..., velocity=...)``:
-        the obstacle twists can only have changed when it did.
+    Attributes:
+        version (int):
+            Incremented by every ``add``, ``remove``, ``set_pose`` and ``set_velocity``.
+        structure_version (int):
+            Incremented by ``add`` and ``remove`` (consumers must rebuild).
+        pose_version (dict[str, int]):
+            ``pose_version[name]`` is the ``version`` right after the last pose
+            change (or insertion) of ``name``. Treat as read-only.
+        velocity_version (int):
+            Incremented by ``add``, ``remove``, ``set_velocity`` and ``set_pose(..., velocity=...)``:
+            the obstacle twists can only have changed when it did.
     """
 
     def __init__(self, obstacles: Sequence[Obstacle] | Iterator[Obstacle] = ()) -> None:
@@ -144,12 +142,11 @@ class Scene:
         changes. Geometry is untouched; ``version`` is incremented and ``pose_version[name]``
         set to the new ``version``.
 
-        Raises
-        ------
-        KeyError
-            Unknown ``name``.
-        ValueError
-            Invalid ``pose``; :class:`~ccbf_manip.exceptions.ObstacleError` for an invalid ``velocity``.
+        Raises:
+            KeyError:
+                Unknown ``name``.
+            ValueError:
+                Invalid ``pose``; :class:`~ccbf_manip.exceptions.ObstacleError` for an invalid ``velocity``.
         """
         obst = self[name]
         new_pose = as_se3(pose, what=f"obstacle '{name}' pose")
@@ -167,12 +164,11 @@ class Scene:
         ``linear`` is the velocity of the obstacle frame's origin. The pose is untouched:
         ``version`` is incremented (every change does), ``pose_version`` is not.
 
-        Raises
-        ------
-        KeyError
-            Unknown ``name``.
-        ObstacleError
-            ``linear`` or ``angular`` is not 3 finite numbers.
+        Raises:
+            KeyError:
+                Unknown ``name``.
+            ObstacleError:
+                ``linear`` or ``angular`` is not 3 finite numbers.
         """
         obst = self[name]
         try:
@@ -214,12 +210,11 @@ class Scene:
     def from_file(cls, path: str | Path) -> Scene:
         """Load the ``[[obstacle]]`` entries of a TOML file (:func:`ccbf_manip.io.scene_file.load_scene`).
 
-        Raises
-        ------
-        FileNotFoundError
-            If the file does not exist.
-        SceneFormatError
-            TOML syntax errors and invalid obstacle entries, with file and line.
+        Raises:
+            FileNotFoundError:
+                If the file does not exist.
+            SceneFormatError:
+                TOML syntax errors and invalid obstacle entries, with file and line.
         """
         return _reader("from_file")(path)
 

@@ -56,19 +56,18 @@ Color = tuple[float, float, float, float]
 class Obstacle:
     """Base class of all obstacles.
 
-    Parameters
-    ----------
-    name
-        Unique (within a :class:`~ccbf_manip.scene.Scene`) non-empty name.
-    pose
-        Placement world <- obstacle frame; anything :func:`~ccbf_manip.scene.as_se3` accepts.
-        Stored as a :class:`pinocchio.SE3`.
-    color
-        Optional RGBA (or RGB, alpha = 1) color with components in ``[0, 1]``.
-    velocity
-        World-frame twist ``[v; ω]`` (6,) of the obstacle frame (3 numbers: linear only);
-        default zeros. Stored read-only (:func:`~ccbf_manip.scene.poses.as_twist`); change it
-        with :meth:`Scene.set_velocity` or :meth:`Scene.set_pose`.
+    Args:
+        name:
+            Unique (within a :class:`~ccbf_manip.scene.Scene`) non-empty name.
+        pose:
+            Placement world <- obstacle frame; anything :func:`~ccbf_manip.scene.as_se3` accepts.
+            Stored as a :class:`pinocchio.SE3`.
+        color:
+            Optional RGBA (or RGB, alpha = 1) color with components in ``[0, 1]``.
+        velocity:
+            World-frame twist ``[v; ω]`` (6,) of the obstacle frame (3 numbers: linear only);
+            default zeros. Stored read-only (:func:`~ccbf_manip.scene.poses.as_twist`); change it
+            with :meth:`Scene.set_velocity` or :meth:`Scene.set_pose`.
     """
 
     #: The file's ``type`` value.
@@ -243,23 +242,21 @@ class Sphere(Obstacle):
 class Box(Obstacle):
     """Axis-aligned (in its frame) box with full side lengths ``size``.
 
-    Parameters
-    ----------
-    size
-        Full side lengths ``(lx, ly, lz)``, all > 0.
-    rounding
-        Edge/corner radius ``r`` (keyword-only, default 0). The geometry is a
-        coal box of size ``size - 2 r`` with swept-sphere radius ``r``, so the
-        outer extent stays ``size``. Must satisfy ``0 <= r < min(size) / 2``.
+    Args:
+        size:
+            Full side lengths ``(lx, ly, lz)``, all > 0.
+        rounding:
+            Edge/corner radius ``r`` (keyword-only, default 0). The geometry is a
+            coal box of size ``size - 2 r`` with swept-sphere radius ``r``, so the
+            outer extent stays ``size``. Must satisfy ``0 <= r < min(size) / 2``.
 
-    Notes
-    -----
-    Coal's ``setSweptSphereRadius(r)`` inflates a shape outward by ``r`` in every
-    distance/collision query (checked: distance, nearest points and the local AABB all
-    include the inflation). Faces stay flat at the same place as the sharp box, edges and
-    corners become cylinders/spheres of radius ``r``. The rounded surface is C¹, so
-    the distance gradient (the surface normal of the closest point) varies continuously even
-    at zero clearance.
+    Note:
+        Coal's ``setSweptSphereRadius(r)`` inflates a shape outward by ``r`` in every
+        distance/collision query (checked: distance, nearest points and the local AABB all
+        include the inflation). Faces stay flat at the same place as the sharp box, edges and
+        corners become cylinders/spheres of radius ``r``. The rounded surface is C¹, so
+        the distance gradient (the surface normal of the closest point) varies continuously even
+        at zero clearance.
     """
 
     kind: ClassVar[str] = "box"
@@ -373,23 +370,21 @@ class Capsule(Obstacle):
 class ConvexMesh(Obstacle):
     """Convex hull of a mesh file's vertices or of a point set.
 
-    Parameters
-    ----------
-    path
-        Mesh file readable by trimesh (``.stl``, ``.obj``, ``.ply``, ...).
-        Exactly one of ``path`` and ``points`` must be given.
-    points
-        Keyword-only ``(N, 3)`` vertex array in the obstacle frame
-        (see :meth:`from_points`).
-    scale
-        Keyword-only component-wise scale applied to the vertices (a number or
-        3 numbers > 0).
+    Args:
+        path:
+            Mesh file readable by trimesh (``.stl``, ``.obj``, ``.ply``, ...).
+            Exactly one of ``path`` and ``points`` must be given.
+        points:
+            Keyword-only ``(N, 3)`` vertex array in the obstacle frame
+            (see :meth:`from_points`).
+        scale:
+            Keyword-only component-wise scale applied to the vertices (a number or
+            3 numbers > 0).
 
-    Notes
-    -----
-    The hull is computed once at construction (trimesh/qhull) and stored in
-    :attr:`vertices` / :attr:`faces`; :meth:`geometry` builds a new
-    :class:`coal.Convex` from them.
+    Note:
+        The hull is computed once at construction (trimesh/qhull) and stored in
+        :attr:`vertices` / :attr:`faces`; :meth:`geometry` builds a new
+        :class:`coal.Convex` from them.
     """
 
     kind: ClassVar[str] = "mesh"

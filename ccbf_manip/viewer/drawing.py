@@ -122,8 +122,9 @@ _PRIMITIVES: dict[str, Callable[..., tuple[mg.Geometry, np.ndarray]]] = {
 
 
 def obstacle_geometry(obs: Any) -> tuple[mg.Geometry, np.ndarray]:
-    """meshcat geometry of an obstacle, from its :meth:`~ccbf_manip.scene.Obstacle.drawing`,
-    and the fixed transform obstacle frame <- geometry.
+    """Meshcat geometry of an obstacle, from its :meth:`~ccbf_manip.scene.Obstacle.drawing`.
+
+    Returned with the fixed transform obstacle frame <- geometry.
 
     A primitive this viewer does not know is drawn as the convex hull of the obstacle's
     surface points (the default :meth:`~ccbf_manip.scene.Obstacle.drawing`).
@@ -305,19 +306,18 @@ class RobotDrawing:
     ) -> None:
         """Place the robot at q; update the trail, the closest pair and the label.
 
-        Parameters
-        ----------
-        q:
-            Configuration (size nq).
-        info:
-            The :class:`~ccbf_manip.controller.FilterInfo` of this step (optional): D and the
-            closest pair (``info.evaluation.min_label``) are taken from it.
-        D:
-            D(q) to print when no ``info`` is given.
-        closest:
-            ``(label, p1, p2, distance)`` to draw instead of computing it.
-        text:
-            Extra text for the label (e.g. ``"CBF"``).
+        Args:
+            q:
+                Configuration (size nq).
+            info:
+                The :class:`~ccbf_manip.controller.FilterInfo` of this step (optional): D and the
+                closest pair (``info.evaluation.min_label``) are taken from it.
+            D:
+                D(q) to print when no ``info`` is given.
+            closest:
+                ``(label, p1, p2, distance)`` to draw instead of computing it.
+            text:
+                Extra text for the label (e.g. ``"CBF"``).
         """
         q = self.robot.check_configuration(q)
         self.q = q.copy()
@@ -402,9 +402,11 @@ class RobotDrawing:
 # the closest pair's witness points
 # ----------------------------------------------------------------------------------------
 def evaluation_pair(ev: Any) -> tuple[str, np.ndarray, np.ndarray, float] | None:
-    """(label, p1, p2, distance) of the closest pair from an
-    :class:`~ccbf_manip.field.Evaluation`'s own witness points, or None when it has none
-    for that pair (then :func:`witness_pair` re-runs the query)."""
+    """(label, p1, p2, distance) of the closest pair from an evaluation's witness points.
+
+    The points are the :class:`~ccbf_manip.field.Evaluation`'s own; None when it has none for
+    that pair (then :func:`witness_pair` re-runs the query).
+    """
     label, witnesses = ev.min_label, getattr(ev, "witnesses", None)
     if label is None or witnesses is None or label not in ev.labels:
         return None

@@ -1,5 +1,8 @@
-"""Static HTML export: meshcat animations of trajectories, and self-contained pages (meshcat's
-JavaScript inlined, the scene as packed commands)."""
+"""Static HTML export of meshcat scenes.
+
+Meshcat animations of trajectories, and self-contained pages (meshcat's JavaScript inlined,
+the scene as packed commands).
+"""
 
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ def _meshcat_js() -> str:
 
 
 def html_page(commands: Sequence[bytes], *, title: str, overlay: str) -> str:
+    """A self-contained HTML page that replays packed meshcat ``commands`` (meshcat's JavaScript inlined)."""
     # Commands are decoded synchronously, in order (meshcat's own export uses fetch() on data
     # URLs, whose promises may resolve out of order: an animation could arrive before its
     # objects). "</script" cannot occur in base64 text.
@@ -69,6 +73,7 @@ window.ccbfReady = true;
 
 
 def overlay_text(trajectory, others=None) -> str:
+    """The text box of an exported page: per run, its label and outcome."""
     rows = [(trajectory.meta.get("label", "run"), trajectory)]
     rows += [(tr.meta.get("label", name), tr) for name, tr in (others or {}).items()]
     lines = []

@@ -63,15 +63,18 @@ class RecordingWindow:
 
     @property
     def connected(self) -> bool:
+        """Whether a meshcat server is attached."""
         return self.socket is not None
 
     # -- meshcat's window interface ---------------------------------------------------------
     def send(self, command) -> None:
+        """Send a meshcat command (and record it)."""
         data = command.lower()
         packed = umsgpack.packb(data)
         self.send_raw(data["type"], data["path"], packed)
 
     def send_raw(self, kind: str, path: str, packed: bytes, *, record: bool = True) -> None:
+        """Send an already packed command (recorded unless ``record`` is False)."""
         if record:
             self._record(kind, path, packed)
         if self.socket is None:
@@ -84,6 +87,7 @@ class RecordingWindow:
             warnings.warn(f"{exc}; the viewer keeps recording but stops streaming", RuntimeWarning, stacklevel=3)
 
     def open(self) -> None:
+        """Open the viewer's page in a browser (no-op without a server)."""
         if self.web_url:
             import webbrowser
 
@@ -111,6 +115,7 @@ class RecordingWindow:
         return self.socket.recv().decode("utf-8")
 
     def get_scene(self) -> str:
+        """The recorded scene as a static HTML page (meshcat's ``Visualizer.static_html`` interface)."""
         return self.static_html()
 
     # -- local scene tree (mirrors meshcat.servers.zmqserver.ZMQWebSocketBridge.handle_zmq) --

@@ -38,12 +38,11 @@ PARENT_POLL = 0.5
 class MeshcatServer:
     """A meshcat server subprocess bound to 127.0.0.1 (see :func:`start_server`).
 
-    Attributes
-    ----------
-    zmq_url, web_url:
-        Where to send commands, and the page to open in a browser.
-    process:
-        The :class:`subprocess.Popen` object.
+    Attributes:
+        zmq_url, web_url:
+            Where to send commands, and the page to open in a browser.
+        process:
+            The :class:`subprocess.Popen` object.
     """
 
     def __init__(self, process: subprocess.Popen, zmq_url: str, web_url: str) -> None:
@@ -76,10 +75,9 @@ def start_server(*, timeout: float = 30.0) -> MeshcatServer:
 
     Ports are the first free ones from 6000 (ZMQ) and 7000 (HTTP), as with ``meshcat-server``.
 
-    Raises
-    ------
-    RuntimeError
-        If the server exits or does not report its URLs within ``timeout`` seconds.
+    Raises:
+        RuntimeError:
+            If the server exits or does not report its URLs within ``timeout`` seconds.
     """
     proc = subprocess.Popen(
         [sys.executable, "-u", str(Path(__file__).resolve()), "--parent-pid", str(os.getpid())],

@@ -69,46 +69,45 @@ __all__ = ["Viewer"]
 class Viewer:
     """Meshcat viewer of a robot among the obstacles of a scene.
 
-    Parameters
-    ----------
-    robot:
-        The :class:`~ccbf_manip.robot.Robot` (visual meshes are drawn; it is not modified).
-    scene:
-        The :class:`~ccbf_manip.scene.Scene` (or ``None``). Obstacles are drawn with their
-        pose and colour and follow :meth:`Scene.set_pose` at each :meth:`display`.
-    zmq_url:
-        Attach to a running meshcat server (``"tcp://127.0.0.1:6000"``) instead of starting one.
-    open:
-        Open the page in the default web browser.
-    collision:
-        Also draw the robot's collision geometry (translucent green).
-    visuals:
-        Draw the visual meshes (``False`` with ``collision=True``: only the convex collision
-        hulls, e.g. for a light HTML file — the panda's visual meshes weigh 10 MB).
-    server:
-        ``False``: no server at all, the scene is only recorded (for :meth:`save_html`).
-    frame:
-        Frame whose trail is drawn (default: the tool frame / deepest frame).
-    color:
-        Override the robot's colours (RGBA), e.g. ``(0.2, 0.4, 0.9, 1)``. Collada (``.dae``)
-        meshes keep their own colours (meshcat 0.3.2 cannot recolour them; a warning says so).
-    trail, trail_length:
-        Draw a fading trail of the last ``trail_length`` positions of ``frame``.
-    show_closest:
-        Draw the closest robot–obstacle pair (a line between the witness points) and a label
-        with D and the distance.
-    camera:
-        Camera position (world coordinates, metres); it looks at the robot base.
-    prefix:
-        meshcat path under which everything is drawn.
-    max_rate:
-        Trails are re-sent at most this often per second (robot poses are sent at every call).
-    background:
-        (top, bottom) RGB colours of the background gradient.
-    grid:
-        Show meshcat's floor grid and axes.
-    quiet:
-        Do not print the URL.
+    Args:
+        robot:
+            The :class:`~ccbf_manip.robot.Robot` (visual meshes are drawn; it is not modified).
+        scene:
+            The :class:`~ccbf_manip.scene.Scene` (or ``None``). Obstacles are drawn with their
+            pose and colour and follow :meth:`Scene.set_pose` at each :meth:`display`.
+        zmq_url:
+            Attach to a running meshcat server (``"tcp://127.0.0.1:6000"``) instead of starting one.
+        open:
+            Open the page in the default web browser.
+        collision:
+            Also draw the robot's collision geometry (translucent green).
+        visuals:
+            Draw the visual meshes (``False`` with ``collision=True``: only the convex collision
+            hulls, e.g. for a light HTML file — the panda's visual meshes weigh 10 MB).
+        server:
+            ``False``: no server at all, the scene is only recorded (for :meth:`save_html`).
+        frame:
+            Frame whose trail is drawn (default: the tool frame / deepest frame).
+        color:
+            Override the robot's colours (RGBA), e.g. ``(0.2, 0.4, 0.9, 1)``. Collada (``.dae``)
+            meshes keep their own colours (meshcat 0.3.2 cannot recolour them; a warning says so).
+        trail, trail_length:
+            Draw a fading trail of the last ``trail_length`` positions of ``frame``.
+        show_closest:
+            Draw the closest robot–obstacle pair (a line between the witness points) and a label
+            with D and the distance.
+        camera:
+            Camera position (world coordinates, metres); it looks at the robot base.
+        prefix:
+            meshcat path under which everything is drawn.
+        max_rate:
+            Trails are re-sent at most this often per second (robot poses are sent at every call).
+        background:
+            (top, bottom) RGB colours of the background gradient.
+        grid:
+            Show meshcat's floor grid and axes.
+        quiet:
+            Do not print the URL.
     """
 
     def __init__(
@@ -208,8 +207,10 @@ class Viewer:
         self.close()
 
     def browsers(self) -> int | None:
-        """How many browsers have the page open (``None`` if unknown: no server, or a server
-        this viewer attached to)."""
+        """How many browsers have the page open.
+
+        ``None`` if unknown: no server, or a server this viewer attached to.
+        """
         return self.window.clients() if self.server is not None else None
 
     def wait(self, timeout: float | None = None) -> bool:
@@ -420,9 +421,10 @@ class Viewer:
         drawing: str | RobotDrawing | None = None,
         others: Mapping[str, Any] | None = None,
     ) -> Animation:
-        """A meshcat :class:`~meshcat.animation.Animation` of trajectories (robot poses, obstacle
-        poses recorded in ``trajectory.meta["obstacle_poses"]``, the closest pair, a marker on
-        the trail frame). Trails are drawn whole, as static lines.
+        """A meshcat :class:`~meshcat.animation.Animation` of trajectories.
+
+        Robot poses, obstacle poses recorded in ``trajectory.meta["obstacle_poses"]``, the closest
+        pair, a marker on the trail frame. Trails are drawn whole, as static lines.
         """
         if not speed > 0:
             raise ValueError(f"speed must be > 0, got {speed}")

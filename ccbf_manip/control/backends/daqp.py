@@ -31,12 +31,11 @@ _SOLVED = 1  # DAQP exitflag: optimal solution found (2: soft optimum, < 0: fail
 class Daqp:
     """DAQP behind the :class:`~ccbf_manip.control.qp.QPSolver` protocol.
 
-    Parameters
-    ----------
-    eps_abs:
-        DAQP's primal feasibility tolerance (``primal_tol``).
-    iter_limit:
-        Maximum number of active-set iterations.
+    Args:
+        eps_abs:
+            DAQP's primal feasibility tolerance (``primal_tol``).
+        iter_limit:
+            Maximum number of active-set iterations.
     """
 
     name = "daqp"

@@ -34,12 +34,11 @@ _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 class ProxsuiteDense:
     """proxsuite dense ProxQP behind the :class:`~ccbf_manip.control.qp.QPSolver` protocol.
 
-    Parameters
-    ----------
-    eps_abs:
-        Absolute tolerance of the primal, dual and duality-gap tests.
-    max_iter, max_iter_in:
-        Outer and inner iteration caps (module docstring).
+    Args:
+        eps_abs:
+            Absolute tolerance of the primal, dual and duality-gap tests.
+        max_iter, max_iter_in:
+            Outer and inner iteration caps (module docstring).
     """
 
     name = "proxsuite"
@@ -72,7 +71,7 @@ class ProxsuiteDense:
 
     @property
     def settings(self) -> proxsuite.proxqp.Settings:
-        """proxsuite's settings object (e.g. to lower ``max_iter`` in a test)."""
+        """Proxsuite's settings object (e.g. to lower ``max_iter`` in a test)."""
         if self.qp is None:
             raise RuntimeError("ProxsuiteDense.settings: call setup() first")
         return self.qp.settings
