@@ -7,16 +7,8 @@ vector is ::
 
     T(q) = Ω N(q),    N(q) = ∇D(q) / ‖∇D(q)‖.
 
-For even n (Assumption 1-3 of the paper) Ω is *skew-symmetric* (Ωᵀ = −Ω, hence
-NᵀT = 0 for every N) and *orthonormal* (ΩᵀΩ = I, hence ‖T‖ = ‖N‖ and
-T ≠ 0 on 𝒲). For odd n no such matrix exists (det Ω = (−1)ⁿ det Ω forces
-det Ω = 0), and the paper's §IV-C relaxes orthonormality: Ω is
-skew-symmetric, orthonormal on an (n − 1)-dimensional subspace and singular on
-the complementary line, i.e. ::
-
-    ΩᵀΩ = I − k kᵀ,    Ω k = 0,    ‖k‖ = 1.
-
-Then ‖ΩN‖² = ‖N‖² − (kᵀN)², so T vanishes only when N = ±k.
+For even n Ω is skew-symmetric (NᵀT = 0) and orthonormal (‖T‖ = ‖N‖); for odd n (§IV-C) it is
+skew-symmetric with ΩᵀΩ = I − k kᵀ, Ω k = 0, ‖k‖ = 1, so T vanishes only when N = ±k.
 
 Builders (all return ``float`` arrays of shape ``(n, n)``):
 
@@ -31,34 +23,11 @@ Builders (all return ``float`` arrays of shape ``(n, n)``):
 
 Validation: :func:`check_omega` and :func:`omega_kernel`.
 
-Index convention
-----------------
-The paper numbers coordinates 1, …, n; this module uses 0-based indices
-throughout. The paper's n = 4 pairs (1,3), (2,4) are ``[(0, 2), (1, 3)]`` here.
-
-Sign convention
----------------
-A pair ``(i, j)`` in :func:`omega_from_pairs` produces ``Omega[i, j] = +1`` and
-``Omega[j, i] = -1``, i.e. Ω e_j = e_i, Ω e_i = −e_j and ::
-
-    T_i = N_j,    T_j = −N_i.
-
-For n = 2 the paper lists Ω₁ = [[0, −1], [1, 0]] (rows)
-(``omega_from_pairs(2, [(1, 0)])``) and Ω₂ = −Ω₁
-(``omega_from_pairs(2, [(0, 1)])``, the default pairing). With Ω₁,
-T = Ω₁N = (−N₂, N₁) is N rotated by +90° (counter-clockwise). Since
-N = ∇D/‖∇D‖ points *away* from the obstacle (towards increasing D) and the
-circulation constraint Tᵀμ ≥ β > 0 forces a positive velocity component
-along +T, the configuration travels around the obstacle **counter-clockwise**
-in the (q₁, q₂) plane drawn with q₁ to the right and q₂ up, keeping the
-obstacle on its **left**. (Check on a disc centred at c: q = c + ρ(cos θ, sin θ) gives
-N = (cos θ, sin θ) and T = (−sin θ, cos θ) = ρ⁻¹ ∂q/∂θ, so moving along T
-increases θ.) Ω₂ gives clockwise circulation, obstacle on the right.
-
-In general, pair ``(i, j)`` acts as Ω₂ in the ordered (q_i, q_j) plane:
-clockwise in (q_i, q_j), which is counter-clockwise in (q_j, q_i). To reverse
-the circulation in one plane, swap that pair (``(j, i)``). Negating the whole
-matrix (−Ω) reverses it in every plane and is again a valid Ω.
+Conventions: 0-based indices (the paper's n = 4 pairs (1,3), (2,4) are ``[(0, 2), (1, 3)]``);
+a pair ``(i, j)`` gives ``Omega[i, j] = +1``, ``Omega[j, i] = -1``, i.e. T_i = N_j, T_j = −N_i:
+clockwise in the ordered (q_i, q_j) plane; swap the pair, or negate the whole matrix (−Ω, every
+plane), to reverse the circulation. Why Ω exists only up to a kernel for odd n, and the
+geometric check of the sign convention, are in ``docs/omega.md``.
 """
 
 from __future__ import annotations

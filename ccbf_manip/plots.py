@@ -20,7 +20,7 @@ import numpy as np
 
 __all__: list[str] = []
 
-# ---- time series (viewer/CLI issue)
+# ---- time series (viewer, CLI)
 
 __all__ += ["plot_time_series", "save_time_series"]
 
@@ -103,7 +103,7 @@ def save_time_series(runs, path, *, title: str | None = None, dpi: int = 90):
     return path
 
 
-# ---- paper figures (reproduction issue)
+# ---- paper figures (reproduction)
 
 # Everything below is used by the paper scenarios (ccbf_manip/scenarios/{point,planar_arm,
 # drones}.py) and the scripts examples/paper_*.py. Figures are plain matplotlib; every
@@ -409,7 +409,7 @@ def obstacle_outline(obstacle, axes: tuple[int, int] = (0, 1), *, samples: int =
 
 #: Font sizes (pt) of the drone views (paper Figs. 6–7). The first release used 6 pt ticks and
 #: 7 pt labels: at the 90 dpi of save_figure that is a 7.5 px em (6/72 × 90), too small to read
-#: (issue 13). 9 pt ticks / 10 pt labels give an 11 / 12.5 px em; the panels grew from 2.9 to
+#: (the figures must read at page size). 9 pt ticks / 10 pt labels give an 11 / 12.5 px em; the panels grew from 2.9 to
 #: 3.1 in to make room for them (tests/test_plots.py checks the sizes and that tick labels do not overlap).
 DRONE_TICK_PT = 9
 DRONE_LABEL_PT = 10

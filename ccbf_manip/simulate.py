@@ -9,7 +9,7 @@ step would cross D = 0; see ``max_halvings``) and classifies the outcome:
   a spurious equilibrium (paper Theorem 3);
 * ``"timeout"`` — neither within ``duration``.
 
-Moving obstacles (issue 11): ``obstacle_motion={"ball": fn}`` with ``fn(t) -> (pose, twist)``
+Moving obstacles: ``obstacle_motion={"ball": fn}`` with ``fn(t) -> (pose, twist)``
 moves obstacle ``"ball"`` of the controller's scene (``controller.field.scene``) to ``pose``
 with world twist ``twist`` ([v; ω] or 3 linear components, :meth:`Scene.set_pose`) before
 each filter call at time t. The filter sees the twist through ∂D/∂t; the

@@ -1,4 +1,4 @@
-"""Soak run of ``CCBFController.filter`` (issue 5, hardening).
+"""Soak run of ``CCBFController.filter``: many calls, no exception, no NaN, no memory growth.
 
 100 000 ``filter`` calls (by default) with random nominal commands on the 4-DoF planar arm
 among three obstacles, the configuration integrated with the returned command (and

@@ -118,7 +118,7 @@ def parse_xml(source: str | Path, *, what: str = "URDF") -> tuple[etree._Element
 def normalize_package_dirs(package_dirs: str | Path | Iterable[str | Path] | None) -> tuple[Path, ...]:
     """``package_dirs`` as a tuple of paths: one string or Path is *one* directory, ``~`` is expanded.
 
-    (A plain string used to be iterated character by character, issue 9.5.)
+    (A plain string used to be iterated character by character.)
     """
     if package_dirs is None:
         return ()

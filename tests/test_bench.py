@@ -17,7 +17,7 @@ def test_bench_runs(capsys):
 
 
 def test_scaling_bench_runs(capsys):
-    """``--obstacles`` (bench_scale) prints pairs, pairs queried and the ratios per K."""
+    """``--obstacles`` (bench.scale) prints pairs, pairs queried and the ratios per K."""
     from ccbf_manip import bench
 
     bench.main(["--obstacles", "2", "--steps", "30", "--warmup", "5"])

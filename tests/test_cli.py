@@ -220,7 +220,7 @@ def test_viewer_demo_sigkill_still_stops_its_server(tmp_path):
 
 
 def test_dodge_demo_prints_the_four_filters_side_by_side(capsys):
-    """issue 11: with the velocity term min distance > 0, the quasi-static filters penetrate."""
+    """Moving obstacles: with the velocity term min distance > 0, the quasi-static filters penetrate."""
     assert main(["demo", "dodge", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert re.search(r"CBF-QP \+ dD/dt\s+0\.\d+\s+no", out), out

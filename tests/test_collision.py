@@ -1,4 +1,4 @@
-"""terms/collision.py: fixed pairs left out of D (issue 9.2) and mimic-joint rows.
+"""terms/collision.py: fixed pairs left out of D and mimic-joint rows.
 
 A robot on a table (top 5 mm under its base): the base–table pair cannot move (zero support
 mask), so it is excluded and reported with its distance; ∇D is then driven by pairs that

@@ -1,4 +1,4 @@
-r"""The filter with moving obstacles (issue 11): the time-varying barrier row
+r"""The filter with moving obstacles: the time-varying barrier row
 ∇Dᵀu + ∂D/∂t ≥ ‖∇D‖·α(D) (normalised: Nᵀu ≥ α(D) − ∂D/∂t/‖∇D‖), the ``overwhelmed``
 status and its command, ``circulation_dropped``, and static scenes unchanged.
 

@@ -1,4 +1,4 @@
-"""omega="auto": the AutoCirculation circulation policy (ccbf_manip.control.policies), issue 12."""
+"""omega="auto": the AutoCirculation circulation policy (ccbf_manip.control.policies)."""
 
 from __future__ import annotations
 

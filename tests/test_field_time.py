@@ -1,4 +1,4 @@
-r"""∂D/∂t of moving obstacles (issue 11): the field's time derivative against central
+r"""∂D/∂t of moving obstacles: the field's time derivative against central
 differences in time, and its sign.
 
 A finite difference in time moves every obstacle along its twist: position c ± v·s,

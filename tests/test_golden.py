@@ -1,4 +1,4 @@
-"""The golden file of the restructuring (issue 8): same inputs, same outputs to 1e-12.
+"""The golden file of the restructuring: same inputs, same outputs to 1e-12.
 
 ``tests/golden/record.py`` wrote ``golden.npz`` before the move; a behaviour change on
 purpose re-records it in the same commit (the commit message says why). The comparison

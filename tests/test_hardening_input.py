@@ -1,4 +1,4 @@
-"""Hardening (issue 5): bad input gives a clear error that names the problem.
+"""Hardening: bad input gives a clear error that names the problem.
 
 Every case checks the exception type *and* that the message names the offending thing
 (file, line, element, key, argument, index, property and amount).

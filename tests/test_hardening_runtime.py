@@ -1,4 +1,4 @@
-"""Hardening (issue 5): trouble inside a control loop gives a safe command and a status.
+"""Hardening: trouble inside a control loop gives a safe command and a status.
 
 ``CCBFController.filter`` never raises on numerical trouble; these tests provoke each kind
 of trouble and check the documented fallback (controller module docstring):

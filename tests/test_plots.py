@@ -53,7 +53,7 @@ def test_paper_figure_scripts(tmp_path, name, argv, figures):
 
 def test_drone_views_are_readable():
     """Tick labels ≥ 9 pt (≥ 11 px at the 90 dpi of save_figure), axis labels and legend ≥ 10 pt,
-    and neighbouring tick labels do not overlap (issue 13)."""
+    and neighbouring tick labels do not overlap."""
     from types import SimpleNamespace
 
     from ccbf_manip import plots

@@ -1,4 +1,4 @@
-"""Hardening (issue 5): property tests with hypothesis.
+"""Hardening: property tests with hypothesis.
 
 * random serial-chain URDFs (n = 2…9, random link lengths, joint types and axes, box /
   cylinder / sphere / capsule-like link geometry) among random obstacles: every ∇F_i and

@@ -106,7 +106,7 @@ def test_panda_fingers_locked_by_default(get_robot):
     assert not any("finger" in n for n in panda.joint_names)
     assert set(panda.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
     full = load_robot("panda", locked_joints=())
-    assert full.nq == 8  # panda_finger_joint2 mimics panda_finger_joint1 (issue 9.4)
+    assert full.nq == 8  # panda_finger_joint2 mimics panda_finger_joint1
     assert full.mimic_joints == {"panda_finger_joint2": ("panda_finger_joint1", 1.0, 0.0)}
 
 
@@ -183,7 +183,7 @@ def test_robot_helpers(get_robot):
     np.testing.assert_array_equal(robot.velocity_limit, np.ones(4))
 
 
-# ---------------------------------------------------------------- honest models (issue 9.4)
+# ---------------------------------------------------------------- honest models
 MIMIC_URDF = """<robot name="mimic">
  <link name="base"/><link name="a"/><link name="b"/><link name="c"/>
  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
@@ -240,7 +240,7 @@ def test_solo12_floating_base_filters_with_nv_18():
     assert np.min(tr.D) > 0 and np.min(tr.min_distance) > 0
 
 
-# ---------------------------------------------------------------- package_dirs (issue 9.5)
+# ---------------------------------------------------------------- package_dirs
 def _short(exc: pytest.ExceptionInfo, *names: str) -> None:
     msg = str(exc.value)
     assert len(msg.splitlines()) < 15 and len(msg) < 2000, msg

@@ -1,4 +1,4 @@
-"""The dodge demo (issue 11): a ball at 0.6 m/s thrown at the panda's hand, u_d = 0, dt = 5 ms.
+"""The dodge demo: a ball at 0.6 m/s thrown at the panda's hand, u_d = 0, dt = 5 ms.
 
 With the velocity term (time-varying barrier row) both filters keep min distance > 0; the
 same runs without it (the paper's quasi-static row) penetrate.

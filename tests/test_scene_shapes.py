@@ -298,7 +298,7 @@ def test_a_new_shape_is_one_class(monkeypatch):
 
 
 # --------------------------------------------------------------------------
-# Velocity (a world-frame twist [v; ω], issue 11)
+# Velocity (a world-frame twist [v; ω])
 # --------------------------------------------------------------------------
 
 

@@ -105,7 +105,7 @@ def test_default_beta_lets_panda_stop_at_its_reference_posture(get_robot):
 
 
 def test_obstacle_motion_moves_the_scene_and_records_poses(get_robot):
-    """simulate(..., obstacle_motion=...) (issue 11): the scene follows fn(t) before each
+    """simulate(..., obstacle_motion=...): the scene follows fn(t) before each
     filter call, the filter sees the twist (∂D/∂t), the trajectory records the poses."""
     robot = get_robot("point_2d")
     from ccbf_manip.scene import Sphere

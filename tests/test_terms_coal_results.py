@@ -1,4 +1,4 @@
-"""The Coal result readers (issue 10): the compiled reader gives exactly what the Python
+"""The Coal result readers: the compiled reader gives exactly what the Python
 bindings give, falls back when it cannot be trusted, and rejects bad input with a clear error.
 
 ``CCBF_MANIP_REQUIRE_COMPILED=1`` (set by .ci/run) turns "compiled reader not available" from a

@@ -1,4 +1,4 @@
-"""Exact culling of collision pairs (issue 10): behaviour, not timing.
+"""Exact culling of collision pairs: behaviour, not timing.
 
 Culled and unculled fields must give the same D, ∇D and filtered u to 1e-9; a culled pair
 reports a lower bound of its true distance (never more than it is), is flagged, and never

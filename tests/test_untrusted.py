@@ -1,4 +1,4 @@
-"""Hardening (issue 5): untrusted robot files and the meshcat server.
+"""Hardening: untrusted robot files and the meshcat server.
 
 * XML entities (external entities pointing at a local file, parameter entities, entity
   bombs) are refused in URDFs and SRDFs; an external DTD or an XInclude is never loaded,

@@ -256,7 +256,7 @@ def test_closest_pair_comes_from_the_evaluation_witnesses():
 
 
 def test_static_html_animates_a_moving_obstacle(arm, tmp_path):
-    """A trajectory of simulate(..., obstacle_motion=...) (issue 11): save_html animates the ball."""
+    """A trajectory of simulate(..., obstacle_motion=...) (moving obstacles): save_html animates the ball."""
     import base64
 
     scene = _scene()

@@ -1,5 +1,5 @@
 // ccbf_manip_native: Coal distance queries of chosen collision pairs, and their results
-// written straight into a NumPy table (issue 10).
+// written straight into a NumPy table.
 //
 // Through the Python bindings each pair costs a Python object per result and one call per
 // field: ~0.4 us for each of getNearestPoint1/2, ~0.1 us for min_distance, ~0.1 us to

@@ -42,7 +42,7 @@ def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``ccbf-manip`` argument parser with its subcommands."""
     ap = argparse.ArgumentParser(
-        prog="ccbf-manip", description="CCBF-QP safety filters for URDF robots (Pinocchio, Coal, proxsuite, meshcat)."
+        prog="ccbf-manip", description="CCBF-QP safety filters for URDF robots (Pinocchio, Coal, daqp/proxsuite, meshcat)."
     )
     from .. import __version__
 
@@ -134,7 +134,7 @@ def _exit_on_termination() -> Iterator[None]:
     """SIGTERM and SIGHUP raise ``SystemExit(128 + signal)`` while the command runs.
 
     Without this, ``timeout``, systemd or a closed terminal kill the process without unwinding:
-    no ``finally``, no ``atexit``, and a viewer's meshcat server is left running (issue 13; the
+    no ``finally``, no ``atexit``, and a viewer's meshcat server is left running (the
     server also exits by itself when its parent dies, see :mod:`ccbf_manip.viewer.server`).
     """
     if threading.current_thread() is not threading.main_thread():
@@ -159,7 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     if argv and argv[0] == "bench":
         return cmd_bench(argparse.Namespace(), argv[1:])
-    if argv and argv[0] == "escape":  # issue 12; imported lazily (OMPL, Dask)
+    if argv and argv[0] == "escape":  # imported lazily (OMPL, Dask)
         from ..escape.cli import main as escape_main
 
         return escape_main(argv[1:])

@@ -2,7 +2,7 @@
 
 * :mod:`~ccbf_manip.control.gains` — α, β and the Assumption-1 checks;
 * :mod:`~ccbf_manip.control.qp` — the QP rows, the :class:`QPSolver` protocol, the checks;
-* :mod:`~ccbf_manip.control.backends` — QP backends (proxsuite by default);
+* :mod:`~ccbf_manip.control.backends` — QP backends (daqp by default, proxsuite);
 * :mod:`~ccbf_manip.control.filter` — :class:`CCBFController`;
 * :mod:`~ccbf_manip.control.info` — :class:`FilterInfo`, :class:`Status`;
 * :mod:`~ccbf_manip.control.policies` — :class:`CirculationPolicy`, :class:`FixedOmega`,

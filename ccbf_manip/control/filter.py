@@ -7,7 +7,7 @@
 with N = ∇D/‖∇D‖ (pointing away from the obstacle region: D grows along N) and
 T = ΩN, Ω picked by a circulation policy (:mod:`ccbf_manip.control.policies`; a fixed Ω by
 default). The QP (:mod:`ccbf_manip.control.qp`) is solved by a backend
-(:mod:`ccbf_manip.control.backends`; proxsuite's dense ProxQP by default).
+(:mod:`ccbf_manip.control.backends`; daqp by default, proxsuite's dense ProxQP the other).
 ``circulation=False`` drops the T row: the plain CBF-QP of eq. (1).
 
 Assumptions of the paper that can be checked (Assumption 1) are checked at
@@ -16,50 +16,18 @@ decreasing with β(0) > 0 and β(0) < r, r being the radius of the largest ball 
 inside the velocity box (and static user rows); β(D(q_g)) < 0 when the goal is given. β is
 defined on R+: when the robot starts in penetration (D < 0) the circulation row uses β(0).
 
-Odd n (§IV-C): Ω has a kernel k, so ‖T‖ = √(1 − (kᵀN)²) ≤ 1 and T = 0 when N = ±k.
-By default (``normalize_tangent=True``) the circulation row is Tᵀμ ≥ β(D)·‖T‖, i.e.
-T̂ᵀμ ≥ β with T̂ = T/‖T‖: identical to the paper for even n (‖T‖ = 1), feasible for odd n
-whenever T ≠ 0 (witness K·T̂, Theorem 1), and trivial (dropped, status
-``"tangent_degenerate"``) when T vanishes. ``normalize_tangent=False`` is the paper's
-literal row Tᵀμ ≥ β(D).
+Odd n (§IV-C): Ω has a kernel k, so T vanishes when N = ±k. By default
+(``normalize_tangent=True``) the circulation row is T̂ᵀμ ≥ β(D) with T̂ = T/‖T‖ (identical to
+the paper for even n, feasible for odd n whenever T ≠ 0) and is dropped, status
+``"tangent_degenerate"``, when T vanishes; ``normalize_tangent=False`` is the paper's literal
+row Tᵀμ ≥ β(D).
 
-Moving obstacles (issue 11; the paper treats static obstacles only). With obstacles moving,
-D = D(q, t) and along a run Ḋ = ∇Dᵀμ + ∂D/∂t (∂D/∂t from the field,
-:attr:`~ccbf_manip.field.Evaluation.dD_dt`). The paper's barrier condition
-Ḋ ≥ ‖∇D‖·α(D) (its row Nᵀμ ≥ α(D), eq. 1) becomes the time-varying CBF condition
-∇Dᵀμ + ∂D/∂t ≥ ‖∇D‖·α(D), in the normalised form of the QP
-
-::
-
-    Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖.
-
-Derivation of what the circulation row does. D(·, t) = c is a level set moving in
-configuration space; D alone only reveals its *normal* speed: a point following it satisfies
-∇Dᵀq̇ + ∂D/∂t = 0, the smallest such q̇ being w = −(∂D/∂t/‖∇D‖)·N. In the frame moving
-with w, the robot's velocity is μ − w, and the paper's eq. (2) written for μ − w reads
-Nᵀ(μ − w) ≥ α(D) — the row above — and Tᵀ(μ − w) = Tᵀμ ≥ β(D), because T ⟂ N. So the
-circulation row is kept unchanged, T̂ᵀμ ≥ β(D), in the robot's frame: circulate relative to
-the moving level set, at the same rate as for a static obstacle. What still holds:
-
-* forward invariance of D ≥ 0 (and of D ≥ D(q₀) < 0 up to the α term) whenever the QP is
-  feasible: Ḋ ≥ ‖∇D‖·α(D) ≥ 0 at D = 0;
-* feasibility (Theorem 1, adapted): with b_N = α(D) − ∂D/∂t/‖∇D‖, μ = K·T̂ + max(b_N, 0)·N is
-  feasible for both rows when β(0) < K and K² + max(b_N, 0)² < r², r the ball radius of
-  Assumption 1-5 (T̂ ⟂ N, both unit); i.e. the CCBF-QP stays feasible for normal obstacle
-  speeds −∂D/∂t/‖∇D‖ < √(r² − β(0)²) + |α(D)|. The barrier row alone is feasible within
-  the box |μ_i| ≤ r_i iff b_N ≤ Σ r_i|N_i|, i.e. −∂D/∂t ≤ Σ r_i |∂D/∂q_i| + ‖∇D‖·|α(D)|
-  (the box maximiser of Nᵀμ is μ = r ⊙ sign(N));
-* continuity of u in q for fixed t (Theorem 2) where the QP is strictly feasible.
-
-What does not: the characterisation of equilibria (Theorem 3) and hence the absence of
-spurious equilibria — u = 0 no longer implies q = q_g or β = 0 when ∂D/∂t ≠ 0, and a moving
-obstacle can push the robot anywhere. Obstacle speed the box can always absorb: for one
-dominant robot–obstacle pair (F = d, weight ≈ 1) −∂D/∂t is the obstacle's approach speed
-along n at the witness point, and Σ r_i|∂d/∂q_i| = max over the box of the speed at which
-the robot's witness point recedes along n; so an obstacle approaching at v_n is always
-absorbed by the barrier row when v_n ≤ Σ r_i |∂d/∂q_i| (+ ‖∇d‖·|α(D)|), the same bound for
-squared or scaled terms (both sides scale by s·2|d|). ``obstacle_velocity=False`` drops
-∂D/∂t: the quasi-static filter of the paper (static scenes: identical either way).
+Moving obstacles (the paper treats static obstacles only): the barrier row becomes
+Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ (∂D/∂t from :attr:`~ccbf_manip.field.Evaluation.dD_dt`) and the
+circulation row is kept unchanged. ``obstacle_velocity=False`` drops ∂D/∂t: the quasi-static
+filter of the paper (static scenes: identical either way). The derivation, what still holds
+(invariance, feasibility, continuity), what does not, and the obstacle speed the velocity box
+can always absorb are in ``docs/filter.md``.
 
 ``filter`` never raises on numerical trouble; it returns a safe command and a
 :class:`~ccbf_manip.control.info.Status`:
@@ -160,7 +128,7 @@ class CCBFController:
             Absolute tolerance of the default QP backend.
         solver:
             QP backend: a name in :data:`~ccbf_manip.control.backends.BACKENDS` or a
-            :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: proxsuite.
+            :class:`~ccbf_manip.control.qp.QPSolver` instance; ``None``: daqp (:data:`~ccbf_manip.control.backends.DEFAULT_BACKEND`).
         obstacle_velocity:
             Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
             quasi-static filter; with every obstacle at rest both give identical commands.
@@ -453,7 +421,7 @@ class CCBFController:
         g = np.negative(ud, out=self._g)
         try:
             return self.solver.solve(g, C, lower)
-        except Exception:  # solver crash: a fallback (hardening, issue 5)
+        except Exception:  # solver crash: a fallback (filter never raises)
             return None, None, 0, False
 
     def _clip(self, u: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ class Status(str, Enum):
       fallback command or zero (see :mod:`ccbf_manip.control.filter`);
     * ``OVERWHELMED`` (``"overwhelmed"``): an obstacle moves too fast for the velocity box:
       no μ in the box satisfies the time-varying barrier row; the command maximises
-      Ḋ = ∇Dᵀμ + ∂D/∂t within the box (issue 11);
+      Ḋ = ∇Dᵀμ + ∂D/∂t within the box (moving obstacles);
     * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
       the box but not together with the circulation row (a moving obstacle shifts the barrier
       row, Theorem 1 no longer applies); solved without the circulation row.

@@ -2,7 +2,7 @@
 
 The paper fixes Ω once ("a different choice of Ω implies a different way to circulate the
 obstacle"); :class:`FixedOmega` is that. A policy may instead pick Ω per step from the state
-(e.g. switch to −Ω on a stall, issue 12). Every step is still a CCBF-QP with a valid Ω, so
+(e.g. switch to −Ω on a stall). Every step is still a CCBF-QP with a valid Ω, so
 the paper's safety and feasibility results (Theorem 1) hold call by call, provided the
 policy only returns matrices that pass :func:`~ccbf_manip.omega.check_omega` (the
 controller does not re-check them on the hot path).
@@ -117,7 +117,7 @@ class FixedOmega:
 
 
 # ----------------------------------------------------------------------------------------
-# automatic circulation direction (issue 12)
+# automatic circulation direction
 # ----------------------------------------------------------------------------------------
 def _shifted_pairs(n: int, shift: int) -> list[tuple[int, int]]:
     """Adjacent index pairs starting at ``shift`` (cyclic); odd n leaves index shift − 1 (mod n) out."""

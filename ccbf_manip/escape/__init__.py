@@ -1,1 +1,1 @@
-"""Escape benchmark suites, OMPL oracle and Dask runner (issue 12)."""
+"""Escape benchmark suites, OMPL oracle and Dask runner."""

@@ -1,4 +1,4 @@
-r"""Generated, seeded escape benchmark scenes (issue 12).
+r"""Generated, seeded escape benchmark scenes.
 
 A scene is a :class:`SceneSpec`: plain numbers and strings (robot name, start and goal
 configurations, obstacle tables in the TOML scene-file format of :mod:`ccbf_manip.scene`),

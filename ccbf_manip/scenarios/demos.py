@@ -255,8 +255,7 @@ def teleop(
     (100 Hz): read q, compute u_d, ``u, info = controller.filter(q, u_d)``, send u (here:
     integrate q ⊕ u/rate), stream to the viewer. A ball moves with
     :meth:`Scene.set_pose` at each step, with its velocity: the distance field and the viewer
-    follow it, and the filter's time-varying barrier row accounts for its motion (∂D/∂t,
-    issue 11).
+    follow it, and the filter's time-varying barrier row accounts for its motion (∂D/∂t).
 
     ``scene`` (default :func:`teleop_scene`) may be shared with a :class:`~ccbf_manip.viewer.Viewer`:
     the ball moves in the viewer too.
@@ -294,7 +293,7 @@ def teleop(
     for k in range(steps + 1):
         t_step = time.perf_counter()
         t = k * dt
-        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # the filter uses ∂D/∂t (issue 11)
+        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # the filter uses ∂D/∂t
         # operator -> joint velocity (knows nothing about obstacles)
         pin.forwardKinematics(robot.model, data, q)
         pin.updateFramePlacement(robot.model, data, tool)

@@ -1,4 +1,4 @@
-r"""The "dodge" demo (issue 11): a ball thrown at the panda's hand, with a time-varying barrier.
+r"""The "dodge" demo: a ball thrown at the panda's hand, with a time-varying barrier.
 
 A sphere (radius 6 cm) flies in a straight line at constant speed through the hand's starting
 position (the tool frame ``panda_hand_tcp``); the nominal command holds still (u_d = 0) or
@@ -75,7 +75,7 @@ FILTERS: dict[str, tuple[bool, bool]] = {
 }
 NOMINALS = ("zero", "home")
 TOOL_FRAME = "panda_hand_tcp"
-RADIUS = 0.06  # m (issue 11)
+RADIUS = 0.06  # m
 START_DISTANCE = 0.5  # m from the hand to the ball's centre at t = 0
 OVERSHOOT = 0.15  # m the ball flies past the hand's start (2.5 radii), not on into the base, which cannot move
 CLEARANCE = 0.01  # m: δ = h ln m + CLEARANCE

@@ -10,7 +10,7 @@ Set-up as printed in the paper:
   gives none) and is chosen so that every straight path to a set-point is blocked;
 * drone–obstacle terms: 5 × 10 Coal distances; drone–drone terms: vertical cylinders of
   radius r and infinite height, d_ij = ‖(p_i − p_j)_xy‖ − 2r (a
-  :class:`~ccbf_manip.distance.CustomTerm`, 10 rows; Coal self-collision is off);
+  :class:`~ccbf_manip.terms.callable.CustomTerm`, 10 rows; Coal self-collision is off);
   m = 50 + 10 + 30 = 90;
 * h = 0.01, δ = 0.13, α(D) = −0.5 D, β(D) = 0.9 − 6 D, V = ½ Σ‖p_i − p_g,i‖²
   (:class:`GoalPotential` ``gain=0.5, power=2``), no A μ ≥ b (``velocity_limit=None``);

@@ -310,7 +310,7 @@ class RobotDrawing:
             q:
                 Configuration (size nq).
             info:
-                The :class:`~ccbf_manip.controller.FilterInfo` of this step (optional): D and the
+                The :class:`~ccbf_manip.control.info.FilterInfo` of this step (optional): D and the
                 closest pair (``info.evaluation.min_label``) are taken from it.
             D:
                 D(q) to print when no ``info`` is given.

@@ -1,4 +1,4 @@
-"""Record (or check) the golden file of the restructuring (issue 8).
+"""Record (or check) the golden file of the restructuring.
 
 Inputs: a few hundred (q, u_d) pairs from the paper scenarios and the demos, drawn with a
 fixed seed around each scenario's start/goal segment. Outputs per input: D, ∇D, the filtered
