@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "ccbf_manip"
 MAX_LINES = 600
 # compatibility modules: they re-export names from their new home and warn on import
-SHIMS = {"ccbf_manip.controller", "ccbf_manip.distance"}
+SHIMS = {"ccbf_manip.bench_scale", "ccbf_manip.controller", "ccbf_manip.distance"}
 
 
 def _modules() -> dict[str, Path]:
@@ -150,16 +150,16 @@ def test_shims_are_only_re_exports():
     [
         ("ccbf_manip.controller", ["CCBFController", "FilterInfo", "LinearAlpha"], "ccbf_manip.control"),
         ("ccbf_manip.distance", ["DistanceField", "CustomTerm", "softmin"], "ccbf_manip.field"),
+        ("ccbf_manip.bench_scale", ["make_obstacle_setup", "run_obstacles"], "ccbf_manip.bench.scale"),
     ],
 )
 def test_shim_warns_and_still_works(shim, names, new):
     sys.modules.pop(shim, None)
     with pytest.warns(DeprecationWarning, match=new.replace(".", r"\.")):
         mod = importlib.import_module(shim)
-    import ccbf_manip
-
+    home = importlib.import_module("ccbf_manip" if shim != "ccbf_manip.bench_scale" else new)
     for n in names:
-        assert getattr(mod, n) is getattr(ccbf_manip, n)
+        assert getattr(mod, n) is getattr(home, n)
 
 
 def test_old_recording_window_name_warns():

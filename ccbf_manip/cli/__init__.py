@@ -42,7 +42,8 @@ def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``ccbf-manip`` argument parser with its subcommands."""
     ap = argparse.ArgumentParser(
-        prog="ccbf-manip", description="CCBF-QP safety filters for URDF robots (Pinocchio, Coal, daqp/proxsuite, meshcat)."
+        prog="ccbf-manip",
+        description="CCBF-QP safety filters for URDF robots (Pinocchio, Coal, daqp/proxsuite, meshcat).",
     )
     from .. import __version__
 
