@@ -19,6 +19,7 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
+from contract.fd import central_differences
 from hypothesis import strategies as st
 
 import ccbf_manip as cm
@@ -222,15 +223,5 @@ def make_obstacles(specs) -> cm.Scene:
 
 # ------------------------------------------------------------------ finite differences
 def fd_jacobian(fun, model, q: np.ndarray, eps: float) -> np.ndarray:
-    """Central finite differences of ``fun(q) -> (m,)`` in the tangent space (pin.integrate)."""
-    import pinocchio as pin
-
-    nv = model.nv
-    cols = []
-    for k in range(nv):
-        dv = np.zeros(nv)
-        dv[k] = eps
-        fp = fun(pin.integrate(model, q, dv))
-        fm = fun(pin.integrate(model, q, -dv))
-        cols.append((fp - fm) / (2 * eps))
-    return np.array(cols).T
+    """Central finite differences of ``fun(q) -> (m,)`` in the tangent space (m × nv)."""
+    return central_differences(fun, q, eps, model)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from contract.fd import central_differences
 
 from ccbf_manip import CCBFController, DistanceField, GoalPotential, load_robot, simulate
 from ccbf_manip.scene import Box, Scene, Sphere
@@ -141,13 +142,7 @@ def test_mimic_rows_match_finite_differences(tmp_path):
     state = KinematicState.compute(model, data, q)
     pairs.values(state)
     rows = pairs.rows(state, np.arange(len(pairs.labels)))
-    fd = np.zeros_like(rows)
-    for k in range(2):
-        e = np.zeros(2)
-        e[k] = 1e-6
-        fp = pairs.values(KinematicState.compute(model, data, q + e)).copy()
-        fm = pairs.values(KinematicState.compute(model, data, q - e)).copy()
-        fd[:, k] = (fp - fm) / 2e-6
+    fd = central_differences(lambda x: pairs.values(KinematicState.compute(model, data, x)), q, 1e-6)
     assert rows.shape == (len(pairs.labels), 2)
     np.testing.assert_allclose(rows, fd, atol=1e-6)
     assert np.abs(rows[pairs.labels.index("c_0 | s"), 1]) > 0.5  # c moves through j2 (×−2)

@@ -26,8 +26,8 @@ import math
 import warnings
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from contract.fd import central_differences
 
 from ccbf_manip import DistanceField, softmin
 from ccbf_manip.field import REFINE_CUTOFF
@@ -44,18 +44,13 @@ FD_ROBOTS = ["panda", "ur5", "planar_4dof"]
 
 def fd_jacobian(field: DistanceField, q: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     """Central differences of every F_i (m × nv) and of D (nv) along each tangent direction."""
-    model = field.robot.model
-    nv = field.robot.nv
-    jac = np.empty((field.m, nv))
-    grad = np.empty(nv)
-    for k in range(nv):
-        e = np.zeros(nv)
-        e[k] = step
-        plus = field(pin.integrate(model, q, e))
-        minus = field(pin.integrate(model, q, -e))
-        jac[:, k] = (plus.values - minus.values) / (2 * step)
-        grad[k] = (plus.D - minus.D) / (2 * step)
-    return jac, grad
+
+    def values_and_D(x: np.ndarray) -> np.ndarray:
+        ev = field(x)
+        return np.append(ev.values, ev.D)
+
+    J = central_differences(values_and_D, q, step, field.robot.model)
+    return J[:-1], J[-1]
 
 
 @pytest.mark.parametrize("name", FD_ROBOTS)

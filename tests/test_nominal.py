@@ -4,17 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from contract.fd import central_differences
 
 from ccbf_manip import GoalPotential
 
 
 def _fd_grad(V, q, s=1e-6):
-    g = np.empty_like(q)
-    for k in range(q.size):
-        e = np.zeros_like(q)
-        e[k] = s
-        g[k] = (V(q + e) - V(q - e)) / (2 * s)
-    return g
+    return central_differences(V, q, s)
 
 
 @pytest.mark.parametrize("power,gain", [(2.0, 0.5), (1.5, 0.4), (3.0, [0.1, 0.2, 0.3, 0.4])])

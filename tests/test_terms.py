@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from contract.fd import central_differences
 
 from ccbf_manip import DistanceField, load_robot
 from ccbf_manip.scenarios.drones import interdrone_term
@@ -22,14 +23,7 @@ STEP = 1e-5
 def fd_rows(term, model, q: np.ndarray) -> np.ndarray:
     """Central differences of term.values along every tangent direction (k × nv)."""
     data = model.createData()
-    cols = []
-    for k in range(model.nv):
-        e = np.zeros(model.nv)
-        e[k] = STEP
-        plus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, e))).copy()
-        minus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, -e))).copy()
-        cols.append((plus - minus) / (2 * STEP))
-    return np.array(cols).T
+    return central_differences(lambda x: term.values(KinematicState.compute(model, data, x)), q, STEP, model)
 
 
 def check_contract(term, model, q: np.ndarray, atol: float) -> None:

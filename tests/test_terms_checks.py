@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import random_scene
+from contract.fd import central_differences
 
 from ccbf_manip import DistanceField, load_robot, registry
 from ccbf_manip.exceptions import ConfigurationError
@@ -239,12 +240,7 @@ def _scene_around(robot, q, rng):
 
 
 def _fd(field, model, q, h):
-    J = np.empty((field.m, model.nv))
-    for k in range(model.nv):
-        e = np.zeros(model.nv)
-        e[k] = h
-        J[:, k] = (field(pin.integrate(model, q, e)).values - field(pin.integrate(model, q, -e)).values) / (2 * h)
-    return J
+    return central_differences(lambda x: field(x).values, q, h, model)
 
 
 #: Relative error allowed on every ∇F_i of a separated pair. Cylinder pairs included: their witnesses
