@@ -8,7 +8,7 @@ pairs, named reference postures), locked joints (a reduced model, e.g. panda's
 fingers) and the collision geometry treatment (meshes → convex hulls by default,
 since Coal's distance on convex hulls is fast and its normals are smooth).
 
-Honest models (issue 9.4):
+Honest models:
 
 * ``base="fixed"`` (the default) bolts the URDF's root link to the world, as Pinocchio's
   ``buildModelFromUrdf`` does; ``"free"`` adds a free-flyer root joint
@@ -34,43 +34,45 @@ import numpy as np
 import pinocchio as pin
 
 from . import registry
-from .collision_matrix import warn_if_q0_in_collision
 from .exceptions import ConfigurationError
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
-__all__ = ["Robot", "RobotLoadError", "load_robot"]
+__all__ = ["Robot", "RobotLoadError", "SelfCollisionWarning", "load_robot", "pairs_in_collision"]
 
 CollisionMode = Literal["convex", "mesh"]
 BaseMode = Literal["fixed", "free", "planar"]
 _ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
+class SelfCollisionWarning(UserWarning):
+    """Self-collision pairs are in collision at the reference posture q0."""
+
+
 @dataclass
 class Robot:
     """A fixed-base (or any) robot: Pinocchio model, geometry, limits and postures.
 
-    Attributes
-    ----------
-    name:
-        Robot name (registry name or the URDF's ``<robot name>``).
-    model:
-        The Pinocchio model (reduced if joints were locked).
-    collision_model, visual_model:
-        Pinocchio geometry models (collision meshes replaced by convex hulls when
-        ``collision="convex"``).
-    q0:
-        Reference configuration: the SRDF posture named ``posture`` (or the first one),
-        else the neutral configuration clipped into the joint limits.
-    postures:
-        Named SRDF postures as configuration vectors of the (reduced) model.
-    disabled_pairs:
-        Link-name pairs whose self-collision is disabled (SRDF).
-    report:
-        What the URDF check found (meshes, yourdfpy warnings).
-    base:
-        ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
-    mimic_joints:
-        Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
+    Attributes:
+        name:
+            Robot name (registry name or the URDF's ``<robot name>``).
+        model:
+            The Pinocchio model (reduced if joints were locked).
+        collision_model, visual_model:
+            Pinocchio geometry models (collision meshes replaced by convex hulls when
+            ``collision="convex"``).
+        q0:
+            Reference configuration: the SRDF posture named ``posture`` (or the first one),
+            else the neutral configuration clipped into the joint limits.
+        postures:
+            Named SRDF postures as configuration vectors of the (reduced) model.
+        disabled_pairs:
+            Link-name pairs whose self-collision is disabled (SRDF).
+        report:
+            What the URDF check found (meshes, yourdfpy warnings).
+        base:
+            ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
+        mimic_joints:
+            Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
     """
 
     name: str
@@ -147,7 +149,7 @@ class Robot:
         return pairs
 
     def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.
+        """Q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.
 
         Raises :class:`~ccbf_manip.exceptions.ConfigurationError` (a ValueError) naming ``q``
         or ``v`` when its size is not nq or nv.
@@ -184,10 +186,9 @@ def as_finite_vector(value, size: int, *, name: str, owner: str = "", robot: str
     ``owner`` (formatted with ``robot`` only when raising, so that the hot path builds no
     string) ends the shape error, e.g. ``" for robot '{}'"``.
 
-    Raises
-    ------
-    ConfigurationError
-        (a ValueError) naming ``name`` and the expected size.
+    Raises:
+        ConfigurationError:
+            (a ValueError) naming ``name`` and the expected size.
     """
     try:
         v = np.asarray(value, dtype=float)
@@ -263,32 +264,33 @@ def load_robot(
 ) -> Robot:
     """Load a robot from a URDF file or a registry name.
 
-    Parameters
-    ----------
-    name_or_urdf:
-        A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
-    srdf:
-        SRDF file: disabled self-collision pairs and named postures (``q0``).
-    package_dirs:
-        Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
-        single string or Path is one directory, ``~`` is expanded.
-    locked_joints:
-        Joint names to lock (a reduced model is built), or a mapping name → value. Locked
-        at the SRDF posture value when no value is given, else at 0 (clipped to limits).
-    collision:
-        ``"convex"`` (default) replaces collision meshes by their convex hulls;
-        ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
-    posture:
-        Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
-    srdf_strict:
-        Raise on SRDF entries that name links the robot does not have.
-    base:
-        ``"fixed"`` (default: the root link is the world), ``"free"`` (free-flyer root
-        joint: nv = 6 + joints) or ``"planar"`` (planar root joint: nv = 3 + joints). The
-        base's configuration starts at the identity (the origin) in ``q0``.
-    mimic:
-        Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
-        independent joints (the old behaviour).
+    Args:
+        name_or_urdf:
+            A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
+        srdf:
+            SRDF file: disabled self-collision pairs and named postures (``q0``).
+        name:
+            The robot's name (default: the registry name or the URDF's ``<robot name>``).
+        package_dirs:
+            Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
+            single string or Path is one directory, ``~`` is expanded.
+        locked_joints:
+            Joint names to lock (a reduced model is built), or a mapping name → value. Locked
+            at the SRDF posture value when no value is given, else at 0 (clipped to limits).
+        collision:
+            ``"convex"`` (default) replaces collision meshes by their convex hulls;
+            ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
+        posture:
+            Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
+        srdf_strict:
+            Raise on SRDF entries that name links the robot does not have.
+        base:
+            ``"fixed"`` (default: the root link is the world), ``"free"`` (free-flyer root
+            joint: nv = 6 + joints) or ``"planar"`` (planar root joint: nv = 3 + joints). The
+            base's configuration starts at the identity (the origin) in ``q0``.
+        mimic:
+            Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
+            independent joints (the old behaviour).
     """
     key = str(name_or_urdf)
     if registry.is_registered(key):
@@ -436,3 +438,79 @@ def _reduce_q(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.nda
             full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]
         ]
     return q
+
+
+# ------------------------------------------------------------ self-collision at q0
+
+
+def pair_geometry_data(
+    robot: Robot, pairs: Sequence[tuple[int, int]], *, contact: bool = False
+) -> tuple[pin.GeometryModel, pin.GeometryData]:
+    """A copy of the collision model with only ``pairs`` active, one contact per pair."""
+    gm = robot.collision_model.copy()
+    gm.removeAllCollisionPairs()
+    for i, j in pairs:
+        gm.addCollisionPair(pin.CollisionPair(i, j))
+    gd = pin.GeometryData(gm)
+    for req in gd.collisionRequests:
+        req.num_max_contacts = 1
+        req.enable_contact = contact
+    return gm, gd
+
+
+def collide_pairs(robot: Robot, gm, gd, data, q: np.ndarray, count: int) -> np.ndarray:
+    """Coal's boolean collision test of every active pair of ``gm`` at q."""
+    pin.computeCollisions(robot.model, data, gm, gd, q, False)
+    return np.fromiter((r.isCollision() for r in gd.collisionResults), dtype=bool, count=count)
+
+
+def pairs_in_collision(robot: Robot, q: np.ndarray | None = None) -> list[tuple[str, str, float]]:
+    """Self-collision candidate pairs (:meth:`Robot.self_collision_pairs`) in collision at ``q``.
+
+    One :func:`pinocchio.computeCollisions` call (``q`` defaults to ``robot.q0``).
+
+    Returns:
+        list of (link1, link2, depth):
+            Link pairs (once each, sorted) with the largest penetration depth Coal reports
+            over their geometry pairs (metres, ≥ 0; NaN if Coal gives no contact).
+    """
+    q = robot.check_configuration(robot.q0 if q is None else q, name="q")
+    pairs = robot.self_collision_pairs()
+    if not pairs:
+        return []
+    gm, gd = pair_geometry_data(robot, pairs, contact=True)
+    hit = collide_pairs(robot, gm, gd, robot.model.createData(), q, len(pairs))
+    found: dict[tuple[str, str], float] = {}
+    for k in map(int, np.flatnonzero(hit)):
+        i, j = pairs[k]
+        a, b = sorted((robot.geometry_link(i), robot.geometry_link(j)))
+        res = gd.collisionResults[k]
+        depth = float(abs(res.getContact(0).penetration_depth)) if res.numContacts() else float("nan")
+        prev = found.get((a, b))
+        found[(a, b)] = depth if prev is None or not depth <= prev else prev
+    return [(a, b, d) for (a, b), d in sorted(found.items())]
+
+
+def warn_if_q0_in_collision(robot: Robot, *, source: str, stacklevel: int = 3) -> None:
+    """Warn (:class:`SelfCollisionWarning`) when self-collision pairs collide at ``robot.q0``.
+
+    ``source`` is the robot as the user named it (registry name or URDF path), used in the
+    suggested ``ccbf-manip srdf`` command.
+    """
+    hits = pairs_in_collision(robot)
+    if not hits:
+        return
+    shown = ", ".join(f"{a}–{b} ({d * 1e3:.1f} mm)" if np.isfinite(d) else f"{a}–{b}" for a, b, d in hits[:8])
+    more = f" and {len(hits) - 8} more" if len(hits) > 8 else ""
+    given = f"the SRDF {robot.srdf_path} leaves" if robot.srdf_path else "no SRDF was given, so"
+    fix = f"ccbf-manip srdf {source} -o {robot.name}.srdf" + (f" --srdf {robot.srdf_path}" if robot.srdf_path else "")
+    if source == robot.urdf_path:  # not a registry name: the options load_robot was given
+        fix += "".join(f" --package-dir {d}" for d in robot.package_dirs)
+        fix += "".join(f" --lock {j}" for j in robot.locked_joints)
+    warnings.warn(
+        f"robot '{robot.name}': {given} {len(hits)} self-collision link pair(s) in collision at q0: "
+        f"{shown}{more}. With self_collision=True, D(q0) < 0. Generate a collision matrix with: {fix} "
+        f"(then load_robot(..., srdf='{robot.name}.srdf'))",
+        SelfCollisionWarning,
+        stacklevel=stacklevel,
+    )

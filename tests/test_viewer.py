@@ -14,7 +14,8 @@ import umsgpack
 from meshcat.servers.tree import find_node
 
 from ccbf_manip import Box, CCBFController, DistanceField, GoalPotential, Scene, Sphere, simulate
-from ccbf_manip.viewer import Viewer, _RecordingWindow
+from ccbf_manip.viewer import Viewer
+from ccbf_manip.viewer.recording import RecordingWindow
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +181,7 @@ def test_recording_window_dedupes_properties():
     from meshcat.commands import SetProperty
     from meshcat.path import Path
 
-    w = _RecordingWindow()
+    w = RecordingWindow()
     for val in (True, False, True):
         w.send(SetProperty("visible", val, Path(("meshcat", "a"))))
     node = find_node(w.tree, ["meshcat", "a"])
@@ -255,7 +256,7 @@ def test_closest_pair_comes_from_the_evaluation_witnesses():
 
 
 def test_static_html_animates_a_moving_obstacle(arm, tmp_path):
-    """A trajectory of simulate(..., obstacle_motion=...) (issue 11): save_html animates the ball."""
+    """A trajectory of simulate(..., obstacle_motion=...) (moving obstacles): save_html animates the ball."""
     import base64
 
     scene = _scene()
@@ -279,3 +280,31 @@ def test_static_html_animates_a_moving_obstacle(arm, tmp_path):
     assert np.all(np.diff(ys) <= 0) and len(set(ys)) > 5
     # the scene is restored after the export
     np.testing.assert_allclose(scene["ball"].pose.translation, traj.obstacle_poses[-1]["ball"][:3, 3])
+
+
+def test_obstacles_are_drawn_from_their_drawing_spec():
+    """The viewer draws what ``Obstacle.drawing()`` says; an unknown primitive falls back to the hull."""
+    import meshcat.geometry as mg
+
+    from ccbf_manip.scene import Box, Capsule, ConvexMesh, Cylinder, DrawingSpec, Sphere
+    from ccbf_manip.viewer.drawing import obstacle_geometry
+
+    kinds = {
+        Sphere("s", 0.1): mg.Sphere,
+        Box("b", (0.1, 0.2, 0.3)): mg.Box,
+        Cylinder("c", 0.1, 0.4): mg.Cylinder,
+        ConvexMesh("m", points=np.random.default_rng(0).normal(size=(20, 3))): mg.TriangularMeshGeometry,
+    }
+    for obs, kind in kinds.items():
+        geom, _ = obstacle_geometry(obs)
+        assert isinstance(geom, kind), obs.name
+    assert obstacle_geometry(Capsule("k", 0.1, 0.3))[0] is not None
+
+    class Odd(Sphere):
+        def drawing(self) -> DrawingSpec:
+            return DrawingSpec("torus", {"major": 0.2})
+
+    geom, M = obstacle_geometry(Odd("o", 0.1))
+    assert isinstance(geom, mg.TriangularMeshGeometry)
+    assert np.allclose(np.linalg.norm(geom.vertices, axis=1).max(), 0.1, atol=1e-6)
+    assert np.array_equal(M, np.eye(4))

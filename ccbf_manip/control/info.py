@@ -29,7 +29,7 @@ class Status(str, Enum):
       fallback command or zero (see :mod:`ccbf_manip.control.filter`);
     * ``OVERWHELMED`` (``"overwhelmed"``): an obstacle moves too fast for the velocity box:
       no μ in the box satisfies the time-varying barrier row; the command maximises
-      Ḋ = ∇Dᵀμ + ∂D/∂t within the box (issue 11);
+      Ḋ = ∇Dᵀμ + ∂D/∂t within the box (moving obstacles);
     * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
       the box but not together with the circulation row (a moving obstacle shifts the barrier
       row, Theorem 1 no longer applies); solved without the circulation row.
@@ -53,30 +53,29 @@ class Status(str, Enum):
 class FilterInfo:
     """What :meth:`CCBFController.filter` did (built once per step, never modified).
 
-    Attributes
-    ----------
-    status:
-        A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
-        ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
-    D, N, T:
-        The distance, the unit normal and the tangent ΩN (zeros if undefined).
-    alpha, beta:
-        α(D), β(D).
-    lambda_N, lambda_T:
-        Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
-        conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
-    lambda_box:
-        Box duals (positive: upper bound active, negative: lower bound active).
-    active:
-        ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
-    solve_time:
-        Wall time of the QP solve (s); ``iterations``: solver iterations.
-    message:
-        Human-readable detail for non-``"ok"`` statuses.
-    evaluation:
-        The distance-field :class:`~ccbf_manip.field.Evaluation`.
-    policy:
-        The circulation policy's ``state`` after this step (empty for a fixed Ω).
+    Attributes:
+        status:
+            A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
+            ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
+        D, N, T:
+            The distance, the unit normal and the tangent ΩN (zeros if undefined).
+        alpha, beta:
+            α(D), β(D).
+        lambda_N, lambda_T:
+            Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
+            conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
+        lambda_box:
+            Box duals (positive: upper bound active, negative: lower bound active).
+        active:
+            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
+        solve_time:
+            Wall time of the QP solve (s); ``iterations``: solver iterations.
+        message:
+            Human-readable detail for non-``"ok"`` statuses.
+        evaluation:
+            The distance-field :class:`~ccbf_manip.field.Evaluation`.
+        policy:
+            The circulation policy's ``state`` after this step (empty for a fixed Ω).
     """
 
     status: Status

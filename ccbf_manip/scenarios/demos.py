@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
 from ..exceptions import ScenarioFormatError
+from ..field import DistanceField
 from ..io.scenario_file import load_scenario
 from ..robot import Robot, load_robot
 from ..scene import Box, Scene, Sphere
@@ -150,22 +151,21 @@ def robustness(
 class TeleopResult:
     """Outcome of :func:`teleop`.
 
-    Attributes
-    ----------
-    trajectory:
-        The run (``u_nominal`` is the operator's signal, ``u`` the filtered command;
-        ``meta["obstacle_poses"]`` the moving obstacle's poses, for replay and HTML export).
-    rate:
-        Loop rate (Hz); ``achieved_rate``: steps per second of wall time.
-    max_step_time:
-        Longest ``filter`` call (s); ``overruns``: ``filter`` calls that took longer than 1/rate.
-    modified:
-        Fraction of steps where the filter changed the command (‖u − u_d‖ > 1e-6).
-    max_loop_time:
-        Longest whole step (s): operator, ``filter``, viewer, integration; the sleep excluded.
-        The budget is 1/rate.
-    paced:
-        Whether the loop slept to each 1/rate tick (``realtime``); unpaced it runs as fast as it can.
+    Attributes:
+        trajectory:
+            The run (``u_nominal`` is the operator's signal, ``u`` the filtered command;
+            ``meta["obstacle_poses"]`` the moving obstacle's poses, for replay and HTML export).
+        rate:
+            Loop rate (Hz); ``achieved_rate``: steps per second of wall time.
+        max_step_time:
+            Longest ``filter`` call (s); ``overruns``: ``filter`` calls that took longer than 1/rate.
+        modified:
+            Fraction of steps where the filter changed the command (‖u − u_d‖ > 1e-6).
+        max_loop_time:
+            Longest whole step (s): operator, ``filter``, viewer, integration; the sleep excluded.
+            The budget is 1/rate.
+        paced:
+            Whether the loop slept to each 1/rate tick (``realtime``); unpaced it runs as fast as it can.
     """
 
     trajectory: Trajectory
@@ -248,15 +248,14 @@ def teleop(
     robot: Robot | None = None,
     scene: Scene | None = None,
 ) -> TeleopResult:
-    """ "Filter any velocity": wrap a controller that knows nothing about obstacles.
+    """Filter any velocity: wrap a controller that knows nothing about obstacles.
 
     A scripted operator commands a tool velocity (:func:`teleop_signal`), turned into joint
     velocities by damped least squares, u_d = Jᵀ(JJᵀ + λ²I)⁻¹ v. Each step of 1/``rate``
     (100 Hz): read q, compute u_d, ``u, info = controller.filter(q, u_d)``, send u (here:
     integrate q ⊕ u/rate), stream to the viewer. A ball moves with
     :meth:`Scene.set_pose` at each step, with its velocity: the distance field and the viewer
-    follow it, and the filter's time-varying barrier row accounts for its motion (∂D/∂t,
-    issue 11).
+    follow it, and the filter's time-varying barrier row accounts for its motion (∂D/∂t).
 
     ``scene`` (default :func:`teleop_scene`) may be shared with a :class:`~ccbf_manip.viewer.Viewer`:
     the ball moves in the viewer too.
@@ -294,7 +293,7 @@ def teleop(
     for k in range(steps + 1):
         t_step = time.perf_counter()
         t = k * dt
-        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # the filter uses ∂D/∂t (issue 11)
+        scene.set_pose("ball", ball_pose(t), velocity=ball_velocity(t))  # the filter uses ∂D/∂t
         # operator -> joint velocity (knows nothing about obstacles)
         pin.forwardKinematics(robot.model, data, q)
         pin.updateFramePlacement(robot.model, data, tool)

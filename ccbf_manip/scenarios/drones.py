@@ -10,7 +10,7 @@ Set-up as printed in the paper:
   gives none) and is chosen so that every straight path to a set-point is blocked;
 * drone–obstacle terms: 5 × 10 Coal distances; drone–drone terms: vertical cylinders of
   radius r and infinite height, d_ij = ‖(p_i − p_j)_xy‖ − 2r (a
-  :class:`~ccbf_manip.distance.CustomTerm`, 10 rows; Coal self-collision is off);
+  :class:`~ccbf_manip.terms.callable.CustomTerm`, 10 rows; Coal self-collision is off);
   m = 50 + 10 + 30 = 90;
 * h = 0.01, δ = 0.13, α(D) = −0.5 D, β(D) = 0.9 − 6 D, V = ½ Σ‖p_i − p_g,i‖²
   (:class:`GoalPotential` ``gain=0.5, power=2``), no A μ ≥ b (``velocity_limit=None``);
@@ -34,13 +34,15 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CCBFController, LinearAlpha, LinearBeta
-from ..distance import CustomTerm, DistanceField
+from ..control.filter import CCBFController
+from ..control.gains import LinearAlpha, LinearBeta
+from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import drone_omega
 from ..robot import load_robot
 from ..scene import Box, Cylinder, Obstacle, Scene, Sphere
 from ..simulate import Trajectory
+from ..terms.callable import CustomTerm
 from .paper import PaperScenario
 
 __all__ = ["BOX", "GOAL", "N_DRONES", "RADIUS", "START", "interdrone_term", "obstacles", "positions", "run", "scenario"]
@@ -127,21 +129,24 @@ def scenario(
 ) -> PaperScenario:
     """Build the §V-B experiment (see the module docstring).
 
-    Parameters
-    ----------
-    start, goal:
-        5 × 3 positions (default :data:`START`, :data:`GOAL`).
-    obstacle_list:
-        Obstacles (default :func:`obstacles`).
-    normalize_tangent:
-        ``False`` (default) is the paper's literal row Tᵀμ ≥ β(D) with the singular Ω;
-        ``True`` uses T/‖T‖ (see :class:`~ccbf_manip.controller.CCBFController`).
-    dt, duration:
-        Default Euler step and horizon (s). dt = 0.005 s: with 0.01 s the explicit Euler step
-        is too coarse for the sharp softmin (h = 0.01 m at speeds up to 4.6 m/s): N flips
-        between the terms of two drones every step and D drifts to ≈ −0.5 (the CBF-QP run
-        then tunnels through the walls and "reaches"). With 0.005 s and 0.002 s D stays > 0
-        and the outcomes agree.
+    Args:
+        start:
+            5 × 3 start positions (default :data:`START`).
+        goal:
+            5 × 3 goal positions (default :data:`GOAL`).
+        obstacle_list:
+            Obstacles (default :func:`obstacles`).
+        normalize_tangent:
+            ``False`` (default) is the paper's literal row Tᵀμ ≥ β(D) with the singular Ω;
+            ``True`` uses T/‖T‖ (see :class:`~ccbf_manip.control.filter.CCBFController`).
+        duration:
+            Default horizon (s).
+        dt:
+            Default Euler step (s). dt = 0.005 s: with 0.01 s the explicit Euler step
+            is too coarse for the sharp softmin (h = 0.01 m at speeds up to 4.6 m/s): N flips
+            between the terms of two drones every step and D drifts to ≈ −0.5 (the CBF-QP run
+            then tunnels through the walls and "reaches"). With 0.005 s and 0.002 s D stays > 0
+            and the outcomes agree.
     """
     robot = load_robot("drones5")
     scene = Scene(obstacle_list if obstacle_list is not None else obstacles())

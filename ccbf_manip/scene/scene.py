@@ -42,7 +42,7 @@ Files and dicts are read by :mod:`ccbf_manip.io.scene_file` (:meth:`Scene.from_f
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -56,23 +56,21 @@ __all__ = ["Scene"]
 class Scene:
     """Ordered collection of uniquely named obstacles with change counters.
 
-    Parameters
-    ----------
-    obstacles
-        Initial obstacles (added in order).
+    Args:
+        obstacles:
+            Initial obstacles (added in order).
 
-    Attributes
-    ----------
-    version : int
-        Incremented by every ``add``, ``remove``, ``set_pose`` and ``set_velocity``.
-    structure_version : int
-        Incremented by ``add`` and ``remove`` (consumers must rebuild).
-    pose_version : dict[str, int]
-        ``pose_version[name]`` is the ``version`` right after the last pose
-        change (or insertion) of ``name``. Treat as read-only.
-    velocity_version : int
-        Incremented by ``add``, ``remove``, ``set_velocity`` and ``set_pose(..., velocity=...)``:
-        the obstacle twists can only have changed when it did.
+    Attributes:
+        version (int):
+            Incremented by every ``add``, ``remove``, ``set_pose`` and ``set_velocity``.
+        structure_version (int):
+            Incremented by ``add`` and ``remove`` (consumers must rebuild).
+        pose_version (dict[str, int]):
+            ``pose_version[name]`` is the ``version`` right after the last pose
+            change (or insertion) of ``name``. Treat as read-only.
+        velocity_version (int):
+            Incremented by ``add``, ``remove``, ``set_velocity`` and ``set_pose(..., velocity=...)``:
+            the obstacle twists can only have changed when it did.
     """
 
     def __init__(self, obstacles: Sequence[Obstacle] | Iterator[Obstacle] = ()) -> None:
@@ -144,12 +142,11 @@ class Scene:
         changes. Geometry is untouched; ``version`` is incremented and ``pose_version[name]``
         set to the new ``version``.
 
-        Raises
-        ------
-        KeyError
-            Unknown ``name``.
-        ValueError
-            Invalid ``pose``; :class:`~ccbf_manip.exceptions.ObstacleError` for an invalid ``velocity``.
+        Raises:
+            KeyError:
+                Unknown ``name``.
+            ValueError:
+                Invalid ``pose``; :class:`~ccbf_manip.exceptions.ObstacleError` for an invalid ``velocity``.
         """
         obst = self[name]
         new_pose = as_se3(pose, what=f"obstacle '{name}' pose")
@@ -167,12 +164,11 @@ class Scene:
         ``linear`` is the velocity of the obstacle frame's origin. The pose is untouched:
         ``version`` is incremented (every change does), ``pose_version`` is not.
 
-        Raises
-        ------
-        KeyError
-            Unknown ``name``.
-        ObstacleError
-            ``linear`` or ``angular`` is not 3 finite numbers.
+        Raises:
+            KeyError:
+                Unknown ``name``.
+            ObstacleError:
+                ``linear`` or ``angular`` is not 3 finite numbers.
         """
         obst = self[name]
         try:
@@ -208,21 +204,31 @@ class Scene:
         :class:`SceneFormatError` (no line information). Delegates to
         :func:`ccbf_manip.io.scene_file.scene_from_dict`.
         """
-        from ..io.scene_file import scene_from_dict  # io builds scenes: scene never imports io at import time
-
-        return scene_from_dict(data, base_dir=base_dir)
+        return _reader("from_dict")(data, base_dir=base_dir)
 
     @classmethod
     def from_file(cls, path: str | Path) -> Scene:
         """Load the ``[[obstacle]]`` entries of a TOML file (:func:`ccbf_manip.io.scene_file.load_scene`).
 
-        Raises
-        ------
-        FileNotFoundError
-            If the file does not exist.
-        SceneFormatError
-            TOML syntax errors and invalid obstacle entries, with file and line.
+        Raises:
+            FileNotFoundError:
+                If the file does not exist.
+            SceneFormatError:
+                TOML syntax errors and invalid obstacle entries, with file and line.
         """
-        from ..io.scene_file import load_scene
+        return _reader("from_file")(path)
 
-        return load_scene(path)
+
+#: The scene-file readers behind :meth:`Scene.from_dict` and :meth:`Scene.from_file`. The file
+#: format lives in :mod:`ccbf_manip.io.scene_file`, which builds scenes and installs its readers
+#: here when imported (``import ccbf_manip`` imports it), so this module never imports io.
+READERS: dict[str, Callable[..., Scene]] = {}
+
+
+def _reader(kind: str) -> Callable[..., Scene]:
+    try:
+        return READERS[kind]
+    except KeyError:
+        raise RuntimeError(
+            f"Scene.{kind}: no scene-file reader installed (import ccbf_manip.io.scene_file first)"
+        ) from None
