@@ -60,11 +60,10 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
-from .terms import checks
 from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
-from .terms.term import KinematicState, Term
+from .terms.term import KinematicState, Term, TermValues, as_term
 
 #: Recommended ``refine_cutoff`` when the controller's rows should get exact cylinder witnesses
 #: too: rows within weight e^-7 (9e-4) of the largest get terms/refine.py's witnesses (3–4 slab
@@ -79,7 +78,6 @@ REFINE_CUTOFF = 7.0
 
 __all__ = ["DistanceField", "Evaluation", "softmin"]
 
-_NO_VALUES = np.zeros(0)
 _NO_ROWS = np.zeros(0, dtype=int)
 _NO_WITNESS = np.zeros((0, 2, 3))
 
@@ -295,11 +293,14 @@ class DistanceField:
             tolerance=tolerance,
             culling=culling,
         )
-        self._manifold = checks.manifold_blocks(robot.model)
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
-        #: every term, in row order: collision pairs, joint limits, user terms
+        #: every term as given, in row order: collision pairs, joint limits, user terms
         self.term_list: list[Any] = [self.pairs, self.limits, *user]
+        #: the same through the :class:`~ccbf_manip.terms.term.Term` protocol (older terms adapted)
+        self._terms: list[Term] = [as_term(t) for t in self.term_list]
+        self._syncs = [t.sync for t in self.term_list if callable(getattr(t, "sync", None))]
+        self._n_queried = 0
         self._relabel()
         self.m = len(self.labels)
         if self.m == 0:
@@ -315,14 +316,13 @@ class DistanceField:
         return self.pairs.excluded
 
     def _relabel(self) -> None:
-        self.labels = [lab for t in self.term_list for lab in t.labels]
-        sizes = [len(t.labels) for t in self.term_list]
+        self.labels = [lab for t in self._terms for lab in t.labels]
+        sizes = [len(t.labels) for t in self._terms]
         self._offsets = [int(x) for x in np.cumsum([0, *sizes])]
         self._all_rows = [np.arange(k) for k in sizes]
-        cull = [bool(getattr(t, "cullable", False)) for t in self.term_list]
+        cull = [bool(getattr(t, "cullable", False)) for t in self._terms]
         # cheap terms first: their smallest F bounds min F for the culled ones
         self._order = [i for i, c in enumerate(cull) if not c] + [i for i, c in enumerate(cull) if c]
-        self._cullable = cull
 
     def _margin(self, margin: float | None) -> float:
         bound = self.h * math.log(self.m)
@@ -350,7 +350,11 @@ class DistanceField:
         return self.pairs.geometry_data
 
     def _sync_scene(self) -> None:
-        if self.pairs.sync_scene():
+        """Let every term that follows the scene (a ``sync()`` method) catch up; relabel if one rebuilt."""
+        rebuilt = False
+        for sync in self._syncs:
+            rebuilt |= bool(sync())
+        if rebuilt:
             self._relabel()
             if len(self.labels) != self.m:
                 raise RuntimeError("the scene's obstacles changed count: build a new DistanceField")
@@ -358,9 +362,8 @@ class DistanceField:
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed Coal distances (metres) of every pair at q (updates kinematics)."""
-        q = self.robot.check_configuration(q)
+        q = self.robot.check_manifold(self.robot.check_configuration(q))
         self._sync_scene()
-        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
@@ -393,51 +396,54 @@ class DistanceField:
         ConfigurationError
             (a ValueError) when q is not a finite vector of size ``robot.nq``.
         """
-        q = self.robot.check_configuration(q)
+        q = self.robot.check_manifold(self.robot.check_configuration(q))
         self._sync_scene()
-        q = checks.check_manifold(q, self._manifold)  # issue 9: off-manifold q → contradictory Coal results
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self._evaluate(state, full_jacobian, math.inf if full_jacobian else self.cutoff * self.h)
 
     __call__ = evaluate
 
     def _evaluate(self, state: KinematicState, full_jacobian: bool, slack: float) -> Evaluation:
-        blocks = self._values(state, slack)
-        values = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+        records = self._values(state, slack)
+        values = np.concatenate([r.values for r in records])
         vmin = float(values.min())
         smin, w = _softmin(values, self.h, vmin)
         threshold = vmin + self.cutoff * self.h
-        self.pairs.refine_limit = math.inf if full_jacobian else vmin + self.refine_cutoff * self.h
+        exact_below = math.inf if full_jacobian else vmin + self.refine_cutoff * self.h
         culled = np.zeros(self.m, dtype=bool)
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []
         times: list[np.ndarray] = []
-        witness_index, witness_points = _NO_ROWS, _NO_WITNESS
-        for i, term in enumerate(self.term_list):
-            vals, start = blocks[i], self._offsets[i]
+        witness_index: list[np.ndarray] = []
+        witness_points: list[np.ndarray] = []
+        revised = False
+        for i, term in enumerate(self._terms):
+            rec, start = records[i], self._offsets[i]
+            vals = rec.values
             if not vals.size:
                 continue
             if term.sparse and not full_jacobian:
                 active = vals <= threshold
-                if self._cullable[i]:
-                    mask = term.culled
-                    if mask.any():
-                        culled[start : start + vals.size] = mask
-                        active &= ~mask  # (culled rows are above the threshold anyway)
+                if rec.culled is not None and rec.culled.any():
+                    culled[start : start + vals.size] = rec.culled
+                    active &= ~rec.culled  # (culled rows are above the threshold anyway)
                 idx = np.flatnonzero(active)
             else:
                 idx = self._all_rows[i]
+            out = term.gradients(state, rec, idx, exact_below=exact_below)
             index.append(start + idx)
-            rows.append(term.rows(state, idx))
-            time_derivative = getattr(term, "time_derivative", None)  # optional (TimeVaryingTerm)
-            times.append(time_derivative(idx) if time_derivative is not None else np.zeros(idx.size))
-            if term is self.pairs:
-                witness_index, witness_points = start + idx, term.witnesses(idx)
-        if self.pairs.revised:  # a re-queried pair changed its F_i (issue 9)
-            self.pairs.revised = False
-            if culled.any():  # the culling used the old F_i: query every pair
+            rows.append(out.rows)
+            times.append(out.dF_dt if out.dF_dt is not None else np.zeros(idx.size))
+            if out.witnesses is not None:
+                witness_index.append(start + idx)
+                witness_points.append(out.witnesses)
+            if out.revised is not None:  # a re-queried row changed its F_i
+                records[i] = out.revised
+                revised = True
+        if revised:
+            if culled.any():  # the culling used the old F_i: query every row
                 return self._evaluate(state, full_jacobian, math.inf)
-            values[: self._offsets[1]] = self.pairs.last_values()
+            values = np.concatenate([r.values for r in records])
             smin, w = softmin(values, self.h)
         row_index = np.concatenate(index) if len(index) > 1 else index[0]
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
@@ -445,7 +451,8 @@ class DistanceField:
         time_rows = np.concatenate(times) if len(times) > 1 else times[0]
         computed = np.zeros(self.m, dtype=bool)
         computed[row_index] = True
-        dmin, dlabel = self._min_distance()
+        dmin, dlabel = self._min_distance(records)
+        self._n_queried = sum(r.n_queried for r in records)
         return Evaluation(
             smin - self.margin,
             grad,
@@ -459,38 +466,38 @@ class DistanceField:
             self.labels,
             dmin,
             dlabel,
-            witness_index,
-            witness_points,
+            _join(witness_index, _NO_ROWS),
+            _join(witness_points, _NO_WITNESS),
             float(w[row_index] @ time_rows),
             time_rows,
         )
 
-    def _values(self, state: KinematicState, slack: float) -> list[np.ndarray]:
-        """F of every term (row order), the cheap terms first so that their smallest F
+    def _values(self, state: KinematicState, slack: float) -> list[TermValues]:
+        """The values record of every term (row order), the cheap terms first so that their smallest F
         bounds min F for the culling terms (``slack`` = cutoff·h, or ``inf``: no culling)."""
-        blocks: list[np.ndarray] = [_NO_VALUES] * len(self.term_list)
+        records: list[TermValues] = [None] * len(self._terms)  # type: ignore[list-item]
         bound = math.inf
+        terms = self._terms
         for i in self._order:
-            term = self.term_list[i]
-            vals = term.values(state, bound=bound, slack=slack) if self._cullable[i] else term.values(state)
-            blocks[i] = vals
+            rec = terms[i].evaluate(state, bound=bound, slack=slack)
+            records[i] = rec
+            vals = rec.values
             if vals.size:
                 low = float(vals.min())
                 if low < bound:  # NaN never lowers the bound
                     bound = low
-        return blocks
+        return records
 
     @property
     def n_computed(self) -> int:
-        """Number of collision pairs Coal was asked for in the last evaluation."""
-        return int(self.pairs.n_computed)
+        """Number of distance queries (collision pairs) made in the last evaluation."""
+        return int(self._n_queried)
 
-    def _min_distance(self) -> tuple[float, str | None]:
-        """The true minimum geometric distance and its label (pairs first, then
-        geometric user terms; ties keep the earlier row)."""
+    def _min_distance(self, records: list[TermValues]) -> tuple[float, str | None]:
+        """The true minimum geometric distance and its label (in row order; ties keep the earlier row)."""
         best, label = math.inf, None
-        for term in self.term_list:
-            d = term.distances() if term.geometric else None
+        for term, rec in zip(self._terms, records, strict=True):
+            d = rec.distances if term.geometric else None
             if d is None or not d.size:
                 continue
             k = int(d.argmin())
@@ -501,3 +508,10 @@ class DistanceField:
     def pair_index(self, label: str) -> int:
         """Row index of a term label."""
         return self.labels.index(label)
+
+
+def _join(parts: list[np.ndarray], empty: np.ndarray) -> np.ndarray:
+    """Concatenate the parts (``empty`` when there are none)."""
+    if not parts:
+        return empty
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)

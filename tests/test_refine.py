@@ -20,6 +20,7 @@ import pytest
 from ccbf_manip import DistanceField
 from ccbf_manip.scene import Box, ConvexMesh, Cylinder, Scene
 from ccbf_manip.terms import refine
+from ccbf_manip.terms.term import KinematicState
 
 
 def _query(g1, M1, g2, M2, tol=1e-10):
@@ -159,9 +160,12 @@ def test_term_keeps_distances_and_refines_rows(get_robot):
     refined = field.pairs.refined
     assert refined.any() and not refined.all()  # the cylinder's pairs only
     assert all(" | c" in lab for lab, r in zip(field.pairs.labels, refined, strict=True) if r)
-    field.pairs.refined = np.zeros_like(refined)  # Coal's witnesses
-    ev0 = field.evaluate(q)
-    np.testing.assert_array_equal(ev.values, ev0.values)  # d itself is Coal's in both
-    np.testing.assert_array_equal(ev.jacobian[~refined], ev0.jacobian[~refined])
+    pairs = field.pairs
+    state = KinematicState.compute(robot.model, robot.model.createData(), q)
+    rec = pairs.evaluate(state)
+    coal_rows = pairs.gradients(state, rec, np.arange(refined.size), exact_below=-np.inf).rows  # Coal's witnesses
+    np.testing.assert_array_equal(ev.values, rec.values)  # d itself is Coal's in both
+    # (the compiled rows kernel may serve coal_rows: summation order, ~1e-17)
+    np.testing.assert_allclose(ev.jacobian[~refined], coal_rows[~refined], rtol=1e-12, atol=1e-15)
     separated = refined & (ev.values[: refined.size] > 2e-3)
-    assert np.abs(ev.jacobian[separated] - ev0.jacobian[separated]).max() > 1e-9
+    assert np.abs(ev.jacobian[separated] - coal_rows[separated]).max() > 1e-9

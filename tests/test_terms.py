@@ -14,36 +14,43 @@ import pytest
 from ccbf_manip import DistanceField, load_robot
 from ccbf_manip.scenarios.drones import interdrone_term
 from ccbf_manip.scene import Box, Capsule, Scene, Sphere
-from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, Term
+from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, StatefulTerm, Term, as_term
 
 STEP = 1e-5
 
 
 def fd_rows(term, model, q: np.ndarray) -> np.ndarray:
-    """Central differences of term.values along every tangent direction (k × nv)."""
+    """Central differences of term.evaluate(...).values along every tangent direction (k × nv)."""
     data = model.createData()
     cols = []
     for k in range(model.nv):
         e = np.zeros(model.nv)
         e[k] = STEP
-        plus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, e))).copy()
-        minus = term.values(KinematicState.compute(model, data, pin.integrate(model, q, -e))).copy()
+        plus = term.evaluate(KinematicState.compute(model, data, pin.integrate(model, q, e))).values.copy()
+        minus = term.evaluate(KinematicState.compute(model, data, pin.integrate(model, q, -e))).values.copy()
         cols.append((plus - minus) / (2 * STEP))
     return np.array(cols).T
 
 
 def check_contract(term, model, q: np.ndarray, atol: float) -> None:
-    assert isinstance(term, Term)
+    """The record protocol (evaluate → TermValues, gradients → TermRows) against central differences,
+    for a Term or, through the adapter, a term of the older protocol."""
+    assert isinstance(term, (Term, StatefulTerm))
+    adapted = as_term(term)
+    assert isinstance(adapted, Term)
     state = KinematicState.compute(model, model.createData(), q)
-    values = term.values(state)
+    rec = adapted.evaluate(state)
+    values = rec.values
     assert values.shape == (len(term.labels),)
     idx = np.arange(values.size)
-    rows = term.rows(state, idx)
+    out = adapted.gradients(state, rec, idx)
+    rows = out.rows
     assert rows.shape == (values.size, model.nv)
-    assert term.witnesses(idx).shape == (values.size, 2, 3)
+    assert out.witnesses is None or out.witnesses.shape == (values.size, 2, 3)
+    assert out.dF_dt is None or out.dF_dt.shape == (values.size,)
     if term.geometric:
-        assert term.distances() is not None and term.distances().shape == values.shape
-    fd = fd_rows(term, model, q)
+        assert rec.distances is not None and rec.distances.shape == values.shape
+    fd = fd_rows(adapted, model, q)
     np.testing.assert_allclose(rows, fd, atol=atol, rtol=0)
 
 

@@ -1,4 +1,4 @@
-"""Checked Coal distances (ccbf_manip/terms/checks.py, issue 9 item 1).
+"""Checked Coal distances (ccbf_manip/terms/checks.py and the repair ladder, terms/repair.py).
 
 * consistency: the Kinova case (an off-manifold q) is flagged by the checker, the two query orders
   disagree there and agree (to the tolerance) on valid configurations; the field rejects such a q;
@@ -96,97 +96,90 @@ def test_query_order_swap_agrees_on_valid_configurations(get_robot, name):
 
 
 # ------------------------------------------------------------------ repair
+def _stored(field):
+    """(d, p₁, p₂, n) of every pair as Coal stored them in the last query."""
+    res = field.pairs.kernel.results
+    d = np.array([r.min_distance for r in res])
+    p1 = np.array([r.getNearestPoint1() for r in res])
+    p2 = np.array([r.getNearestPoint2() for r in res])
+    n = np.array([r.normal for r in res])
+    return d, p1, p2, n
+
+
 def test_repair_fixes_a_corrupted_result_and_marks_an_unfixable_one(get_robot):
     robot = get_robot("panda")
     scene = Scene([Sphere("ball", 0.08, pose=pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.6])))])
     field = DistanceField(robot, scene)
     field(robot.q0)
+    ladder = field.pairs.ladder
     k = len(field.pairs.labels)
-    res = field.pairs._results
-    d = np.array([r.min_distance for r in res])
-    p1 = np.array([r.getNearestPoint1() for r in res])
-    p2 = np.array([r.getNearestPoint2() for r in res])
-    n = np.array([r.normal for r in res])
-    check = checks.PairCheck.for_tolerance(field.tolerance)
+    idx = np.arange(k)
+    d, p1, p2, n = _stored(field)
+    check = ladder.check
     assert not checks.inconsistent(d, p1, p2, n, check).any()
     good = d.copy()
     d[0] += 0.05  # corrupted: the distance no longer matches the witness points
     n[1] *= 0.45  # corrupted normal (the Kinova signature)
-    bad = checks.inconsistent(d, p1, p2, n, check)
-    assert bad.tolist() == [True, True] + [False] * (k - 2)
-    checks.repair(
-        bad,
-        d,
-        p1,
-        p2,
-        n,
-        geometry_model=field.geometry_model,
-        geometry_data=field.geometry_data,
-        pair_geoms=field.pairs.pair_geoms,
-        labels=field.pairs.labels,
-        check=check,
-        tolerance=field.tolerance,
-        epa_tolerance=1e-6,
-    )
+    assert checks.inconsistent(d, p1, p2, n, check).tolist() == [True, True] + [False] * (k - 2)
+    before = check.repaired
+    n_out, pts = ladder.repair(idx, d, n, np.concatenate((p1, p2)))
     np.testing.assert_allclose(d, good, atol=1e-6)
-    assert check.repaired == 2 and check.failed == 0
-    assert not checks.inconsistent(d, p1, p2, n, check).any()
+    assert check.repaired - before == 2 and check.failed == 0
+    assert not checks.inconsistent(d, pts[:k], pts[k:], n_out, check).any()
 
     # unfixable: the geometry placement itself is broken (NaN) -> NaN, one warning per pair label
     gd = field.geometry_data
     gid = int(field.pairs.pair_geoms[2][0])
     gd.oMg[gid] = pin.SE3(np.eye(3), np.full(3, np.nan))
-    d2, bad2 = d.copy(), np.zeros(k, bool)
-    bad2[2] = True
+    d2, n2, p2b = d.copy(), n_out.copy(), pts.copy()
+    n2[2] *= 0.45
     with pytest.warns(RuntimeWarning, match=field.pairs.labels[2]):
-        checks.repair(
-            bad2,
-            d2,
-            p1,
-            p2,
-            n,
-            geometry_model=field.geometry_model,
-            geometry_data=gd,
-            pair_geoms=field.pairs.pair_geoms,
-            labels=field.pairs.labels,
-            check=check,
-            tolerance=field.tolerance,
-            epa_tolerance=1e-6,
-        )
-    assert np.isnan(d2[2]) and np.isnan(n[2]).all() and check.failed == 1
+        n3, _ = ladder.repair(idx, d2, n2, p2b)
+    assert np.isnan(d2[2]) and np.isnan(n3[2]).all() and check.failed == 1
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the same label is not reported twice
-        checks.repair(
-            bad2,
-            d2,
-            p1,
-            p2,
-            n,
-            geometry_model=field.geometry_model,
-            geometry_data=gd,
-            pair_geoms=field.pairs.pair_geoms,
-            labels=field.pairs.labels,
-            check=check,
-            tolerance=field.tolerance,
-            epa_tolerance=1e-6,
-        )
+        ladder.repair(idx, d2, n3, p2b)
     assert check.failed == 2
 
 
+def test_failed_witnesses_and_inconsistent_results_climb_the_same_ladder(get_robot):
+    """A non-finite witness (Coal's NaN case) and an inconsistent normal in one call: both repaired
+    by the same rungs, the consistent rows untouched."""
+    robot = get_robot("panda")
+    scene = Scene([Sphere("ball", 0.08, pose=pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.6])))])
+    field = DistanceField(robot, scene)
+    field(robot.q0)
+    ladder = field.pairs.ladder
+    d, p1, p2, n = _stored(field)
+    k = d.size
+    good = d.copy()
+    p1[0] = np.nan
+    n[3] *= 0.45
+    pts = np.concatenate((p1, p2))
+    assert ladder.suspect(d, n, pts, derived=False)
+    n_out, pts_out = ladder.repair(np.arange(k), d, n, pts)
+    assert np.all(np.isfinite(pts_out)) and np.all(np.isfinite(n_out))
+    np.testing.assert_allclose(d, good, atol=1e-6)
+    untouched = np.setdiff1d(np.arange(k), [0, 3])
+    np.testing.assert_array_equal(pts_out[untouched], p1[untouched])
+    np.testing.assert_array_equal(n_out[untouched], n[untouched])
+    assert ladder.check.repaired >= 2
+
+
 def test_field_hook_repairs_inside_evaluate(get_robot):
-    """A result corrupted between Coal and the gradient rows is re-queried by the field's hook."""
+    """A result corrupted between Coal and the gradient rows is re-queried by the term's ladder."""
     robot = get_robot("panda")
     scene = Scene([Sphere("ball", 0.08, pose=pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.6])))])
     field = DistanceField(robot, scene)
     ref = field(robot.q0)
-    k = np.arange(len(field.pairs.labels)).size
+    k = len(field.pairs.labels)
     d = field.pair_distances(robot.q0)[:k]
-    res = field.pairs._results
-    pts = np.array([r.getNearestPoint1() for r in res] + [r.getNearestPoint2() for r in res])
+    _, p1, p2, _ = _stored(field)
+    pts = np.concatenate((p1, p2))
     n = (pts[k:] - pts[:k]) / d[:, None]
     n[3] *= 0.45
     d_in = d.copy()
-    n_out, _ = checks.checked(field.pairs, np.arange(len(field.pairs.labels)), d_in, n, pts)
+    n_out, _ = field.pairs.ladder.repair(np.arange(k), d_in, n, pts)
     np.testing.assert_allclose(np.linalg.norm(n_out, axis=1), 1.0, atol=1e-9)
     np.testing.assert_allclose(d_in, ref.values[:k], atol=1e-9)
 
@@ -344,7 +337,7 @@ def test_degenerate_contact_is_repaired_by_a_tiny_shift():
     robot = load_urdf_text(serial_chain_urdf(chain))
     field = DistanceField(robot, make_obstacles([("sphere", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.25,))]))
     q = robot.random_configuration(np.random.default_rng(0))
-    raw = field.pairs._results
+    raw = field.pairs.kernel.results
     field.pair_distances(q)
     assert np.linalg.norm(np.asarray(raw[0].normal)) == 0.0  # the degenerate Coal answer
     ev = field.evaluate(q)

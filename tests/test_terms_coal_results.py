@@ -1,5 +1,6 @@
-"""The Coal result readers (issue 10): the compiled reader gives exactly what the Python
-bindings give, falls back when it cannot be trusted, and rejects bad input with a clear error.
+"""The kernel strategies (terms/kernels.py): the compiled kernels give what their Python references
+give, every one of them swaps itself for the Python one on a mismatch or an exception (one
+warning), and the compiled module rejects bad input with a clear error.
 
 ``CCBF_MANIP_REQUIRE_COMPILED=1`` (set by .ci/run) turns "compiled reader not available" from a
 skip into a failure, so CI proves the install built it.
@@ -21,7 +22,8 @@ from ccbf_manip.field import DistanceField
 from ccbf_manip.robot import load_robot
 from ccbf_manip.scene import Box, Capsule, Cylinder, Scene, Sphere
 from ccbf_manip.terms import coal_results
-from ccbf_manip.terms.coal_results import CompiledResults, PythonResults, bindings_table, make_results
+from ccbf_manip.terms.coal_results import bindings_table
+from ccbf_manip.terms.kernels import CompiledKernel, PythonKernel, choose_kernel
 from ccbf_manip.terms.term import KinematicState
 
 REQUIRED = os.environ.get("CCBF_MANIP_REQUIRE_COMPILED", "") == "1"
@@ -77,7 +79,7 @@ def test_compiled_and_python_readers_agree_bitwise(robot_name):
     scene = _scene(np.random.default_rng(3), 12)
     fields = [DistanceField(robot, scene, self_collision=True) for _ in range(2)]
     readers = [
-        make_results(f.pairs.geometry_model, f.pairs.geometry_data, compiled=c)
+        choose_kernel(f.pairs.geometry_model, f.pairs.geometry_data, compiled=c)
         for f, c in zip(fields, (True, False), strict=True)
     ]
     compiled, python = readers
@@ -93,34 +95,37 @@ def test_compiled_and_python_readers_agree_bitwise(robot_name):
         sel = compiled.all_pairs if idx is None else idx
         d_c, d_py = compiled.query(idx), python.query(idx)
         assert np.array_equal(d_c, d_py, equal_nan=True)
-        assert np.array_equal(compiled.table[sel], bindings_table(fields[0].pairs._results, sel), equal_nan=True)
+        assert np.array_equal(compiled.table[sel], bindings_table(compiled.results, sel), equal_nan=True)
         pts_c, n_c = compiled.witnesses(sel, normals=True)
         pts_p, n_p = python.witnesses(sel, normals=True)
         assert np.array_equal(pts_c, pts_p) and np.array_equal(n_c, n_p)
         penetrating += int((d_c < 0).sum())
     assert penetrating > 0  # the comparison covered penetration (EPA) results too
-    assert not compiled.fallback
+    assert compiled.swapped is None
 
 
 def test_field_evaluations_agree_with_either_reader():
-    """D, values and witnesses (bitwise) and ∇D (to rounding) of the controller's path (culling
-    on, K = 40) and of full evaluations do not depend on the reader."""
+    """Values of computed rows and witnesses (bitwise), bounds of culled rows, D and ∇D (to rounding)
+    of the controller's path (culling on, K = 40) and of full evaluations do not depend on the kernel."""
     _need_compiled()
     robot = load_robot("panda")
     scene = _scene(np.random.default_rng(5), 40)
     a = DistanceField(robot, scene, self_collision=True)
     b = DistanceField(robot, scene, self_collision=True)
-    b.pairs.results = make_results(b.pairs.geometry_model, b.pairs.geometry_data, compiled=False)
-    assert a.pairs.results.compiled and not b.pairs.results.compiled
+    b.pairs.use_kernel(compiled=False)
+    assert a.pairs.kernel.compiled and not b.pairs.kernel.compiled
     rng = np.random.default_rng(1)
     for _ in range(30):
         q = rng.uniform(robot.lower, robot.upper)
         for full in (True, False):
             ea, eb = a.evaluate(q, full_jacobian=full), b.evaluate(q, full_jacobian=full)
-            assert ea.D == eb.D or (np.isnan(ea.D) and np.isnan(eb.D))
+            assert ea.D == pytest.approx(eb.D, abs=1e-12) or (np.isnan(ea.D) and np.isnan(eb.D))
             # rows: compiled kernel vs NumPy's matrix product (summation order): ~1e-17
             assert np.allclose(ea.gradient, eb.gradient, rtol=1e-12, atol=1e-15)
-            assert np.array_equal(ea.values, eb.values, equal_nan=True)
+            assert np.array_equal(ea.culled, eb.culled)
+            c = ea.culled  # computed rows bitwise; culled rows are bounds, compiled vs NumPy: 1e-12
+            assert np.array_equal(ea.values[~c], eb.values[~c], equal_nan=True)
+            assert np.allclose(ea.values[c], eb.values[c], rtol=0, atol=1e-12)
             assert np.array_equal(ea.witness_points, eb.witness_points, equal_nan=True)
 
 
@@ -128,7 +133,7 @@ def test_bad_input_is_rejected_with_a_clear_error(field):
     _need_compiled()
     pairs = field.pairs
     reader = coal_results._COMPILED
-    n = len(pairs._results)
+    n = pairs.kernel.n_pairs
     table = np.zeros((n, coal_results.COLUMNS))
     with pytest.raises(IndexError, match=r"pair index .* outside \[0, "):
         reader.query(pairs.geometry_model, pairs.geometry_data, np.array([n], dtype=np.int64), table)
@@ -138,37 +143,6 @@ def test_bad_input_is_rejected_with_a_clear_error(field):
         reader.read(pairs.geometry_data, np.array([0], dtype=np.int64), np.zeros((n, 9)))
     with pytest.raises(ValueError, match="C-contiguous"):
         reader.read(pairs.geometry_data, np.array([0], dtype=np.int64), np.zeros((10, n)).T)
-
-
-def test_results_that_disagree_with_the_bindings_make_it_fall_back(field, monkeypatch):
-    """The first query is checked against the Python bindings; a reader whose table differs
-    (here: the real reader, then one value corrupted) is dropped with one warning."""
-    _need_compiled()
-    real = coal_results._COMPILED
-
-    class Corrupting:
-        PINOCCHIO_VERSION, COAL_VERSION = real.PINOCCHIO_VERSION, real.COAL_VERSION
-
-        @staticmethod
-        def query(gm, gd, idx, table):
-            real.query(gm, gd, idx, table)
-            table[idx[0], 4] += 1e-3  # p₂.x of the first pair
-
-        read = staticmethod(real.read)
-
-    monkeypatch.setattr(coal_results, "_COMPILED", Corrupting)
-    pairs = field.pairs
-    reader = CompiledResults(pairs.geometry_model, pairs.geometry_data)
-    with pytest.warns(PerformanceWarning, match="query returned other results than its Python reference"):
-        d = reader.query(None)
-    assert reader.fallback
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        d2 = reader.query(None)  # now the Python reader: no second warning, the true results
-    assert np.array_equal(d2, [r.min_distance for r in pairs._results])
-    assert np.allclose(d, d2, rtol=0, atol=1e-9)  # Coal's hint history (see the bitwise test)
-    pts, _ = reader.witnesses(np.array([0]), normals=False)
-    assert np.array_equal(pts[1], np.asarray(pairs._results[0].getNearestPoint2()))
 
 
 def test_version_mismatch_selects_the_python_reader(monkeypatch):
@@ -182,29 +156,30 @@ def test_version_mismatch_selects_the_python_reader(monkeypatch):
 def test_environment_variable_forces_the_python_reader():
     code = (
         "import pinocchio as pin\n"
-        "from ccbf_manip.terms.coal_results import compiled_status, make_results\n"
+        "from ccbf_manip.terms.coal_results import compiled_status\n"
+        "from ccbf_manip.terms.kernels import choose_kernel\n"
         "from ccbf_manip.field import DistanceField\nfrom ccbf_manip.robot import load_robot\n"
         "f = DistanceField(load_robot('planar_4dof'), None)\n"
-        "print(compiled_status(), '|', type(f.pairs.results).__name__)\n"
+        "print(compiled_status(), '|', type(f.pairs.kernel).__name__)\n"
         "gm = pin.GeometryModel()\n"
-        "try:\n    make_results(gm, pin.GeometryData(gm), compiled=True)\n"
+        "try:\n    choose_kernel(gm, pin.GeometryData(gm), compiled=True)\n"
         "except RuntimeError as e:\n    print('RuntimeError:', e)\n"
     )
     env = dict(os.environ, CCBF_MANIP_COMPILED="0")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
-    assert "Python reader (CCBF_MANIP_COMPILED=0) | PythonResults" in out
-    assert "RuntimeError: the compiled Coal reader is not available: Python reader (CCBF_MANIP_COMPILED=0)" in out
+    assert "Python reader (CCBF_MANIP_COMPILED=0) | PythonKernel" in out
+    assert "RuntimeError: the compiled Coal kernels are not available: Python reader (CCBF_MANIP_COMPILED=0)" in out
 
 
 def test_python_reader_is_the_reference(field):
-    """The Python reader's distances are Coal's (the bindings' results, read back)."""
+    """The Python kernel's distances are Coal's (the bindings' results, read back)."""
     pairs = field.pairs
-    reader = PythonResults(pairs.geometry_model, pairs.geometry_data)
+    reader = PythonKernel(pairs.geometry_model, pairs.geometry_data)
     robot = field.robot
     KinematicState.compute(robot.model, field.data, robot.q0)
     pin.updateGeometryPlacements(robot.model, field.data, pairs.geometry_model, pairs.geometry_data)
     d = reader.query(None)
-    assert np.array_equal(d, [r.min_distance for r in pairs._results])
+    assert np.array_equal(d, [r.min_distance for r in reader.results])
 
 
 @pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
@@ -229,7 +204,7 @@ def test_compiled_lower_bounds_match_numpy_and_bound_the_distance(robot_name):
         worst = max(worst, float(np.abs(fast - ref).max()))
         assert np.all(fast <= d)
     assert worst <= 1e-12
-    assert pairs._kernel_ok
+    assert pairs.kernel.compiled and pairs.kernel.swapped is None
 
 
 @pytest.mark.parametrize(
@@ -243,28 +218,31 @@ def test_compiled_rows_match_the_numpy_rows(robot_name, squared, scale):
     field = DistanceField(robot, _scene(np.random.default_rng(4), 20), self_collision=True, squared=squared,
                           distance_scale=scale)  # fmt: skip
     pairs = field.pairs
-    pairs.refine_limit = -np.inf
+    reference = PythonKernel(pairs.geometry_model, pairs.geometry_data)
     rng = np.random.default_rng(6)
     used = 0
     for _ in range(25):
         q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
-        field.pair_distances(q)
-        pairs.values(KinematicState(q, robot.model, field.data))
-        state = KinematicState(q, robot.model, field.data)
+        state = KinematicState.compute(robot.model, field.data, q)
+        rec = pairs.evaluate(state)
         idx = np.sort(rng.choice(len(pairs.labels), size=15, replace=False))
-        fast = pairs._kernel_rows(state, idx, pairs._d[idx])
+        fast = pairs.kernel.pair_rows(state.data, idx, rec.distances[idx], pairs.pair_set.pair_masks, pairs.coincident)
         if fast is None:
             continue
         used += 1
-        w_fast, n_fast = pairs._witness.copy(), pairs._normal.copy()
-        results, pairs.results = pairs.results, make_results(pairs.geometry_model, pairs.geometry_data, compiled=False)
+        out = pairs.gradients(state, rec, idx, exact_below=-np.inf)
+        kernel, pairs.kernel = pairs.kernel, reference
         try:
-            slow = pairs.rows(state, idx)
+            slow = pairs.gradients(state, rec, idx, exact_below=-np.inf)
         finally:
-            pairs.results = results
-        assert np.allclose(fast, slow, rtol=1e-12, atol=1e-14 * np.abs(slow).max())
-        assert np.array_equal(w_fast, pairs._witness) and np.allclose(n_fast, pairs._normal, rtol=0, atol=1e-15)
+            pairs.kernel = kernel
+        assert np.allclose(out.rows, slow.rows, rtol=1e-12, atol=1e-14 * np.abs(slow.rows).max())
+        assert np.array_equal(out.witnesses, slow.witnesses)
+        assert np.allclose(
+            fast[1], (slow.witnesses[:, 1] - slow.witnesses[:, 0]) / rec.distances[idx, None], rtol=0, atol=1e-15
+        )
     assert used >= 10
+    assert pairs.kernel.swapped is None
 
 
 @pytest.mark.parametrize("robot_name", ["panda", "z1", "ur5"])
@@ -286,20 +264,22 @@ def test_compiled_culled_query_matches_the_staged_python_path(robot_name, monkey
     scene = _scene(np.random.default_rng(11), 60)
     fast = DistanceField(robot, scene, self_collision=True)
     slow = DistanceField(robot, scene, self_collision=True)
-    slow.pairs.results = make_results(slow.pairs.geometry_model, slow.pairs.geometry_data, compiled=False)
+    slow.pairs.use_kernel(compiled=False)
     assert len(fast.pairs.labels) >= fast.pairs.cull_min_pairs
+    npairs = len(fast.pairs.labels)
     for _ in range(30):
         q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
         ea, eb = fast.evaluate(q, full_jacobian=False), slow.evaluate(q, full_jacobian=False)
-        assert np.array_equal(fast.pairs.culled, slow.pairs.culled)
+        assert np.array_equal(ea.culled, eb.culled)
         assert fast.n_computed == slow.n_computed
-        c = ~fast.pairs.culled
-        da, db = fast.pairs.distances(), slow.pairs.distances()
+        c = ~ea.culled[:npairs]
+        da, db = ea.values[:npairs], eb.values[:npairs]
         assert np.array_equal(da[c], db[c])
         assert np.allclose(da[~c], db[~c], rtol=0, atol=1e-12)
         assert ea.D == pytest.approx(eb.D, abs=1e-12)
-    # the first evaluation verifies the bounds on the NumPy path, every later one used the kernel
-    assert len(calls) == 29 and not any(failed for _, failed in calls)
+    # every evaluation used the kernel (the first one checked against the staged reference)
+    assert len(calls) == 30 and not any(failed for _, failed in calls)
+    assert fast.pairs.kernel.compiled and fast.pairs.kernel.swapped is None
 
 
 def test_a_failed_query_in_the_culled_kernel_falls_back_to_the_staged_path(monkeypatch):
@@ -309,7 +289,7 @@ def test_a_failed_query_in_the_culled_kernel_falls_back_to_the_staged_path(monke
     robot = load_robot("panda")
     scene = _scene(np.random.default_rng(21), 40)
     fast, ref = DistanceField(robot, scene, self_collision=True), DistanceField(robot, scene, self_collision=True)
-    ref.pairs.results = make_results(ref.pairs.geometry_model, ref.pairs.geometry_data, compiled=False)
+    ref.pairs.use_kernel(compiled=False)
     real, seen = coal_results.culled_query, []
 
     def failing(*args, **kwargs):
@@ -322,28 +302,93 @@ def test_a_failed_query_in_the_culled_kernel_falls_back_to_the_staged_path(monke
         a, b = fast.evaluate(q, full_jacobian=False), ref.evaluate(q, full_jacobian=False)
         assert np.array_equal(a.culled, b.culled)
         assert np.allclose(a.values, b.values, rtol=0, atol=1e-9) and a.D == pytest.approx(b.D, abs=1e-9)
-    assert len(seen) == 5  # every evaluation after the first tried the kernel, then fell back
+    assert len(seen) == 6  # every evaluation tried the kernel, then took the staged path
+    assert fast.pairs.kernel.compiled  # a failed Coal query is not a kernel failure
 
 
-def test_lower_bounds_that_disagree_with_numpy_are_dropped(monkeypatch):
-    """A compiled bound that differs from the NumPy reference (here: shifted by 1 mm) is caught
-    on first use, warned about once, and never used: culling then runs on the NumPy bounds."""
-    _need_compiled()
-    real = coal_results.lower_bounds
+def _corrupt(name: str, real):
+    """A compiled kernel whose results are off (1 mm, or 1e-6 relative on rows)."""
 
-    def shifted(data, bounds, out):
+    def query(gm, gd, idx, table):
+        real(gm, gd, idx, table)
+        table[idx[0], 4] += 1e-3  # p₂.x of the first pair
+
+    def lower_bounds(data, bounds, out):
         real(data, bounds, out)
         out += 1e-3
 
-    monkeypatch.setattr(coal_results, "lower_bounds", shifted)
+    def culled_query(*args):
+        n, failed = real(*args)
+        d, computed = args[9], args[10]
+        d[np.flatnonzero(computed)[0]] += 1e-3
+        return n, failed
+
+    def pair_rows(*args):
+        status, err, gap = real(*args)
+        args[6][:] *= 1.0 + 1e-6
+        return status, err, gap
+
+    return {"query": query, "lower_bounds": lower_bounds, "culled_query": culled_query, "pair_rows": pair_rows}[name]
+
+
+def _raising(name: str, real):
+    def boom(*args, **kwargs):
+        raise RuntimeError(f"{name} exploded")
+
+    return boom
+
+
+@pytest.mark.parametrize("fault", ["mismatch", "exception"])
+@pytest.mark.parametrize("kernel", ["query", "lower_bounds", "culled_query", "pair_rows"])
+def test_a_compiled_kernel_that_fails_its_check_swaps_itself_for_the_python_one(kernel, fault, monkeypatch):
+    """Each compiled kernel is checked the first time its output is used: a result that differs
+    from its Python reference, or an exception, makes the pairs term warn once (naming the kernel)
+    and use the Python kernel from then on, with the reference's results."""
+    _need_compiled()
+    real = getattr(coal_results, kernel)
+    monkeypatch.setattr(coal_results, kernel, (_corrupt if fault == "mismatch" else _raising)(kernel, real))
     robot = load_robot("panda")
-    field = DistanceField(robot, _scene(np.random.default_rng(22), 40), self_collision=True)
-    with pytest.warns(PerformanceWarning, match="lower_bounds returned other results"):
-        field.evaluate(robot.q0, full_jacobian=False)
-    assert field.pairs._kernel_ok is False
-    state = KinematicState.compute(robot.model, field.data, robot.q0)
+    scene = _scene(np.random.default_rng(22), 40)
+    field = DistanceField(robot, scene, self_collision=True)
+    ref = DistanceField(robot, scene, self_collision=True)
+    ref.pairs.use_kernel(compiled=False)
+    assert len(field.pairs.labels) >= field.pairs.cull_min_pairs  # the culled kernels run
+    assert isinstance(field.pairs.kernel, CompiledKernel)
+    qs = [robot.q0, *(pin.randomConfiguration(robot.model, robot.lower, robot.upper) for _ in range(3))]
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for q in qs:
+            for full in (False, True):
+                a, b = field.evaluate(q, full_jacobian=full), ref.evaluate(q, full_jacobian=full)
+                assert a.D == pytest.approx(b.D, abs=1e-9)
+                assert np.allclose(a.gradient, b.gradient, rtol=1e-7, atol=1e-9)
+    perf = [w for w in seen if issubclass(w.category, PerformanceWarning)]
+    assert len(perf) == 1 and f"ccbf_manip_native.{kernel} " in str(perf[0].message)
+    assert ("raised RuntimeError" in str(perf[0].message)) == (fault == "exception")
+    assert type(field.pairs.kernel) is PythonKernel
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        for _ in range(3):
-            assert np.array_equal(field.pairs.lower_bounds(state), field.pairs.lower_bounds_numpy(state))
-            field.evaluate(robot.q0, full_jacobian=False)
+        field.evaluate(robot.q0, full_jacobian=False)
+
+
+def test_a_reader_that_disagrees_after_a_retry_swaps_too(field, monkeypatch):
+    """The compiled ``read`` (results re-queried outside a query: retries) is checked on first use too."""
+    _need_compiled()
+    real = coal_results.read
+
+    def corrupting(gd, idx, table):
+        real(gd, idx, table)
+        table[idx[0], 1] += 1e-3
+
+    monkeypatch.setattr(coal_results, "read", corrupting)
+    pairs = field.pairs
+    kernel = CompiledKernel(pairs.geometry_model, pairs.geometry_data)
+    robot = field.robot
+    KinematicState.compute(robot.model, field.data, robot.q0)
+    pin.updateGeometryPlacements(robot.model, field.data, pairs.geometry_model, pairs.geometry_data)
+    kernel.query(None)
+    with pytest.warns(PerformanceWarning, match="read returned other results than its Python reference"):
+        kernel.refresh(np.array([0]))
+    assert kernel.swapped
+    pts, _ = kernel.witnesses(np.array([0]), normals=False)  # now read through the bindings
+    assert np.array_equal(pts[0], np.asarray(kernel.results[0].getNearestPoint1()))

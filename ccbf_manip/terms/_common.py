@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["COAL_FAILED", "CONTACT_DISTANCE", "EPA_MIN_TOLERANCE", "ExcludedPair"]
+__all__ = ["COAL_FAILED", "CONTACT_DISTANCE", "EPA_MIN_TOLERANCE", "ExcludedPair", "ValueMap"]
 
 #: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
 COAL_FAILED = 1e300
@@ -45,6 +45,28 @@ class ExcludedPair:
     def penetrating(self) -> bool:
         """Overlapping (distance < 0): normal for a base resting in its mounting plate."""
         return self.distance < 0
+
+
+@dataclass(frozen=True)
+class ValueMap:
+    """F = s·d or s·d|d| (``squared``), increasing in d, with its derivative."""
+
+    squared: bool = False
+    scale: float = 1.0
+
+    def __call__(self, d: np.ndarray) -> np.ndarray:
+        """F of the distances ``d``."""
+        f = d * np.abs(d) if self.squared else d
+        return self.scale * f if self.scale != 1.0 else f
+
+    def scale_rows(self, rows: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s or ×2s|d|."""
+        if self.squared:
+            factor = (2.0 * self.scale) * np.abs(d)
+            rows *= factor[:, None] if rows.ndim == 2 else factor
+        elif self.scale != 1.0:
+            rows *= self.scale
+        return rows
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -1,25 +1,26 @@
-"""Exact culling of far collision pairs (issue 10): bounding capsules, lower bounds, and the
-staged Coal queries of :class:`~ccbf_manip.terms.collision.CollisionPairs` (see that module's
-docstring, "Culling", for the math and the guarantee)."""
+"""Exact culling of far collision pairs: bounding capsules, lower bounds d̲ ≤ d, the staged query.
+
+The math and the guarantee (a culled pair has F ≥ min F + cutoff·h) are in docs/terms.md, "Culling".
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from . import coal_results
 from .term import KinematicState
 
 #: pairs queried first (smallest bounds): they give an upper bound on min F
-_SEED = 4
+SEEDS = 4
 #: subtracted from every lower bound (rounding of the one-product distance formula)
 BOUND_SLACK = 1e-9
 
-__all__ = ["BOUND_SLACK", "CullingMixin", "bounding_capsule"]
+__all__ = ["BOUND_SLACK", "SEEDS", "CapsuleBounds", "bounding_capsule", "staged_query"]
 
 
 def _capsule_of_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -82,31 +83,61 @@ def bounding_capsule(geometry: Any) -> tuple[np.ndarray, np.ndarray, float]:
     return a, b, r + inflate
 
 
-class CullingMixin:
-    """Bounding-capsule lower bounds and culled queries of :class:`CollisionPairs` (a part of it)."""
+def staged_query(
+    lower: np.ndarray, to_values: Callable[[np.ndarray], np.ndarray], bound: float, slack: float,
+    query: Callable[[np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(d, computed): the staged culled query on lower bounds ``lower`` (docs/terms.md, "Culling").
 
-    # attributes and methods of CollisionPairs used here (declared for the type checker)
-    geometry_model: pin.GeometryModel
-    geometry_data: pin.GeometryData
-    obstacle_ids: dict[str, int]
-    _to_values: Any
-    _checked_query: Any
-    results: Any
-    labels: list[str]
-    squared: bool
-    distance_scale: float
-    culled: np.ndarray
-    n_computed: int
+    ``query(idx)`` gives the distances of the pairs ``idx``. First the :data:`SEEDS` pairs of
+    smallest F(d̲): their smallest F, or ``bound`` if lower, is F̄ ≥ min F; then every pair with
+    F(d̲) < F̄ + ``slack``; then every pair with d̲ below the smallest computed distance. Pairs
+    not queried keep d̲.
+    """
+    lower_f = to_values(lower)
+    d = lower.copy()
+    computed = np.zeros(d.size, dtype=bool)
 
-    def _build_bounds(self, robot_ids: list[int], pairs: list[tuple[int, int]]) -> None:
-        """Bounding capsules of the robot geometries (in their joint frames) and bounding
-        spheres of the obstacles (in the world), once per build (see module doc)."""
-        gos = self.geometry_model.geometryObjects
+    def run(idx: np.ndarray) -> None:
+        if idx.size:
+            d[idx] = query(idx)
+            computed[idx] = True
+
+    seed = np.argpartition(lower_f, SEEDS - 1)[:SEEDS] if d.size > SEEDS else np.arange(d.size)
+    run(seed)
+    upper = float(to_values(d[seed]).min()) if seed.size else math.inf
+    if bound < upper:
+        upper = bound
+    run(np.flatnonzero(~computed & (lower_f < upper + slack)))
+    # the smallest distance reported is a true one
+    best = float(d[computed].min()) if computed.any() else math.nan
+    if best == best:  # not NaN
+        run(np.flatnonzero(~computed & (lower <= best)))
+    return d, computed
+
+
+class CapsuleBounds:
+    """Bounding capsules of the robot geometries and bounding spheres of the obstacles of a pair set.
+
+    Built once per pair set; :meth:`place_obstacle` follows a moved obstacle. :meth:`numpy` is
+    the NumPy reference of the lower bounds, :attr:`pack` the arguments of the compiled ones.
+
+    Args:
+        geometry_model: The pairs' geometry model (robot geometries and obstacles).
+        obstacle_ids: Obstacle name → geometry id in ``geometry_model``.
+        pairs: The (geometry 1, geometry 2) pairs, robot–obstacle pairs first.
+    """
+
+    def __init__(
+        self, geometry_model: pin.GeometryModel, obstacle_ids: dict[str, int], pairs: list[tuple[int, int]]
+    ) -> None:
+        self.geometry_model = geometry_model
+        self.obstacle_ids = obstacle_ids
+        self.n_pairs = len(pairs)
+        gos = geometry_model.geometryObjects
         caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
         # every robot geometry of a pair, in pair order (robot-obstacle block first)
-        geoms = list(
-            dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()])
-        )
+        geoms = list(dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in obstacle_ids.values()]))
         slot = {g: k for k, g in enumerate(geoms)}
         joints = sorted({int(gos[g].parentJoint) for g in geoms})
         self._bound_joints = joints
@@ -118,18 +149,18 @@ class CullingMixin:
             ends[k] = [M.act(a), M.act(b)]
         self._ends_local = ends  # (G, 2, 3) in the parent joint's frame
         self._radius = np.array([caps[g][2] for g in geoms])
-        names = list(self.obstacle_ids)
+        names = list(obstacle_ids)
         self._obstacle_slot = {name: k for k, name in enumerate(names)}
-        self._obs_local = [caps[self.obstacle_ids[n]] for n in names]
+        self._obs_local = [caps[obstacle_ids[n]] for n in names]
         self._obs_centre = np.zeros((len(names), 3))
         # centre (local) and radius r + half-length of each obstacle's bounding sphere
         self._obs_local_centre = np.array([0.5 * (a + b) for a, b, _ in self._obs_local]).reshape(-1, 3)
         self._obs_radius = np.array([r + 0.5 * float(np.linalg.norm(b - a)) for a, b, r in self._obs_local])
         for name in names:
-            self._place_obstacle_bound(name)
+            self.place_obstacle(name)
         # the robot–obstacle pairs come first (build order): a dense (G × K) block of bounds,
         # gathered when some of its pairs are excluded (fixed pairs)
-        obstacle_slot = {oid: self._obstacle_slot[n] for n, oid in self.obstacle_ids.items()}
+        obstacle_slot = {oid: self._obstacle_slot[n] for n, oid in obstacle_ids.items()}
         self._n_robot_obs = sum(1 for _, j in pairs if j in obstacle_slot)
         n_obs = len(names)
         G = len({i for i, _ in pairs[: self._n_robot_obs]}) if n_obs else 0
@@ -147,61 +178,37 @@ class CullingMixin:
         # r_a + r_b (the capsule half-length of b is added per step) and the rounding slack
         self._self_reach = self._radius[self._self_a] + self._radius[self._self_b] + BOUND_SLACK
         self._ro_reach = self._radius[self._ro_geom] + self._obs_radius[self._ro_obs] + BOUND_SLACK
-        #: the arguments of the compiled bounds (coal_results.lower_bounds; _obs_centre is
-        #: updated in place when obstacles move)
+        #: the arguments of the compiled bounds (coal_results.lower_bounds; the obstacle centres
+        #: are updated in place when obstacles move)
         dense = G if self._block_index is None and self._n_robot_obs else -1
-        self._bound_pack = (
+        self.pack = (
             np.array(joints, dtype=np.int64), self._geom_joint, np.ascontiguousarray(ends.reshape(-1, 6)),
             self._ro_geom, self._ro_obs, self._obs_centre, self._ro_reach, self._self_a, self._self_b,
             self._self_reach, dense, np.ascontiguousarray(self._radius, dtype=float), self._obs_radius, BOUND_SLACK,
         )  # fmt: skip
-        self._refresh_obstacle_cache()
-
-    def _refresh_obstacle_cache(self) -> None:
-        """Mark the q-independent parts of the robot × obstacle bounds stale (obstacles moved)."""
         self._obs_cache_stale = True
 
     def _obstacle_cache(self) -> None:
-        """Rebuild them (NumPy path only: the compiled kernel reads the centres directly)."""
+        """The q-independent parts of the robot × obstacle bounds (NumPy path only)."""
         self._obs_centre_t = np.ascontiguousarray(self._obs_centre.T)
         self._obs_norm2 = (self._obs_centre * self._obs_centre).sum(axis=1)[None, :]
         G = self._block_shape[0]
         self._obs_reach = self._radius[:G, None] + self._obs_radius[None, :] + BOUND_SLACK
         self._obs_cache_stale = False
 
-    def _place_obstacle_bound(self, name: str) -> None:
-        """World bounding sphere of an obstacle (centre of its capsule, radius r + half-length)."""
+    def place_obstacle(self, name: str) -> None:
+        """World bounding sphere of a (moved) obstacle: centre of its capsule, radius r + half-length."""
         k = self._obstacle_slot[name]
         M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
         self._obs_centre[k] = M.act(self._obs_local_centre[k])
+        self._obs_cache_stale = True
 
-    def lower_bounds(self, state: KinematicState) -> np.ndarray:
-        """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (module doc).
-
-        Needs ``data.oMi`` at ``state`` (forward kinematics); no Coal query. Computed by the
-        compiled kernel when it is available (:func:`.coal_results.lower_bounds`: the direct
-        point–segment distance, one pass over the pairs), else by :meth:`lower_bounds_numpy`;
-        they agree to 1e-12 m (tests/test_terms_coal_results.py), far inside ``BOUND_SLACK``.
-        """
-        use = getattr(self, "_kernel_ok", None)
-        if use is False or not coal_results.has_kernel():
-            return self.lower_bounds_numpy(state)
-        out = np.empty(self._n_robot_obs + self._self_a.size)
-        coal_results.lower_bounds(state.data, self._bound_pack, out)
-        if use is None:  # first call: check the kernel against NumPy (as coal_results checks its reader)
-            ref = self.lower_bounds_numpy(state)
-            self._kernel_ok = bool(np.allclose(out, ref, rtol=0.0, atol=1e-12))
-            if not self._kernel_ok:
-                coal_results.warn_fallback("lower_bounds")
-                return ref
-        return out
-
-    def lower_bounds_numpy(self, state: KinematicState) -> np.ndarray:
-        """:meth:`lower_bounds` in NumPy (the reference, and the path without the compiled kernel).
+    def numpy(self, state: KinematicState) -> np.ndarray:
+        """Lower bounds d̲ ≤ d (metres) of every pair in NumPy, from ``data.oMi`` at ``state``.
 
         The squared point–segment distances of the (robot geometry × obstacle) block come from
-        one matrix product, ‖c − a − t e‖² = ‖c‖² − 2cᵀa + ‖a‖² − 2t(cᵀe − aᵀe) + t²‖e‖², which loses up
-        to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m) is subtracted to keep d̲ ≤ d.
+        one matrix product, which loses up to ~1e-15·‖c‖² to rounding; ``BOUND_SLACK`` (1e-9 m)
+        keeps d̲ ≤ d.
         """
         if self._obs_cache_stale:
             self._obstacle_cache()
@@ -244,56 +251,3 @@ class CullingMixin:
         inv = np.zeros_like(ee)
         np.divide(1.0, ee, out=inv, where=ee > 0.0)
         return inv
-
-    def _culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
-        pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
-        d = self._kernel_culled_distances(state, bound, slack)
-        return d if d is not None else self._staged_distances(state, bound, slack)
-
-    def _kernel_culled_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray | None:
-        """:meth:`_staged_distances` in one compiled call (:func:`.coal_results.culled_query`), or
-        ``None`` (no kernel, bounds not verified yet, or a failed Coal query: the caller's path
-        retries it)."""
-        results = self.results
-        if not (results.compiled and not results.fallback and getattr(self, "_kernel_ok", None)):
-            return None
-        n = len(self.labels)
-        d, computed = np.empty(n), np.empty(n, dtype=bool)
-        scale = self.distance_scale
-        n_queried, failed = coal_results.culled_query(
-            self.geometry_model, self.geometry_data, state.data, self._bound_pack, self.squared, scale, bound, slack,
-            _SEED, d, computed, results.table,
-        )  # fmt: skip
-        if failed:
-            return None
-        self.culled = ~computed
-        self.n_computed = n_queried
-        return d
-
-    def _staged_distances(self, state: KinematicState, bound: float, slack: float) -> np.ndarray:
-        """The staged queries (module doc) with NumPy and :meth:`_query` (placements updated)."""
-        lower = self.lower_bounds(state)
-        lower_f = self._to_values(lower)
-        d = lower.copy()
-        computed = np.zeros(d.size, dtype=bool)
-        # the pairs of the smallest bounds first: they give an upper bound on min F
-        seed = np.argpartition(lower_f, _SEED - 1)[:_SEED] if d.size > _SEED else np.arange(d.size)
-        self._query(seed, d, computed)
-        upper = float(self._to_values(d[seed]).min())
-        if bound < upper:
-            upper = bound
-        self._query(np.flatnonzero(~computed & (lower_f < upper + slack)), d, computed)
-        # the smallest distance reported is a true one
-        best = float(d[computed].min())
-        if best == best:  # not NaN
-            self._query(np.flatnonzero(~computed & (lower <= best)), d, computed)
-        self.culled = ~computed
-        self.n_computed = int(computed.sum())
-        return d
-
-    def _query(self, idx: np.ndarray, d: np.ndarray, computed: np.ndarray) -> None:
-        """Coal distances of the pairs ``idx`` only (:meth:`CollisionPairs._checked_query`)."""
-        if not idx.size:
-            return
-        d[idx] = self._checked_query(idx)
-        computed[idx] = True

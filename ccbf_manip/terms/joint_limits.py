@@ -6,19 +6,18 @@ velocity column), so every row is always computed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from .term import KinematicState
+from .term import KinematicState, StatefulMethods, TermRows, TermValues
 
 __all__ = ["JointLimits"]
 
-_NAN_WITNESS = np.full((2, 3), np.nan)
 
-
-class JointLimits:
+class JointLimits(StatefulMethods):
     """Lower and upper position-limit rows of every 1-DoF joint with finite limits.
 
     Parameters
@@ -66,24 +65,14 @@ class JointLimits:
         self.coefficient = np.repeat(g, 2) * sign_arr
         self.labels = labels
 
-    def values(self, state: KinematicState) -> np.ndarray:
-        """g·(q − q_min) and g·(q_max − q) per row."""
-        return self.coefficient * (state.q[self.q_index] - self.reference)
+    def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
+        """g·(q − q_min) and g·(q_max − q) per row (never culled)."""
+        return TermValues(self.coefficient * (state.q[self.q_index] - self.reference))
 
-    def rows(self, state: KinematicState, idx: np.ndarray) -> np.ndarray:
-        """Constant rows: ±g on the joint's velocity column."""
+    def gradients(
+        self, state: KinematicState, values: TermValues, idx: np.ndarray, *, exact_below: float = math.inf
+    ) -> TermRows:
+        """Constant rows: ±g on the joint's velocity column; no witnesses, time-invariant."""
         out = np.zeros((idx.size, self.nv))
         out[np.arange(idx.size), self.v_index[idx]] = self.coefficient[idx]
-        return out
-
-    def distances(self) -> None:
-        """Not geometric."""
-        return None
-
-    def witnesses(self, idx: np.ndarray) -> np.ndarray:
-        """No witness points (NaN)."""
-        return np.broadcast_to(_NAN_WITNESS, (idx.size, 2, 3)).copy()
-
-    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
-        """Time-invariant: ∂F/∂t = 0."""
-        return np.zeros(idx.size)
+        return TermRows(out)

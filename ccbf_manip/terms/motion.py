@@ -1,6 +1,4 @@
-"""Moving obstacles (issue 11): obstacle twists and ∂F/∂t of the pairs of
-:class:`~ccbf_manip.terms.collision.CollisionPairs` (math in that module's docstring,
-"Time derivative")."""
+"""Moving obstacles: obstacle twists and ∂F/∂t of collision pairs (math: docs/terms.md, "Time derivative")."""
 
 from __future__ import annotations
 
@@ -8,27 +6,29 @@ from typing import Any
 
 import numpy as np
 
-from ._common import _cross
+from ._common import ValueMap, _cross
 
-__all__ = ["MotionMixin"]
+__all__ = ["ObstacleMotion"]
 
 
-class MotionMixin:
-    """Obstacle twists and pair time derivatives (a part of :class:`CollisionPairs`)."""
+class ObstacleMotion:
+    """The world twists of a pair set's obstacles, and the ∂F/∂t they cause.
 
-    # attributes of CollisionPairs used here (declared for the type checker)
-    scene: Any
-    obstacle_names: list[str]
-    pair_obstacle: np.ndarray
-    squared: bool
-    distance_scale: float
-    _d: np.ndarray
-    _normal: np.ndarray
-    _witness: np.ndarray
+    Args:
+        scene: The scene (``None``: no obstacle).
+        obstacle_names: Obstacle names in the order of the pairs' obstacle indices.
+        pair_obstacle: Per pair, the index of its obstacle (geometry 2) or −1 for a self pair.
+    """
 
-    def obstacle_twists(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """World twists [v; ω] (n_obstacles × 6) and frame origins c (n_obstacles × 3) of the
-        obstacles, in :attr:`obstacle_names` order; ``None`` when every obstacle is at rest."""
+    def __init__(self, scene: Any, obstacle_names: list[str], pair_obstacle: np.ndarray) -> None:
+        self.scene = scene
+        self.obstacle_names = obstacle_names
+        self.pair_obstacle = pair_obstacle
+        self._twist_cache: tuple[Any, np.ndarray | None] | None = None
+        self._origin_cache: tuple[Any, np.ndarray] | None = None
+
+    def twists(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """World twists [v; ω] (n_obstacles × 6) and frame origins c (n_obstacles × 3), or ``None`` at rest."""
         if self.scene is None or not self.obstacle_names:
             return None
         # twists re-read only when they can have changed (scene.velocity_version; scenes without
@@ -39,44 +39,38 @@ class MotionMixin:
         pose_key = getattr(scene, "version", None)
         if velocity_key is None:
             velocity_key = pose_key
-        cached = getattr(self, "_twist_cache", None)
+        cached = self._twist_cache
         if cached is None or velocity_key is None or cached[0] != velocity_key:
-            obstacles = [scene[name] for name in self.obstacle_names]
-            read = np.array([o.velocity for o in obstacles], dtype=float)
+            read = np.array([scene[name].velocity for name in self.obstacle_names], dtype=float)
             cached = self._twist_cache = (velocity_key, read if read.any() else None)
             self._origin_cache = None
         twists = cached[1]
         if twists is None:
             return None
-        origins = getattr(self, "_origin_cache", None)
+        origins = self._origin_cache
         if origins is None or pose_key is None or origins[0] != pose_key:
-            origins = self._origin_cache = (
-                pose_key,
-                np.array([scene[name].pose.translation for name in self.obstacle_names], dtype=float),
-            )
+            points = np.array([scene[name].pose.translation for name in self.obstacle_names], dtype=float)
+            origins = self._origin_cache = (pose_key, points)
         return twists, origins[1]
 
-    def time_derivative(self, idx: np.ndarray) -> np.ndarray:
-        """∂F/∂t of the pairs ``idx`` of the last :meth:`rows` call (module doc; 0 for self
-        pairs and when every obstacle is at rest)."""
-        out = np.zeros(idx.size)
-        if idx.size != self._witness.shape[0]:
-            raise ValueError("time_derivative(idx) must be called with the rows of the last rows() call")
-        moving = self.obstacle_twists()
+    def time_derivative(
+        self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, witnesses: np.ndarray, to_values: ValueMap
+    ) -> np.ndarray | None:
+        """∂F/∂t of the pairs ``idx`` (distances ``d``, normals ``n``, witnesses k × 2 × 3); ``None`` at rest.
+
+        ∂d/∂t = nᵀ(v + ω × (p₂ − c)) for a robot–obstacle pair, 0 for a self pair.
+        """
+        moving = self.twists()
         if moving is None or idx.size == 0:
-            return out
+            return None
+        out = np.zeros(idx.size)
         twists, origins = moving
         obs = self.pair_obstacle[idx]
         sel = np.flatnonzero(obs >= 0)
         if not sel.size:
             return out
         o = obs[sel]
-        p2 = self._witness[sel, 1]
-        point_velocity = twists[o, :3] + _cross(twists[o, 3:], p2 - origins[o])
-        dd = (self._normal[sel] * point_velocity).sum(axis=1)
-        if self.squared:
-            dd *= (2.0 * self.distance_scale) * np.abs(self._d[idx[sel]])
-        elif self.distance_scale != 1.0:
-            dd *= self.distance_scale
-        out[sel] = dd
+        point_velocity = twists[o, :3] + _cross(twists[o, 3:], witnesses[sel, 1] - origins[o])
+        dd = (n[sel] * point_velocity).sum(axis=1)
+        out[sel] = to_values.scale_rows(dd, d[sel])
         return out

@@ -1,80 +1,108 @@
-"""Hardening of :class:`~ccbf_manip.terms.collision.CollisionPairs` results (issues 5 and 9):
-failed Coal queries retried, NaN witnesses repaired, self-contradicting results checked
-(:mod:`.checks`), cylinder witnesses refined (:mod:`.refine`), and the report of fixed pairs."""
+"""The one repair ladder of collision-pair results: failed queries, non-finite and inconsistent results.
+
+Every pair result that cannot be used as is climbs the same rungs (:class:`RepairLadder`); what
+made each rung necessary, with the measurements, is in docs/terms.md, "Repair".
+"""
 
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks, refine
-from ._common import COAL_FAILED, ExcludedPair
+from ._common import COAL_FAILED
+from .checks import PairCheck, inconsistent, off_support
 
-__all__ = ["RepairMixin"]
+__all__ = ["LOOSE_TOLERANCES", "SHIFTS", "RepairLadder"]
+
+#: Rung 1 (a failed query: Coal reports ∓DBL_MAX): the pair's own query at these GJK/EPA tolerances.
+LOOSE_TOLERANCES = (1e-5, 1e-4)
+#: Rung 4 (a degenerate contact): shifts (metres) of geometry 2 along a fixed generic direction.
+SHIFTS = (1e-9, 1e-8, 1e-7, 1e-6)
+_SHIFT_DIRECTION = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258])
+
+Result = tuple[float, np.ndarray, np.ndarray, np.ndarray]
 
 
-class RepairMixin:
-    """Retry, repair, check and refine pair results (a part of :class:`CollisionPairs`)."""
+def _query(g1: Any, M1: pin.SE3, g2: Any, M2: pin.SE3, tol: float, epa_tol: float) -> Result:
+    """One fresh Coal query (new solver: no support hint or guess carried over)."""
+    req = coal.DistanceRequest()
+    req.gjk_tolerance, req.epa_tolerance = tol, epa_tol
+    res = coal.DistanceResult()
+    coal.distance(
+        g1, coal.Transform3s(M1.rotation, M1.translation), g2, coal.Transform3s(M2.rotation, M2.translation), req, res
+    )
+    return (
+        res.min_distance,
+        np.asarray(res.getNearestPoint1()),
+        np.asarray(res.getNearestPoint2()),
+        np.asarray(res.normal),
+    )
 
-    # attributes and methods of CollisionPairs used here (declared for the type checker)
-    robot: Any
-    geometry_model: pin.GeometryModel
-    geometry_data: pin.GeometryData
-    tolerance: float
-    epa_tolerance: float
-    coincident: float
-    pair_check: checks.PairCheck
-    pair_geoms: np.ndarray
-    refined: np.ndarray
-    refine_limit: float
-    _any_refined: bool
-    _results: list[Any]
-    last_values: Any
 
-    def _fixed_pair_report(self, gm: pin.GeometryModel, fixed: list[tuple[int, int]]) -> list[ExcludedPair]:
-        """Signed distances at ``robot.q0`` of the pairs ``fixed`` (constant in q)."""
-        if not fixed:
-            return []
-        model = self.robot.model
-        data = model.createData()
-        pin.framesForwardKinematics(model, data, self.robot.q0)
-        gdata = pin.GeometryData(gm)
-        pin.updateGeometryPlacements(model, data, gm, gdata)
-        req = coal.DistanceRequest()
-        req.gjk_tolerance = self.tolerance
-        req.epa_tolerance = self.epa_tolerance
-        gos, out = gm.geometryObjects, []
-        for i, j in fixed:
-            res = coal.DistanceResult()
-            Mi, Mj = gdata.oMg[i], gdata.oMg[j]
-            coal.distance(
-                gos[i].geometry,
-                coal.Transform3s(Mi.rotation, Mi.translation),
-                gos[j].geometry,
-                coal.Transform3s(Mj.rotation, Mj.translation),
-                req,
-                res,
-            )
-            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(res.min_distance)))
-        return out
+def _consistent(c: Result, check: PairCheck) -> bool:
+    return not inconsistent(np.array([c[0]]), c[1][None], c[2][None], c[3][None], check)[0]
 
-    def _retry_failed_pairs(self, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """Re-run pairs whose Coal query failed (hardening, issue 5); ``d[j]`` is pair ``idx[j]``.
 
-        EPA can fail in penetration (seen: cylinder–cylinder, mostly at tolerances below
-        1e-6) and then reports ∓DBL_MAX with witness points at ±1e307. Such pairs are
-        recomputed with looser GJK/EPA tolerances (1e-5, 1e-4); a pair that still fails
-        becomes NaN, so that D is NaN and the controller returns its fallback.
-        """
+class RepairLadder:
+    """Re-query pair results that cannot be used as is; what stays broken becomes NaN, reported once.
+
+    The rungs, in order (the first that gives a consistent, finite answer wins):
+
+    1. a failed query (|d| ≥ 1e300, at the distance stage): the pair's own query again at the
+       looser tolerances :data:`LOOSE_TOLERANCES` (the result stays in the geometry data, so d
+       and the witnesses remain one result);
+    2. at the witness stage, any non-finite or self-contradicting result: the query with the
+       geometries swapped (mapped back: p₁ ↔ p₂, n → −n) and the original order, both with a
+       fresh solver at the tolerance τ; among consistent answers the one whose witness points
+       pass the support test best;
+    3. the same at 100 τ;
+    4. geometry 2 shifted by :data:`SHIFTS` (a degenerate contact), p₂ mapped back as p₁ + d n.
+
+    A result no rung fixes is NaN (D and ∇D are then NaN, the controller returns its fallback)
+    and a warning names the pair the first time.
+
+    Args:
+        geometry_model: The pairs' geometry model.
+        geometry_data: Its data (placements of the current state).
+        pair_geoms: (P, 2) geometry indices of the pairs.
+        labels: Pair labels, for the report.
+        tolerance: Coal's GJK tolerance τ.
+        epa_tolerance: Coal's EPA tolerance.
+    """
+
+    def __init__(
+        self,
+        geometry_model: pin.GeometryModel,
+        geometry_data: pin.GeometryData,
+        pair_geoms: np.ndarray,
+        labels: list[str],
+        *,
+        tolerance: float,
+        epa_tolerance: float,
+    ) -> None:
+        self.geometry_model = geometry_model
+        self.geometry_data = geometry_data
+        self.pair_geoms = pair_geoms
+        self.labels = labels
+        self.tolerance = tolerance
+        self.epa_tolerance = epa_tolerance
+        #: tolerances of the consistency test, counters and the pairs already reported
+        self.check = PairCheck.for_tolerance(tolerance)
+        self._results = list(geometry_data.distanceResults)
+
+    # ------------------------------------------------------------------ rung 1: failed queries
+    def failed_distances(self, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """``d`` (pairs ``idx``) with every failed query re-run at looser tolerances, else NaN (rung 1)."""
         reqs = self.geometry_data.distanceRequests
         for j in np.flatnonzero(~(np.abs(d) < COAL_FAILED)):
             k = int(idx[j])
             req = reqs[k]
-            for tol in (1e-5, 1e-4):
+            for tol in LOOSE_TOLERANCES:
                 if tol <= self.epa_tolerance:
                     continue
                 req.gjk_tolerance = req.epa_tolerance = tol
@@ -90,80 +118,69 @@ class RepairMixin:
                 d[j] = math.nan
         return d
 
-    def _suspect(self, d: np.ndarray, n: np.ndarray, pts: np.ndarray, derived: bool) -> bool:
-        """Whether :func:`checks.inconsistent` may flag a row (then :func:`checks.checked` runs).
+    # ------------------------------------------------------------------ rungs 2-4: witness stage
+    def suspect(self, d: np.ndarray, n: np.ndarray, pts: np.ndarray, derived: bool) -> bool:
+        """Whether :meth:`repair` may change a row: some result non-finite or inconsistent.
 
-        Where n = (p₂ − p₁)/d, ‖p₂ − p₁‖ − |d| = (‖n‖ − 1)|d|, so both of its tests read
+        Where n = (p₂ − p₁)/d (``derived``), ‖p₂ − p₁‖ − |d| = (‖n‖ − 1)|d|, so the test reads
         ‖n‖ alone (one pass instead of two; 2e-16 rounding against tolerances ≥ 1e-9).
         """
-        if not derived:  # n was read from Coal (or repaired): the full test
+        if not derived:
             k = d.size
-            return bool(checks.inconsistent(d, pts[:k], pts[k:], n, self.pair_check).any())
+            return bool(inconsistent(d, pts[:k], pts[k:], n, self.check).any())
         err = np.abs(np.sqrt((n * n).sum(axis=1)) - 1.0)
-        check = self.pair_check
+        check = self.check
         return not (float(err.max()) <= check.normal_tol and float((err * np.abs(d)).max()) <= check.gap_tol)
 
-    def _refine_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
-        """Exact witness points and normal of the separated cylinder rows (:mod:`.refine`).
-
-        GJK's normal on a cylinder is accurate only to ~√(2ρτ)/d (∇F errors 1e-4…4e-3 at τ = 1e-10);
-        Newton on the cylinder's slab angle makes it exact (≤ 1e-7 measured). Rows with d below
-        ``self.coincident`` (nearly touching) or penetrating, or with F above :attr:`refine_limit`,
-        keep Coal's answer; d is not changed.
-        """
-        if self.refine_limit == -math.inf or not self._any_refined:  # the controller's default path
-            return n, pts
-        sel = self.refined[idx] & (d > self.coincident)
-        if self.refine_limit < math.inf:
-            sel &= self.last_values()[idx] <= self.refine_limit
-        sel = np.flatnonzero(sel)
-        if sel.size == 0:
-            return n, pts
+    def repair(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows ``idx`` checked and the bad ones repaired: ``d`` in place, returns (n, pts = [p₁; p₂])."""
         k = idx.size
-        n, pts = n.copy(), pts.copy()
-        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
-        for j in sel:
-            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
-            out = refine.refine_pair(
-                (gos[ga].geometry, gos[gb].geometry),
-                (oMg[ga], oMg[gb]),
-                pts[j],
-                pts[k + j],
-                float(d[j]),
-                tolerance=self.tolerance,
-            )
-            if out is not None:
-                pts[j], pts[k + j], n[j] = out
-        return n, pts
-
-    def _repair_witnesses(self, idx: np.ndarray, d: np.ndarray, n: np.ndarray, pts: np.ndarray):
-        """Recompute pairs whose witness points / normal came back non-finite (hardening).
-
-        Seen with Coal 3: a box (geometry 1) and a sphere whose centre lies exactly on a
-        box face give a finite penetration depth but NaN witness points and normal. The
-        pair is queried again with the geometries swapped (sphere–box works), then with
-        the second body shifted by 1e-9 m; a pair that still fails keeps NaN rows, so ∇D
-        is NaN and the controller returns its fallback.
-        """
-        k = idx.size
-        n, pts = n.copy(), pts.copy()
-        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
-        req = coal.DistanceRequest()
-        req.gjk_tolerance = self.tolerance
-        req.epa_tolerance = self.epa_tolerance
-        bad = ~np.isfinite(n).all(axis=1) | ~np.isfinite(pts[:k]).all(axis=1) | ~np.isfinite(pts[k:]).all(axis=1)
+        bad = inconsistent(d, pts[:k], pts[k:], n, self.check)
+        if not bad.any():
+            return n, pts
+        n, p1, p2 = n.copy(), pts[:k].copy(), pts[k:].copy()
         for j in np.flatnonzero(bad):
-            ga, gb = (int(x) for x in self.pair_geoms[idx[j]])
-            Ma, Mb = oMg[ga], oMg[gb]
-            for shift in (0.0, 1e-9):
-                res = coal.DistanceResult()
-                Tb = coal.Transform3s(Mb.rotation, Mb.translation + shift)
-                coal.distance(
-                    gos[gb].geometry, Tb, gos[ga].geometry, coal.Transform3s(Ma.rotation, Ma.translation), req, res
+            best = self._climb(int(idx[j]))
+            if best is not None:
+                d[j], p1[j], p2[j], n[j] = best
+                self.check.repaired += 1
+                continue
+            d[j] = math.nan
+            p1[j] = p2[j] = n[j] = math.nan
+            self.check.failed += 1
+            label = self.labels[int(idx[j])]
+            if label not in self.check.warned:
+                self.check.warned.add(label)
+                warnings.warn(
+                    f"Coal returned a self-contradicting distance for pair '{label}' in both query orders; "
+                    "the pair is NaN (the controller falls back) — check the configuration and the geometry",
+                    RuntimeWarning,
+                    stacklevel=4,
                 )
-                p1, p2 = np.asarray(res.getNearestPoint2()), np.asarray(res.getNearestPoint1()) - shift
-                nn = (p2 - p1) / d[j] if abs(d[j]) >= self.coincident else -np.asarray(res.normal)
-                if np.all(np.isfinite(nn)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)):
-                    n[j], pts[j], pts[k + j] = nn, p1, p2
-                    break
-        return n, pts
+        return n, np.concatenate((p1, p2))
+
+    def _climb(self, pair: int) -> Result | None:
+        """The first consistent answer of rungs 2-4 for one pair, or ``None``."""
+        gos, oMg = self.geometry_model.geometryObjects, self.geometry_data.oMg
+        ga, gb = (int(x) for x in self.pair_geoms[pair])
+        G, M = (gos[ga].geometry, gos[gb].geometry), (oMg[ga], oMg[gb])
+        check, epa = self.check, self.epa_tolerance
+        for tol in (self.tolerance, 100.0 * self.tolerance):
+            ds, q2, q1, ns = _query(G[1], M[1], G[0], M[0], tol, max(tol, epa))
+            best: tuple[float, Result] | None = None
+            for c in ((ds, q1, q2, -ns), _query(G[0], M[0], G[1], M[1], tol, max(tol, epa))):
+                if not _consistent(c, check):
+                    continue
+                score = off_support(G, M, c[1], c[2], c[3], tol=tol)
+                score = 0.0 if math.isnan(score) else score
+                if best is None or score < best[0]:
+                    best = (score, c)
+            if best is not None:
+                return best[1]
+        for s in SHIFTS:
+            M2 = pin.SE3(M[1].rotation, M[1].translation + s * _SHIFT_DIRECTION)
+            ds, q1, _, ns = _query(G[0], M[0], G[1], M2, self.tolerance, max(self.tolerance, epa))
+            c = (ds, q1, q1 + ds * ns, ns)
+            if _consistent(c, check):
+                return c
+        return None
