@@ -1,51 +1,9 @@
-"""The configuration-space distance D(q) of the paper (§IV-A, "The function D").
+"""The configuration-space distance D(q) of the paper (§IV-A): terms folded by a softmin with margin.
 
-The constraints are m scalar functions F_i(q) ≥ 0 supplied by *terms*
-(:mod:`ccbf_manip.terms`):
-
-* **collision pairs** (:class:`~ccbf_manip.terms.collision.CollisionPairs`): the signed Coal
-  distance between a robot collision geometry and an obstacle, or between two robot
-  geometries (self-collision), optionally signed-squared, times ``distance_scale``;
-* **joint limits** (:class:`~ccbf_manip.terms.joint_limits.JointLimits`):
-  g·(q_i − q_min,i) and g·(q_max,i − q_i) for every 1-DoF joint with finite limits;
-* **user terms** (:class:`~ccbf_manip.terms.callable.CustomTerm`, or any object following
-  the :class:`~ccbf_manip.terms.term.Term` protocol).
-
-They are folded into one function by the averaged, shift-stabilised softmin
-
-::
-
-    softmin_h(F) = F_min − h ln( (1/m) Σᵢ exp(−(Fᵢ − F_min)/h) ),    D(q) = softmin_h(F(q)) − δ,
-
-with min F ≤ softmin_h(F) ≤ min F + h ln m, so that δ ≥ h ln m makes D > 0 imply F_i > 0
-for every i. Its gradient is the softmax-weighted sum ∇D = Σᵢ wᵢ ∇Fᵢ,
-wᵢ ∝ exp(−(Fᵢ − F_min)/h).
-When only ∇D is needed, rows of sparse terms (collision pairs) whose softmax weight is
-below e^{-cutoff} times the largest (default e^{-30} ≈ 1e-13) are skipped, and (``culling``,
-the default) so are the Coal queries of pairs whose bounding-capsule lower bound d̲ already
-proves F_i ≥ min_j F_j + cutoff·h (:mod:`ccbf_manip.terms.collision`). Such a *culled* row
-enters the softmin at its lower bound F(d̲) ≤ F_i, still counted in the 1/m normalisation:
-D can only decrease, by at most h·n_c·e^{-cutoff} for n_c culled rows, and D > 0 still
-implies every F_i > 0 (see :meth:`DistanceField.evaluate`).
-
-Pairs whose geometries cannot move relative to each other (the robot's base against a
-static obstacle, e.g. the table it stands on) are not terms: they would be constant with
-∇F_i = 0 and, as the smallest F_i, flatten ∇D. They do not count in m and are listed in
-:attr:`DistanceField.excluded_pairs` (see :mod:`ccbf_manip.terms.collision`).
-
-Moving obstacles (issue 11). At fixed q, D changes with time because obstacles move; by the
-chain rule through the softmin (δ is constant)
-
-::
-
-    ∂D/∂t = Σᵢ wᵢ ∂Fᵢ/∂t,
-
-each term giving ∂F_i/∂t (``time_derivative``, :class:`~ccbf_manip.terms.term.TimeVaryingTerm`;
-a collision pair from its obstacle's twist at the witness point,
-:mod:`ccbf_manip.terms.collision`). Skipped and culled rows contribute 0: their weight is
-below e^{-cutoff}·w_max ≈ 1e-13·w_max, so with |∂F_i/∂t| ≤ s·(‖v‖ + ‖ω‖ρ) (ρ: distance of
-the witness point from the obstacle origin) their share of ∂D/∂t is below 1e-13 times that
-speed per row — far below any solver tolerance.
+:class:`DistanceField` evaluates every term (:mod:`ccbf_manip.terms`) on one kinematic state and
+folds their F_i into D = softmin_h(F) − δ, with ∇D, ∂D/∂t and the witnesses in one
+:class:`Evaluation`. The softmin, the culling bound and the time derivative are derived in
+docs/terms.md.
 """
 
 from __future__ import annotations
@@ -90,10 +48,8 @@ def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
     Every exponent is ≤ 0 and at least one is 0, so neither overflow nor log(0) occurs
     (paper §IV-A).
 
-    Returns
-    -------
-    (value, weights):
-        The softmin and ∂softmin/∂g_k (non-negative, summing to 1).
+    Returns:
+        (value, weights) The softmin and ∂softmin/∂g_k (non-negative, summing to 1).
     """
     g = np.asarray(values, dtype=float)
     return _softmin(g, h, float(g.min()))
@@ -114,38 +70,25 @@ def _softmin(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
 class Evaluation:
     """D, ∇D and every F_i at one configuration.
 
-    Attributes
-    ----------
-    D, gradient:
-        D(q) = softmin_h(F) − δ and ∇D (size nv).
-    softmin:
-        softmin_h(F) (without the margin).
-    values, weights:
-        F_i (size m) and the softmax weights w_i = ∂D/∂F_i. A *culled* row holds its lower
-        bound F_i(d̲) ≤ F_i (no distance was computed for it), see ``culled``.
-    computed:
-        Rows whose gradient ∇F_i was computed (all of them with ``full_jacobian=True``).
-    culled:
-        Rows reported at a lower bound (pairs whose Coal query was skipped); never with
-        ``full_jacobian=True``.
-    row_index, rows:
-        The computed rows: their indices (k,) and ∇F_i (k × nv).
-    labels:
-        What each row is, e.g. ``"panda_link3_0 | wall"`` or ``"joint2 lower"``.
-    min_distance, min_label:
-        The true minimum geometric distance (metres) over pair terms (and geometric user
-        terms) and its label (always a computed pair); ``inf`` if there is none.
-    jacobian:
-        ∇F_i as rows (m × nv), built on first access from ``rows``; rows not computed are zero.
-    witnesses:
-        World witness points [p₁, p₂] of every row (m × 2 × 3), built on first access: on
-        geometry 1 and 2 of a collision pair; NaN for rows that are not pairs or were not
-        computed (the pair of the smallest F_i is always computed).
-    dD_dt:
-        ∂D/∂t = Σ w_i ∂F_i/∂t at fixed q (moving obstacles; 0 in a static scene).
-    row_time_derivatives:
-        ∂F_i/∂t of the computed rows (aligned with ``row_index``); ``dF_dt`` gives all m
-        (0 for rows not computed, see the module docstring).
+    Attributes:
+        D, gradient: D(q) = softmin_h(F) − δ and ∇D (size nv).
+        softmin: softmin_h(F) (without the margin).
+        values, weights: F_i (size m) and the softmax weights w_i = ∂D/∂F_i. A *culled* row holds its lower
+            bound F_i(d̲) ≤ F_i (no distance was computed for it), see ``culled``.
+        computed: Rows whose gradient ∇F_i was computed (all of them with ``full_jacobian=True``).
+        culled: Rows reported at a lower bound (pairs whose Coal query was skipped); never with
+            ``full_jacobian=True``.
+        row_index, rows: The computed rows: their indices (k,) and ∇F_i (k × nv).
+        labels: What each row is, e.g. ``"panda_link3_0 | wall"`` or ``"joint2 lower"``.
+        min_distance, min_label: The true minimum geometric distance (metres) over pair terms (and geometric
+            user terms) and its label (always a computed pair); ``inf`` if there is none.
+        jacobian: ∇F_i as rows (m × nv), built on first access from ``rows``; rows not computed are zero.
+        witnesses: World witness points [p₁, p₂] of every row (m × 2 × 3), built on first access: on geometry
+            1 and 2 of a collision pair; NaN for rows that are not pairs or were not computed (the pair of
+            the smallest F_i is always computed).
+        dD_dt: ∂D/∂t = Σ w_i ∂F_i/∂t at fixed q (moving obstacles; 0 in a static scene).
+        row_time_derivatives: ∂F_i/∂t of the computed rows (aligned with ``row_index``); ``dF_dt`` gives all
+            m (0 for rows not computed, see the module docstring).
     """
 
     D: float
@@ -196,55 +139,37 @@ class Evaluation:
 class DistanceField:
     """The configuration-space distance D(q) of a robot in a scene (paper §IV-A).
 
-    Parameters
-    ----------
-    robot:
-        The robot (its collision model is copied; the robot is not modified).
-    scene:
-        Obstacles; each robot geometry is paired with each obstacle. ``None``: none.
-    smoothing:
-        Softmin temperature h (in the units of F).
-    margin:
-        δ. ``None`` picks δ = h ln m, the smallest value for which D > 0 ⇒ every F_i > 0.
-        A smaller explicit δ triggers a warning.
-    self_collision:
-        Add robot–robot pairs (all pairs minus adjacent links and SRDF-disabled pairs).
-    joint_limits:
-        Add the joint-limit terms.
-    joint_limit_gain:
-        g in g·(q − q_min); scalar or one value per 1-DoF joint with limits.
-    squared:
-        Use signed squared distances F = d·|d| (the paper's arm example, in m²).
-    distance_scale:
-        Multiplies every pair term.
-    terms:
-        Extra terms: :class:`~ccbf_manip.terms.callable.CustomTerm` objects or any
-        :class:`~ccbf_manip.terms.term.Term`.
-    robot_geometries:
-        Indices (or names) of robot collision geometries to use (default: all).
-    cutoff:
-        Pair rows with (F_i − F_min)/h > cutoff (weight < e^-cutoff relative to the
-        largest, 1e-13 by default) are skipped when only ∇D is needed.
-    culling:
-        When only ∇D is needed (``evaluate(q, full_jacobian=False)``, what the controller
-        does), skip the Coal query of every pair whose bounding-capsule lower bound proves
-        F_i ≥ min_j F_j + cutoff·h (module doc); ``False``: query every pair.
-    tolerance:
-        Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by
-        the tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst
-        relative ∇F error of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots,
-        at 1e-10 ≤ 2.2e-6 (pr2; so101 1.9e-6, panda 5.4e-7; FD contract of
-        tests/test_terms_checks.py), at no measurable cost on the panda bench (filter median
-        335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved support: 1e-5–6e-3 at
-        1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact witnesses
-        from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,
-        solo12, pr2, in every full evaluation (``evaluate(q)``). EPA (penetration depth) never
-        uses less than 1e-6: tighter EPA tolerances make Coal return wrong depths.
-    refine_cutoff:
-        In the controller's path (``full_jacobian=False``), refine the cylinder rows within
-        weight e^-refine_cutoff of the largest (:data:`REFINE_CUTOFF` = 7 is the measured
-        choice); the default −∞ keeps Coal's witnesses there (cost and accuracy: see
-        :data:`REFINE_CUTOFF`).
+    Args:
+        robot: The robot (its collision model is copied; the robot is not modified).
+        scene: Obstacles; each robot geometry is paired with each obstacle. ``None``: none.
+        smoothing: Softmin temperature h (in the units of F).
+        margin: δ. ``None`` picks δ = h ln m, the smallest value for which D > 0 ⇒ every F_i > 0. A smaller
+            explicit δ triggers a warning.
+        self_collision: Add robot–robot pairs (all pairs minus adjacent links and SRDF-disabled pairs).
+        joint_limits: Add the joint-limit terms.
+        joint_limit_gain: g in g·(q − q_min); scalar or one value per 1-DoF joint with limits.
+        squared: Use signed squared distances F = d·|d| (the paper's arm example, in m²).
+        distance_scale: Multiplies every pair term.
+        terms: Extra terms: :class:`~ccbf_manip.terms.callable.CustomTerm` objects or any
+            :class:`~ccbf_manip.terms.term.Term`.
+        robot_geometries: Indices (or names) of robot collision geometries to use (default: all).
+        cutoff: Pair rows with (F_i − F_min)/h > cutoff (weight < e^-cutoff relative to the largest, 1e-13 by
+            default) are skipped when only ∇D is needed.
+        culling: When only ∇D is needed (``evaluate(q, full_jacobian=False)``, what the controller does),
+            skip the Coal query of every pair whose bounding-capsule lower bound proves F_i ≥ min_j F_j +
+            cutoff·h (module doc); ``False``: query every pair.
+        tolerance: Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by the
+            tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst relative ∇F error
+            of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots, at 1e-10 ≤ 2.2e-6 (pr2; so101
+            1.9e-6, panda 5.4e-7; FD contract of tests/test_terms_checks.py), at no measurable cost on the
+            panda bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved
+            support: 1e-5–6e-3 at 1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact
+            witnesses from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,
+            solo12, pr2, in every full evaluation (``evaluate(q)``). EPA (penetration depth) never uses less
+            than 1e-6: tighter EPA tolerances make Coal return wrong depths.
+        refine_cutoff: In the controller's path (``full_jacobian=False``), refine the cylinder rows within
+            weight e^-refine_cutoff of the largest (:data:`REFINE_CUTOFF` = 7 is the measured choice); the
+            default −∞ keeps Coal's witnesses there (cost and accuracy: see :data:`REFINE_CUTOFF`).
     """
 
     def __init__(
@@ -309,10 +234,12 @@ class DistanceField:
 
     @property
     def excluded_pairs(self):
-        """Pairs left out of D (constant distance): a list of
-        :class:`~ccbf_manip.terms.collision.ExcludedPair` (label, distance at ``robot.q0``,
-        ``in_contact``, ``penetrating``). Contact and penetration there are reported, not
-        errors: a robot bolted onto its table touches it. Nothing is warned."""
+        """Pairs left out of D (constant distance), as :class:`~ccbf_manip.terms.collision.ExcludedPair`.
+
+        Each has its label, distance at ``robot.q0``, ``in_contact`` and ``penetrating``. Contact and
+        penetration there are reported, not errors: a robot bolted onto its table touches it.
+        Nothing is warned.
+        """
         return self.pairs.excluded
 
     def _relabel(self) -> None:
@@ -368,33 +295,18 @@ class DistanceField:
         return self.pairs.pair_distances(state)
 
     def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
-        """Evaluate D, ∇D and every F_i at q (see the module docstring for the math).
+        """Evaluate D, ∇D and every F_i at q (the math, and the bound on what culling changes: docs/terms.md).
 
-        Parameters
-        ----------
-        full_jacobian:
-            Compute every F_i exactly and every row of ∇F (no culling). ``False`` (what the
-            controller uses) computes only the rows of sparse terms (collision pairs) with
-            F_i ≤ min F + cutoff·h, and, with ``culling`` on, queries Coal only for pairs
-            whose lower bound does not prove F_i ≥ min F + cutoff·h: those *culled* rows
-            enter the softmin at their lower bound F_i(d̲) ≤ F_i (``Evaluation.culled``).
+        Args:
+            q: The configuration (size ``robot.nq``, on the configuration manifold).
+            full_jacobian: Compute every F_i exactly and every row of ∇F (no culling). ``False`` (what the
+                controller uses) computes only the rows of sparse terms (collision pairs) with F_i ≤ min F +
+                cutoff·h, and, with ``culling`` on, queries Coal only for pairs whose lower bound does not
+                prove F_i ≥ min F + cutoff·h: those *culled* rows enter the softmin at their lower bound
+                F_i(d̲) ≤ F_i (``Evaluation.culled``); D then moves by at most h·n_c·e^(−cutoff), downwards.
 
-        Notes
-        -----
-        Culled rows at their lower bound make every term of the softmin sum no smaller,
-        each culled one being ≤ e^{−cutoff} (F_min is a computed row), hence, with n_c culled
-        rows and D⁰ the value without culling,
-
-        0 ≤ D⁰ − D ≤ h ln(1 + n_c e^(−cutoff)) ≤ h n_c e^(−cutoff),
-
-        and min F ≤ softmin_h ≤ D + δ: D > 0 still implies every F_i > 0 (δ = h ln m, all m
-        rows counted in 1/m). ∇D is the same sum over the same rows as without culling,
-        scaled by S⁰/S ∈ [1 − n_c e^{−cutoff}, 1] (S: the softmin sums).
-
-        Raises
-        ------
-        ConfigurationError
-            (a ValueError) when q is not a finite vector of size ``robot.nq``.
+        Raises:
+            ConfigurationError: (a ValueError) when q is not a finite vector of size ``robot.nq``.
         """
         q = self.robot.check_manifold(self.robot.check_configuration(q))
         self._sync_scene()
@@ -473,8 +385,11 @@ class DistanceField:
         )
 
     def _values(self, state: KinematicState, slack: float) -> list[TermValues]:
-        """The values record of every term (row order), the cheap terms first so that their smallest F
-        bounds min F for the culling terms (``slack`` = cutoff·h, or ``inf``: no culling)."""
+        """The values record of every term (row order).
+
+        The cheap terms go first so that their smallest F bounds min F for the culling terms
+        (``slack`` = cutoff·h, or ``inf``: no culling).
+        """
         records: list[TermValues] = [None] * len(self._terms)  # type: ignore[list-item]
         bound = math.inf
         terms = self._terms

@@ -8,7 +8,7 @@ pairs, named reference postures), locked joints (a reduced model, e.g. panda's
 fingers) and the collision geometry treatment (meshes → convex hulls by default,
 since Coal's distance on convex hulls is fast and its normals are smooth).
 
-Honest models (issue 9.4):
+Honest models:
 
 * ``base="fixed"`` (the default) bolts the URDF's root link to the world, as Pinocchio's
   ``buildModelFromUrdf`` does; ``"free"`` adds a free-flyer root joint

@@ -10,6 +10,7 @@ import pytest
 
 from ccbf_manip import RobotLoadError, load_robot, registry
 from ccbf_manip.collision_matrix import SelfCollisionWarning
+from ccbf_manip.exceptions import ConfigurationError
 
 SRDF = """<?xml version="1.0"?>
 <robot name="planar_4dof">
@@ -305,3 +306,20 @@ def test_wrong_size_q_is_a_named_configuration_error(get_robot):
             call()
         _short(exc, "expected (")
         assert "(7,)" in str(exc.value), what
+
+
+def test_robot_checks_the_configuration_manifold(get_robot):
+    """Continuous joints' (cos θ, sin θ) must be unit: tiny errors are normalised on a copy, larger
+    ones raise naming the joint; a robot without such joints returns q itself."""
+    kinova = get_robot("kinova")
+    q = kinova.random_configuration(np.random.default_rng(0))
+    assert kinova.check_manifold(q) is q
+    rounded = np.round(q, 6)
+    fixed = kinova.check_manifold(rounded)
+    assert fixed is not rounded and np.allclose(fixed, q, atol=1e-5)
+    bad = q.copy()
+    bad[:2] *= 1.1
+    with pytest.raises(ConfigurationError, match="j2s6s200_joint_1.*pinocchio.normalize"):
+        kinova.check_manifold(bad)
+    panda = get_robot("panda")
+    assert panda.check_manifold(panda.q0) is panda.q0

@@ -7,6 +7,8 @@ the error budget: ≤ 3e-9 on polytopes/spheres/capsules, ~√tol on cylinders).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,7 +16,18 @@ import pytest
 from ccbf_manip import DistanceField, load_robot
 from ccbf_manip.scenarios.drones import interdrone_term
 from ccbf_manip.scene import Box, Capsule, Scene, Sphere
-from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, StatefulTerm, Term, as_term
+from ccbf_manip.terms import (
+    CallableTerm,
+    CollisionPairs,
+    JointLimits,
+    KinematicState,
+    StatefulTerm,
+    Term,
+    TermRows,
+    TermValues,
+    as_term,
+)
+from ccbf_manip.terms.term import StatefulAdapter
 
 STEP = 1e-5
 
@@ -135,3 +148,65 @@ def test_a_user_term_is_one_class(panda):
     assert ev.values[-1] == pytest.approx(term.distances()[0])
     # geometric user terms count in the reported minimum distance
     assert ev.min_distance <= ev.values[-1] + 1e-15
+
+
+class HandAbovePlaneRecords:
+    """The same row through the record protocol: nothing kept between calls."""
+
+    geometric = True
+    sparse = False
+
+    def __init__(self, robot, frame: str) -> None:
+        self.frame = robot.model.getFrameId(frame)
+        self.labels = [f"{frame} above z=0.2 (records)"]
+
+    def evaluate(self, state, *, bound=np.inf, slack=np.inf):
+        pin.updateFramePlacement(state.model, state.data, self.frame)
+        d = np.array([state.data.oMf[self.frame].translation[2] - 0.2])
+        return TermValues(d, d)
+
+    def gradients(self, state, values, idx, *, exact_below=np.inf):
+        J = pin.getFrameJacobian(state.model, state.data, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        return TermRows(J[2:3][idx], dF_dt=np.zeros(idx.size))
+
+
+def test_a_record_term_and_an_older_term_give_the_same_field(panda):
+    """A term written for the record protocol and one written for the older protocol (adapted)
+    give the same D, ∇D and row; the older one is adapted, the record one used as is."""
+    new, old = HandAbovePlaneRecords(panda, "panda_hand"), HandAbovePlane(panda, "panda_hand")
+    check_contract(new, panda.model, panda.q0, atol=1e-6)
+    assert as_term(new) is new and isinstance(as_term(old), StatefulAdapter)
+    a = DistanceField(panda, None, terms=[new])
+    b = DistanceField(panda, None, terms=[old])
+    for q in (panda.q0, panda.random_configuration(np.random.default_rng(3))):
+        ea, eb = a.evaluate(q), b.evaluate(q)
+        assert ea.D == eb.D and np.array_equal(ea.gradient, eb.gradient)
+        assert ea.min_label == new.labels[0] and ea.min_distance == eb.min_distance
+        assert np.isnan(ea.witnesses[-1]).all() and np.isnan(eb.witnesses[-1]).all()
+
+
+def test_something_that_is_no_term_is_rejected_with_a_clear_error(panda):
+    with pytest.raises(TypeError, match="is not a Term: implement evaluate"):
+        DistanceField(panda, None, terms=[object()])
+
+
+def test_pair_records_are_immutable_answers_of_one_call(panda):
+    """Two evaluations give two records; gradients of the latest works, of an older one refuses
+    (Coal's results of the older query are gone), and the older record itself is unchanged."""
+    scene = Scene([Sphere("ball", radius=0.08, pose=[0.45, 0.25, 0.45])])
+    term = CollisionPairs(panda, scene, self_collision=True)
+    data = panda.model.createData()
+    s1 = KinematicState.compute(panda.model, data, panda.q0)
+    r1 = term.evaluate(s1)
+    v1 = r1.values.copy()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r1.values = v1  # type: ignore[misc]
+    q2 = panda.random_configuration(np.random.default_rng(1))
+    s2 = KinematicState.compute(panda.model, data, q2)
+    r2 = term.evaluate(s2)
+    idx = np.arange(len(term.labels))
+    out = term.gradients(s2, r2, idx)
+    assert out.rows.shape == (idx.size, panda.nv) and out.witnesses.shape == (idx.size, 2, 3)
+    with pytest.raises(ValueError, match="latest evaluate"):
+        term.gradients(s2, r1, idx)
+    assert np.array_equal(r1.values, v1) and r1.culled is None and r1.n_queried == idx.size

@@ -25,12 +25,9 @@ _I1, _I2 = [1, 2, 0], [2, 0, 1]
 class ExcludedPair:
     """A pair left out of D: its geometries cannot move relative to each other.
 
-    Attributes
-    ----------
-    label:
-        ``"geometry 1 | geometry 2"``.
-    distance:
-        The signed distance (metres) at ``robot.q0`` — the same at every q.
+    Attributes:
+        label: ``"geometry 1 | geometry 2"``.
+        distance: The signed distance (metres) at ``robot.q0`` — the same at every q.
     """
 
     label: str

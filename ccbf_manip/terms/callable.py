@@ -1,5 +1,7 @@
-"""User terms: any callable giving F(q) and its Jacobian (e.g. the drones' inter-robot
-vertical-cylinder distance, paper §V-B)."""
+"""User terms: any callable giving F(q) and its Jacobian.
+
+For example the drones' inter-robot vertical-cylinder distance (paper §V-B).
+"""
 
 from __future__ import annotations
 
@@ -18,15 +20,11 @@ __all__ = ["CallableTerm", "CustomTerm"]
 class CustomTerm:
     """User constraint functions F(q) ≥ 0 with their Jacobian.
 
-    Attributes
-    ----------
-    labels:
-        One label per row.
-    fn:
-        ``fn(q) -> (values, jacobian)`` with shapes (k,) and (k, nv).
-    geometric:
-        Whether the values are geometric distances in metres (then they count in the
-        reported true minimum distance).
+    Attributes:
+        labels: One label per row.
+        fn: ``fn(q) -> (values, jacobian)`` with shapes (k,) and (k, nv).
+        geometric: Whether the values are geometric distances in metres (then they count in the reported true
+            minimum distance).
     """
 
     labels: tuple[str, ...]
@@ -35,8 +33,11 @@ class CustomTerm:
 
 
 class CallableTerm(StatefulMethods):
-    """The :class:`~ccbf_manip.terms.term.Term` of a :class:`CustomTerm` (values and
-    Jacobian from one call of ``fn``, shapes checked)."""
+    """The :class:`~ccbf_manip.terms.term.Term` of a :class:`CustomTerm`.
+
+    Values and Jacobian come from one call of ``fn`` (shapes checked); the Jacobian travels in the
+    values record, so :meth:`gradients` needs no state of its own.
+    """
 
     sparse = False
 

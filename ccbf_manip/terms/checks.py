@@ -22,18 +22,13 @@ __all__ = ["PairCheck", "inconsistent", "off_support", "support_value"]
 # ---------------------------------------------------------------- pair-result consistency
 @dataclass
 class PairCheck:
-    """Tolerances of the consistency test, and what :func:`repair` did so far.
+    """Tolerances of the consistency test, and what the repair ladder did so far.
 
-    Attributes
-    ----------
-    gap_tol:
-        τ_c on | ‖p₂ − p₁‖ − |d| | (metres).
-    normal_tol:
-        τ_n on | ‖n‖ − 1 |.
-    repaired, failed:
-        Counters: results fixed by a re-query, and results marked NaN.
-    warned:
-        Pair labels already reported (one warning per label).
+    Attributes:
+        gap_tol: τ_c on | ‖p₂ − p₁‖ − |d| | (metres).
+        normal_tol: τ_n on | ‖n‖ − 1 |.
+        repaired, failed: Counters: results fixed by a re-query, and results marked NaN.
+        warned: Pair labels already reported (one warning per label).
     """
 
     gap_tol: float
@@ -57,16 +52,15 @@ class PairCheck:
 def inconsistent(d: np.ndarray, p1: np.ndarray, p2: np.ndarray, n: np.ndarray, check: PairCheck) -> np.ndarray:
     """Mask of the pair results that contradict themselves (or are not finite).
 
-    Parameters
-    ----------
-    d:
-        Signed distances, shape (k,).
-    p1, p2, n:
-        Witness points on geometry 1 and 2, and the normal, shape (k, 3) each (world frame).
+    Args:
+        d: Signed distances, shape (k,).
+        p1: Witness points on geometry 1, shape (k, 3) (world frame).
+        p2: Witness points on geometry 2, shape (k, 3).
+        n: Normals, shape (k, 3).
+        check: The tolerances.
 
-    Returns
-    -------
-    Boolean (k,): True where | ‖p₂ − p₁‖ − |d| | > τ_c or | ‖n‖ − 1 | > τ_n or anything is NaN.
+    Returns:
+        Boolean (k,): True where | ‖p₂ − p₁‖ − |d| | > τ_c or | ‖n‖ − 1 | > τ_n or anything is NaN.
     """
     gap = np.abs(np.sqrt(np.einsum("ij,ij->i", p2 - p1, p2 - p1)) - np.abs(d))
     unit = np.abs(np.sqrt(np.einsum("ij,ij->i", n, n)) - 1.0)

@@ -78,7 +78,7 @@ def lower_bounds(data: pin.Data, bounds: tuple, out: np.ndarray) -> None:
     of its joint). A robot–obstacle pair k gets ‖c − π_[A,B](c)‖ − reach_k (c: the obstacle's
     bounding-sphere centre, reach_k = r_g + R_o + slack); a self pair (a, b) the distance from
     the centre of b's segment to a's segment minus r_a + r_b + slack + ‖B_b − A_b‖/2. The
-    ``bounds`` packs the arrays of :meth:`~.culling.CullingMixin._build_bounds`; ``out`` is filled.
+    ``bounds`` is :attr:`.culling.CapsuleBounds.pack`; ``out`` is filled.
     """
     _COMPILED.lower_bounds(data, bounds, out)
 
@@ -94,8 +94,7 @@ def pair_rows(
     n: np.ndarray,
     pts: np.ndarray,
 ) -> tuple[int, float, float]:
-    """∇d rows of the pairs ``idx`` from the table's witnesses, compiled
-    (``ccbf_manip_native.pair_rows``; math: :mod:`ccbf_manip.terms.collision`).
+    """∇d rows of the pairs ``idx`` from the table's witnesses (``ccbf_manip_native.pair_rows``).
 
     n = (p₂ − p₁)/d and row = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a), J = ``data.J``; fills ``rows``
     (k × nv), ``n`` (k × 3) and ``pts`` (2k × 3: p₁ rows then p₂ rows). Returns (status,
@@ -120,8 +119,7 @@ def culled_query(
     computed: np.ndarray,
     table: np.ndarray,
 ) -> tuple[int, bool]:
-    """The staged culled query of :class:`~.culling.CullingMixin`, compiled
-    (``ccbf_manip_native.culled_query``; math: :mod:`ccbf_manip.terms.collision`, "Culling").
+    """The staged culled query of :func:`.culling.staged_query` in one call (``ccbf_manip_native.culled_query``).
 
     Lower bounds d̲ of every pair (:func:`lower_bounds`); Coal for the ``seeds`` pairs of smallest
     F(d̲), whose smallest F, or ``bound`` if lower, is an upper bound F̄ ≥ min F; then for every
@@ -137,13 +135,15 @@ def culled_query(
 
 
 def compiled_status() -> str:
-    """Which reader :func:`make_results` gives, and why (for ``inspect`` and the benchmarks)."""
+    """Which kernels :func:`.kernels.choose_kernel` gives by default, and why (``inspect``, benchmarks)."""
     return _STATUS
 
 
 def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
-    """Rows [d, p₁, p₂, n] of the pairs ``idx``, read from ``coal.DistanceResult`` objects through
-    the Python bindings (the reference the compiled table is checked against)."""
+    """Rows [d, p₁, p₂, n] of the pairs ``idx``, read from ``coal.DistanceResult`` objects.
+
+    Read through the Python bindings: the reference the compiled table is checked against.
+    """
     res = [results[k] for k in idx.tolist()]
     return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]).reshape(
         -1, COLUMNS

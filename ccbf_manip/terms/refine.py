@@ -1,45 +1,8 @@
-"""Exact witness points and normals for pairs involving a cylinder (issue 9: ∇F_i to 1e-5).
+"""Exact witness points and normals for separated pairs involving a cylinder (∇F_i to 1e-5).
 
-Why. GJK's stopping test (Coal's default criterion) bounds the *distance* error by the tolerance τ,
-‖x_k‖ − ‖x*‖ ≤ τ(1 + ‖x_k‖), x being the closest point of the Minkowski difference C = A − B to
-the origin. On a curved patch of ∂C (a cylinder's side or rim; radius of curvature ρ) the iterate x_k
-lies on a chord, and the distance error only bounds the *position* error by ‖x_k − x*‖ ≈ √(2ρτ): the
-normal n = x_k/‖x_k‖, hence ∇F_i, is wrong by ~√(2ρτ)/d. Measured at τ = 1e-10 (FD contract of
-tests/test_terms_checks.py, registry robots + tiago, anymal, baxter, solo12, pr2): cylinder pairs
-1e-5…6e-3 relative ∇F error, against ≤ 2.2e-6 for polytopes, spheres and capsules (Coal treats the
-last two as a point / a segment plus a radius, so C has no curved patch). Coal's own options do not
-help (252 random separated cylinder pairs, normal error against this module's): the default
-criterion saturates at ~1e-6 (cylinder–cylinder 1.3e-5) from τ = 1e-12 down to 1e-16, Nesterov
-acceleration at ~2e-6, and the duality-gap criterion (absolute, 1e-18…1e-24) at ~1e-6 while
-returning wrong answers on hulls and boxes (normal errors 1.5e-2, 0.16); τ ≤ 1e-14 also makes
-polytope queries fail (d = 0 for separated pairs).
-
-How (exact geometry, no approximation). A cylinder of radius r and half length ℓ (axis z of its
-frame, centre c) is the union over φ of the planar half-sections
-
-::
-
-    Q(φ) = {c + R·(ρ cos φ, ρ sin φ, z) : 0 ≤ ρ ≤ r, |z| ≤ ℓ},
-
-each a rectangle: a polytope, on which GJK terminates exactly. Since Q(φ) ⊂ A and the closest point
-of A to B lies in Q(φ*) for its own angle φ*,
-
-::
-
-    d(A, B) = min_φ f(φ),   f(φ) = d(Q(φ), B),
-
-and the minimiser's Coal query returns the exact witness points and normal. f is smooth near φ*
-and, by the envelope theorem (Q(φ) rotates rigidly about the axis a through c),
-f'(φ) = −n·(a × (p₁ − c)) with p₁, n the witness point and normal of the query at φ (+n·(a × (p₂ − c))
-for a cylinder that is geometry 2). Starting from Coal's own witness point (φ₀ = its polar angle,
-error ~1e-4 rad), Newton steps with a forward-difference f'' converge quadratically; a
-cylinder–cylinder pair is the same with (φ_A, φ_B) and a 2 × 2 Hessian (least squares: a flat
-direction, e.g. a cap face lying on the other shape, is left alone). Coal's swept-sphere radius of
-either shape is kept (the rectangle gets the cylinder's; the other shape is queried as is).
-
-Guard: the refined distance is an upper bound of d* (Q(φ) ⊂ A) and Coal's lies within τ(1 + d) above
-d*, so a refinement that moves d by more than 2τ(1 + d) (another local minimum, a failed query) is
-discarded and Coal's answer kept. The distance d itself is never replaced (F stays Coal's value).
+GJK's witnesses on a cylinder's curved support are off by ~√(2ρτ); Newton over the cylinder's
+planar half-sections (each an exact polytope query) makes them exact. Why and how, with the
+measurements: docs/terms.md, "Exact witnesses of cylinder pairs".
 """
 
 from __future__ import annotations
@@ -91,12 +54,12 @@ def _slab(cylinder: coal.Cylinder) -> coal.Box:
 
 
 def _triple(a: list[float], b: list[float], c: list[float]) -> float:
-    """a · (b × c) on Python floats (np.cross costs ~10 µs on 3-vectors)."""
+    """The triple product a · (b × c) on Python floats (np.cross costs ~10 µs on 3-vectors)."""
     return a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
 
 
 def _solve_sym(H: list[list[float]], g: list[float]) -> list[float] | None:
-    """x = −H⁺ g for a symmetric 1 × 1 or 2 × 2 H (pseudo-inverse: a flat direction gets no step).
+    """The step x = −H⁺ g for a symmetric 1 × 1 or 2 × 2 H (pseudo-inverse: a flat direction gets no step).
 
     ``None`` when H is not positive on the directions it keeps (not at a minimum: the caller stops).
     """
@@ -201,19 +164,17 @@ def refine_pair(
     that is one step (measured on random scenes: 3 slab queries against a polytope, 4 for two
     cylinders).
 
-    Parameters
-    ----------
-    geometries, placements:
-        The two shapes and their world placements (geometry 1 first).
-    p1, p2, d:
-        Coal's witness points and distance (the starting point, and the guard's reference).
-    tolerance:
-        Coal's GJK tolerance τ of (p1, p2, d).
+    Args:
+        geometries: The two shapes (geometry 1 first).
+        placements: Their world placements.
+        p1: Coal's witness point on geometry 1 (the starting point).
+        p2: Coal's witness point on geometry 2.
+        d: Coal's distance (the guard's reference).
+        tolerance: Coal's GJK tolerance τ of (p1, p2, d).
 
-    Returns
-    -------
-    (p₁, p₂, n) with ‖p₂ − p₁‖ the slab distance, or ``None`` when the refinement moved the distance
-    by more than 2τ(1 + d), did not converge or failed (Coal's answer is then kept by the caller).
+    Returns:
+        (p₁, p₂, n) with ‖p₂ − p₁‖ the slab distance, or ``None`` when the refinement moved the distance
+        by more than 2τ(1 + d), did not converge or failed (Coal's answer is then kept by the caller).
     """
     k0 = 0 if type(geometries[0]) is coal.Cylinder else 1
     k1 = 1 - k0
