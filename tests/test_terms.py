@@ -7,6 +7,8 @@ the error budget: ≤ 3e-9 on polytopes/spheres/capsules, ~√tol on cylinders).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -15,29 +17,49 @@ from contract.fd import central_differences
 from ccbf_manip import DistanceField, load_robot
 from ccbf_manip.scenarios.drones import interdrone_term
 from ccbf_manip.scene import Box, Capsule, Scene, Sphere
-from ccbf_manip.terms import CallableTerm, CollisionPairs, JointLimits, KinematicState, Term
+from ccbf_manip.terms import (
+    CallableTerm,
+    CollisionPairs,
+    JointLimits,
+    KinematicState,
+    StatefulTerm,
+    Term,
+    TermRows,
+    TermValues,
+    as_term,
+)
+from ccbf_manip.terms.term import StatefulAdapter
 
 STEP = 1e-5
 
 
 def fd_rows(term, model, q: np.ndarray) -> np.ndarray:
-    """Central differences of term.values along every tangent direction (k × nv)."""
+    """Central differences of term.evaluate(...).values along every tangent direction (k × nv)."""
     data = model.createData()
-    return central_differences(lambda x: term.values(KinematicState.compute(model, data, x)), q, STEP, model)
+    return central_differences(
+        lambda x: term.evaluate(KinematicState.compute(model, data, x)).values.copy(), q, STEP, model
+    )
 
 
 def check_contract(term, model, q: np.ndarray, atol: float) -> None:
-    assert isinstance(term, Term)
+    """The record protocol (evaluate → TermValues, gradients → TermRows) against central differences,
+    for a Term or, through the adapter, a term of the older protocol."""
+    assert isinstance(term, (Term, StatefulTerm))
+    adapted = as_term(term)
+    assert isinstance(adapted, Term)
     state = KinematicState.compute(model, model.createData(), q)
-    values = term.values(state)
+    rec = adapted.evaluate(state)
+    values = rec.values
     assert values.shape == (len(term.labels),)
     idx = np.arange(values.size)
-    rows = term.rows(state, idx)
+    out = adapted.gradients(state, rec, idx)
+    rows = out.rows
     assert rows.shape == (values.size, model.nv)
-    assert term.witnesses(idx).shape == (values.size, 2, 3)
+    assert out.witnesses is None or out.witnesses.shape == (values.size, 2, 3)
+    assert out.dF_dt is None or out.dF_dt.shape == (values.size,)
     if term.geometric:
-        assert term.distances() is not None and term.distances().shape == values.shape
-    fd = fd_rows(term, model, q)
+        assert rec.distances is not None and rec.distances.shape == values.shape
+    fd = fd_rows(adapted, model, q)
     np.testing.assert_allclose(rows, fd, atol=atol, rtol=0)
 
 
@@ -122,3 +144,65 @@ def test_a_user_term_is_one_class(panda):
     assert ev.values[-1] == pytest.approx(term.distances()[0])
     # geometric user terms count in the reported minimum distance
     assert ev.min_distance <= ev.values[-1] + 1e-15
+
+
+class HandAbovePlaneRecords:
+    """The same row through the record protocol: nothing kept between calls."""
+
+    geometric = True
+    sparse = False
+
+    def __init__(self, robot, frame: str) -> None:
+        self.frame = robot.model.getFrameId(frame)
+        self.labels = [f"{frame} above z=0.2 (records)"]
+
+    def evaluate(self, state, *, bound=np.inf, slack=np.inf):
+        pin.updateFramePlacement(state.model, state.data, self.frame)
+        d = np.array([state.data.oMf[self.frame].translation[2] - 0.2])
+        return TermValues(d, d)
+
+    def gradients(self, state, values, idx, *, exact_below=np.inf):
+        J = pin.getFrameJacobian(state.model, state.data, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        return TermRows(J[2:3][idx], dF_dt=np.zeros(idx.size))
+
+
+def test_a_record_term_and_an_older_term_give_the_same_field(panda):
+    """A term written for the record protocol and one written for the older protocol (adapted)
+    give the same D, ∇D and row; the older one is adapted, the record one used as is."""
+    new, old = HandAbovePlaneRecords(panda, "panda_hand"), HandAbovePlane(panda, "panda_hand")
+    check_contract(new, panda.model, panda.q0, atol=1e-6)
+    assert as_term(new) is new and isinstance(as_term(old), StatefulAdapter)
+    a = DistanceField(panda, None, terms=[new])
+    b = DistanceField(panda, None, terms=[old])
+    for q in (panda.q0, panda.random_configuration(np.random.default_rng(3))):
+        ea, eb = a.evaluate(q), b.evaluate(q)
+        assert ea.D == eb.D and np.array_equal(ea.gradient, eb.gradient)
+        assert ea.min_label == new.labels[0] and ea.min_distance == eb.min_distance
+        assert np.isnan(ea.witnesses[-1]).all() and np.isnan(eb.witnesses[-1]).all()
+
+
+def test_something_that_is_no_term_is_rejected_with_a_clear_error(panda):
+    with pytest.raises(TypeError, match="is not a Term: implement evaluate"):
+        DistanceField(panda, None, terms=[object()])
+
+
+def test_pair_records_are_immutable_answers_of_one_call(panda):
+    """Two evaluations give two records; gradients of the latest works, of an older one refuses
+    (Coal's results of the older query are gone), and the older record itself is unchanged."""
+    scene = Scene([Sphere("ball", radius=0.08, pose=[0.45, 0.25, 0.45])])
+    term = CollisionPairs(panda, scene, self_collision=True)
+    data = panda.model.createData()
+    s1 = KinematicState.compute(panda.model, data, panda.q0)
+    r1 = term.evaluate(s1)
+    v1 = r1.values.copy()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r1.values = v1  # type: ignore[misc]
+    q2 = panda.random_configuration(np.random.default_rng(1))
+    s2 = KinematicState.compute(panda.model, data, q2)
+    r2 = term.evaluate(s2)
+    idx = np.arange(len(term.labels))
+    out = term.gradients(s2, r2, idx)
+    assert out.rows.shape == (idx.size, panda.nv) and out.witnesses.shape == (idx.size, 2, 3)
+    with pytest.raises(ValueError, match="latest evaluate"):
+        term.gradients(s2, r1, idx)
+    assert np.array_equal(r1.values, v1) and r1.culled is None and r1.n_queried == idx.size
