@@ -49,7 +49,7 @@ from .field import DistanceField
 from .robot import Robot
 from .scene import Obstacle, Scene
 
-__all__ = ["Level", "LoopStatus", "LoopStep", "SafetyLoop", "default_controller"]
+__all__ = ["JointMap", "Level", "LoopStatus", "LoopStep", "SafetyLoop", "default_controller"]
 
 ControllerFactory = Callable[[Robot, Scene], CCBFController]
 
@@ -131,7 +131,7 @@ def default_controller(
     return CCBFController(field)
 
 
-class _JointMap:
+class JointMap:
     """Model joints that JointState can drive (1 velocity each) and their q indices."""
 
     def __init__(self, robot: Robot) -> None:
@@ -160,6 +160,11 @@ class _JointMap:
         self.q_revolute = iq_a[self.revolute]
         self.q_continuous = iq_a[self.continuous]
         self.q0 = robot.q0.copy()
+        #: position limits per joint (±inf for continuous joints)
+        self.lower = np.full(len(names), -np.inf)
+        self.upper = np.full(len(names), np.inf)
+        self.lower[self.revolute] = model.lowerPositionLimit[self.q_revolute]
+        self.upper[self.revolute] = model.upperPositionLimit[self.q_revolute]
         self._cache: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
 
     def __len__(self) -> int:
@@ -179,6 +184,13 @@ class _JointMap:
         out = (np.array(src, dtype=int), np.array(dst, dtype=int))
         if len(self._cache) < 16:
             self._cache[key] = out
+        return out
+
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """Joint positions (model order) of q; continuous joints as atan2(sin, cos)."""
+        out = np.empty(len(self.names))
+        out[self.revolute] = q[self.q_revolute]
+        out[self.continuous] = np.arctan2(q[self.q_continuous + 1], q[self.q_continuous])
         return out
 
     def configuration(self, positions: np.ndarray) -> np.ndarray:
@@ -256,7 +268,7 @@ class SafetyLoop:
             if not (math.isfinite(value) and value > 0):
                 raise ConfigurationError(f"{name} must be a finite number > 0 (seconds), got {value!r}")
         self.robot = robot
-        self.joints = _JointMap(robot)
+        self.joints = JointMap(robot)
         self.nominal_timeout = float(nominal_timeout)
         self.state_timeout = float(state_timeout)
         self.velocity_max_interval = float(velocity_max_interval)
@@ -282,6 +294,11 @@ class SafetyLoop:
         """Model joints in command order (size nv)."""
         return self.joints.names
 
+    @property
+    def dynamic_obstacles(self) -> list[str]:
+        """Names of the obstacles set by :meth:`set_obstacle` (the fixed ones excluded)."""
+        return [n for n in self.scene.names if n not in self._fixed]
+
     # ------------------------------------------------------------------ inputs
     def _now(self, now: float | None) -> float:
         return self.clock() if now is None else float(now)
@@ -290,6 +307,11 @@ class SafetyLoop:
         self._events.append(message)
         self.dropped += 1
         return False
+
+    def drop(self, message: str) -> None:
+        """Report an input dropped before it reached the loop (e.g. an unusable marker):
+        counted in ``dropped`` and a WARN of the next step."""
+        self._drop(message)
 
     def _vector(self, values: object, size: int, what: str) -> np.ndarray | str:
         try:
@@ -348,7 +370,7 @@ class SafetyLoop:
 
     def clear_obstacles(self, prefix: str = "") -> bool:
         """Remove every obstacle added by :meth:`set_obstacle` whose name starts with ``prefix``."""
-        names = [n for n in self.scene.names if n not in self._fixed and n.startswith(prefix)]
+        names = [n for n in self.dynamic_obstacles if n.startswith(prefix)]
         return self.update_obstacles(remove=names) if names else True
 
     def update_obstacles(
@@ -449,6 +471,10 @@ class SafetyLoop:
             "no joint state yet" if math.isinf(age) else f"no joint state for {age:.3f} s (> {self.state_timeout:g} s)"
         )
         return self._zero(Level.ERROR, msg, now, t0)
+
+    def hold(self, message: str, *, level: Level = Level.WARN) -> LoopStep:
+        """A zero-command step with ``message`` (e.g. when the caller stops)."""
+        return self._zero(level, message, self._now(None), time.perf_counter())
 
     def _read_state(self, positions: object, names: Sequence[str] | None, stamp: float, now: float) -> bool:
         """Store the message's positions; False for a stale message (a dropped one is not stale)."""

@@ -8,6 +8,9 @@ Subcommands::
     ccbf-manip demo [NAME] [options]       a demo scenario (default: panda_wall, CBF vs CCBF)
     ccbf-manip run SCENE.toml [options]    a scenario from a scene file
     ccbf-manip bench [options]             the filter-step benchmark
+    ccbf-manip ros ROBOT [options]         the ROS 2 safety-filter node (the [ros] extra)
+    ccbf-manip ros-sim ROBOT [options]     a ROS 2 stand-in robot (integrates the command)
+    ccbf-manip ros-bench [options]         joint state → command latency of the node at 500 Hz
 
 ``ccbf-manip demo`` with no argument is the headless "main job": it runs the default demo
 with the plain CBF-QP and with the CCBF-QP from the same start and prints the outcome table.
@@ -37,6 +40,14 @@ def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
         return 1
     bench.main(rest)
     return 0
+
+
+_ROS_COMMANDS = {
+    "ros": "ROS 2 safety-filter node over /joint_states (see 'ros --help'; needs the [ros] extra)",
+    "ros-sim": "ROS 2 stand-in robot: integrates the command, publishes /joint_states (see 'ros-sim --help')",
+    "ros-bench": "latency of the ROS 2 node at 500 Hz joint states (see 'ros-bench --help')",
+}
+_ROS_MODULES = {"ros": "node", "ros-sim": "sim", "ros-bench": "bench"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
         add_help=False,
     )
     sub.add_parser("escape", help="escape benchmark suites on Dask (see 'escape --help')", add_help=False)
+    for name, text in _ROS_COMMANDS.items():
+        sub.add_parser(name, help=text, add_help=False)
     return ap
 
 
@@ -158,6 +171,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     if argv and argv[0] == "bench":
         return cmd_bench(argparse.Namespace(), argv[1:])
+    if argv and argv[0] in _ROS_COMMANDS:  # ROS 2 adapters; rclpy is imported lazily (the [ros] extra)
+        import importlib
+
+        module = importlib.import_module(f"..ros.{_ROS_MODULES[argv[0]]}", __package__)
+        return int(module.main(argv[1:]))
     if argv and argv[0] == "escape":  # issue 12; imported lazily (OMPL, Dask)
         from ..escape.cli import main as escape_main
 

@@ -1,0 +1,371 @@
+"""``ccbf-manip ros ROBOT``: the safety-filter node, a thin rclpy adapter over :class:`~ccbf_manip.loop.SafetyLoop`.
+
+Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/command``)::
+
+    in   /joint_states          sensor_msgs/JointState          any order, extra joints ignored
+    in   ~/nominal              std_msgs/Float64MultiArray      nv values, model joint order
+    in   ~/nominal_trajectory   trajectory_msgs/JointTrajectory first point's velocities by joint_names (Servo)
+    in   ~/obstacles            visualization_msgs/MarkerArray  SPHERE, CUBE, CYLINDER (ccbf_manip.ros.markers)
+    out  ~/command              std_msgs/Float64MultiArray (velocity) or trajectory_msgs/JointTrajectory
+                                (trajectory: one point q + q̇·dt at dt = 1/rate), once per joint state
+    out  ~/status               diagnostic_msgs/DiagnosticArray
+
+A joint state is answered by one command, computed and published in its callback; ``~/status``
+follows at most ``status_rate`` times a second, and at once when the level or the filter status
+changes. A timer at ``rate`` Hz is the watchdog: joint states older than ``state_timeout``
+publish a zero command and an ERROR status (a velocity controller would hold the last command).
+SIGINT and SIGTERM stop the node cleanly: a last zero command, a last status, then exit 0.
+
+Every option is a ROS parameter too (``--ros-args -p rate:=200``), the command-line value
+being its default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import array
+import math
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..loop import Level, LoopStep, SafetyLoop, default_controller
+from . import require_rclpy
+from .markers import marker_batch, stamp_seconds, world_frames
+
+__all__ = ["FilterNode", "build_parser", "main"]
+
+#: (parameter, argparse dest, type) of every option that is also a ROS parameter
+PARAMETERS: tuple[tuple[str, type], ...] = (
+    ("robot", str),
+    ("srdf", str),
+    ("package_dirs", str),
+    ("lock", str),
+    ("scene", str),
+    ("rate", float),
+    ("command_type", str),
+    ("nominal_timeout", float),
+    ("state_timeout", float),
+    ("status_rate", float),
+    ("self_collision", bool),
+    ("clearance", float),
+    ("joint_states_topic", str),
+    ("executor", str),
+)
+
+
+def add_robot_options(ap: argparse.ArgumentParser) -> None:
+    """ROBOT, --srdf, --package-dir, --lock: as everywhere in ccbf-manip."""
+    ap.add_argument("robot", metavar="ROBOT", help="registry name or URDF file")
+    ap.add_argument("--srdf", default="", help="SRDF file (disabled collision pairs, postures)")
+    ap.add_argument(
+        "--package-dir", dest="package_dirs", action="append", default=[], metavar="DIR",
+        help="where package:// URIs resolve (repeatable)",
+    )  # fmt: skip
+    ap.add_argument("--lock", action="append", default=[], metavar="JOINT", help="lock a joint (repeatable)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="ccbf-manip ros",
+        description="CCBF safety-filter ROS 2 node: /joint_states + a nominal velocity in, a safe command out.",
+        epilog="Every option is also a ROS parameter (--ros-args -p rate:=200); package_dirs and lock "
+        f"take '{os.pathsep}'-separated lists there.",
+    )
+    add_robot_options(ap)
+    ap.add_argument("--scene", default="", metavar="FILE", help="TOML scene file: fixed obstacles ([[obstacle]])")
+    ap.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                    help="watchdog rate; trajectory points are 1/rate ahead (default 100)")  # fmt: skip
+    ap.add_argument("--command-type", choices=("velocity", "trajectory"), default="velocity")
+    ap.add_argument("--node-name", default="ccbf_filter")
+    ap.add_argument("--nominal-timeout", type=float, default=0.1, metavar="S",
+                    help="an older nominal is replaced by zero (default 0.1, like MoveIt Servo)")  # fmt: skip
+    ap.add_argument("--state-timeout", type=float, default=0.1, metavar="S",
+                    help="older joint states give a zero command and ERROR (default 0.1)")  # fmt: skip
+    ap.add_argument("--status-rate", type=float, default=20.0, metavar="HZ", help="~/status rate (default 20)")
+    ap.add_argument("--no-self-collision", dest="self_collision", action="store_false")
+    ap.add_argument("--clearance", type=float, default=0.0, metavar="M", help="δ = h ln m + clearance (default 0)")
+    ap.add_argument("--joint-states-topic", default="/joint_states")
+    ap.add_argument("--executor", choices=("events", "single"), default="events",
+                    help="rclpy executor: the C++ EventsExecutor (default) or SingleThreadedExecutor")  # fmt: skip
+    return ap
+
+
+def _to_parameter(value: Any) -> Any:
+    return os.pathsep.join(value) if isinstance(value, list) else value
+
+
+def _list(value: str) -> list[str]:
+    return [v for v in value.split(os.pathsep) if v]
+
+
+class FilterNode:
+    """The node: subscriptions, publishers and the watchdog around a :class:`SafetyLoop`.
+
+    ``on_cycle(t_received, t_published, step)`` (perf_counter seconds), if set, is called after
+    each command is published (the benchmark's hook).
+    """
+
+    def __init__(self, node: Any, loop: SafetyLoop, options: argparse.Namespace) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        from rclpy.qos import QoSProfile
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        from visualization_msgs.msg import MarkerArray
+
+        self.node, self.loop, self.options = node, loop, options
+        self._msgs = (
+            DiagnosticArray,
+            DiagnosticStatus,
+            KeyValue,
+            Float64MultiArray,
+            JointTrajectory,
+            JointTrajectoryPoint,
+        )
+        self.on_cycle: Callable[[float, float, LoopStep], None] | None = None
+        self.trajectory = options.command_type == "trajectory"
+        self.dt = 1.0 / options.rate
+        n = len(loop.joint_names)
+        self._velocity_msg = Float64MultiArray()
+        self._velocity_msg.layout.dim = [MultiArrayDimension(label="joints", size=n, stride=n)]
+        self._frames = world_frames(loop.robot.model)
+        self._status_period = 1.0 / options.status_rate if options.status_rate > 0 else math.inf
+        self._last_status: tuple[float, Level | None, str | None] = (-math.inf, None, None)
+        self.counts = {"joint_states": 0, "commands": 0}
+        latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
+        node.create_subscription(JointState, options.joint_states_topic, self.on_joint_state, latest)
+        node.create_subscription(Float64MultiArray, "~/nominal", self.on_nominal, 10)
+        node.create_subscription(JointTrajectory, "~/nominal_trajectory", self.on_nominal_trajectory, 10)
+        node.create_subscription(MarkerArray, "~/obstacles", self.on_obstacles, 10)
+        command_type = JointTrajectory if self.trajectory else Float64MultiArray
+        self.command_pub = node.create_publisher(command_type, "~/command", latest)
+        self.status_pub = node.create_publisher(DiagnosticArray, "~/status", 10)
+        node.create_timer(self.dt, self.on_timer)
+        self._clock = node.get_clock()
+
+    def now(self) -> float:
+        return float(self._clock.now().nanoseconds) * 1e-9
+
+    # ------------------------------------------------------------------ callbacks
+    def on_joint_state(self, msg: Any) -> None:
+        t_received = time.perf_counter()
+        step = self.loop.step(msg.position, msg.name, stamp=stamp_seconds(msg.header.stamp), now=self.now())
+        self.publish_command(step)
+        t_published = time.perf_counter()
+        self.counts["joint_states"] += 1
+        if self.on_cycle is not None:
+            self.on_cycle(t_received, t_published, step)
+        self.publish_status(step)
+
+    def on_nominal(self, msg: Any) -> None:
+        self.loop.set_nominal(msg.data, now=self.now())
+
+    def on_nominal_trajectory(self, msg: Any) -> None:
+        if not msg.points:
+            self.loop.drop("nominal trajectory dropped: no points")
+            return
+        velocities = msg.points[0].velocities
+        if len(velocities) != len(msg.joint_names):
+            self.loop.drop(
+                f"nominal trajectory dropped: {len(velocities)} velocities for {len(msg.joint_names)} joint names"
+            )
+            return
+        self.loop.set_nominal(velocities, list(msg.joint_names), stamp=stamp_seconds(msg.header.stamp), now=self.now())
+
+    def on_obstacles(self, msg: Any) -> None:
+        batch = marker_batch(msg.markers, known=self.loop.dynamic_obstacles, frames=self._frames)
+        for problem in batch.problems:
+            self.loop.drop(problem)
+        if batch.obstacles or batch.remove:
+            self.loop.update_obstacles(batch.obstacles, remove=batch.remove, stamp=batch.stamp, now=self.now())
+
+    def on_timer(self) -> None:
+        step = self.loop.check(now=self.now())
+        if step is not None:
+            self.publish_command(step)
+            self.publish_status(step)
+
+    # ------------------------------------------------------------------ output
+    def publish_command(self, step: LoopStep) -> None:
+        if self.trajectory:
+            _, _, _, _, JointTrajectory, JointTrajectoryPoint = self._msgs
+            msg = JointTrajectory(joint_names=list(self.loop.joint_names))
+            if np.isfinite(step.positions).all():  # else an empty trajectory: the controller holds
+                sec, frac = divmod(self.dt, 1.0)
+                point = JointTrajectoryPoint(
+                    positions=array.array("d", step.target(self.dt)), velocities=array.array("d", step.velocity)
+                )
+                point.time_from_start.sec, point.time_from_start.nanosec = int(sec), int(frac * 1e9)
+                msg.points = [point]
+        else:
+            msg = self._velocity_msg
+            msg.data = array.array("d", step.velocity)
+        self.command_pub.publish(msg)
+        self.counts["commands"] += 1
+
+    def publish_status(self, step: LoopStep, *, force: bool = False) -> None:
+        s = step.status
+        t = time.monotonic()
+        last_t, last_level, last_filter = self._last_status
+        if not force and t - last_t < self._status_period and s.level == last_level and s.filter_status == last_filter:
+            return
+        self._last_status = (t, s.level, s.filter_status)
+        DiagnosticArray, DiagnosticStatus, KeyValue, *_ = self._msgs
+        values = {
+            "filter_status": s.filter_status or "not run",
+            "D": f"{s.D:.6g}",
+            "closest_pair": s.closest,
+            "closest_distance": f"{s.distance:.6g}",
+            "step_latency_ms": f"{1e3 * s.latency:.4g}",
+            "filter_time_ms": f"{1e3 * s.filter_time:.4g}",
+            "nominal_age": f"{s.nominal_age:.4g}",
+            "nominal_stale": str(s.nominal_stale).lower(),
+            "state_age": f"{s.state_age:.4g}",
+            "dropped": str(s.dropped),
+            "obstacles": str(len(self.loop.scene)),
+            "velocity": " ".join(f"{v:.6g}" for v in step.velocity),
+        }
+        status = DiagnosticStatus(
+            level=bytes([int(s.level)]),
+            name=f"{self.node.get_name()}: CCBF safety filter",
+            message=s.message or ("ok" if s.level == Level.OK else ""),
+            hardware_id=self.loop.robot.name,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self._clock.now().to_msg()
+        self.status_pub.publish(msg)
+
+    def stop(self) -> None:
+        """A last zero command (holding the last positions) and a last status."""
+        step = self.loop.hold("node stopping: zero command")
+        self.publish_command(step)
+        self.publish_status(step, force=True)
+
+
+def _declared(node: Any, args: argparse.Namespace) -> argparse.Namespace:
+    """Declare every option as a ROS parameter (default: the command-line value) and read it back."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    out = argparse.Namespace(**vars(args))
+    for name, kind in PARAMETERS:
+        descriptor = ParameterDescriptor(dynamic_typing=kind is float)  # rate:=200 as well as rate:=200.0
+        value = node.declare_parameter(name, _to_parameter(getattr(args, name)), descriptor).value
+        setattr(out, name, _list(value) if name in ("package_dirs", "lock") else kind(value))
+    if out.command_type not in ("velocity", "trajectory"):
+        raise ValueError(f"command_type must be 'velocity' or 'trajectory', got {out.command_type!r}")
+    if out.executor not in ("events", "single"):
+        raise ValueError(f"executor must be 'events' or 'single', got {out.executor!r}")
+    if not (math.isfinite(out.rate) and out.rate > 0):
+        raise ValueError(f"rate must be > 0 Hz, got {out.rate}")
+    return out
+
+
+def make_loop(options: argparse.Namespace, *, clock: Callable[[], float]) -> SafetyLoop:
+    """Load the robot and the scene file, and build the loop (errors name the option)."""
+    from ..robot import load_robot
+    from ..scene import Scene
+
+    robot = load_robot(
+        options.robot, srdf=options.srdf or None, package_dirs=options.package_dirs, locked_joints=options.lock or None
+    )
+    scene = Scene.from_file(options.scene) if options.scene else None
+
+    def controller(robot: Any, scene: Any) -> Any:
+        return default_controller(robot, scene, self_collision=options.self_collision, clearance=options.clearance)
+
+    return SafetyLoop(
+        robot,
+        scene,
+        controller=controller,
+        nominal_timeout=options.nominal_timeout,
+        state_timeout=options.state_timeout,
+        clock=clock,
+    )
+
+
+def create(argv: Sequence[str]) -> tuple[Any, Any, FilterNode]:
+    """``(context, executor, FilterNode)`` from command-line arguments (rclpy initialised here)."""
+    rclpy = require_rclpy()
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    args = build_parser().parse_args(remove_ros_args(list(argv))[0:])
+    context = rclpy.Context()
+    rclpy.init(args=["ccbf-manip", *argv], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(args.node_name, context=context)
+    try:
+        options = _declared(node, args)
+        clock = node.get_clock()
+        loop = make_loop(options, clock=lambda: float(clock.now().nanoseconds) * 1e-9)
+        adapter = FilterNode(node, loop, options)
+    except Exception:
+        node.destroy_node()
+        context.try_shutdown()
+        raise
+    if options.executor == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=context)
+    else:
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return context, executor, adapter
+
+
+def spin(context: Any, executor: Any, adapter: FilterNode, *, until: Callable[[], bool]) -> None:
+    """Spin until ``until()`` or the context shuts down, then stop the node cleanly."""
+    try:
+        while context.ok() and not until():
+            executor.spin_once(timeout_sec=0.1)
+        if context.ok():
+            adapter.stop()
+            end = time.monotonic() + 0.1  # let the last command and status leave
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.02)
+    finally:
+        executor.shutdown()
+        adapter.node.destroy_node()
+        context.try_shutdown()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ccbf-manip ros``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        context, executor, adapter = create(argv)
+    except ImportError as exc:
+        print(f"ccbf-manip ros: {exc}", file=sys.stderr)
+        return 1
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f"ccbf-manip ros: error: {exc}", file=sys.stderr)
+        return 2
+    stop: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        stop.append(signum)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    loop = adapter.loop
+    adapter.node.get_logger().info(
+        f"{loop.robot.name}: {len(loop.joint_names)} joints {list(loop.joint_names)}, "
+        f"{len(loop.scene)} fixed obstacles, command {adapter.options.command_type} on "
+        f"{adapter.command_pub.topic_name}"
+    )
+    try:
+        spin(context, executor, adapter, until=lambda: bool(stop))
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+    print(f"ccbf-manip ros: stopped ({signal.Signals(stop[0]).name if stop else 'shutdown'})", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
