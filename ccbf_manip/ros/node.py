@@ -12,7 +12,7 @@ Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/c
 
 A joint state is answered by one command, computed and published in its callback; ``~/status``
 follows at most ``status_rate`` times a second, and at once when the level or the filter status
-changes. A timer at ``rate`` Hz is the watchdog: joint states older than ``state_timeout``
+changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at ``rate`` Hz is the watchdog: joint states older than ``state_timeout``
 publish a zero command and an ERROR status (a velocity controller would hold the last command).
 SIGINT and SIGTERM stop the node cleanly: a last zero command, a last status, then exit 0.
 
@@ -136,7 +136,7 @@ class FilterNode:
         self._velocity_msg.layout.dim = [MultiArrayDimension(label="joints", size=n, stride=n)]
         self._frames = world_frames(loop.robot.model)
         self._status_period = 1.0 / options.status_rate if options.status_rate > 0 else math.inf
-        self._last_status: tuple[float, Level | None, str | None] = (-math.inf, None, None)
+        self._last_status: tuple[float, Level | None, str | None, int] = (-math.inf, None, None, 0)
         self.counts = {"joint_states": 0, "commands": 0}
         latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
         node.create_subscription(JointState, options.joint_states_topic, self.on_joint_state, latest)
@@ -212,10 +212,11 @@ class FilterNode:
     def publish_status(self, step: LoopStep, *, force: bool = False) -> None:
         s = step.status
         t = time.monotonic()
-        last_t, last_level, last_filter = self._last_status
-        if not force and t - last_t < self._status_period and s.level == last_level and s.filter_status == last_filter:
+        last_t, last_level, last_filter, last_dropped = self._last_status
+        changed = s.level != last_level or s.filter_status != last_filter or s.dropped != last_dropped
+        if not (force or changed or t - last_t >= self._status_period):
             return
-        self._last_status = (t, s.level, s.filter_status)
+        self._last_status = (t, s.level, s.filter_status, s.dropped)
         DiagnosticArray, DiagnosticStatus, KeyValue, *_ = self._msgs
         values = {
             "filter_status": s.filter_status or "not run",

@@ -132,7 +132,7 @@ class StandInRobot:
         period = 1.0 / self.options.rate
         t0 = time.monotonic()
         end = t0 + self.options.duration
-        k = 0
+        k, last = 0, t0
         while not self.stopped.is_set():
             deadline = t0 + k * period
             now = time.monotonic()
@@ -145,8 +145,9 @@ class StandInRobot:
                 self.max_lateness = max(self.max_lateness, lateness)
                 if lateness > period:
                     self.counts["late_ticks"] += 1
-            self.tick(period if k else 0.0)
-            k += 1
+            now = time.monotonic()
+            self.tick(min(now - last, 5.0 * period))  # real elapsed time: the robot moves in real time
+            last, k = now, k + 1
         self.stopped.set()
 
     def tick(self, dt: float) -> None:
