@@ -146,7 +146,7 @@ def ros(tmp_path_factory):
             "trajectory",
             "--rate",
             "50",
-        ],  # fmt: skip
+        ],
         "sim": [
             "ros-sim",
             "panda",
@@ -156,7 +156,7 @@ def ros(tmp_path_factory):
             ",".join(SHUFFLED),
             "--report",
             str(logs / "sim.json"),
-        ],  # fmt: skip
+        ],
     }
     procs = {
         name: subprocess.Popen(
@@ -165,7 +165,7 @@ def ros(tmp_path_factory):
             env=env,
             stdout=open(logs / f"{name}.out", "w"),
             stderr=subprocess.STDOUT,
-        )  # fmt: skip
+        )
         for name, args in commands.items()
     }
     probe = Probe(domain)
