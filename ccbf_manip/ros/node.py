@@ -137,7 +137,7 @@ class FilterNode:
         self._frames = world_frames(loop.robot.model)
         self._status_period = 1.0 / options.status_rate if options.status_rate > 0 else math.inf
         self._last_status: tuple[float, Level | None, str | None, int] = (-math.inf, None, None, 0)
-        self.counts = {"joint_states": 0, "commands": 0}
+        self.counts = {"joint_states": 0, "commands": 0, "watchdog": 0}
         latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
         node.create_subscription(JointState, options.joint_states_topic, self.on_joint_state, latest)
         node.create_subscription(Float64MultiArray, "~/nominal", self.on_nominal, 10)
@@ -189,6 +189,7 @@ class FilterNode:
         step = self.loop.check(now=self.now())
         if step is not None:
             self.publish_command(step)
+            self.counts["watchdog"] += 1
             self.publish_status(step)
 
     # ------------------------------------------------------------------ output

@@ -55,6 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--obstacles-topic", default="/ccbf_filter/obstacles", help="markers drawn by the viewer")
     ap.add_argument("--duration", type=float, default=math.inf, metavar="S", help="stop after S seconds")
     ap.add_argument("--report", default="", metavar="FILE", help="write the counts as JSON at exit")
+    ap.add_argument(
+        "--wait-for-subscribers", action="store_true",
+        help="start publishing once /joint_states has a subscriber and the command a publisher",
+    )  # fmt: skip
     return ap
 
 
@@ -92,6 +96,11 @@ class StandInRobot:
         self.pub = node.create_publisher(JointState, options.joint_states_topic, 10)
         self._clock = node.get_clock()
         self.stopped = threading.Event()
+        self.running = False
+
+    def matched(self) -> bool:
+        """/joint_states has a subscriber and the command topic a publisher."""
+        return self.pub.get_subscription_count() > 0 and self.node.count_publishers(self.options.command_topic) > 0
 
     def on_command(self, msg: Any) -> None:
         if self.options.command_type == "velocity":
@@ -100,7 +109,8 @@ class StandInRobot:
         else:
             v, ok = self._trajectory_velocity(msg)
         with self.lock:
-            self.counts["commands"] += 1
+            if self.running:  # counted while joint states are published (a node's watchdog speaks before)
+                self.counts["commands"] += 1
             if ok:
                 self.velocity = v
             else:
@@ -133,6 +143,7 @@ class StandInRobot:
         t0 = time.monotonic()
         end = t0 + self.options.duration
         k, last = 0, t0
+        self.running = True
         while not self.stopped.is_set():
             deadline = t0 + k * period
             now = time.monotonic()
@@ -148,6 +159,8 @@ class StandInRobot:
             now = time.monotonic()
             self.tick(min(now - last, 5.0 * period))  # real elapsed time: the robot moves in real time
             last, k = now, k + 1
+        with self.lock:
+            self.running = False
         self.stopped.set()
 
     def tick(self, dt: float) -> None:
@@ -238,6 +251,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     executor.add_node(node)
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: sim.stopped.set())
+    if options.wait_for_subscribers:
+        while context.ok() and not sim.stopped.is_set() and not sim.matched():
+            executor.spin_once(timeout_sec=0.05)
     thread = threading.Thread(target=sim.run, name="ros-sim", daemon=True)
     thread.start()
     try:
