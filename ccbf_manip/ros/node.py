@@ -137,7 +137,7 @@ class FilterNode:
         self._frames = world_frames(loop.robot.model)
         self._status_period = 1.0 / options.status_rate if options.status_rate > 0 else math.inf
         self._last_status: tuple[float, Level | None, str | None, int] = (-math.inf, None, None, 0)
-        self.counts = {"joint_states": 0, "commands": 0, "watchdog": 0}
+        self.counts = {"joint_states": 0, "commands": 0, "watchdog": 0, "publish_errors": 0}
         latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
         node.create_subscription(JointState, options.joint_states_topic, self.on_joint_state, latest)
         node.create_subscription(Float64MultiArray, "~/nominal", self.on_nominal, 10)
@@ -207,7 +207,12 @@ class FilterNode:
         else:
             msg = self._velocity_msg
             msg.data = array.array("d", step.velocity)
-        self.command_pub.publish(msg)
+        try:
+            self.command_pub.publish(msg)
+        except Exception as exc:  # an rmw error (seen: RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS): never crash
+            self.counts["publish_errors"] += 1
+            self.node.get_logger().error(f"command not published: {exc}", throttle_duration_sec=1.0)
+            return
         self.counts["commands"] += 1
 
     def publish_status(self, step: LoopStep, *, force: bool = False) -> None:
@@ -242,7 +247,10 @@ class FilterNode:
         )
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._clock.now().to_msg()
-        self.status_pub.publish(msg)
+        try:
+            self.status_pub.publish(msg)
+        except Exception as exc:  # as for the command: log, never crash the loop
+            self.node.get_logger().error(f"status not published: {exc}", throttle_duration_sec=1.0)
 
     def stop(self) -> None:
         """A last zero command (holding the last positions) and a last status."""
