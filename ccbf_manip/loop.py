@@ -41,19 +41,17 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-import pinocchio as pin
 
 from .control import CCBFController
 from .exceptions import ConfigurationError
 from .field import DistanceField
 from .robot import Robot
 from .scene import Obstacle, Scene
+from .scene.tracking import PoseTrack, same_shape
 
 __all__ = ["JointMap", "Level", "LoopStatus", "LoopStep", "SafetyLoop", "default_controller"]
 
 ControllerFactory = Callable[[Robot, Scene], CCBFController]
-
-_SHAPE_KEYS_IGNORED = ("name", "position", "rpy", "quaternion", "velocity", "color")
 
 
 class Level(IntEnum):
@@ -204,33 +202,6 @@ class JointMap:
         return q
 
 
-class _Track:
-    """Pose history of one obstacle: a twist estimate when its updates come at a steady rate."""
-
-    def __init__(self, pose: pin.SE3, t: float) -> None:
-        self.pose, self.t, self.interval = pose, t, math.nan
-
-    def update(self, pose: pin.SE3, t: float, *, max_interval: float) -> np.ndarray | None:
-        """Record a pose at time t; the world-frame twist [v; ω], or None when not steady."""
-        dt = t - self.t
-        if dt <= 0.0:  # the same stamp again (a republished marker): no new information
-            self.pose = pose
-            return None
-        previous, self.interval = self.interval, dt
-        steady = dt <= max_interval and 0.5 <= dt / previous <= 2.0  # False while previous is NaN
-        twist = None
-        if steady:
-            v = (pose.translation - self.pose.translation) / dt
-            w = pin.log3(pose.rotation @ self.pose.rotation.T) / dt  # R = exp([ω]× dt)·R_prev
-            twist = np.concatenate([v, w])
-        self.pose, self.t = pose, t
-        return twist
-
-    def expired(self, now: float) -> bool:
-        """No update for twice the last interval: the obstacle is no longer followed."""
-        return now - self.t > 2.0 * self.interval
-
-
 class SafetyLoop:
     """Joint-state-driven safety filter loop (module docstring).
 
@@ -284,7 +255,7 @@ class SafetyLoop:
         self._nominal = np.zeros(n)
         self._nominal_time = -math.inf
         self._nominal_note = ""
-        self._tracks: dict[str, _Track] = {}
+        self._tracks: dict[str, PoseTrack] = {}
         self._moving: set[str] = set()
         self._events: list[str] = []
         self.dropped = 0
@@ -400,7 +371,7 @@ class SafetyLoop:
             if obs.name in self._fixed:
                 ok = self._drop(f"obstacle '{obs.name}' dropped: a fixed obstacle has that name")
                 continue
-            if obs.name in self.scene and _same_shape(self.scene[obs.name], obs) and obs.name not in structural:
+            if obs.name in self.scene and same_shape(self.scene[obs.name], obs) and obs.name not in structural:
                 self._move(obs, t)
             else:
                 structural[obs.name] = obs
@@ -412,7 +383,7 @@ class SafetyLoop:
         track = self._tracks.get(obs.name)
         twist = None if track is None else track.update(obs.pose, t, max_interval=self.velocity_max_interval)
         if track is None:
-            self._tracks[obs.name] = _Track(obs.pose, t)
+            self._tracks[obs.name] = PoseTrack(obs.pose, t)
         self.scene.set_pose(obs.name, obs.pose, velocity=twist if twist is not None else np.zeros(6))
         if twist is not None and np.any(twist):
             self._moving.add(obs.name)
@@ -432,7 +403,7 @@ class SafetyLoop:
             self._tracks.pop(name, None)
             self._moving.discard(name)
             if obs is not None:
-                self._tracks[name] = _Track(obs.pose, t)
+                self._tracks[name] = PoseTrack(obs.pose, t)
         return True
 
     def _expire_velocities(self, now: float) -> None:
@@ -574,14 +545,3 @@ class SafetyLoop:
             dropped=self.dropped,
         )
         return LoopStep(np.zeros(len(self.joints)), self._positions.copy(), status)
-
-
-def _same_shape(a: Obstacle, b: Obstacle) -> bool:
-    """Same class and shape parameters (pose, twist and colour aside)."""
-    if type(a) is not type(b):
-        return False
-    da, db = a.to_dict(), b.to_dict()
-    for key in _SHAPE_KEYS_IGNORED:
-        da.pop(key, None)
-        db.pop(key, None)
-    return da == db

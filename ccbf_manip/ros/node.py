@@ -139,10 +139,12 @@ class FilterNode:
         self._last_status: tuple[float, Level | None, str | None, int] = (-math.inf, None, None, 0)
         self.counts = {"joint_states": 0, "commands": 0, "watchdog": 0, "publish_errors": 0}
         latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
-        node.create_subscription(JointState, options.joint_states_topic, self.on_joint_state, latest)
-        node.create_subscription(Float64MultiArray, "~/nominal", self.on_nominal, 10)
-        node.create_subscription(JointTrajectory, "~/nominal_trajectory", self.on_nominal_trajectory, 10)
-        node.create_subscription(MarkerArray, "~/obstacles", self.on_obstacles, 10)
+        node.create_subscription(JointState, options.joint_states_topic, self._guard_state, latest)
+        node.create_subscription(Float64MultiArray, "~/nominal", self._guard("nominal", self.on_nominal), 10)
+        node.create_subscription(
+            JointTrajectory, "~/nominal_trajectory", self._guard("nominal_trajectory", self.on_nominal_trajectory), 10
+        )
+        node.create_subscription(MarkerArray, "~/obstacles", self._guard("obstacles", self.on_obstacles), 10)
         command_type = JointTrajectory if self.trajectory else Float64MultiArray
         self.command_pub = node.create_publisher(command_type, "~/command", latest)
         self.status_pub = node.create_publisher(DiagnosticArray, "~/status", 10)
@@ -153,6 +155,26 @@ class FilterNode:
         return float(self._clock.now().nanoseconds) * 1e-9
 
     # ------------------------------------------------------------------ callbacks
+    def _guard(self, topic: str, handler: Callable[[Any], None]) -> Callable[[Any], None]:
+        """``handler`` that turns an unexpected exception into a dropped input (WARN), never a crash."""
+
+        def callback(msg: Any) -> None:
+            try:
+                handler(msg)
+            except Exception as exc:
+                self.loop.drop(f"{topic} message dropped: {type(exc).__name__}: {exc}")
+
+        return callback
+
+    def _guard_state(self, msg: Any) -> None:
+        try:
+            self.on_joint_state(msg)
+        except Exception as exc:  # SafetyLoop.step never raises; a malformed message still must not crash us
+            self.loop.drop(f"joint state dropped: {type(exc).__name__}: {exc}")
+            step = self.loop.hold("joint state could not be read: zero command", level=Level.ERROR)
+            self.publish_command(step)
+            self.publish_status(step)
+
     def on_joint_state(self, msg: Any) -> None:
         t_received = time.perf_counter()
         step = self.loop.step(msg.position, msg.name, stamp=stamp_seconds(msg.header.stamp), now=self.now())
