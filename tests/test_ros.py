@@ -319,18 +319,31 @@ def test_zero_nominal_and_an_approaching_marker_move_the_robot_away(ros, get_rob
     direction = np.array([0.0, 0.0, -1.0])  # from above, down onto the hand
     start, speed, rate = hand - 0.3 * direction, 0.2, 10.0  # 10 Hz: steady enough on a loaded machine
     t0 = time.monotonic()
+    sent = []  # (system time, ball centre): what the node knew from then on
     k = 0
     while k / rate < 2.25:
         p = start + direction * speed * k / rate
         probe.publish("/ccbf_filter/obstacles", MarkerArray(markers=[sphere_marker("moving", 0, p, 0.05)]))
+        sent.append((time.time(), p))
         k += 1
         time.sleep(max(0.0, t0 + k / rate - time.monotonic()))
+    time.sleep(0.5)  # the ball rests at its last pose (its twist estimate expires)
+    states = probe.since("/joint_states", t0)
     qs = joint_state_qs(probe, robot, t0)
     motion = max(float(np.abs(a - qs[0]).max()) for a in qs)
     assert motion > 0.05, "the robot did not move away from the approaching ball"
-    # clear against the ball's last pose (it ends past the hand's start: a standing robot is hit)
-    last = cm.Sphere("last", 0.05, pose=start + direction * speed * (k - 1) / rate)
-    assert min_distance(robot, last, [qs[0]]) < 0.0
+    last = cm.Sphere("last", 0.05, pose=sent[-1][1])
+    assert min_distance(robot, last, [qs[0]]) < 0.0  # it ends past the hand's start: a standing robot is hit
+    # at every joint state, clear of the ball where it was last published then; 1 cm allows the
+    # marker → filter → stand-in lag (≤ 50 ms at 0.2 m/s)
+    times = np.array([t for t, _ in sent])
+    worst = math.inf
+    for msg, qk in zip(states, qs):
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        i = int(np.searchsorted(times, stamp)) - 1
+        if i >= 0:
+            worst = min(worst, min_distance(robot, cm.Sphere("b", 0.05, pose=sent[i][1]), [qk]))
+    assert worst > -0.01, f"the ball reached {-worst:.4f} m into the robot"
     assert min_distance(robot, last, qs[-5:]) > 0.0
     assert any(s["nominal_stale"] == "true" for s in statuses(probe, "ccbf_filter", t0))
     t = time.monotonic()
@@ -427,13 +440,16 @@ def test_stale_and_missing_joint_states_give_zero_and_error(ros):
     assert errors and all("s old" in s["message"] or "no joint state" in s["message"] for s in errors)
     cmds = [c for c in probe_commands(probe, t + 0.1) if c.points]
     assert cmds and all(not np.any(c.points[0].velocities) for c in cmds)
-    # no joint state at all: the watchdog answers with zero and ERROR
+    # no joint state at all: the watchdog answers with one zero command, then ERROR statuses
+    t_stop = time.monotonic()
     time.sleep(0.3)
     t = time.monotonic()
+    zeros = [c for c in probe_commands(probe, t_stop + 0.05) if c.points]
+    assert len(zeros) == 1 and not np.any(zeros[0].points[0].velocities), zeros
     time.sleep(0.3)
     late = statuses(probe, "ccbf_probe", t)
     assert late and all(s["level"] == 2 and "no joint state for" in s["message"] for s in late)
-    assert all(not c.points or not np.any(c.points[0].velocities) for c in probe_commands(probe, t))
+    assert not probe_commands(probe, t)  # one zero command when they stopped, then only statuses
     # a joint left out
     with Streamer(probe, lambda: joint_state(probe, JOINTS[:6], Q0[:6])):
         t = time.monotonic()

@@ -253,7 +253,7 @@ def _print(out: dict) -> None:
     print(
         f"joint states: stand-in published {sim.get('joint_states', '?')} (late ticks {sim.get('late_ticks', '?')}), "
         f"node received {out['node_joint_states']}; commands: node published {out['node_commands']} "
-        f"(+ {out['node_watchdog_commands']} watchdog zeros while no joint state came), "
+        f"(+ {out['node_watchdog_commands']} zeros of the watchdog), "
         f"stand-in received {sim.get('commands', '?')}"
     )
     print(

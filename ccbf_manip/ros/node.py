@@ -12,8 +12,9 @@ Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/c
 
 A joint state is answered by one command, computed and published in its callback; ``~/status``
 follows at most ``status_rate`` times a second, and at once when the level or the filter status
-changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at ``rate`` Hz is the watchdog: joint states older than ``state_timeout``
-publish a zero command and an ERROR status (a velocity controller would hold the last command).
+changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at ``rate`` Hz is the watchdog: when joint states stop for longer than
+``state_timeout`` it publishes one zero command (a velocity controller would hold the last one)
+and ERROR statuses until they resume; before the first joint state it publishes statuses only.
 SIGINT and SIGTERM stop the node cleanly: a last zero command, a last status, then exit 0.
 
 Every option is a ROS parameter too (``--ros-args -p rate:=200``), the command-line value
@@ -138,6 +139,7 @@ class FilterNode:
         self._status_period = 1.0 / options.status_rate if options.status_rate > 0 else math.inf
         self._last_status: tuple[float, Level | None, str | None, int] = (-math.inf, None, None, 0)
         self.counts = {"joint_states": 0, "commands": 0, "watchdog": 0, "publish_errors": 0}
+        self._moving = False  # a command went out since the last zero of the watchdog
         latest = QoSProfile(depth=1)  # act on the newest joint state, never on a queue of old ones
         node.create_subscription(JointState, options.joint_states_topic, self._guard_state, latest)
         node.create_subscription(Float64MultiArray, "~/nominal", self._guard("nominal", self.on_nominal), 10)
@@ -179,6 +181,7 @@ class FilterNode:
         t_received = time.perf_counter()
         step = self.loop.step(msg.position, msg.name, stamp=stamp_seconds(msg.header.stamp), now=self.now())
         self.publish_command(step)
+        self._moving = True
         t_published = time.perf_counter()
         self.counts["joint_states"] += 1
         if self.on_cycle is not None:
@@ -209,10 +212,13 @@ class FilterNode:
 
     def on_timer(self) -> None:
         step = self.loop.check(now=self.now())
-        if step is not None:
+        if step is None:
+            return
+        if self._moving:  # one zero command when the joint states stop (a velocity controller holds the last)
             self.publish_command(step)
             self.counts["watchdog"] += 1
-            self.publish_status(step)
+            self._moving = False
+        self.publish_status(step)
 
     # ------------------------------------------------------------------ output
     def publish_command(self, step: LoopStep) -> None:
@@ -358,9 +364,7 @@ def spin(context: Any, executor: Any, adapter: FilterNode, *, until: Callable[[]
             executor.spin_once(timeout_sec=0.1)
         if context.ok():
             adapter.stop()
-            end = time.monotonic() + 0.1  # let the last command and status leave
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.02)
+            time.sleep(0.1)  # no more callbacks (a joint state now would command again); let DDS deliver
     finally:
         executor.shutdown()
         adapter.node.destroy_node()
