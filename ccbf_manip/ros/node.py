@@ -12,9 +12,11 @@ Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/c
 
 A joint state is answered by one command, computed and published in its callback; ``~/status``
 follows at most ``status_rate`` times a second, and at once when the level or the filter status
-changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at ``rate`` Hz is the watchdog: when joint states stop for longer than
-``state_timeout`` it publishes one zero command (a velocity controller would hold the last one)
-and ERROR statuses until they resume; before the first joint state it publishes statuses only.
+changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at
+``rate`` Hz is the watchdog: when joint states stop for longer than ``state_timeout`` it
+publishes one zero command (a velocity controller would hold the last one) and ERROR statuses
+until they resume; before the first joint state it publishes statuses only. Every callback is
+guarded: an unexpected error drops that input with a WARN, never stops the node.
 SIGINT and SIGTERM stop the node cleanly: a last zero command, a last status, then exit 0.
 
 Every option is a ROS parameter too (``--ros-args -p rate:=200``), the command-line value
@@ -41,7 +43,7 @@ from .markers import marker_batch, stamp_seconds, world_frames
 
 __all__ = ["FilterNode", "build_parser", "main"]
 
-#: (parameter, argparse dest, type) of every option that is also a ROS parameter
+#: (name, type) of every option that is also a ROS parameter (the name is the argparse dest)
 PARAMETERS: tuple[tuple[str, type], ...] = (
     ("robot", str),
     ("srdf", str),
