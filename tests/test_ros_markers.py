@@ -103,8 +103,13 @@ def test_frames_fixed_to_the_world_are_applied(tmp_path):
     robot = cm.load_robot(urdf)
     frames = world_frames(robot.model)
     assert {"", "world", "base"} <= set(frames)
-    batch = marker_batch([marker(p=(0.2, 0.0, 0.0), frame="base")], known=[], frames=frames)
+    batch = marker_batch([marker(p=(0.2, 0.0, 0.0), frame="base"), marker(mid=1, frame="/base")], known=[],
+                         frames=frames)  # fmt: skip
     np.testing.assert_allclose(batch.obstacles[0].pose.translation, [1.0, 0.2, 0.5], atol=1e-12)
+    np.testing.assert_allclose(batch.obstacles[1].pose.translation, [1.0, 0.5, 1.0], atol=1e-12)
+    panda = world_frames(cm.load_robot("panda_collision").model)
+    assert {"", "world", "universe", "panda_link0"} <= set(panda) and "panda_hand" not in panda
+    np.testing.assert_allclose(panda["world"].homogeneous, np.eye(4))
     assert stamp_seconds(NS(sec=0, nanosec=0)) is None
     assert stamp_seconds(NS(sec=3, nanosec=500_000_000)) == pytest.approx(3.5)
 

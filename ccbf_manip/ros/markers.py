@@ -12,8 +12,8 @@ Pure Python over the message fields (no rclpy import): a marker is any object wi
 * ADD / MODIFY (0) add or move the obstacle ``"{ns}/{id}"``; DELETE (2) removes it; DELETEALL (3)
   removes every marker obstacle, or those of ``ns`` when it is given (Marker.msg's rule).
   The markers of one MarkerArray are applied in order, as one batch.
-* Poses are in the robot's base frame: ``header.frame_id`` empty or a frame of the model fixed to
-  the world (the root link, a ``world`` link...), whose placement is applied. A frame that moves
+* Poses are in the robot's base frame: ``header.frame_id`` empty, ``world``, or a frame of the
+  model fixed to the world (the root link, a ``world`` link...), whose placement is applied. A frame that moves
   with the robot, or one the model does not have, drops the marker with a WARN (there is no tf
   here). ``lifetime`` is not used: an obstacle stays until deleted.
 """
@@ -55,8 +55,10 @@ def stamp_seconds(stamp: Any) -> float | None:
 
 
 def world_frames(model: pin.Model) -> dict[str, pin.SE3]:
-    """The model's frames fixed to the world (parent joint 0) and their placements; ``""`` too."""
-    frames = {"": pin.SE3.Identity()}
+    """The model's frames fixed to the world (parent joint 0) and their placements; ``""`` and
+    ``"world"`` (ROS's usual name of the fixed frame, when the model has no frame of that name)
+    are the model's world frame."""
+    frames = {"": pin.SE3.Identity(), "world": pin.SE3.Identity()}
     for f in model.frames:
         if f.parentJoint == 0:
             frames[f.name] = pin.SE3(f.placement)
@@ -68,7 +70,7 @@ def marker_name(marker: Any) -> str:
 
 
 def _pose(marker: Any, frames: Mapping[str, pin.SE3]) -> pin.SE3 | str:
-    frame = frames.get(marker.header.frame_id)
+    frame = frames.get(marker.header.frame_id.lstrip("/"))  # "/panda_link0" (ROS 1 style) too
     if frame is None:
         known = sorted(n for n in frames if n)
         return f"frame '{marker.header.frame_id}' is not fixed to the robot's base (frames fixed to it: {known})"

@@ -13,7 +13,7 @@ Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/c
 A joint state is answered by one command, computed and published in its callback; ``~/status``
 follows at most ``status_rate`` times a second, and at once when the level or the filter status
 changes or an input was dropped (so that every WARN for a dropped message is seen). A timer at
-``rate`` Hz is the watchdog: when joint states stop for longer than ``state_timeout`` it
+``rate`` Hz (at most 100 Hz) is the watchdog: when joint states stop for longer than ``state_timeout`` it
 publishes one zero command (a velocity controller would hold the last one) and ERROR statuses
 until they resume; before the first joint state it publishes statuses only. Every callback is
 guarded: an unexpected error drops that input with a WARN, never stops the node.
@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_options(ap)
     ap.add_argument("--scene", default="", metavar="FILE", help="TOML scene file: fixed obstacles ([[obstacle]])")
     ap.add_argument("--rate", type=float, default=100.0, metavar="HZ",
-                    help="watchdog rate; trajectory points are 1/rate ahead (default 100)")  # fmt: skip
+                    help="trajectory points are 1/rate ahead; watchdog rate, at most 100 (default 100)")  # fmt: skip
     ap.add_argument("--command-type", choices=("velocity", "trajectory"), default="velocity")
     ap.add_argument("--node-name", default="ccbf_filter")
     ap.add_argument("--nominal-timeout", type=float, default=0.1, metavar="S",
@@ -152,7 +152,7 @@ class FilterNode:
         command_type = JointTrajectory if self.trajectory else Float64MultiArray
         self.command_pub = node.create_publisher(command_type, "~/command", latest)
         self.status_pub = node.create_publisher(DiagnosticArray, "~/status", 10)
-        node.create_timer(self.dt, self.on_timer)
+        node.create_timer(max(self.dt, 0.01), self.on_timer)  # a 500 Hz rate needs no 500 Hz watchdog
         self._clock = node.get_clock()
 
     def now(self) -> float:
