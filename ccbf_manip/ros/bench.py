@@ -10,7 +10,9 @@ sinusoidal nominal at 100 Hz on ``~/nominal``. Per joint state it records
   ``publish`` (what the node adds to the loop);
 * the filter step alone (``CCBFController.filter``) and the SafetyLoop step, in the same cycles;
 * stamp → publish: from the stand-in's stamp (its publish time) to the command's publish
-  (transport and executor included; same clock, one machine).
+  (transport and executor included; same clock, one machine);
+* the CPU time (``time.thread_time``) of the callback and of the filter step: the cost of a
+  cycle without the waits for a core that a loaded machine adds to the wall-clock figures.
 
 and counts the joint states published by the stand-in, received by the node, commands
 published and received back. A dropped cycle is a joint state without its command. The
@@ -160,6 +162,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         count[0] = k + 1
 
     adapter.on_cycle = on_cycle
+    # CPU time of the callback and of the filter (time.thread_time: what the cycle costs without
+    # the preemption a loaded machine adds to the wall-clock figures); ~1 µs of wrapping each
+    cpu_cycle = np.zeros(n_max)
+    cpu_filter = np.zeros(n_max)
+    last_filter = [0.0]
+    on_joint_state, controller = adapter.on_joint_state, adapter.loop.controller
+    filter_step = controller.filter
+
+    def timed_filter(q: np.ndarray, ud: np.ndarray) -> tuple[np.ndarray, object]:
+        c0 = time.thread_time()
+        out = filter_step(q, ud)
+        last_filter[0] = time.thread_time() - c0
+        return out
+
+    def timed_callback(msg: object) -> None:
+        c0 = time.thread_time()
+        on_joint_state(msg)
+        k = count[0] - 1
+        if 0 <= k < n_max:
+            cpu_cycle[k], cpu_filter[k] = time.thread_time() - c0, last_filter[0]
+
+    controller.filter = timed_filter  # type: ignore[method-assign,assignment]
+    adapter.on_joint_state = timed_callback  # type: ignore[method-assign]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]), *sys.path])}
     sim = subprocess.Popen(
         [sys.executable, "-m", "ccbf_manip", "ros-sim", args.robot, "--rate", str(args.rate), "--report", str(report),
@@ -217,6 +242,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "filter_step_s": _stats(filter_time[sl]),
         "loop_step_s": _stats(loop_time[sl]),
         "stamp_to_publish_s": _stats(age[sl]),
+        "cpu_callback_s": _stats(cpu_cycle[sl]),
+        "cpu_filter_s": _stats(cpu_filter[sl]),
         "over_period": int((lat > period).sum()),
         "receive_gaps_over_1.5_periods": int((gaps > 1.5 * period).sum()),
         "error_cycles": int((levels[sl] == 2).sum()),
@@ -243,12 +270,16 @@ def _print(out: dict) -> None:
         ("— SafetyLoop step", "loop_step_s"),
         ("— filter step alone", "filter_step_s"),
         ("stamp → publish", "stamp_to_publish_s"),
+        ("CPU time: callback", "cpu_callback_s"),
+        ("CPU time: filter step", "cpu_filter_s"),
     ]
     for label, key in rows:
         s = out[key]
         print(f"{label:28s} " + " ".join(f"{1e6 * s[k]:9.1f}" for k in ("median", "p95", "p99", "max")))
     r, f = out["receive_to_publish_s"], out["filter_step_s"]
     print(f"ratio receive→publish / filter step: median {r['median'] / f['median']:.2f}, p99 {r['p99'] / f['p99']:.2f}")
+    rc, fc = out["cpu_callback_s"], out["cpu_filter_s"]
+    print(f"ratio in CPU time: median {rc['median'] / fc['median']:.2f}, p99 {rc['p99'] / fc['p99']:.2f}")
     sim = out["sim"]
     print(
         f"joint states: stand-in published {sim.get('joint_states', '?')} (late ticks {sim.get('late_ticks', '?')}), "
