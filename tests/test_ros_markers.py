@@ -128,3 +128,7 @@ def test_the_package_imports_without_rclpy_and_names_the_extra():
     assert out.returncode == 1, out.stderr
     assert "MESSAGE" in out.stdout and 'pip install "ccbf-manip[ros]"' in out.stdout
     assert "install the [ros] extra" in out.stderr
+    for command in ("ros", "ros-sim", "ros-bench"):  # help needs no ROS
+        code = BLOCK_ROS + f"from ccbf_manip.cli import main\nsys.exit(main([{command!r}, '--help']))"
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0 and f"ccbf-manip {command}" in out.stdout, out.stderr

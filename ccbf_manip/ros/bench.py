@@ -108,7 +108,7 @@ def _stats(x: np.ndarray) -> dict[str, float]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))  # --help needs no ROS
     from . import require_rclpy
 
     try:

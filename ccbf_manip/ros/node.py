@@ -99,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def wants_help(argv: Sequence[str]) -> bool:
+    """``-h``/``--help`` among the arguments before ``--ros-args``."""
+    head = list(argv)[: list(argv).index("--ros-args")] if "--ros-args" in argv else list(argv)
+    return "-h" in head or "--help" in head
+
+
 def _to_parameter(value: Any) -> Any:
     return os.pathsep.join(value) if isinstance(value, list) else value
 
@@ -376,6 +382,9 @@ def spin(context: Any, executor: Any, adapter: FilterNode, *, until: Callable[[]
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ccbf-manip ros``."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if wants_help(argv):  # help needs no ROS
+        build_parser().print_help()
+        return 0
     try:
         context, executor, adapter = create(argv)
     except ImportError as exc:

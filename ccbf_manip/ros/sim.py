@@ -30,7 +30,7 @@ import numpy as np
 from ..loop import JointMap
 from . import require_rclpy
 from .markers import marker_batch, world_frames
-from .node import add_robot_options
+from .node import add_robot_options, wants_help
 
 __all__ = ["StandInRobot", "build_parser", "main"]
 
@@ -213,6 +213,9 @@ def _viewer(node: Any, sim: StandInRobot, options: argparse.Namespace) -> Any:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ccbf-manip ros-sim``."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if wants_help(argv):
+        build_parser().print_help()
+        return 0
     try:
         rclpy = require_rclpy()
     except ImportError as exc:
