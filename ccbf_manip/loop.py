@@ -13,7 +13,8 @@ bookkeeping a real loop needs, and never raises on bad input:
   incoming-command timeout) is replaced by zero and the filter still runs: with a moving
   obstacle a zero nominal can still give a non-zero safe command. Joint positions older than
   ``state_timeout`` (0.1 s) give a zero command and ``ERROR``; :meth:`SafetyLoop.check`
-  answers the same between messages (a watchdog).
+  answers the same between messages (a watchdog). A zero nominal is a normal mode: the status
+  says so (``nominal_stale``, the message) at level ``OK``.
 * **Bad input.** NaN/Inf, wrong-length or duplicate-name messages are dropped with a ``WARN``
   status (the next step reports it); a dropped joint state is answered from the last valid
   positions while they are fresh.
@@ -488,11 +489,14 @@ class SafetyLoop:
         nominal_age = now - self._nominal_time
         stale = not nominal_age <= self.nominal_timeout
         ud = np.zeros(len(self.joints)) if stale else self._nominal
-        notes = []
-        if stale and math.isfinite(nominal_age):
+        notes, warn = [], False
+        if stale and math.isfinite(nominal_age):  # a source gone quiet: the normal zero-nominal mode (OK)
             notes.append(f"nominal {nominal_age:.3f} s old (> {self.nominal_timeout:g} s): zero nominal")
-        elif not stale and self._nominal_note:
+        elif stale:
+            notes.append("no nominal yet: zero nominal")
+        elif self._nominal_note:  # a nominal lacking joints: an input problem (WARN)
             notes.append(self._nominal_note)
+            warn = True
         q = self.joints.configuration(self._positions)
         t1 = time.perf_counter()
         try:
@@ -500,7 +504,7 @@ class SafetyLoop:
         except Exception as exc:  # filter raises only on bad arguments; never let it reach the loop
             return self._zero(Level.ERROR, f"filter raised {type(exc).__name__}: {exc}", now, t0)
         filter_time = time.perf_counter() - t1
-        level = Level.OK if info.ok and not notes else Level.WARN
+        level = Level.OK if info.ok and not warn else Level.WARN
         if not info.ok or info.message:
             notes.insert(0, f"filter {info.status}: {info.message}" if info.message else f"filter {info.status}")
         events = self._take_events()

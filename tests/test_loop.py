@@ -82,7 +82,7 @@ def test_stale_nominal_is_replaced_by_zero_and_the_filter_still_runs(panda):
     assert not fresh.status.nominal_stale and fresh.status.level == Level.OK
     np.testing.assert_allclose(fresh.velocity, reference(panda, loop.scene, q, ud)[0], atol=1e-7)
     stale = loop.step(q, now=0.25)
-    assert stale.status.nominal_stale and stale.status.level == Level.WARN
+    assert stale.status.nominal_stale and stale.status.level == Level.OK  # a zero nominal is a normal mode
     assert "zero nominal" in stale.status.message and stale.status.filter_status == "ok"
     np.testing.assert_allclose(stale.velocity, 0.0, atol=1e-9)  # static scene, D > 0: zero is safe
     # a ball approaching at a steady rate: the zero nominal still gives a non-zero safe command
