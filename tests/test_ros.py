@@ -353,7 +353,8 @@ def test_zero_nominal_and_an_approaching_marker_move_the_robot_away(ros, get_rob
 @pytest.mark.slow
 def test_an_approaching_marker_never_reaches_the_robot(ros, get_robot):
     """Real-time sensitive: on the 2-core machine at load average 28 (other jobs) the ball got
-    2.8–3.2 cm into the robot at some joint state; slow, so the default suite stays deterministic."""
+    2.8–3.2 cm into the robot at some joint state after the other tests (it passed alone at load 22);
+    slow, so the default suite stays deterministic."""
     probe, robot = ros["probe"], get_robot("panda")
     _, sent, states, qs, speed = throw_ball(probe, robot)
     # clear at every joint state of the ball where it was last published then, up to what the ball
