@@ -61,10 +61,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..configuration import as_finite_vector
 from ..exceptions import ConfigurationError
 from ..field import DistanceField, Evaluation
 from ..omega import default_omega
-from ..robot import as_finite_vector
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
 from .info import FilterInfo, Status
