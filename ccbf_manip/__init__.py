@@ -8,6 +8,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 
 from .control import CCBFController, CirculationPolicy, FilterInfo, FixedOmega, LinearAlpha, LinearBeta, Status
 from .distance import CustomTerm, DistanceField, Evaluation, softmin
+from .io.moveit import MotionRequest, load_moveit_scene, load_motion_request
 from .nominal import GoalPotential
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
@@ -42,6 +43,7 @@ __all__ = [
     "GoalPotential",
     "LinearAlpha",
     "LinearBeta",
+    "MotionRequest",
     "Robot",
     "RobotLoadError",
     "Scene",
@@ -51,6 +53,8 @@ __all__ = [
     "Viewer",
     "check_omega",
     "default_omega",
+    "load_motion_request",
+    "load_moveit_scene",
     "load_robot",
     "omega_from_pairs",
     "random_omega",

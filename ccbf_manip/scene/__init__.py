@@ -14,7 +14,7 @@ from ..exceptions import ObstacleError, SceneFormatError
 from .geometry import DrawingSpec
 from .poses import QUATERNION_TOL, ROTATION_TOL, as_se3, pose_to_dict, se3_to_transform
 from .scene import Scene
-from .shapes import OBSTACLE_TYPES, Box, Capsule, ConvexMesh, Cylinder, Obstacle, Sphere
+from .shapes import OBSTACLE_TYPES, Box, Capsule, Cone, ConvexMesh, Cylinder, Obstacle, Sphere
 
 __all__ = [
     "OBSTACLE_TYPES",
@@ -22,6 +22,7 @@ __all__ = [
     "ROTATION_TOL",
     "Box",
     "Capsule",
+    "Cone",
     "ConvexMesh",
     "Cylinder",
     "DrawingSpec",

@@ -11,7 +11,7 @@ obstacle never requires rebuilding its geometry.
 Shapes (local-frame conventions are coal's; details in each class):
 :class:`Sphere` (centred), :class:`Box` (centred, full side lengths, optionally rounded),
 :class:`Cylinder` (axis local ``z``, full height ``length``), :class:`Capsule` (axis local ``z``,
-``length`` of the cylindrical part) and :class:`ConvexMesh` (convex hull of a mesh file's
+``length`` of the cylindrical part), :class:`Cone` (axis local ``z``, apex up) and :class:`ConvexMesh` (convex hull of a mesh file's
 vertices or of a point set; non-convex meshes are replaced by their hull).
 
 A new shape is one class here: its dataclass fields, ``kind`` (the file's ``type``),
@@ -42,6 +42,7 @@ __all__ = [
     "OBSTACLE_TYPES",
     "Box",
     "Capsule",
+    "Cone",
     "ConvexMesh",
     "Cylinder",
     "DrawingSpec",
@@ -370,6 +371,34 @@ class Capsule(Obstacle):
 
 
 @dataclass(eq=False)
+class Cone(Obstacle):
+    """Cone along the local ``z`` axis, centred (coal and MoveIt convention): base circle of
+    ``radius`` at z = −length/2, apex at z = +length/2."""
+
+    kind: ClassVar[str] = "cone"
+    required_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
+    key_types: ClassVar[Mapping[str, KeyType]] = {"radius": NUMBER, "length": NUMBER}
+    radius: float
+    length: float
+
+    def _validate(self) -> None:
+        self.radius = self._positive("radius", self.radius)
+        self.length = self._positive("length", self.length)
+
+    def geometry(self) -> coal.Cone:
+        """New :class:`coal.Cone`."""
+        return coal.Cone(self.radius, self.length)
+
+    def _shape_dict(self) -> dict[str, Any]:
+        return {"radius": self.radius, "length": self.length}
+
+    def surface_points(self, samples: int = 48) -> np.ndarray:
+        """The base circle and the apex."""
+        ring = rings(self.radius, self.length / 2.0, samples)[samples:]
+        return np.vstack([ring, [[0.0, 0.0, self.length / 2.0]]])
+
+
+@dataclass(eq=False)
 class ConvexMesh(Obstacle):
     """Convex hull of a mesh file's vertices or of a point set.
 
@@ -492,5 +521,6 @@ OBSTACLE_TYPES: dict[str, type[Obstacle]] = {
     "box": Box,
     "cylinder": Cylinder,
     "capsule": Capsule,
+    "cone": Cone,
     "mesh": ConvexMesh,
 }
