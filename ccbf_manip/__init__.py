@@ -9,7 +9,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 from .control import CCBFController, CirculationPolicy, FilterInfo, FixedOmega, LinearAlpha, LinearBeta, Status
 from .distance import CustomTerm, DistanceField, Evaluation, softmin
 from .io.moveit import MotionRequest, load_moveit_scene, load_motion_request
-from .nominal import GoalPotential
+from .nominal import GoalPotential, PathFollower
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
@@ -44,6 +44,7 @@ __all__ = [
     "LinearAlpha",
     "LinearBeta",
     "MotionRequest",
+    "PathFollower",
     "Robot",
     "RobotLoadError",
     "Scene",
