@@ -145,8 +145,8 @@ class PathFollower:
         *,
         times: Sequence[float] | np.ndarray | None = None,
         speed: float = 0.5,
-        gain: float = 2.0,
-        lookahead: float = 0.15,
+        gain: float = 4.0,
+        lookahead: float = 0.25,
         window: float = 0.5,
         max_speed: float | None = 1.0,
     ) -> None:

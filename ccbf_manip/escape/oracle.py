@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from .suites import CLEARANCE, Problem, SceneSpec, build_problem
 
-__all__ = ["RESOLUTION", "OracleResult", "plan", "solvable"]
+__all__ = ["RESOLUTION", "OracleResult", "plan", "plan_path", "solvable"]
 
 #: Edge validity-checking step (rad, joint-space norm).
 RESOLUTION = 0.01
@@ -67,7 +68,7 @@ class OracleResult:
 class _Validity:
     """Validity of q = q_neutral ⊕ v: min pair distance > clearance, within joint limits."""
 
-    def __init__(self, prob: Problem, clearance: float) -> None:
+    def __init__(self, prob: Any, clearance: float) -> None:
         self.field = prob.field
         # pair distances alone (no Jacobian rows): ~3x cheaper than evaluate() where available
         self._distances = getattr(prob.field, "pair_distances", None)
@@ -94,7 +95,7 @@ class _Validity:
         return self.q_valid(self.to_q(np.array([state[i] for i in range(self.n)])))
 
 
-def _bounds(prob: Problem, to_v) -> tuple[np.ndarray, np.ndarray]:
+def _bounds(prob: Any, to_v) -> tuple[np.ndarray, np.ndarray]:
     model = prob.robot.model
     lo, hi = np.full(model.nv, -np.pi), np.full(model.nv, np.pi)
     for j in range(1, model.njoints):
@@ -109,10 +110,21 @@ def _bounds(prob: Problem, to_v) -> tuple[np.ndarray, np.ndarray]:
 def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE, seed: int | None = 0) -> OracleResult:
     """Plan from ``prob.start`` to ``prob.goal`` with RRT-Connect for at most ``time_limit`` s.
 
+    See :func:`plan_path` (which also returns the path) for the parameters.
+    """
+    return plan_path(prob, time_limit=time_limit, clearance=clearance, seed=seed)[0]
+
+
+def plan_path(
+    prob: Any, *, time_limit: float = 3.0, clearance: float = CLEARANCE, seed: int | None = 0
+) -> tuple[OracleResult, np.ndarray | None]:
+    """RRT-Connect from ``prob.start`` to ``prob.goal``: the result and the shortcut path (K, nq) or None.
+
     Parameters
     ----------
     prob:
-        A built scene (:func:`~ccbf_manip.escape.suites.build_problem`).
+        A built problem: ``robot``, ``field``, ``start``, ``goal`` (a suite scene,
+        :func:`~ccbf_manip.escape.suites.build_problem`, or an MBM problem).
     time_limit:
         Planner budget (s).
     clearance:
@@ -136,7 +148,7 @@ def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE
     v_goal = pin.difference(model, check.neutral, prob.goal)
     start_ok, goal_ok = check.q_valid(prob.start), check.q_valid(prob.goal)
     if not (start_ok and goal_ok):
-        return OracleResult(False, 0.0, float("nan"), check.checks, start_ok, goal_ok)
+        return OracleResult(False, 0.0, float("nan"), check.checks, start_ok, goal_ok), None
     n = model.nv
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -159,10 +171,14 @@ def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE
     found = bool(ss.haveExactSolutionPath())
     elapsed = float(ss.getLastPlanComputationTime())
     length = float("nan")
+    path = None
     if found:  # shortcut the path (not counted in the planning time) for a comparable length
         ss.simplifySolution(min(0.5, float(time_limit)))
-        length = float(ss.getSolutionPath().length())
-    return OracleResult(found, elapsed, length, check.checks, start_ok, goal_ok)
+        sol = ss.getSolutionPath()
+        length = float(sol.length())
+        states = [sol.getState(k) for k in range(sol.getStateCount())]
+        path = np.array([check.to_q(np.array([st[i] for i in range(n)])) for st in states])
+    return OracleResult(found, elapsed, length, check.checks, start_ok, goal_ok), path
 
 
 _SEEDED: list[int] = []

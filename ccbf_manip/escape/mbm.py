@@ -1,0 +1,408 @@
+r"""MotionBenchMaker (MBM) problems: MoveIt scenes and requests run through the filters on Dask.
+
+A problem directory holds scenario folders of ``sceneNNNN.yaml`` / ``requestNNNN.yaml`` (the MBM
+layout as VAMP ships it). :func:`discover` lists them, :func:`run_mbm` runs, per problem, one
+OMPL RRT-Connect plan (:mod:`ccbf_manip.escape.oracle`: the planner users would pick instead,
+and the path of ``"planned"``) and then one closed-loop rollout per controller on the
+:mod:`~ccbf_manip.escape.runner`'s Dask two-stage loop. Tasks ship :class:`MbmSpec` dicts
+(paths and numbers); each worker loads the robot once (hulls for the filter, triangle meshes
+for the check).
+
+Controllers (:data:`MBM_CONTROLLERS`): ``cbf`` (CBF-QP), ``ccbf`` (CCBF-QP, default Ω),
+``auto`` (CCBF-QP, ``omega="auto"``) — all with the goal potential u_d = −(q ⊖ q_g) capped at
+1 rad/s — and ``planned``: the RRT-Connect path (shortcut) followed by
+:class:`~ccbf_manip.PathFollower` through the CBF-QP (plan, then execute through the safety
+layer).
+
+Field and gains per problem: :func:`problem_parameters` (the one place to change them).
+
+Outcome of a run (MπNets / robometrics definition of success): ``reached`` — ‖q ⊖ q_g‖ <
+:data:`GOAL_TOLERANCE` within the horizon; ``collided`` — the minimum distance on the **true
+geometry** (the URDF's collision meshes as triangles, :mod:`.geometry_check`; primitives exact)
+over robot–obstacle and SRDF self pairs dropped below 0 at some step; ``joint_limit_violation``
+— a joint left its limits (by more than 1e-6); ``success`` = reached and not collided and no
+violation.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+import ccbf_manip as cm
+
+from .geometry_check import TrueGeometryCheck
+
+__all__ = [
+    "GOAL_TOLERANCE",
+    "MBM_CONTROLLERS",
+    "MbmProblem",
+    "MbmSpec",
+    "ProblemParameters",
+    "build",
+    "discover",
+    "parse_problems",
+    "plan_task",
+    "problem_parameters",
+    "rollout",
+]
+
+#: Controller names and labels.
+MBM_CONTROLLERS: dict[str, str] = {
+    "cbf": "CBF-QP",
+    "ccbf": "CCBF-QP",
+    "auto": "CCBF-QP auto",
+    "planned": "RRT-Connect + CBF-QP",
+}
+#: ‖q ⊖ q_g‖ (rad) below which the goal counts as reached.
+GOAL_TOLERANCE = 0.02
+DT = 0.01
+#: Default simulated horizon (s).
+DURATION = 30.0
+#: Default OMPL budget per problem (s).
+PLAN_TIME = 5.0
+#: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
+PHANTOM_CLEARANCE = 0.005
+
+_FILE_RE = re.compile(r"^scene(\d+)\.ya?ml$")
+
+
+@dataclass
+class MbmSpec:
+    """One problem: where its files are and how to run it (plain data for a Dask task)."""
+
+    urdf: str
+    srdf: str | None
+    package_dirs: list[str]
+    scenario: str
+    problem: int
+    scene: str
+    request: str
+    duration: float = DURATION
+    plan_time: float = PLAN_TIME
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict (inverse: ``MbmSpec(**d)``)."""
+        return asdict(self)
+
+    @property
+    def key(self) -> str:
+        """``scenario/NNNN``."""
+        return f"{self.scenario}/{self.problem:04d}"
+
+
+def parse_problems(text: str) -> list[int]:
+    """``"1-5,8,10-12"`` → [1, 2, 3, 4, 5, 8, 10, 11, 12] (1-based problem numbers)."""
+    out: set[int] = set()
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not m:
+            raise ValueError(f"problems must look like '1-50' or '1,3,7-9', got {text!r}")
+        a, b = int(m.group(1)), int(m.group(2) or m.group(1))
+        if a < 1 or b < a:
+            raise ValueError(f"problems: bad range {part!r} (1-based, increasing)")
+        out.update(range(a, b + 1))
+    if not out:
+        raise ValueError(f"problems: no problem selected by {text!r}")
+    return sorted(out)
+
+
+def _scenario_names(folders: list[Path]) -> dict[Path, str]:
+    """Folder → scenario name; a suffix every folder shares (``_panda``) is dropped."""
+    names = [f.name for f in folders]
+    tails = {n.rsplit("_", 1)[-1] for n in names if "_" in n}
+    if len(folders) > 1 and len(tails) == 1 and all("_" in n for n in names):
+        tail = "_" + tails.pop()
+        return {f: f.name[: -len(tail)] for f in folders}
+    return {f: f.name for f in folders}
+
+
+def discover(
+    directory: str | Path,
+    *,
+    urdf: str | Path,
+    srdf: str | Path | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    problems: Sequence[int] | None = None,
+    scenarios: Sequence[str] | None = None,
+    duration: float = DURATION,
+    plan_time: float = PLAN_TIME,
+) -> list[MbmSpec]:
+    """The problems under ``directory`` (scenario folders of ``sceneNNNN.yaml``/``requestNNNN.yaml``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No such directory, a scene without its request.
+    ValueError
+        No scenario folders, unknown ``scenarios`` (the known ones listed), no problem selected.
+    """
+    root = Path(directory)
+    if not root.is_dir():
+        raise FileNotFoundError(f"MBM directory not found: {root}")
+    folders = sorted(p for p in root.iterdir() if p.is_dir() and any(_FILE_RE.match(f.name) for f in p.iterdir()))
+    if not folders and any(_FILE_RE.match(f.name) for f in root.iterdir()):
+        folders = [root]
+    if not folders:
+        raise ValueError(f"{root}: no scenario folders with sceneNNNN.yaml files")
+    names = _scenario_names(folders)
+    if scenarios:
+        unknown = [s for s in scenarios if s not in names.values()]
+        if unknown:
+            raise ValueError(f"unknown scenarios {unknown}; {root} has: {', '.join(sorted(names.values()))}")
+    wanted = set(problems) if problems is not None else None
+    out = []
+    for folder in folders:
+        if scenarios and names[folder] not in scenarios:
+            continue
+        for f in sorted(folder.iterdir()):
+            m = _FILE_RE.match(f.name)
+            if not m or (wanted is not None and int(m.group(1)) not in wanted):
+                continue
+            req = folder / f"request{m.group(1)}{f.suffix}"
+            if not req.is_file():
+                raise FileNotFoundError(f"{f}: no matching request file {req.name}")
+            out.append(
+                MbmSpec(
+                    str(urdf),
+                    None if srdf is None else str(srdf),
+                    [str(p) for p in package_dirs],
+                    names[folder],
+                    int(m.group(1)),
+                    str(f),
+                    str(req),
+                    float(duration),
+                    float(plan_time),
+                )
+            )
+    if not out:
+        raise ValueError(f"{root}: no problems selected (problems {sorted(wanted or [])})")
+    return out
+
+
+@functools.lru_cache(maxsize=4)
+def _robots(urdf: str, srdf: str | None, package_dirs: tuple[str, ...]) -> tuple[cm.Robot, cm.Robot]:
+    """(hull robot, triangle-mesh robot), loaded once per worker process."""
+    kw: dict[str, Any] = {"srdf": srdf, "package_dirs": package_dirs}
+    return cm.load_robot(urdf, **kw), cm.load_robot(urdf, collision="mesh", **kw)
+
+
+@dataclass(frozen=True)
+class ProblemParameters:
+    """Field and gain choices for one problem (:func:`problem_parameters`)."""
+
+    smoothing: float
+    margin: float
+    alpha: float
+    beta0: float
+    beta_slope: float
+    disabled_pairs: tuple[tuple[str, str], ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.ndarray) -> ProblemParameters:
+    r"""The field and gains of a problem, derived from its start and goal — the one place to change them.
+
+    MBM goals sit 1–3 cm (grasps: 5–10 mm) from a shelf or a can, below the default margin
+    δ = h ln m (≈ 5 cm at h = 0.01 and m ≈ 200) and the default band β(D) = 0.5 − 10 D (zero
+    at D = 5 cm); with the defaults D(q_goal) < 0 or β(D(q_goal)) > 0 and the filter refuses
+    the goal. The rule (general: it reads only the clearances of this problem's start and goal,
+    nothing tuned per problem):
+
+    * d = min(min F(q_start), min F(q_goal)) on ``probe`` (every pair and joint-limit term);
+    * h = clip(d / (2 ln m), 1e-4, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
+    * α(D) = −D; β(D) = a − b·D with a = min(0.5, r/2) (r: the smallest joint velocity limit,
+      Assumption 1-7 β(0) < r) and the zero of β at D(q_goal)/2 (β(D(q_g)) = −a < 0).
+
+    A robot/goal-aware default (the any-robot defaults) replaces this function when it lands.
+    """
+    ev_s, ev_g = probe(q_start), probe(q_goal)
+    m = max(int(probe.m), 2)
+    d = float(min(np.min(ev_s.values), np.min(ev_g.values)))
+    h = float(np.clip(d / (2.0 * math.log(m)), 1e-4, 0.01))
+    margin = h * math.log(m)
+    r = float(np.min(probe.robot.velocity_limit))
+    a = min(0.5, 0.5 * r)
+    d_goal = max(float(np.min(ev_g.values)) - margin, 1e-4)  # lower bound of D(q_g) with this margin
+    return ProblemParameters(h, margin, 1.0, a, a / (0.5 * d_goal))
+
+
+@dataclass
+class MbmProblem:
+    """The Pinocchio/Coal objects of one problem, built in the process that runs it."""
+
+    spec: MbmSpec
+    robot: cm.Robot
+    scene: cm.Scene
+    field: cm.DistanceField
+    start: np.ndarray
+    goal: np.ndarray
+    check: TrueGeometryCheck
+    params: ProblemParameters
+    build_s: float = 0.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
+    """Load robot (cached), scene and request; drop phantom self pairs; field by :func:`problem_parameters`.
+
+    Phantom self pairs: pairs closer than :data:`PHANTOM_CLEARANCE` on the convex hulls but not
+    on the triangle meshes at the start or the goal (the ur5 forearm hull over wrist 2) are left
+    out of the *filter's* field (a concave link's hull would keep D < 0 for a contact that
+    does not exist); the true-geometry check keeps every pair.
+    """
+    t0 = time.perf_counter()
+    if isinstance(spec, dict):
+        spec = MbmSpec(**spec)
+    hull, mesh = _robots(spec.urdf, spec.srdf, tuple(spec.package_dirs))
+    scene = cm.load_moveit_scene(spec.scene)
+    req = cm.load_motion_request(spec.request, hull)
+    check = TrueGeometryCheck(hull, mesh, scene)
+    phantom = check.phantom_self_pairs(req.q_start, req.q_goal, clearance=PHANTOM_CLEARANCE)
+    robot = copy.copy(hull)
+    robot.disabled_pairs = set(hull.disabled_pairs) | {frozenset(p) for p in phantom}
+    probe = cm.DistanceField(robot, scene, self_collision=True)
+    p = problem_parameters(probe, req.q_start, req.q_goal)
+    p = ProblemParameters(p.smoothing, p.margin, p.alpha, p.beta0, p.beta_slope, tuple(phantom))
+    dfield = cm.DistanceField(robot, scene, self_collision=True, smoothing=p.smoothing, margin=p.margin)
+    return MbmProblem(spec, robot, scene, dfield, req.q_start, req.q_goal, check, p, time.perf_counter() - t0)
+
+
+def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
+    """Plan the problem with RRT-Connect: ``{"spec", "oracle", "path", "params"}`` (a Dask task)."""
+    from .oracle import plan_path
+
+    prob = build(spec)
+    res, path = plan_path(prob, time_limit=prob.spec.plan_time, clearance=prob.params.margin)
+    return {
+        "spec": prob.spec.to_dict(),
+        "oracle": res.to_dict(),
+        "path": None if path is None else np.asarray(path).tolist(),
+        "params": prob.params.to_dict(),
+    }
+
+
+def _controller(name: str, prob: MbmProblem) -> cm.CCBFController:
+    p = prob.params
+    opts: dict[str, Any] = {
+        "alpha": cm.LinearAlpha(p.alpha),
+        "beta": cm.LinearBeta(p.beta0, p.beta_slope),
+        "velocity_limit": "urdf",
+    }
+    n = prob.robot.nv
+    if name in ("cbf", "planned"):
+        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=False, **opts)
+    if name == "ccbf":
+        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
+    if name == "auto":
+        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
+    raise ValueError(f"controller must be one of {sorted(MBM_CONTROLLERS)}, got {name!r}")
+
+
+def true_min_distance(prob: MbmProblem, q: np.ndarray, filter_min: np.ndarray) -> tuple[float, str]:
+    """Minimum true-geometry distance along ``q`` (K, nq) and its pair.
+
+    Steps where the filter's own (hull) minimum is ≥ the check threshold and no phantom pair is
+    left out are bounded below by that hull minimum (a hull contains its mesh); every other step
+    is measured by :class:`TrueGeometryCheck` (hull pairs, meshes below the threshold).
+    """
+    best, label = math.inf, ""
+    thr = prob.check.threshold
+    every = bool(prob.params.disabled_pairs)
+    for k in range(len(q)):
+        fm = float(filter_min[k]) if np.isfinite(filter_min[k]) else -math.inf
+        if not every and fm >= thr:
+            if fm < best:
+                best, label = fm, "(hull bound)"
+            continue
+        _, true = prob.check.distances(q[k])
+        j = int(np.argmin(true))
+        if true[j] < best:
+            best, label = float(true[j]), prob.check.label(j)
+    return best, label
+
+
+def _path_length(model: pin.Model, q: np.ndarray) -> float:
+    return float(sum(np.linalg.norm(pin.difference(model, q[k], q[k + 1])) for k in range(len(q) - 1)))
+
+
+def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
+    """One run of ``controller`` on the problem of ``planned`` (a :func:`plan_task` result): a JSON row."""
+    t0 = time.perf_counter()
+    prob = build(planned["spec"])
+    spec = prob.spec
+    row: dict[str, Any] = {
+        "scenario": spec.scenario,
+        "problem": spec.problem,
+        "controller": controller,
+        "reached": False,
+        "collided": False,
+        "min_distance": math.nan,
+        "closest": "",
+        "joint_limit_violation": False,
+        "time_to_goal": None,
+        "path_length": math.nan,
+        "status": "",
+        "min_D": math.nan,
+        "D_start": float(prob.field(prob.start).D),
+        "D_goal": float(prob.field(prob.goal).D),
+    }
+    if controller == "planned":
+        if planned.get("path") is None:
+            row.update(status="no plan", wall_s=time.perf_counter() - t0, success=False)
+            return row
+        nominal: Any = cm.PathFollower(np.asarray(planned["path"]), prob.robot)
+    else:
+        nominal = cm.GoalPotential(prob.goal, gain=0.5, power=2.0, saturation=1.0, robot=prob.robot)
+    try:
+        ctrl = _controller(controller, prob)
+        if getattr(ctrl, "circulation", False):
+            ctrl.check_assumptions(goal=prob.goal)
+    except ValueError as exc:  # the controller refuses the problem (e.g. β(D(q_g)) ≥ 0)
+        row.update(status=f"refused: {exc}", wall_s=time.perf_counter() - t0, success=False)
+        return row
+    traj = cm.simulate(
+        ctrl,
+        nominal,
+        prob.start,
+        dt=DT,
+        duration=spec.duration,
+        goal=prob.goal,
+        goal_tolerance=GOAL_TOLERANCE,
+        stuck_speed=1e-3,
+        stuck_time=1.0,
+    )
+    md, closest = true_min_distance(prob, traj.q, traj.min_distance)
+    lo, hi = prob.robot.lower, prob.robot.upper
+    jlv = bool(np.any(traj.q < lo - 1e-6) or np.any(traj.q > hi + 1e-6))
+    reached = traj.status == "reached"
+    row.update(
+        reached=reached,
+        collided=bool(md < 0.0),
+        min_distance=md,
+        closest=closest,
+        joint_limit_violation=jlv,
+        time_to_goal=traj.time_to_goal,
+        path_length=_path_length(prob.robot.model, traj.q),
+        status=traj.status,
+        min_D=float(np.min(traj.D)),
+        fallbacks=int(sum(s == "fallback" for s in traj.filter_status)),
+        sim_wall_s=float(traj.wall_time),
+    )
+    row["success"] = bool(reached and not row["collided"] and not jlv)
+    row["wall_s"] = time.perf_counter() - t0
+    return row
