@@ -25,7 +25,7 @@ from typing import Any
 from .rollout import CONTROLLERS, run_rollout
 from .suites import SUITES, generate_scene
 
-__all__ = ["SuiteResult", "run_suite", "scene_task"]
+__all__ = ["SuiteResult", "run_suite", "run_two_stage", "scene_task"]
 
 
 @dataclass
@@ -229,6 +229,68 @@ def _close(bar) -> None:
         bar.close()
 
 
+Task = tuple[Any, tuple[Any, ...], str]  # (function, arguments, Dask key)
+
+
+def run_two_stage(
+    first: Sequence[Task],
+    expand: Any,
+    *,
+    workers: int,
+    scheduler: str | None = None,
+    bar: Any = None,
+) -> tuple[list[Any], list[Any]]:
+    """Run ``first`` tasks and, as each result comes back, the tasks ``expand(result)`` returns.
+
+    On a :class:`distributed.LocalCluster` of ``workers`` one-thread processes (closed at the
+    end), on the cluster at ``scheduler``, or in this process when ``workers == 0`` and no
+    scheduler is given. Returns (first-stage results in completion order, second-stage results
+    in completion order); callers sort them.
+    """
+    if scheduler is None and workers == 0:
+        done: list[Any] = []
+        rows: list[Any] = []
+        for fn, args, _ in first:
+            value = fn(*args)
+            done.append(value)
+            _tick(bar)
+            for fn2, args2, _ in expand(value):
+                rows.append(fn2(*args2))
+                _tick(bar)
+        _close(bar)
+        return done, rows
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        stage1 = {client.submit(fn, *args, key=key, pure=False) for fn, args, key in first}
+        done, rows = [], []
+        ac = as_completed(list(stage1))
+        for fut in ac:
+            value = fut.result()
+            if fut in stage1:
+                done.append(value)
+                for fn2, args2, key2 in expand(value):
+                    ac.add(client.submit(fn2, *args2, key=key2, pure=False))
+            else:
+                rows.append(value)
+            _tick(bar)
+            fut.release()
+        return done, rows
+    finally:
+        _close(bar)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def _run_dask(
     robot: str,
     suite: str,
@@ -241,43 +303,13 @@ def _run_dask(
     scheduler: str | None,
     bar: Any,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    from distributed import Client, LocalCluster, as_completed
+    tag = f"{robot}-{suite}-{seed}"
+    first = [(scene_task, (robot, suite, seed, i, duration, oracle_time), f"scene-{tag}-{i}") for i in range(scenes)]
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
-        tag = f"{robot}-{suite}-{seed}"
-        futures = [
-            client.submit(scene_task, robot, suite, seed, i, duration, oracle_time, key=f"scene-{tag}-{i}", pure=False)
-            for i in range(scenes)
-        ]
-        by_index: dict[int, dict[str, Any]] = {}
-        rows: list[dict[str, Any]] = []
-        ac = as_completed(futures)
-        for fut in ac:
-            value = fut.result()
-            if "spec" in value:
-                i = int(value["spec"]["index"])
-                by_index[i] = value
-                for c in controllers:
-                    ac.add(
-                        client.submit(
-                            rollout_task, value["spec"], c, duration, key=f"rollout-{tag}-{i}-{c}", pure=False
-                        )
-                    )
-            else:
-                rows.append(value)
-            _tick(bar)
-            fut.release()
-        return [by_index[i] for i in range(scenes)], rows
-    finally:
-        _close(bar)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    def expand(value: dict[str, Any]) -> list[Task]:
+        i = int(value["spec"]["index"])
+        return [(rollout_task, (value["spec"], c, duration), f"rollout-{tag}-{i}-{c}") for c in controllers]
+
+    done, rows = run_two_stage(first, expand, workers=n, scheduler=scheduler, bar=bar)
+    by_index = {int(v["spec"]["index"]): v for v in done}
+    return [by_index[i] for i in range(scenes)], rows
