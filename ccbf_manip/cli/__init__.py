@@ -8,6 +8,8 @@ Subcommands::
     ccbf-manip demo [NAME] [options]       a demo scenario (default: panda_wall, CBF vs CCBF)
     ccbf-manip run SCENE.toml [options]    a scenario from a scene file
     ccbf-manip bench [options]             the filter-step benchmark
+    ccbf-manip escape [options]            escape benchmark suites on Dask
+    ccbf-manip mbm DIR --robot URDF        MotionBenchMaker problems (MoveIt YAML) on Dask
 
 ``ccbf-manip demo`` with no argument is the headless "main job": it runs the default demo
 with the plain CBF-QP and with the CCBF-QP from the same start and prints the outcome table.
@@ -125,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_help=False,
     )
     sub.add_parser("escape", help="escape benchmark suites on Dask (see 'escape --help')", add_help=False)
+    sub.add_parser("mbm", help="MotionBenchMaker problems on Dask (see 'mbm --help')", add_help=False)
     return ap
 
 
@@ -162,6 +165,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ..escape.cli import main as escape_main
 
         return escape_main(argv[1:])
+    if argv and argv[0] == "mbm":  # imported lazily (OMPL, Dask)
+        from ..escape.mbm_report import main as mbm_main
+
+        return mbm_main(argv[1:])
     args = ap.parse_args(argv)
     if args.command is None:
         ap.print_help()

@@ -10,7 +10,7 @@ disable (adjacent links excluded, as MoveIt does).
 
 A hull contains its mesh, so the hull distance of a pair is a lower bound of its mesh distance.
 :meth:`TrueGeometryCheck.min_distance` computes every pair on the hulls and then, for the pairs
-whose hull distance is below ``threshold`` (1 cm), the triangle-mesh distance: the result is the
+whose hull distance is below ``threshold`` (5 mm), the triangle-mesh distance: the result is the
 exact true-geometry minimum when it is below the threshold, and a lower bound (≥ threshold)
 otherwise. Measured on the MotionBenchMaker ur5 (416 pairs): all pairs on the hulls 4.6 ms, all
 on the meshes 0.9 s — hence the two stages. Primitive obstacles are exact in both models.
@@ -26,7 +26,7 @@ import pinocchio as pin
 __all__ = ["TrueGeometryCheck"]
 
 #: Below this hull distance (m) a pair is measured on its triangle meshes.
-THRESHOLD = 0.01
+THRESHOLD = 0.005
 
 
 class _Model:

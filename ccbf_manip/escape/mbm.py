@@ -19,7 +19,7 @@ Field and gains per problem: :func:`problem_parameters` (the one place to change
 Outcome of a run (MπNets / robometrics definition of success): ``reached`` — ‖q ⊖ q_g‖ <
 :data:`GOAL_TOLERANCE` within the horizon; ``collided`` — the minimum distance on the **true
 geometry** (the URDF's collision meshes as triangles, :mod:`.geometry_check`; primitives exact)
-over robot–obstacle and SRDF self pairs dropped below 0 at some step; ``joint_limit_violation``
+over robot–obstacle and SRDF self pairs reached 0 at some step (touching counts); ``joint_limit_violation``
 — a joint left its limits (by more than 1e-6); ``success`` = reached and not collided and no
 violation.
 """
@@ -224,7 +224,7 @@ def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.
     nothing tuned per problem):
 
     * d = min(min F(q_start), min F(q_goal)) on ``probe`` (every pair and joint-limit term);
-    * h = clip(d / (2 ln m), 1e-4, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
+    * h = clip(d / (2 ln m), 1e-5, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
     * α(D) = −D; β(D) = a − b·D with a = min(0.5, r/2) (r: the smallest joint velocity limit,
       Assumption 1-7 β(0) < r) and the zero of β at D(q_goal)/2 (β(D(q_g)) = −a < 0).
 
@@ -233,7 +233,7 @@ def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.
     ev_s, ev_g = probe(q_start), probe(q_goal)
     m = max(int(probe.m), 2)
     d = float(min(np.min(ev_s.values), np.min(ev_g.values)))
-    h = float(np.clip(d / (2.0 * math.log(m)), 1e-4, 0.01))
+    h = float(np.clip(d / (2.0 * math.log(m)), 1e-5, 0.01))
     margin = h * math.log(m)
     r = float(np.min(probe.robot.velocity_limit))
     a = min(0.5, 0.5 * r)
@@ -392,7 +392,7 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
     reached = traj.status == "reached"
     row.update(
         reached=reached,
-        collided=bool(md < 0.0),
+        collided=bool(md <= 0.0),  # Coal reports 0 for intersecting meshes
         min_distance=md,
         closest=closest,
         joint_limit_violation=jlv,
