@@ -14,6 +14,7 @@ whose hull distance is below ``threshold`` (5 mm), the triangle-mesh distance: t
 exact true-geometry minimum when it is below the threshold, and a lower bound (≥ threshold)
 otherwise. Measured on the MotionBenchMaker ur5 (416 pairs): all pairs on the hulls 4.6 ms, all
 on the meshes 0.9 s — hence the two stages. Primitive obstacles are exact in both models.
+Coal reports 0 (not a depth) for intersecting triangle meshes: a true distance ≤ 0 is a collision.
 """
 
 from __future__ import annotations

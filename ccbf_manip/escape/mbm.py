@@ -70,7 +70,7 @@ DT = 0.01
 #: Default simulated horizon (s).
 DURATION = 30.0
 #: Default OMPL budget per problem (s).
-PLAN_TIME = 5.0
+PLAN_TIME = 10.0
 #: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
 PHANTOM_CLEARANCE = 0.005
 
