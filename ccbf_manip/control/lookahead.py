@@ -23,8 +23,11 @@ The private controllers share the caller's :class:`~ccbf_manip.field.DistanceFie
 Pinocchio/Coal data are recomputed at every evaluation, so the caller's next call is
 unaffected) and copy its α, β, velocity box and user rows; each has its own QP backend,
 cold-started per rollout. A rollout never touches the caller's controller or policy state.
-Obstacles stay where they are during a rollout (the scene is not advanced in time): with
-moving obstacles the look-ahead predicts the static picture of the current instant.
+Moving obstacles are advanced during a rollout at their current world twist (constant
+velocity: origin p0 + v·t, rotation exp(ω t)·R0, the :class:`~ccbf_manip.scene.Scene`
+convention) and put back where they were afterwards, so a candidate is scored against where the
+obstacles will be, not against the picture of the current instant (``predict_obstacles=False``
+for the static picture).
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ class Lookahead:
         w in the score (module docstring).
     goal_tolerance:
         tol: a rollout whose V falls below ½·tol² has arrived (V = ½‖q ⊖ q_g‖²: ‖q ⊖ q_g‖ < tol).
+    predict_obstacles:
+        Advance moving obstacles at their current twist during a rollout (module docstring).
     """
 
     def __init__(
@@ -67,6 +72,7 @@ class Lookahead:
         dt: float = 0.01,
         final_weight: float = 1.0,
         goal_tolerance: float = 0.02,
+        predict_obstacles: bool = True,
     ) -> None:
         if not callable(nominal) or not callable(potential):
             raise ValueError("nominal and potential must be callables of q")
@@ -78,6 +84,7 @@ class Lookahead:
         self.steps = round(horizon / dt)
         self.dt, self.final_weight = float(dt), float(final_weight)
         self.V_arrived = 0.5 * float(goal_tolerance) ** 2
+        self.predict_obstacles = bool(predict_obstacles)
         self._ctrl: Any = None
         self.events = 0
         self.rollout_steps = 0
@@ -104,11 +111,35 @@ class Lookahead:
         """Whether :meth:`bind` has been called."""
         return self._ctrl is not None
 
+    def _moving(self) -> list[tuple[str, pin.SE3, np.ndarray]]:
+        """(name, pose, twist) of the scene's obstacles with a non-zero twist."""
+        scene = getattr(self._ctrl.field, "scene", None)
+        if not self.predict_obstacles or scene is None:
+            return []
+        return [(o.name, o.pose.copy(), np.array(o.velocity)) for o in scene if np.any(o.velocity)]
+
     def score(self, q: np.ndarray, omega: np.ndarray) -> float:
         """s for one candidate Ω from q (lower is better; see the module docstring)."""
         ctrl = self._ctrl
         if ctrl is None:
             raise RuntimeError("Lookahead.score: bind(controller) first (CCBFController does it)")
+        moving = self._moving()
+        if not moving:
+            return self._score(ctrl, q, omega, [])
+        scene = ctrl.field.scene
+        try:
+            return self._score(ctrl, q, omega, moving)
+        finally:  # the caller's world is untouched
+            for name, pose, twist in moving:
+                scene.set_pose(name, pose, velocity=twist)
+
+    def _advance(self, moving: list[tuple[str, pin.SE3, np.ndarray]], t: float) -> None:
+        scene = self._ctrl.field.scene
+        for name, pose, twist in moving:
+            R = pin.exp3(twist[3:] * t) @ pose.rotation
+            scene.set_pose(name, pin.SE3(R, pose.translation + twist[:3] * t), velocity=twist)
+
+    def _score(self, ctrl: Any, q: np.ndarray, omega: np.ndarray, moving: list) -> float:
         ctrl.omega = omega  # FixedOmega, validated once per event
         ctrl.reset()
         model = ctrl.robot.model
@@ -116,6 +147,8 @@ class Lookahead:
         V = float(self.potential(q))
         best = V
         for j in range(self.steps):
+            if moving:
+                self._advance(moving, j * self.dt)
             u, info = ctrl.filter(q, np.asarray(self.nominal(q), dtype=float))
             if info.status == "fallback" and not np.all(np.isfinite(u)):
                 return math.inf

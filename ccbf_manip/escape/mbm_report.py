@@ -56,7 +56,9 @@ def run_mbm(
 
     bad = [c for c in controllers if c not in MBM_CONTROLLERS]
     if bad or not controllers:
-        raise ValueError(f"controllers must be a non-empty subset of {','.join(MBM_CONTROLLERS)}, got {list(controllers)}")
+        raise ValueError(
+            f"controllers must be a non-empty subset of {','.join(MBM_CONTROLLERS)}, got {list(controllers)}"
+        )
     if workers < 0:
         raise ValueError(f"workers must be >= 0, got {workers}")
     t0 = time.perf_counter()
@@ -172,7 +174,10 @@ def format_table(result: dict[str, Any], *, summary: dict[str, Any] | None = Non
 def write_json(result: dict[str, Any], path: str | Path) -> Path:
     """``{"records": [one per run], "plans": [...], "summary": {...}, "wall_s", "workers"}``."""
     path = Path(path)
-    records = [{k: r.get(k) for k in RECORD_KEYS} | {"success": r.get("success"), "status": r.get("status")} for r in result["runs"]]
+    records = [
+        {k: r.get(k) for k in RECORD_KEYS} | {"success": r.get("success"), "status": r.get("status")}
+        for r in result["runs"]
+    ]
     data = {
         "records": records,
         "runs": result["runs"],

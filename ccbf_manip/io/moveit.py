@@ -129,7 +129,9 @@ def _build(node: Any, key: Key, lines: dict[Key, int], constructor: Any) -> Any:
             if isinstance(k, list):
                 k = tuple(k)
             out[k] = _build(v_node, (*key, k), lines, constructor)
-            lines[(*key, k)] = v_node.start_mark.line + 1 if not isinstance(v_node, yaml.ScalarNode) else k_node.start_mark.line + 1
+            lines[(*key, k)] = (
+                v_node.start_mark.line + 1 if not isinstance(v_node, yaml.ScalarNode) else k_node.start_mark.line + 1
+            )
         return out
     if isinstance(node, yaml.SequenceNode):
         return [_build(v, (*key, i), lines, constructor) for i, v in enumerate(node.value)]
@@ -238,7 +240,9 @@ def _mesh(doc: _Doc, mesh: Any, key: Key, name: str, pose: pin.SE3) -> Obstacle:
         idx = tri.get("vertex_indices") if isinstance(tri, Mapping) else tri
         ok = isinstance(idx, list) and len(idx) == 3 and all(isinstance(j, int) and 0 <= j < len(pts) for j in idx)
         if not ok:
-            raise doc.error((*key, "triangles", i), f"a triangle needs 3 vertex indices in [0, {len(pts)}), got {idx!r}")
+            raise doc.error(
+                (*key, "triangles", i), f"a triangle needs 3 vertex indices in [0, {len(pts)}), got {idx!r}"
+            )
     try:
         return ConvexMesh.from_points(name, pts, pose=pose)
     except ValueError as exc:
@@ -283,9 +287,7 @@ def _object(doc: _Doc, obj: Any, key: Key, frames: Mapping[str, pin.SE3]) -> lis
         return oid if total == 1 else f"{oid}/{k}"
 
     out = [_primitive(doc, p, (*key, "primitives", i), name(i), base * ppose[i]) for i, p in enumerate(prims)]
-    out += [
-        _mesh(doc, m, (*key, "meshes", i), name(len(prims) + i), base * mpose[i]) for i, m in enumerate(meshes)
-    ]
+    out += [_mesh(doc, m, (*key, "meshes", i), name(len(prims) + i), base * mpose[i]) for i, m in enumerate(meshes)]
     return out
 
 
@@ -306,15 +308,15 @@ def load_moveit_scene(source: str | Path | Mapping[str, Any]) -> Scene:
     frames = _frames(doc, data)
     rs = data.get("robot_state") or {}
     if isinstance(rs, Mapping) and rs.get("attached_collision_objects"):
-        raise doc.error(
-            ("robot_state", "attached_collision_objects"), "attached collision objects are not supported"
-        )
+        raise doc.error(("robot_state", "attached_collision_objects"), "attached collision objects are not supported")
     world = data.get("world") or {}
     if not isinstance(world, Mapping):
         raise doc.error(("world",), f"must be a mapping, got {world!r}")
     octo = world.get("octomap") or {}
     if isinstance(octo, Mapping) and (octo.get("octomap") or {}).get("data"):
-        raise doc.error(("world", "octomap"), "octomaps are not supported (load the points with a point-cloud obstacle)")
+        raise doc.error(
+            ("world", "octomap"), "octomaps are not supported (load the points with a point-cloud obstacle)"
+        )
     objects = world.get("collision_objects") or []
     if not isinstance(objects, list):
         raise doc.error(("world", "collision_objects"), "must be a list")
@@ -444,8 +446,6 @@ def load_motion_request(source: str | Path | Mapping[str, Any], robot: Any) -> M
             j = int(out[0])
             n = inv.get(j, f"q[{j}]")
             at = key if n not in names else (*key, names.index(n))
-            raise doc.error(
-                at, f"joint {n} = {q[j]:.6g} is outside its limits [{lo[j]:.6g}, {hi[j]:.6g}]"
-            )
+            raise doc.error(at, f"joint {n} = {q[j]:.6g} is outside its limits [{lo[j]:.6g}, {hi[j]:.6g}]")
     group = data.get("group_name") or ""
     return MotionRequest(q_start, q_goal, start_names, goal_names, str(group), doc.path)
