@@ -8,7 +8,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 
 from .control import CCBFController, CirculationPolicy, FilterInfo, FixedOmega, LinearAlpha, LinearBeta, Status
 from .distance import CustomTerm, DistanceField, Evaluation, softmin
-from .io.moveit import MotionRequest, load_moveit_scene, load_motion_request
+from .io.moveit import MotionRequest, load_motion_request, load_moveit_scene
 from .nominal import GoalPotential, PathFollower
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names

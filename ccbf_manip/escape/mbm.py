@@ -32,7 +32,8 @@ import math
 import re
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Any
 
@@ -254,7 +255,7 @@ class MbmProblem:
     check: TrueGeometryCheck
     params: ProblemParameters
     build_s: float = 0.0
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: dict[str, Any] = dc_field(default_factory=dict)
 
 
 def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:

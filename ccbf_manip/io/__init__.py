@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from .moveit import MotionRequest, load_moveit_scene, load_motion_request
+from .moveit import MotionRequest, load_motion_request, load_moveit_scene
 from .scenario_file import load_scenario
 from .scene_file import load_scene, scene_from_dict
 from .toml_locator import TomlLocator
@@ -18,8 +18,8 @@ from .toml_locator import TomlLocator
 __all__ = [
     "MotionRequest",
     "TomlLocator",
-    "load_moveit_scene",
     "load_motion_request",
+    "load_moveit_scene",
     "load_scenario",
     "load_scene",
     "scene_from_dict",

@@ -56,7 +56,7 @@ from ..exceptions import SceneFormatError
 from ..scene import Box, Cone, ConvexMesh, Cylinder, Scene, Sphere
 from ..scene.shapes import Obstacle
 
-__all__ = ["MotionRequest", "load_moveit_scene", "load_motion_request", "read_yaml"]
+__all__ = ["MotionRequest", "load_motion_request", "load_moveit_scene", "read_yaml"]
 
 Key = tuple[Any, ...]
 
@@ -129,7 +129,7 @@ def _build(node: Any, key: Key, lines: dict[Key, int], constructor: Any) -> Any:
             if isinstance(k, list):
                 k = tuple(k)
             out[k] = _build(v_node, (*key, k), lines, constructor)
-            lines[(*key, k)] = (
+            lines[key + (k,)] = (
                 v_node.start_mark.line + 1 if not isinstance(v_node, yaml.ScalarNode) else k_node.start_mark.line + 1
             )
         return out
