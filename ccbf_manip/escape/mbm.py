@@ -70,8 +70,11 @@ GOAL_TOLERANCE = 0.02
 DT = 0.01
 #: Default simulated horizon (s).
 DURATION = 30.0
-#: Default OMPL budget per problem (s).
-PLAN_TIME = 10.0
+#: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core, so
+#: ≈ 15 s; a plan that RRT-Connect finds takes ~2–20 k on these scenes) and a wall-time cap (s,
+#: MBM's own ``allowed_planning_time``). Checks, not seconds, so a busy machine gets as many tries.
+PLAN_CHECKS = 50_000
+PLAN_TIME = 60.0
 #: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
 PHANTOM_CLEARANCE = 0.005
 
@@ -91,6 +94,7 @@ class MbmSpec:
     request: str
     duration: float = DURATION
     plan_time: float = PLAN_TIME
+    plan_checks: int = PLAN_CHECKS
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict (inverse: ``MbmSpec(**d)``)."""
@@ -140,6 +144,7 @@ def discover(
     scenarios: Sequence[str] | None = None,
     duration: float = DURATION,
     plan_time: float = PLAN_TIME,
+    plan_checks: int = PLAN_CHECKS,
 ) -> list[MbmSpec]:
     """The problems under ``directory`` (scenario folders of ``sceneNNNN.yaml``/``requestNNNN.yaml``).
 
@@ -186,6 +191,7 @@ def discover(
                     str(req),
                     float(duration),
                     float(plan_time),
+                    int(plan_checks),
                 )
             )
     if not out:
@@ -288,7 +294,9 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
     from .oracle import plan_path
 
     prob = build(spec)
-    res, path = plan_path(prob, time_limit=prob.spec.plan_time, clearance=prob.params.margin)
+    res, path = plan_path(
+        prob, time_limit=prob.spec.plan_time, clearance=prob.params.margin, max_checks=prob.spec.plan_checks
+    )
     return {
         "spec": prob.spec.to_dict(),
         "oracle": res.to_dict(),

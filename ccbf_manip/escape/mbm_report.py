@@ -179,6 +179,7 @@ def write_json(result: dict[str, Any], path: str | Path) -> Path:
         for r in result["runs"]
     ]
     data = {
+        "controllers": result["controllers"],
         "records": records,
         "runs": result["runs"],
         "plans": result["plans"],
@@ -230,7 +231,7 @@ def plot(result: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``ccbf-manip mbm``."""
-    from .mbm import DURATION, MBM_CONTROLLERS, PLAN_TIME
+    from .mbm import DURATION, MBM_CONTROLLERS, PLAN_CHECKS, PLAN_TIME
 
     p = argparse.ArgumentParser(
         prog="ccbf-manip mbm",
@@ -245,7 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--problems", default="1-50", help="problem numbers, e.g. 1-50 or 1,3,7-9 (default 1-50)")
     p.add_argument("--scenarios", default="", help="comma-separated scenario names (default: all)")
     p.add_argument("--duration", type=float, default=DURATION, help=f"simulated horizon (s, default {DURATION:g})")
-    p.add_argument("--plan-time", type=float, default=PLAN_TIME, help=f"OMPL budget (s, default {PLAN_TIME:g})")
+    p.add_argument("--plan-time", type=float, default=PLAN_TIME, help=f"OMPL time cap (s, default {PLAN_TIME:g})")
+    p.add_argument(
+        "--plan-checks", type=int, default=PLAN_CHECKS, help=f"OMPL budget in validity checks (default {PLAN_CHECKS})"
+    )
     p.add_argument("--workers", type=int, default=2, help="LocalCluster processes (default 2; 0: in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="use an existing Dask scheduler")
     p.add_argument("--json", metavar="OUT", help="write one record per run (and the summary) as JSON")
@@ -261,8 +265,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .mbm import discover, parse_problems
 
     try:
-        if not args.duration > 0 or not args.plan_time > 0:
-            raise ValueError("--duration and --plan-time must be > 0")
+        if not (args.duration > 0 and args.plan_time > 0 and args.plan_checks > 0):
+            raise ValueError("--duration, --plan-time and --plan-checks must be > 0")
         specs = discover(
             args.directory,
             urdf=args.robot,
@@ -272,6 +276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenarios=[s.strip() for s in args.scenarios.split(",") if s.strip()] or None,
             duration=args.duration,
             plan_time=args.plan_time,
+            plan_checks=args.plan_checks,
         )
         controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
         result = run_mbm(specs, controllers, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)

@@ -116,7 +116,12 @@ def plan(prob: Problem, *, time_limit: float = 3.0, clearance: float = CLEARANCE
 
 
 def plan_path(
-    prob: Any, *, time_limit: float = 3.0, clearance: float = CLEARANCE, seed: int | None = 0
+    prob: Any,
+    *,
+    time_limit: float = 3.0,
+    clearance: float = CLEARANCE,
+    seed: int | None = 0,
+    max_checks: int | None = None,
 ) -> tuple[OracleResult, np.ndarray | None]:
     """RRT-Connect from ``prob.start`` to ``prob.goal``: the result and the shortcut path (K, nq) or None.
 
@@ -127,6 +132,9 @@ def plan_path(
         :func:`~ccbf_manip.escape.suites.build_problem`, or an MBM problem).
     time_limit:
         Planner budget (s).
+    max_checks:
+        Also stop after this many state-validity checks: a budget that does not depend on how
+        loaded the machine is (the time limit alone gives a busy machine fewer tries).
     clearance:
         Minimum pair distance of a valid state (m).
     seed:
@@ -167,7 +175,16 @@ def plan_path(
         goal[i] = float(v_goal[i])
     ss.setStartAndGoalStates(start, goal)
     ss.setPlanner(og.RRTConnect(si))
-    ss.solve(float(time_limit))
+    if max_checks is None:
+        ss.solve(float(time_limit))
+    else:
+        budget = int(max_checks)
+        ss.solve(
+            ob.plannerOrTerminationCondition(
+                ob.timedPlannerTerminationCondition(float(time_limit)),
+                ob.PlannerTerminationCondition(lambda: check.checks >= budget),
+            )
+        )
     found = bool(ss.haveExactSolutionPath())
     elapsed = float(ss.getLastPlanComputationTime())
     length = float("nan")
