@@ -1,0 +1,142 @@
+"""MotionBenchMaker runner (ccbf_manip.escape.mbm, mbm_report, geometry_check) and ``ccbf-manip mbm``."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ccbf_manip.escape import mbm, mbm_report
+
+MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm"
+if not MBM.is_dir():
+    MBM = Path("/work/shared/mbm")
+needs_mbm = pytest.mark.skipif(not MBM.is_dir(), reason="MotionBenchMaker development split not available")
+
+
+def test_parse_problems():
+    assert mbm.parse_problems("1-3,7, 9-10") == [1, 2, 3, 7, 9, 10]
+    for bad in ("", "3-1", "a", "0-2"):
+        with pytest.raises(ValueError, match="problems"):
+            mbm.parse_problems(bad)
+
+
+def test_scenario_names_drop_a_shared_suffix(tmp_path):
+    folders = [tmp_path / "box_panda", tmp_path / "cage_panda"]
+    assert list(mbm._scenario_names(folders).values()) == ["box", "cage"]
+    mixed = [tmp_path / "box_panda", tmp_path / "cage"]
+    assert list(mbm._scenario_names(mixed).values()) == ["box_panda", "cage"]
+
+
+def test_discover_errors(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        mbm.discover(tmp_path / "missing", urdf="r.urdf")
+    with pytest.raises(ValueError, match="no scenario folders"):
+        mbm.discover(tmp_path, urdf="r.urdf")
+    (tmp_path / "box_x").mkdir()
+    (tmp_path / "box_x" / "scene0001.yaml").write_text("world: {}\n")
+    with pytest.raises(FileNotFoundError, match="no matching request"):
+        mbm.discover(tmp_path, urdf="r.urdf")
+    (tmp_path / "box_x" / "request0001.yaml").write_text("{}\n")
+    with pytest.raises(ValueError, match="unknown scenarios"):
+        mbm.discover(tmp_path, urdf="r.urdf", scenarios=["cage"])
+    with pytest.raises(ValueError, match="no problems selected"):
+        mbm.discover(tmp_path, urdf="r.urdf", problems=[2])
+    (spec,) = mbm.discover(tmp_path, urdf="r.urdf")
+    assert (spec.scenario, spec.problem, spec.key) == ("box_x", 1, "box_x/0001")
+
+
+def test_summary_statistics():
+    runs = [
+        {
+            "scenario": "a",
+            "controller": "cbf",
+            "success": s,
+            "collided": False,
+            "joint_limit_violation": False,
+            "time_to_goal": t,
+            "path_length": 1.0,
+            "wall_s": 1.0,
+        }
+        for s, t in ((True, 1.0), (True, 3.0), (False, None))
+    ]
+    plans = [{"spec": {"scenario": "a"}, "oracle": {"found": True, "time": 0.5, "path_length": 2.0}}]
+    s = mbm_report.summarize({"controllers": ["cbf"], "runs": runs, "plans": plans})
+    g = s["overall"]["cbf"]
+    assert math.isclose(g["success"], 200 / 3) and g["time_to_goal"]["n"] == 2
+    assert g["time_to_goal"]["mean"] == 2.0 and g["time_to_goal"]["median"] == 2.0
+    assert s["a"]["rrt_connect"]["success"] == 100.0
+    table = mbm_report.format_table({"controllers": ["cbf"], "runs": runs, "plans": plans}, summary=s)
+    assert "| overall | CBF-QP | 3 | 66.7 |" in table and "2.00 ± 1.00" in table
+
+
+@pytest.fixture(scope="module")
+def ur5_problem():
+    d = MBM / "ur5"
+    (spec,) = mbm.discover(
+        d / "problems",
+        urdf=d / "ur5.urdf",
+        srdf=d / "ur5.srdf",
+        package_dirs=[d],
+        problems=[1],
+        scenarios=["table_under_pick"],
+    )
+    return mbm.build(spec)
+
+
+@needs_mbm
+def test_true_geometry_check_and_phantom_pairs(ur5_problem):
+    """The ur5 forearm hull overlaps wrist 2 at the start; the triangle meshes do not touch."""
+    p = ur5_problem
+    hull, true = p.check.distances(p.start)
+    k = int(np.argmin(hull))
+    assert p.check.label(k) == "forearm_link | wrist_2_link"
+    assert hull[k] < 0 < true[k]
+    assert np.all(true >= hull - 1e-9)  # a hull contains its mesh
+    assert ("forearm_link", "wrist_2_link") in p.params.disabled_pairs
+
+
+@needs_mbm
+def test_problem_parameters_pass_the_assumption_checks():
+    d = MBM / "panda"
+    specs = mbm.discover(
+        d / "problems", urdf=d / "panda.urdf", srdf=d / "panda.srdf", package_dirs=[d], problems=[1], scenarios=["box"]
+    )
+    p = mbm.build(specs[0])
+    Dg = p.field(p.goal).D
+    assert Dg > 0 and p.field(p.start).D > 0
+    beta = p.params.beta0 - p.params.beta_slope * Dg
+    assert beta < 0 and p.params.beta0 < float(np.min(p.robot.velocity_limit))
+    assert p.params.margin >= p.params.smoothing * math.log(p.field.m) - 1e-12
+
+
+@needs_mbm
+@pytest.mark.slow
+def test_cli_end_to_end(tmp_path, capsys):
+    """``ccbf-manip mbm`` on a handful of problems: table, plot, one JSON record per run."""
+    from ccbf_manip.cli import main
+
+    d = MBM / "panda"
+    root = tmp_path / "problems"
+    for sc in ("box_panda", "table_pick_panda"):
+        (root / sc).mkdir(parents=True)
+        for f in ("scene0001.yaml", "request0001.yaml"):
+            shutil.copy(d / "problems" / sc / f, root / sc / f)
+    out, png = tmp_path / "out.json", tmp_path / "out.png"
+    argv = ["mbm", str(root), "--robot", str(d / "panda.urdf"), "--srdf", str(d / "panda.srdf")]
+    argv += ["--package-dir", str(d), "--controllers", "cbf,auto,planned", "--workers", "0", "--quiet"]
+    argv += ["--duration", "20", "--json", str(out), "--plot", str(png)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "| overall | CBF-QP | 2 |" in text and "OMPL RRT-Connect alone" in text
+    data = json.loads(out.read_text())
+    assert len(data["records"]) == 2 * 3
+    for r in data["records"]:
+        assert set(mbm_report.RECORD_KEYS) <= set(r)
+        assert r["collided"] is False and r["joint_limit_violation"] is False
+    assert png.stat().st_size > 0
+    assert main(["mbm", str(root), "--robot", str(d / "panda.urdf"), "--controllers", "nope"]) == 2
