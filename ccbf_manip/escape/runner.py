@@ -162,61 +162,26 @@ def run_suite(
         options={"duration": duration, "oracle_time": oracle_time},
     )
     desc = f"escape {robot}/{suite}"
-    if scheduler is None and workers == 0:
-        res.scenes, res.rollouts = _run_local(
-            robot,
-            suite,
-            scenes,
-            seed,
-            controllers,
-            duration,
-            oracle_time,
-            _bar(scenes * (1 + len(controllers)), progress, desc),
-        )
-    else:
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if n < 1 and scheduler is None:
-            raise ValueError(f"workers must be >= 0, got {workers}")
-        res.workers = n if scheduler is None else 0
-        res.scenes, res.rollouts = _run_dask(
-            robot,
-            suite,
-            scenes,
-            seed,
-            controllers,
-            duration,
-            oracle_time,
-            n,
-            scheduler,
-            _bar(scenes * (1 + len(controllers)), progress, desc),
-        )
+    n = 0 if (scheduler is None and workers == 0) else (workers if workers is not None else (os.cpu_count() or 1))
+    if n < 1 and scheduler is None and workers != 0:
+        raise ValueError(f"workers must be >= 0, got {workers}")
+    res.workers = n if scheduler is None else 0
+    res.scenes, res.rollouts = _run(
+        robot,
+        suite,
+        scenes,
+        seed,
+        controllers,
+        duration,
+        oracle_time,
+        n,
+        scheduler,
+        _bar(scenes * (1 + len(controllers)), progress, desc),
+    )
     order = {c: k for k, c in enumerate(controllers)}
     res.rollouts.sort(key=lambda r: (r["index"], order[r["controller"]]))
     res.wall_time = time.perf_counter() - t0
     return res
-
-
-def _run_local(
-    robot: str,
-    suite: str,
-    scenes: int,
-    seed: int,
-    controllers: Sequence[str],
-    duration: float | None,
-    oracle_time: float | None,
-    bar: Any,
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    out_scenes: list[dict[str, Any]] = []
-    rows: list[dict[str, Any]] = []
-    for i in range(scenes):
-        sc = scene_task(robot, suite, seed, i, duration, oracle_time)
-        out_scenes.append(sc)
-        _tick(bar)
-        for c in controllers:
-            rows.append(rollout_task(sc["spec"], c, duration))
-            _tick(bar)
-    _close(bar)
-    return out_scenes, rows
 
 
 def _tick(bar) -> None:
@@ -291,7 +256,7 @@ def run_two_stage(
             cluster.close()
 
 
-def _run_dask(
+def _run(
     robot: str,
     suite: str,
     scenes: int,
