@@ -140,3 +140,18 @@ def test_cli_end_to_end(tmp_path, capsys):
         assert r["collided"] is False and r["joint_limit_violation"] is False
     assert png.stat().st_size > 0
     assert main(["mbm", str(root), "--robot", str(d / "panda.urdf"), "--controllers", "nope"]) == 2
+
+
+def test_two_stage_in_process_reports_every_result():
+    from ccbf_manip.escape.runner import run_two_stage
+
+    seen = []
+    first = [(lambda x: {"x": x}, (i,), f"a{i}") for i in range(3)]
+    done, rows = run_two_stage(
+        first,
+        lambda v: [(lambda y: y * 10, (v["x"],), f"b{v['x']}")],
+        workers=0,
+        on_result=lambda stage, value: seen.append((stage, value)),
+    )
+    assert [d["x"] for d in done] == [0, 1, 2] and rows == [0, 10, 20]
+    assert seen[:2] == [(1, {"x": 0}), (2, 0)] and len(seen) == 6

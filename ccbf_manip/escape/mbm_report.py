@@ -49,8 +49,13 @@ def run_mbm(
     workers: int = 2,
     scheduler: str | None = None,
     progress: bool = True,
+    partial: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Plan every problem and run every controller on it: ``{"plans": [...], "runs": [...], "wall_s"}``."""
+    """Plan every problem and run every controller on it: ``{"plans": [...], "runs": [...], "wall_s"}``.
+
+    ``partial``: a JSON file rewritten (as :func:`write_json`) after every result, so that an
+    interrupted sweep keeps what it finished.
+    """
     from .mbm import MBM_CONTROLLERS, plan_task, rollout
     from .runner import _bar, run_two_stage
 
@@ -69,7 +74,16 @@ def run_mbm(
         return [(rollout, (planned, c), f"mbm-run-{key}-{c}") for c in controllers]
 
     bar = _bar(len(specs) * (1 + len(controllers)), progress, "mbm")
-    plans, runs = run_two_stage(first, expand, workers=workers, scheduler=scheduler, bar=bar)
+    seen: dict[str, list[Any]] = {"plans": [], "runs": []}
+
+    def save(stage: int, value: dict[str, Any]) -> None:
+        seen["plans" if stage == 1 else "runs"].append(value)
+        if partial is not None:
+            plans = [{k: v for k, v in p.items() if k != "path"} for p in seen["plans"]]
+            snapshot = {"controllers": list(controllers), "plans": plans, "runs": seen["runs"]}
+            write_json(snapshot | {"wall_s": time.perf_counter() - t0, "workers": workers}, partial)
+
+    plans, runs = run_two_stage(first, expand, workers=workers, scheduler=scheduler, bar=bar, on_result=save)
     order = {c: k for k, c in enumerate(controllers)}
     plans.sort(key=lambda p: (p["spec"]["scenario"], p["spec"]["problem"]))
     runs.sort(key=lambda r: (r["scenario"], r["problem"], order[r["controller"]]))
@@ -252,7 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--workers", type=int, default=2, help="LocalCluster processes (default 2; 0: in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="use an existing Dask scheduler")
-    p.add_argument("--json", metavar="OUT", help="write one record per run (and the summary) as JSON")
+    p.add_argument(
+        "--json", metavar="OUT", help="write one record per run (and the summary) as JSON, updated as runs finish"
+    )
     p.add_argument("--plot", metavar="OUT", help="save the success plot (PNG/PDF/SVG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -279,7 +295,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             plan_checks=args.plan_checks,
         )
         controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-        result = run_mbm(specs, controllers, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+        result = run_mbm(
+            specs,
+            controllers,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            partial=args.json,
+        )
     except (ValueError, FileNotFoundError, CCBFError) as exc:
         print(f"ccbf-manip mbm: error: {exc}", file=sys.stderr)
         return 2

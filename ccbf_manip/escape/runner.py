@@ -184,6 +184,11 @@ def run_suite(
     return res
 
 
+def _report(on_result: Any, stage: int, value: Any) -> None:
+    if on_result is not None:
+        on_result(stage, value)
+
+
 def _tick(bar) -> None:
     if bar is not None:
         bar.update(1)
@@ -204,8 +209,12 @@ def run_two_stage(
     workers: int,
     scheduler: str | None = None,
     bar: Any = None,
+    on_result: Any = None,
 ) -> tuple[list[Any], list[Any]]:
     """Run ``first`` tasks and, as each result comes back, the tasks ``expand(result)`` returns.
+
+    ``on_result(stage, value)`` (stage 1 or 2), if given, is called in this process as each
+    result arrives (e.g. to save partial results of a long sweep).
 
     On a :class:`distributed.LocalCluster` of ``workers`` one-thread processes (closed at the
     end), on the cluster at ``scheduler``, or in this process when ``workers == 0`` and no
@@ -218,9 +227,11 @@ def run_two_stage(
         for fn, args, _ in first:
             value = fn(*args)
             done.append(value)
+            _report(on_result, 1, value)
             _tick(bar)
             for fn2, args2, _ in expand(value):
                 rows.append(fn2(*args2))
+                _report(on_result, 2, rows[-1])
                 _tick(bar)
         _close(bar)
         return done, rows
@@ -242,10 +253,12 @@ def run_two_stage(
             value = fut.result()
             if fut in stage1:
                 done.append(value)
+                _report(on_result, 1, value)
                 for fn2, args2, key2 in expand(value):
                     ac.add(client.submit(fn2, *args2, key=key2, pure=False))
             else:
                 rows.append(value)
+                _report(on_result, 2, value)
             _tick(bar)
             fut.release()
         return done, rows
