@@ -127,12 +127,11 @@ class TrueGeometryCheck:
         Returned as link-name pairs, e.g. to disable them in the filter's field.
         """
         out: set[tuple[str, str]] = set()
-        n_obst = len(self.hull.obstacles)
         for q in qs:
             hull, true = self.distances(q)
             for k in np.flatnonzero((hull < clearance) & (true > clearance)):
                 i, j = self.hull.pairs[k]
-                if i < self.hull.n_robot and j < self.hull.n_robot and n_obst >= 0:
+                if i < self.hull.n_robot and j < self.hull.n_robot:
                     a, b = self.hull.robot.geometry_link(i), self.hull.robot.geometry_link(j)
                     out.add((min(a, b), max(a, b)))
         return sorted(out)

@@ -254,7 +254,7 @@ def _poses(doc: _Doc, obj: Mapping[str, Any], key: Key, shapes: str, poses: str)
     if not isinstance(items, list):
         raise doc.error((*key, shapes), "must be a list")
     plist = obj.get(poses) or []
-    if not isinstance(plist, list) or len(plist) not in (0, len(items)) or (items and not plist and len(items) > 1):
+    if not isinstance(plist, list) or len(plist) not in (0, len(items)):  # none: all at the object pose
         raise doc.error((*key, poses), f"needs one pose per entry of {shapes} ({len(items)}), got {plist!r}")
     out = [_pose(doc, p, (*key, poses, i)) for i, p in enumerate(plist)] or [pin.SE3.Identity()] * len(items)
     return items, out
@@ -417,8 +417,7 @@ def load_motion_request(source: str | Path | Mapping[str, Any], robot: Any) -> M
     goals = data.get("goal_constraints")
     if not (isinstance(goals, list) and goals):
         raise doc.error(("goal_constraints",), "the request has no goal_constraints")
-    if len(goals) > 1:
-        pass  # MoveIt ORs the goals; the first is used (as MotionBenchMaker writes one)
+    # MoveIt ORs several goals; the first is used (MotionBenchMaker writes one)
     jc = _get(doc, goals[0], ("goal_constraints", 0), "joint_constraints")
     gkey: Key = ("goal_constraints", 0, "joint_constraints")
     if not (isinstance(jc, list) and jc):
