@@ -264,9 +264,22 @@ def run_two_stage(
         return done, rows
     finally:
         _close(bar)
+        _shutdown(client, cluster)
+
+
+def _shutdown(client: Any, cluster: Any) -> None:
+    """Close the client and the local cluster; a slow shutdown (a loaded machine: nannies time
+    out) warns instead of discarding the results already collected."""
+    import warnings
+
+    try:
         client.close()
         if cluster is not None:
             cluster.close()
+    except (TimeoutError, OSError) as exc:
+        warnings.warn(
+            f"Dask cluster did not shut down cleanly ({type(exc).__name__}: {exc})", RuntimeWarning, stacklevel=2
+        )
 
 
 def _run(
