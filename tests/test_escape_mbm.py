@@ -35,18 +35,22 @@ def test_scenario_names_drop_a_shared_suffix(tmp_path):
 def test_discover_errors(tmp_path):
     with pytest.raises(FileNotFoundError):
         mbm.discover(tmp_path / "missing", urdf="r.urdf")
+    with pytest.raises(FileNotFoundError, match="URDF not found"):
+        mbm.discover(tmp_path, urdf=tmp_path / "r.urdf")
+    (tmp_path / "r.urdf").write_text("<robot name='r'/>")
+    urdf = tmp_path / "r.urdf"
     with pytest.raises(ValueError, match="no scenario folders"):
-        mbm.discover(tmp_path, urdf="r.urdf")
+        mbm.discover(tmp_path, urdf=urdf)
     (tmp_path / "box_x").mkdir()
     (tmp_path / "box_x" / "scene0001.yaml").write_text("world: {}\n")
     with pytest.raises(FileNotFoundError, match="no matching request"):
-        mbm.discover(tmp_path, urdf="r.urdf")
+        mbm.discover(tmp_path, urdf=urdf)
     (tmp_path / "box_x" / "request0001.yaml").write_text("{}\n")
     with pytest.raises(ValueError, match="unknown scenarios"):
-        mbm.discover(tmp_path, urdf="r.urdf", scenarios=["cage"])
+        mbm.discover(tmp_path, urdf=urdf, scenarios=["cage"])
     with pytest.raises(ValueError, match="no problems selected"):
-        mbm.discover(tmp_path, urdf="r.urdf", problems=[2])
-    (spec,) = mbm.discover(tmp_path, urdf="r.urdf")
+        mbm.discover(tmp_path, urdf=urdf, problems=[2])
+    (spec,) = mbm.discover(tmp_path, urdf=urdf)
     assert (spec.scenario, spec.problem, spec.key) == ("box_x", 1, "box_x/0001")
 
 

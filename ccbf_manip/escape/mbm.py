@@ -158,6 +158,9 @@ def discover(
     root = Path(directory)
     if not root.is_dir():
         raise FileNotFoundError(f"MBM directory not found: {root}")
+    for what, f in (("URDF", urdf), ("SRDF", srdf)):
+        if f is not None and not Path(f).is_file():
+            raise FileNotFoundError(f"{what} not found: {f}")
     folders = sorted(p for p in root.iterdir() if p.is_dir() and any(_FILE_RE.match(f.name) for f in p.iterdir()))
     if not folders and any(_FILE_RE.match(f.name) for f in root.iterdir()):
         folders = [root]
