@@ -111,7 +111,7 @@ def test_invalid_value_reports_line():
     [
         # missing name -> obstacle referred to by entry number, header line
         ('[[obstacle]]\ntype = "sphere"\nradius = 1.0\n', 1, r"obstacle #1: missing required key 'name'"),
-        ('[[obstacle]]\nname = "x"\ntype = "cone"\n', 3, r"unknown type 'cone'"),
+        ('[[obstacle]]\nname = "x"\ntype = "torus"\n', 3, r"unknown type 'torus'"),
         (
             '[[obstacle]]\nname = "x"\ntype = "sphere"\nradius = 1\n\n[[obstacle]]\nname = "x"\n'
             'type = "sphere"\nradius = 1\n',
