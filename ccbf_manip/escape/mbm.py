@@ -234,11 +234,7 @@ def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.
     nothing tuned per problem):
 
     * d = min(min F(q_start), min F(q_goal)) on ``probe`` (every pair and joint-limit term);
-    * h = clip(d / (4 ln m), 1e-5, 0.01) and δ = h ln m + c with a clearance c = d/4:
-      D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2, and D > 0 ⇒ every F_i > c. Without the clearance
-      (δ = h ln m = d/2) the Euler steps of a subset run crossed D = 0 by up to 0.45 mm at a
-      softmin crease and touched a shelf (panda box, bookshelf_thin); the clearance is the
-      buffer the "Known limitations" ask for;
+    * h = clip(d / (2 ln m), 1e-5, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
     * α(D) = −D; β(D) = a − b·D with a = min(0.5, r/2) (r: the smallest joint velocity limit,
       Assumption 1-7 β(0) < r) and the zero of β at D(q_goal)/2 (β(D(q_g)) = −a < 0).
 
@@ -247,8 +243,8 @@ def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.
     ev_s, ev_g = probe(q_start), probe(q_goal)
     m = max(int(probe.m), 2)
     d = float(min(np.min(ev_s.values), np.min(ev_g.values)))
-    h = float(np.clip(d / (4.0 * math.log(m)), 1e-5, 0.01))
-    margin = h * math.log(m) + max(d, 0.0) / 4.0
+    h = float(np.clip(d / (2.0 * math.log(m)), 1e-5, 0.01))
+    margin = h * math.log(m)
     r = float(np.min(probe.robot.velocity_limit))
     a = min(0.5, 0.5 * r)
     d_goal = max(float(np.min(ev_g.values)) - margin, 1e-4)  # lower bound of D(q_g) with this margin
