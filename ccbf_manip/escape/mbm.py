@@ -75,10 +75,6 @@ DURATION = 30.0
 #: MBM's own ``allowed_planning_time``). Checks, not seconds, so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
 PLAN_TIME = 60.0
-#: Guarded Euler step near D = 0 (``simulate(max_halvings=...)``): down to dt/256. With the
-#: default 4 (dt/16, ≈ 0.6 mm of hand motion at 1 rad/s) a subset run crossed D = 0 by up to
-#: 0.45 mm at softmin creases and touched a shelf: the margins here are millimetres.
-MAX_HALVINGS = 8
 #: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
 PHANTOM_CLEARANCE = 0.005
 
@@ -401,7 +397,6 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         goal_tolerance=GOAL_TOLERANCE,
         stuck_speed=1e-3,
         stuck_time=1.0,
-        max_halvings=MAX_HALVINGS,
     )
     md, closest = true_min_distance(prob, traj.q, traj.min_distance)
     lo, hi = prob.robot.lower, prob.robot.upper
