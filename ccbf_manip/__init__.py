@@ -19,7 +19,8 @@ from .control import (
 from .exceptions import CCBFError, ConfigurationError, PerformanceWarning
 from .field import DistanceField, Evaluation, softmin
 from .io import scene_file as _scene_file  # noqa: F401  installs the readers of Scene.from_dict / Scene.from_file
-from .nominal import GoalPotential
+from .io.moveit import MotionRequest, load_motion_request, load_moveit_scene
+from .nominal import GoalPotential, PathFollower
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
@@ -58,6 +59,8 @@ __all__ = [
     "GoalPotential",
     "LinearAlpha",
     "LinearBeta",
+    "MotionRequest",
+    "PathFollower",
     "PerformanceWarning",
     "Robot",
     "RobotLoadError",
@@ -69,6 +72,8 @@ __all__ = [
     "Viewer",
     "check_omega",
     "default_omega",
+    "load_motion_request",
+    "load_moveit_scene",
     "load_robot",
     "omega_from_pairs",
     "random_omega",

@@ -8,6 +8,8 @@ Subcommands::
     ccbf-manip demo [NAME] [options]       a demo scenario (default: panda_wall, CBF vs CCBF)
     ccbf-manip run SCENE.toml [options]    a scenario from a scene file
     ccbf-manip bench [options]             the filter-step benchmark
+    ccbf-manip escape [options]            escape benchmark suites on Dask
+    ccbf-manip mbm DIR --robot URDF        MotionBenchMaker problems (MoveIt YAML) on Dask
     ccbf-manip ros ROBOT [options]         the ROS 2 safety-filter node (the [ros] extra)
     ccbf-manip ros-sim ROBOT [options]     a ROS 2 stand-in robot (integrates the command)
     ccbf-manip ros-bench [options]         joint state → command latency of the node at 500 Hz
@@ -140,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("escape", help="escape benchmark suites on Dask (see 'escape --help')", add_help=False)
     for name, text in _ROS_COMMANDS.items():
         sub.add_parser(name, help=text, add_help=False)
+    sub.add_parser("mbm", help="MotionBenchMaker problems on Dask (see 'mbm --help')", add_help=False)
     return ap
 
 
@@ -182,6 +185,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ..escape.cli import main as escape_main
 
         return escape_main(argv[1:])
+    if argv and argv[0] == "mbm":  # imported lazily (OMPL, Dask)
+        from ..escape.mbm_report import main as mbm_main
+
+        return mbm_main(argv[1:])
     args = ap.parse_args(argv)
     if args.command is None:
         ap.print_help()

@@ -26,7 +26,7 @@ from .._optional import require
 from .rollout import CONTROLLERS, run_rollout
 from .suites import SUITES, generate_scene
 
-__all__ = ["SuiteResult", "run_suite", "scene_task"]
+__all__ = ["SuiteResult", "run_suite", "run_two_stage", "scene_task"]
 
 
 @dataclass
@@ -167,61 +167,31 @@ def run_suite(
         options={"duration": duration, "oracle_time": oracle_time},
     )
     desc = f"escape {robot}/{suite}"
-    if scheduler is None and workers == 0:
-        res.scenes, res.rollouts = _run_local(
-            robot,
-            suite,
-            scenes,
-            seed,
-            controllers,
-            duration,
-            oracle_time,
-            _bar(scenes * (1 + len(controllers)), progress, desc),
-        )
-    else:
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if n < 1 and scheduler is None:
-            raise ValueError(f"workers must be >= 0, got {workers}")
-        res.workers = n if scheduler is None else 0
-        res.scenes, res.rollouts = _run_dask(
-            robot,
-            suite,
-            scenes,
-            seed,
-            controllers,
-            duration,
-            oracle_time,
-            n,
-            scheduler,
-            _bar(scenes * (1 + len(controllers)), progress, desc),
-        )
+    n = 0 if (scheduler is None and workers == 0) else (workers if workers is not None else (os.cpu_count() or 1))
+    if n < 1 and scheduler is None and workers != 0:
+        raise ValueError(f"workers must be >= 0, got {workers}")
+    res.workers = n if scheduler is None else 0
+    res.scenes, res.rollouts = _run(
+        robot,
+        suite,
+        scenes,
+        seed,
+        controllers,
+        duration,
+        oracle_time,
+        n,
+        scheduler,
+        _bar(scenes * (1 + len(controllers)), progress, desc),
+    )
     order = {c: k for k, c in enumerate(controllers)}
     res.rollouts.sort(key=lambda r: (r["index"], order[r["controller"]]))
     res.wall_time = time.perf_counter() - t0
     return res
 
 
-def _run_local(
-    robot: str,
-    suite: str,
-    scenes: int,
-    seed: int,
-    controllers: Sequence[str],
-    duration: float | None,
-    oracle_time: float | None,
-    bar: Any,
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    out_scenes: list[dict[str, Any]] = []
-    rows: list[dict[str, Any]] = []
-    for i in range(scenes):
-        sc = scene_task(robot, suite, seed, i, duration, oracle_time)
-        out_scenes.append(sc)
-        _tick(bar)
-        for c in controllers:
-            rows.append(rollout_task(sc["spec"], c, duration))
-            _tick(bar)
-    _close(bar)
-    return out_scenes, rows
+def _report(on_result: Any, stage: int, value: Any) -> None:
+    if on_result is not None:
+        on_result(stage, value)
 
 
 def _tick(bar) -> None:
@@ -234,7 +204,91 @@ def _close(bar) -> None:
         bar.close()
 
 
-def _run_dask(
+Task = tuple[Any, tuple[Any, ...], str]  # (function, arguments, Dask key)
+
+
+def run_two_stage(
+    first: Sequence[Task],
+    expand: Any,
+    *,
+    workers: int,
+    scheduler: str | None = None,
+    bar: Any = None,
+    on_result: Any = None,
+) -> tuple[list[Any], list[Any]]:
+    """Run ``first`` tasks and, as each result comes back, the tasks ``expand(result)`` returns.
+
+    ``on_result(stage, value)`` (stage 1 or 2), if given, is called in this process as each
+    result arrives (e.g. to save partial results of a long sweep).
+
+    On a :class:`distributed.LocalCluster` of ``workers`` one-thread processes (closed at the
+    end), on the cluster at ``scheduler``, or in this process when ``workers == 0`` and no
+    scheduler is given. Returns (first-stage results in completion order, second-stage results
+    in completion order); callers sort them.
+    """
+    if scheduler is None and workers == 0:
+        done: list[Any] = []
+        rows: list[Any] = []
+        for fn, args, _ in first:
+            value = fn(*args)
+            done.append(value)
+            _report(on_result, 1, value)
+            _tick(bar)
+            for fn2, args2, _ in expand(value):
+                rows.append(fn2(*args2))
+                _report(on_result, 2, rows[-1])
+                _tick(bar)
+        _close(bar)
+        return done, rows
+    require("distributed", extra="escape", needed_by="the Dask runner (ccbf_manip.escape.runner)")
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        stage1 = {client.submit(fn, *args, key=key, pure=False) for fn, args, key in first}
+        done, rows = [], []
+        ac = as_completed(list(stage1))
+        for fut in ac:
+            value = fut.result()
+            if fut in stage1:
+                done.append(value)
+                _report(on_result, 1, value)
+                for fn2, args2, key2 in expand(value):
+                    ac.add(client.submit(fn2, *args2, key=key2, pure=False))
+            else:
+                rows.append(value)
+                _report(on_result, 2, value)
+            _tick(bar)
+            fut.release()
+        return done, rows
+    finally:
+        _close(bar)
+        _shutdown(client, cluster)
+
+
+def _shutdown(client: Any, cluster: Any) -> None:
+    """Close the client and the local cluster; a slow shutdown (a loaded machine: nannies time
+    out) warns instead of discarding the results already collected."""
+    import warnings
+
+    try:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    except (TimeoutError, OSError) as exc:
+        warnings.warn(
+            f"Dask cluster did not shut down cleanly ({type(exc).__name__}: {exc})", RuntimeWarning, stacklevel=2
+        )
+
+
+def _run(
     robot: str,
     suite: str,
     scenes: int,
@@ -246,44 +300,13 @@ def _run_dask(
     scheduler: str | None,
     bar: Any,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    require("distributed", extra="escape", needed_by="the Dask runner (ccbf_manip.escape.runner)")
-    from distributed import Client, LocalCluster, as_completed
+    tag = f"{robot}-{suite}-{seed}"
+    first = [(scene_task, (robot, suite, seed, i, duration, oracle_time), f"scene-{tag}-{i}") for i in range(scenes)]
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
-        tag = f"{robot}-{suite}-{seed}"
-        futures = [
-            client.submit(scene_task, robot, suite, seed, i, duration, oracle_time, key=f"scene-{tag}-{i}", pure=False)
-            for i in range(scenes)
-        ]
-        by_index: dict[int, dict[str, Any]] = {}
-        rows: list[dict[str, Any]] = []
-        ac = as_completed(futures)
-        for fut in ac:
-            value = fut.result()
-            if "spec" in value:
-                i = int(value["spec"]["index"])
-                by_index[i] = value
-                for c in controllers:
-                    ac.add(
-                        client.submit(
-                            rollout_task, value["spec"], c, duration, key=f"rollout-{tag}-{i}-{c}", pure=False
-                        )
-                    )
-            else:
-                rows.append(value)
-            _tick(bar)
-            fut.release()
-        return [by_index[i] for i in range(scenes)], rows
-    finally:
-        _close(bar)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    def expand(value: dict[str, Any]) -> list[Task]:
+        i = int(value["spec"]["index"])
+        return [(rollout_task, (value["spec"], c, duration), f"rollout-{tag}-{i}-{c}") for c in controllers]
+
+    done, rows = run_two_stage(first, expand, workers=n, scheduler=scheduler, bar=bar)
+    by_index = {int(v["spec"]["index"]): v for v in done}
+    return [by_index[i] for i in range(scenes)], rows
