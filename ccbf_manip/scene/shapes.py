@@ -369,8 +369,10 @@ class Capsule(Obstacle):
 
 @dataclass(eq=False)
 class Cone(Obstacle):
-    """Cone along the local ``z`` axis, centred (coal and MoveIt convention): base circle of
-    ``radius`` at z = −length/2, apex at z = +length/2."""
+    """Cone along the local ``z`` axis, centred (coal and MoveIt convention).
+
+    The base circle of ``radius`` lies at z = −length/2, the apex at z = +length/2.
+    """
 
     kind: ClassVar[str] = "cone"
     required_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
@@ -393,6 +395,18 @@ class Cone(Obstacle):
         """The base circle and the apex."""
         ring = rings(self.radius, self.length / 2.0, samples)[samples:]
         return np.vstack([ring, [[0.0, 0.0, self.length / 2.0]]])
+
+    def drawing(self, samples: int = 32) -> DrawingSpec:
+        """``mesh``: the base circle as a ``samples``-gon, the apex and the base centre."""
+        half = self.length / 2.0
+        c = circle(samples) * self.radius
+        base = np.hstack([c, np.full((samples, 1), -half)])
+        vertices = np.vstack([base, [[0.0, 0.0, half]], [[0.0, 0.0, -half]]])
+        k = np.arange(samples)
+        nxt = (k + 1) % samples
+        sides = np.stack([k, nxt, np.full(samples, samples)], axis=1)
+        bottom = np.stack([np.full(samples, samples + 1), nxt, k], axis=1)
+        return DrawingSpec("mesh", {"vertices": vertices, "faces": np.vstack([sides, bottom])})
 
 
 @dataclass(eq=False)
