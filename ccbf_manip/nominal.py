@@ -106,35 +106,33 @@ class PathFollower:
     * ``follower(q, t)`` — **time tracking** of the time-parametrised path: feed-forward
       velocity of the path at t plus ``gain`` · (q_ref(t) ⊖ q), with the same cap.
 
-    Parameters
-    ----------
-    waypoints:
-        (K, nq) configurations, K ≥ 1 (one waypoint: hold it).
-    robot:
-        The robot (:class:`~ccbf_manip.robot.Robot`): Lie-group interpolation and differences.
-    times:
-        Keyword-only, (K,) strictly increasing time stamps starting at 0 (s); default
-        arc length / ``speed``.
-    speed:
-        Joint-space speed of the default time parametrisation (rad/s, > 0).
-    gain:
-        Proportional gain (1/s, > 0).
-    lookahead:
-        Arc length (rad) from the progress point to the progress-tracking reference (≥ 0).
-    window:
-        How far ahead of the current progress the projection may jump (rad, > 0): a path
-        that passes near itself is not short-cut.
-    max_speed:
-        ‖u_d‖∞ cap (rad/s, > 0), ``None`` for none.
+    Args:
+        waypoints:
+            (K, nq) configurations, K ≥ 1 (one waypoint: hold it).
+        robot:
+            The robot (:class:`~ccbf_manip.robot.Robot`): Lie-group interpolation and differences.
+        times:
+            Keyword-only, (K,) strictly increasing time stamps starting at 0 (s); default
+            arc length / ``speed``.
+        speed:
+            Joint-space speed of the default time parametrisation (rad/s, > 0).
+        gain:
+            Proportional gain (1/s, > 0).
+        lookahead:
+            Arc length (rad) from the progress point to the progress-tracking reference (≥ 0).
+        window:
+            How far ahead of the current progress the projection may jump (rad, > 0): a path
+            that passes near itself is not short-cut.
+        max_speed:
+            ‖u_d‖∞ cap (rad/s, > 0), ``None`` for none.
 
-    Attributes
-    ----------
-    goal:
-        The last waypoint (what :func:`~ccbf_manip.simulate` tests arrival against).
-    length, duration:
-        Arc length (rad) and duration (s) of the path.
-    progress:
-        Current arc-length progress (progress tracking).
+    Attributes:
+        goal:
+            The last waypoint (what :func:`~ccbf_manip.simulate` tests arrival against).
+        length, duration:
+            Arc length (rad) and duration (s) of the path.
+        progress:
+            Current arc-length progress (progress tracking).
     """
 
     def __init__(

@@ -148,12 +148,11 @@ def discover(
 ) -> list[MbmSpec]:
     """The problems under ``directory`` (scenario folders of ``sceneNNNN.yaml``/``requestNNNN.yaml``).
 
-    Raises
-    ------
-    FileNotFoundError
-        No such directory, a scene without its request.
-    ValueError
-        No scenario folders, unknown ``scenarios`` (the known ones listed), no problem selected.
+    Raises:
+        FileNotFoundError
+            No such directory, a scene without its request.
+        ValueError
+            No scenario folders, unknown ``scenarios`` (the known ones listed), no problem selected.
     """
     root = Path(directory)
     if not root.is_dir():
@@ -221,6 +220,7 @@ class ProblemParameters:
     disabled_pairs: tuple[tuple[str, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
+        """The spec as plain data (a Dask task argument)."""
         return asdict(self)
 
 

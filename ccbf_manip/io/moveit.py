@@ -296,12 +296,11 @@ def load_moveit_scene(source: str | Path | Mapping[str, Any]) -> Scene:
 
     See the module docstring for the fields read, the pose composition and the errors.
 
-    Raises
-    ------
-    FileNotFoundError
-        No such file.
-    SceneFormatError
-        Bad YAML, a malformed or unsupported field (named, with its line).
+    Raises:
+        FileNotFoundError
+            No such file.
+        SceneFormatError
+            Bad YAML, a malformed or unsupported field (named, with its line).
     """
     doc = _document(source, "planning scene")
     data = doc.data
@@ -334,16 +333,15 @@ def load_moveit_scene(source: str | Path | Mapping[str, Any]) -> Scene:
 class MotionRequest:
     """A motion-plan request resolved against a robot.
 
-    Attributes
-    ----------
-    q_start, q_goal:
-        Configurations (size ``robot.nq``).
-    start_names, goal_names:
-        Joint names the request gives for the start state and the goal, in file order.
-    group:
-        ``group_name`` of the request ("" if absent).
-    path:
-        The file (None for a dict).
+    Attributes:
+        q_start, q_goal:
+            Configurations (size ``robot.nq``).
+        start_names, goal_names:
+            Joint names the request gives for the start state and the goal, in file order.
+        group:
+            ``group_name`` of the request ("" if absent).
+        path:
+            The file (None for a dict).
     """
 
     q_start: np.ndarray
@@ -355,7 +353,7 @@ class MotionRequest:
 
 
 def _joint_slots(robot: Any) -> dict[str, tuple[int, int]]:
-    """name → (idx_q, nq) of the model's one-coordinate joints (revolute, prismatic)."""
+    """Name → (idx_q, nq) of the model's one-coordinate joints (revolute, prismatic)."""
     model = robot.model
     out = {}
     for j in range(1, model.njoints):
@@ -385,13 +383,12 @@ def _unknown(doc: _Doc, key: Key, names: list[str], slots: Mapping[str, Any], ro
 def load_motion_request(source: str | Path | Mapping[str, Any], robot: Any) -> MotionRequest:
     """``q_start`` and ``q_goal`` of a MoveIt motion-plan request for ``robot`` (see the module docstring).
 
-    Raises
-    ------
-    FileNotFoundError
-        No such file.
-    SceneFormatError
-        Bad YAML; missing start state or joint goal; joint names not in the model (all listed);
-        mismatched ``name``/``position`` lengths; values outside the joint limits — with lines.
+    Raises:
+        FileNotFoundError
+            No such file.
+        SceneFormatError
+            Bad YAML; missing start state or joint goal; joint names not in the model (all listed);
+            mismatched ``name``/``position`` lengths; values outside the joint limits — with lines.
     """
     doc = _document(source, "motion request")
     data = doc.data
