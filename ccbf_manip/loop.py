@@ -67,23 +67,19 @@ class Level(IntEnum):
 class LoopStatus:
     """What one :meth:`SafetyLoop.step` (or :meth:`SafetyLoop.check`) did.
 
-    Attributes
-    ----------
-    level, message:
-        :class:`Level` and what happened ("; "-separated; empty when all is well).
-    filter_status:
-        The filter's :class:`~ccbf_manip.control.Status` value (``"ok"``, ``"fallback"``, ...)
-        or ``""`` when the filter did not run (zero command).
-    D, closest, distance:
-        D(q), the closest pair's label and its distance (m); NaN / ``""`` when not run.
-    latency, filter_time:
-        Wall time of the whole step and of the ``filter`` call alone (s).
-    nominal_age, state_age:
-        Age of the nominal in use (``inf``: none yet) and of the oldest joint position used (s).
-    nominal_stale:
-        The nominal was older than ``nominal_timeout`` (or never given): zero was used.
-    dropped:
-        Messages dropped since the loop started (joint states, nominals, obstacles).
+    Attributes:
+        level, message: :class:`Level` and what happened ("; "-separated; empty when all is
+            well).
+        filter_status: The filter's :class:`~ccbf_manip.control.Status` value (``"ok"``,
+            ``"fallback"``, ...) or ``""`` when the filter did not run (zero command).
+        D, closest, distance: D(q), the closest pair's label and its distance (m); NaN / ``""``
+            when not run.
+        latency, filter_time: Wall time of the whole step and of the ``filter`` call alone (s).
+        nominal_age, state_age: Age of the nominal in use (``inf``: none yet) and of the oldest
+            joint position used (s).
+        nominal_stale: The nominal was older than ``nominal_timeout`` (or never given): zero
+            was used.
+        dropped: Messages dropped since the loop started (joint states, nominals, obstacles).
     """
 
     level: Level
@@ -122,8 +118,11 @@ class LoopStep:
 def default_controller(
     robot: Robot, scene: Scene, *, self_collision: bool = True, smoothing: float = 0.01, clearance: float = 0.0
 ) -> CCBFController:
-    """The loop's default filter: D over the scene (self-collision on), δ = h ln m + clearance,
-    CCBF-QP with the library's default gains and the URDF velocity box."""
+    """The loop's default filter: a CCBF-QP over D of the scene.
+
+    D covers the scene (self-collision on by default), with δ = h ln m + clearance; the
+    CCBF-QP uses the library's default gains and the URDF velocity box.
+    """
     field = DistanceField(robot, scene, self_collision=self_collision, smoothing=smoothing)
     if clearance:
         field.margin = smoothing * math.log(field.m) + float(clearance)
@@ -193,7 +192,7 @@ class JointMap:
         return out
 
     def configuration(self, positions: np.ndarray) -> np.ndarray:
-        """q (size nq) from joint positions in model order (continuous joints: angle → cos, sin)."""
+        """Configuration q (size nq) from joint positions in model order (continuous joints: angle → cos, sin)."""
         q = self.q0.copy()
         q[self.q_revolute] = positions[self.revolute]
         if self.continuous.size:
@@ -206,23 +205,18 @@ class JointMap:
 class SafetyLoop:
     """Joint-state-driven safety filter loop (module docstring).
 
-    Parameters
-    ----------
-    robot:
-        The robot; every joint must have one velocity (revolute, prismatic, continuous;
-        mimic joints follow their joint).
-    scene:
-        Fixed obstacles (e.g. from a scene file); they are not touched by
-        :meth:`remove_obstacle` / :meth:`clear_obstacles`. ``None``: none.
-    controller:
-        ``(robot, scene) -> CCBFController``, called at start and whenever obstacles are
-        added, removed or reshaped. Default: :func:`default_controller`.
-    nominal_timeout, state_timeout:
-        Seconds after which the nominal is replaced by zero / the joint positions are stale.
-    velocity_max_interval:
-        Obstacle updates further apart than this (s) give no velocity estimate.
-    clock:
-        Time source when ``now`` is not given.
+    Args:
+        robot: The robot; every joint must have one velocity (revolute, prismatic, continuous;
+            mimic joints follow their joint).
+        scene: Fixed obstacles (e.g. from a scene file); they are not touched by
+            :meth:`remove_obstacle` / :meth:`clear_obstacles`. ``None``: none.
+        controller: ``(robot, scene) -> CCBFController``, called at start and whenever
+            obstacles are added, removed or reshaped. Default: :func:`default_controller`.
+        nominal_timeout, state_timeout: Seconds after which the nominal is replaced by zero /
+            the joint positions are stale.
+        velocity_max_interval: Obstacle updates further apart than this (s) give no velocity
+            estimate.
+        clock: Time source when ``now`` is not given.
     """
 
     def __init__(
@@ -281,8 +275,10 @@ class SafetyLoop:
         return False
 
     def drop(self, message: str) -> None:
-        """Report an input dropped before it reached the loop (e.g. an unusable marker):
-        counted in ``dropped`` and a WARN of the next step."""
+        """Report an input dropped before it reached the loop (e.g. an unusable marker).
+
+        It is counted in ``dropped`` and reported as a WARN by the next step.
+        """
         self._drop(message)
 
     def _vector(self, values: object, size: int, what: str) -> np.ndarray | str:
@@ -304,8 +300,10 @@ class SafetyLoop:
         stamp: float | None = None,
         now: float | None = None,
     ) -> bool:
-        """The nominal joint velocity: size nv in model joint order, or matched by ``names``
-        (joints not in the model are ignored; model joints not named get 0, with a WARN).
+        """The nominal joint velocity: size nv in model joint order, or matched by ``names``.
+
+        With ``names``, joints not in the model are ignored; model joints not named get 0,
+        with a WARN.
 
         Returns whether it was accepted (a dropped one is reported by the next step).
         """
@@ -421,8 +419,11 @@ class SafetyLoop:
         stamp: float | None = None,
         now: float | None = None,
     ) -> LoopStep:
-        """One control step on a joint-state message: positions by ``names`` (``None``: all
-        model joints in model order), measured at ``stamp`` (default: now). Never raises."""
+        """One control step on a joint-state message; never raises.
+
+        The positions are given by ``names`` (``None``: all model joints in model order),
+        measured at ``stamp`` (default: now).
+        """
         t0 = time.perf_counter()
         now = self._now(now)
         fresh = self._read_state(positions, names, now if stamp is None else float(stamp), now)
@@ -432,8 +433,10 @@ class SafetyLoop:
         return self._run(now, t0)
 
     def check(self, *, now: float | None = None) -> LoopStep | None:
-        """Watchdog between joint states: a zero-command step with ERROR when the last joint
-        state is older than ``state_timeout`` (``None`` while it is fresh)."""
+        """Watchdog between joint states: a zero-command step with ERROR, or ``None`` while fresh.
+
+        The step is returned when the last joint state is older than ``state_timeout``.
+        """
         t0 = time.perf_counter()
         now = self._now(now)
         if now - self._last_state_time <= self.state_timeout:

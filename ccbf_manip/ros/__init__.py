@@ -26,10 +26,8 @@ class RosUnavailableError(ImportError):
 def require_rclpy() -> Any:
     """Import and return ``rclpy``, checking the message packages too.
 
-    Raises
-    ------
-    RosUnavailableError
-        Naming the missing module and the ``[ros]`` extra that provides it.
+    Raises:
+        RosUnavailableError: Naming the missing module and the ``[ros]`` extra that provides it.
     """
     try:
         import diagnostic_msgs.msg  # noqa: F401

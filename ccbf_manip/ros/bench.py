@@ -60,6 +60,7 @@ position = [0.3, -0.45, 0.3]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Command-line parser of ``ccbf-manip ros-bench``."""
     ap = argparse.ArgumentParser(prog="ccbf-manip ros-bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default="panda")
     ap.add_argument("--rate", type=float, default=500.0, metavar="HZ", help="joint state rate (default 500)")
@@ -108,6 +109,7 @@ def _stats(x: np.ndarray) -> dict[str, float]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ccbf-manip ros-bench``: run the benchmark, print (and optionally save) its figures."""
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))  # --help needs no ROS
     from . import require_rclpy
 

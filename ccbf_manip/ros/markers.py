@@ -55,9 +55,11 @@ def stamp_seconds(stamp: Any) -> float | None:
 
 
 def world_frames(model: pin.Model) -> dict[str, pin.SE3]:
-    """The model's frames fixed to the world (parent joint 0) and their placements; ``""`` and
-    ``"world"`` (ROS's usual name of the fixed frame, when the model has no frame of that name)
-    are the model's world frame."""
+    """The model's frames fixed to the world (parent joint 0) and their placements.
+
+    ``""`` and ``"world"`` (ROS's usual name of the fixed frame, when the model has no frame of
+    that name) are the model's world frame.
+    """
     frames = {"": pin.SE3.Identity(), "world": pin.SE3.Identity()}
     for f in model.frames:
         if f.parentJoint == 0:

@@ -74,6 +74,7 @@ def add_robot_options(ap: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Command-line parser of ``ccbf-manip ros``."""
     ap = argparse.ArgumentParser(
         prog="ccbf-manip ros",
         description="CCBF safety-filter ROS 2 node: /joint_states + a nominal velocity in, a safe command out.",
@@ -162,6 +163,7 @@ class FilterNode:
         self._clock = node.get_clock()
 
     def now(self) -> float:
+        """The node's clock time (ROS time), in seconds."""
         return float(self._clock.now().nanoseconds) * 1e-9
 
     # ------------------------------------------------------------------ callbacks
@@ -186,6 +188,7 @@ class FilterNode:
             self.publish_status(step)
 
     def on_joint_state(self, msg: Any) -> None:
+        """Step the loop on a joint state, publish its command, then the status (rate-limited)."""
         t_received = time.perf_counter()
         step = self.loop.step(msg.position, msg.name, stamp=stamp_seconds(msg.header.stamp), now=self.now())
         self.publish_command(step)
@@ -197,9 +200,11 @@ class FilterNode:
         self.publish_status(step)
 
     def on_nominal(self, msg: Any) -> None:
+        """Set the nominal velocity from a ``Float64MultiArray`` (nv values, model joint order)."""
         self.loop.set_nominal(msg.data, now=self.now())
 
     def on_nominal_trajectory(self, msg: Any) -> None:
+        """Set the nominal from a ``JointTrajectory``'s first point velocities, by joint name."""
         if not msg.points:
             self.loop.drop("nominal trajectory dropped: no points")
             return
@@ -212,6 +217,7 @@ class FilterNode:
         self.loop.set_nominal(velocities, list(msg.joint_names), stamp=stamp_seconds(msg.header.stamp), now=self.now())
 
     def on_obstacles(self, msg: Any) -> None:
+        """Apply a ``MarkerArray``'s obstacle additions, moves and removals; unusable markers are dropped."""
         batch = marker_batch(msg.markers, known=self.loop.dynamic_obstacles, frames=self._frames)
         for problem in batch.problems:
             self.loop.drop(problem)
@@ -219,6 +225,7 @@ class FilterNode:
             self.loop.update_obstacles(batch.obstacles, remove=batch.remove, stamp=batch.stamp, now=self.now())
 
     def on_timer(self) -> None:
+        """Watchdog: when joint states stop, one zero command, then ERROR statuses."""
         step = self.loop.check(now=self.now())
         if step is None:
             return
@@ -230,6 +237,7 @@ class FilterNode:
 
     # ------------------------------------------------------------------ output
     def publish_command(self, step: LoopStep) -> None:
+        """Publish a step's command: a velocity array, or a one-point trajectory ``dt`` ahead."""
         if self.trajectory:
             _, _, _, _, JointTrajectory, JointTrajectoryPoint = self._msgs
             msg = JointTrajectory(joint_names=list(self.loop.joint_names))
@@ -252,6 +260,7 @@ class FilterNode:
         self.counts["commands"] += 1
 
     def publish_status(self, step: LoopStep, *, force: bool = False) -> None:
+        """Publish a step's ``DiagnosticArray`` status: on a change, at ``status_rate``, or if ``force``."""
         s = step.status
         t = time.monotonic()
         last_t, last_level, last_filter, last_dropped = self._last_status

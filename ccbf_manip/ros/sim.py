@@ -36,6 +36,7 @@ __all__ = ["StandInRobot", "build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Command-line parser of ``ccbf-manip ros-sim``."""
     ap = argparse.ArgumentParser(
         prog="ccbf-manip ros-sim", description="Stand-in robot: integrates a command, publishes /joint_states."
     )
@@ -103,6 +104,7 @@ class StandInRobot:
         return self.pub.get_subscription_count() > 0 and self.node.count_publishers(self.options.command_topic) > 0
 
     def on_command(self, msg: Any) -> None:
+        """Take a command message as the velocity to hold; a malformed one is counted and ignored."""
         if self.options.command_type == "velocity":
             v = np.asarray(msg.data, dtype=float)
             ok = v.shape == self.velocity.shape and bool(np.isfinite(v).all())
@@ -164,6 +166,7 @@ class StandInRobot:
         self.stopped.set()
 
     def tick(self, dt: float) -> None:
+        """Integrate the velocity over ``dt`` (clipped into the joint limits) and publish a joint state."""
         with self.lock:
             p = np.clip(self.positions + self.velocity * dt, self.joints.lower, self.joints.upper)
             self.positions = p
@@ -177,6 +180,7 @@ class StandInRobot:
         self.counts["joint_states"] += 1
 
     def configuration(self) -> np.ndarray:
+        """Configuration q of the current joint positions."""
         with self.lock:
             return self.joints.configuration(self.positions)
 
