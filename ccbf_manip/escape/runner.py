@@ -274,8 +274,10 @@ def run_two_stage(
 
 
 def _shutdown(client: Any, cluster: Any) -> None:
-    """Close the client and the local cluster; a slow shutdown (a loaded machine: nannies time
-    out) warns instead of discarding the results already collected.
+    """Close the client and the local cluster.
+
+    A slow shutdown (a loaded machine: nannies time out) warns instead of discarding the
+    results already collected.
     """
     import warnings
 
