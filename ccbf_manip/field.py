@@ -304,6 +304,7 @@ class DistanceField:
         self.m = len(self.labels)
         if self.m == 0:
             raise ValueError("the distance field has no terms: add obstacles, joint limits or custom terms")
+        self._margin_option = margin
         self.margin = self._margin(margin)
 
     @property
@@ -352,8 +353,9 @@ class DistanceField:
     def _sync_scene(self) -> None:
         if self.pairs.sync_scene():
             self._relabel()
-            if len(self.labels) != self.m:
-                raise RuntimeError("the scene's obstacles changed count: build a new DistanceField")
+            if len(self.labels) != self.m:  # obstacles replaced, or a moved one made a pair (in)variant
+                self.m = len(self.labels)
+                self.margin = self._margin(self._margin_option)
 
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, q: np.ndarray) -> np.ndarray:

@@ -30,11 +30,24 @@ class ExcludedPair:
     label:
         ``"geometry 1 | geometry 2"``.
     distance:
-        The signed distance (metres) at ``robot.q0`` — the same at every q.
+        The signed distance (metres) at ``robot.q0`` — the same at every q for ``"fixed"``
+        and ``"invariant"`` pairs.
+    reason:
+        ``"fixed"`` (the geometries cannot move relative to each other), ``"invariant"``
+        (they move, but no joint changes their distance: :mod:`.invariance`) or
+        ``"always overlapping"`` (a robot–obstacle pair in penetration at every sampled q).
     """
 
     label: str
     distance: float
+    reason: str = "fixed"
+
+    @property
+    def constant_overlap(self) -> bool:
+        """A moving pair that overlaps and that no command can clear (the controller then
+        reports ``constant_overlap``); a fixed pair overlapping (a base in its mounting
+        plate) is not one."""
+        return self.reason == "always overlapping" or (self.reason == "invariant" and self.distance < 0)
 
     @property
     def in_contact(self) -> bool:

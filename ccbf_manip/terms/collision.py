@@ -100,7 +100,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks, coal_results, refine
+from . import checks, coal_results, invariance, refine
 from ._common import COAL_FAILED, CONTACT_DISTANCE, EPA_MIN_TOLERANCE, ExcludedPair, _cross
 from .coal_results import make_results
 from .culling import BOUND_SLACK, CullingMixin, bounding_capsule
@@ -285,11 +285,23 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         gos = gm.geometryObjects
         joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in candidates], dtype=int).reshape(-1, 2)
         masks = self.masks[joints[:, 1]] - self.masks[joints[:, 0]]
-        movable = np.any(masks != 0, axis=1) | np.array([j in keep_all for _, j in candidates], dtype=bool)
-        pairs = [p for p, keep in zip(candidates, movable, strict=True) if keep]
+        kept = np.array([j in keep_all for _, j in candidates], dtype=bool)
+        movable = np.any(masks != 0, axis=1) | kept
         fixed = [p for p, keep in zip(candidates, movable, strict=True) if not keep]
+        # moving pairs whose distance no joint can change (invariance.py): out of D too
+        moving = {oid for oid, obs in zip(self.obstacle_ids.values(), obstacles, strict=True) if np.any(obs.velocity)}
+        test = movable & ~kept & np.array([j not in moving for _, j in candidates], dtype=bool)
+        constant, constant_report = invariance.constant_pairs(
+            robot, gm, candidates, test, set(self.obstacle_ids.values()), tolerance=self.tolerance
+        )
+        movable &= ~constant
+        #: obstacles with pairs left out as invariant: re-tested when they move (sync_scene)
+        self.invariant_obstacles = {gos[j].name for (_, j), c in zip(candidates, constant, strict=True) if c} & set(
+            self.obstacle_ids
+        )
+        pairs = [p for p, keep in zip(candidates, movable, strict=True) if keep]
         #: pairs left out of D (constant distance), with their distance at robot.q0
-        self.excluded: list[ExcludedPair] = self._fixed_pair_report(gm, fixed)
+        self.excluded: list[ExcludedPair] = self._fixed_pair_report(gm, fixed) + constant_report
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geometry_model = gm
@@ -340,6 +352,9 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         if scene.version != self._scene_version:
             gos = self.geometry_model.geometryObjects
             moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
+            if self.invariant_obstacles.intersection(moved):  # a constant distance may vary at the new pose
+                self.build()
+                return True
             for name in moved:
                 gos[self.obstacle_ids[name]].placement = pin.SE3(scene[name].pose)
                 self._place_obstacle_bound(name)
