@@ -295,6 +295,8 @@ class DistanceField:
             tolerance=tolerance,
             culling=culling,
         )
+        self._overlaps_of: list | None = None
+        self._overlaps: list = []
         self._manifold = checks.manifold_blocks(robot.model)
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
@@ -314,6 +316,17 @@ class DistanceField:
         ``in_contact``, ``penetrating``). Contact and penetration there are reported, not
         errors: a robot bolted onto its table touches it. Nothing is warned."""
         return self.pairs.excluded
+
+    @property
+    def constant_overlaps(self) -> list:
+        """Excluded pairs that overlap and that no joint motion can clear (an obstacle through
+        a link that only spins, or overlapping it at every q): the controller stops and
+        reports ``constant_overlap`` while there is one."""
+        excluded = self.pairs.excluded
+        if self._overlaps_of is not excluded:
+            self._overlaps = [e for e in excluded if e.constant_overlap]
+            self._overlaps_of = excluded
+        return self._overlaps
 
     def _relabel(self) -> None:
         self.labels = [lab for t in self.term_list for lab in t.labels]

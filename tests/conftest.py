@@ -94,7 +94,7 @@ def collision_free_sample(
         scene = random_scene(rng, center, spread, scale=scale)
         check = DistanceField(robot, scene, self_collision=self_collision)
         ev = check(q)
-        if ev.min_distance > min_clearance and ev.values.min() > min_clearance:
+        if ev.min_distance > min_clearance and ev.values.min() > min_clearance and not check.constant_overlaps:
             return q, DistanceField(robot, scene, self_collision=self_collision, **field_kwargs)
     raise RuntimeError(f"no collision-free sample for {robot.name} in {max_tries} tries")
 

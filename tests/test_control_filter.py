@@ -235,7 +235,7 @@ def test_warm_start_reuses_solver(get_robot, sample_free):
 
 def test_beta_is_evaluated_at_zero_in_penetration(get_robot):
     """β is defined on R+: with D < 0 the circulation row uses β(0) < r, so the QP stays
-    feasible (status ok, not a fallback) and D is pushed up (Nᵀu ≥ α(D) > 0)."""
+    feasible (status in_collision: a verified QP command, not a fallback) and D is pushed up (Nᵀu ≥ α(D) > 0)."""
     robot = get_robot("point_2d")
     scene = Scene([Box("wall", size=(0.4, 1.6, 1.0), pose=[0.0, 0.0, 0.0], rounding=0.05)])
     field = DistanceField(robot, scene, joint_limits=False, smoothing=0.01)
@@ -244,7 +244,7 @@ def test_beta_is_evaluated_at_zero_in_penetration(get_robot):
     q = np.array([-0.1, 0.3])  # 10 cm inside the wall's face
     u, info = ctrl.filter(q, np.array([1.0, 0.0]))
     assert info.D < 0
-    assert info.status == "ok", info.message
+    assert info.status == "in_collision" and info.ok, info.message
     assert info.beta == pytest.approx(beta(0.0))
     assert beta(info.D) > ctrl.radius  # the literal β(D) would exceed the box radius
     assert info.N @ u >= info.alpha - 1e-6 and info.alpha > 0

@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 from .backends import BACKENDS, ProxsuiteDense, make_solver
-from .filter import CCBFController
+from .filter import CCBFController, GoalWarning
 from .gains import LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega, PolicyState, candidate_omegas
@@ -22,6 +22,7 @@ __all__ = [
     "BACKENDS",
     "AutoCirculation",
     "CCBFController",
+    "GoalWarning",
     "CirculationPolicy",
     "FilterInfo",
     "FixedOmega",

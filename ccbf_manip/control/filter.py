@@ -89,6 +89,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -98,7 +99,7 @@ from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from ..robot import as_finite_vector
 from .backends import make_solver
-from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
+from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega
 from .qp import (
@@ -114,7 +115,11 @@ from .qp import (
     velocity_box,
 )
 
-__all__ = ["CCBFController"]
+__all__ = ["CCBFController", "GoalWarning"]
+
+
+class GoalWarning(UserWarning):
+    """The goal given to :class:`CCBFController` has D(q_g) <= 0: the filter cannot reach it."""
 
 _ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
 _TANGENT_TOL = 1e-9  # ‖T‖ below this: N is in the kernel of Ω (odd n)
@@ -191,7 +196,9 @@ class CCBFController:
         self.n = n
         self.policy = self._as_policy(omega, goal=goal)
         self.alpha: Gain = alpha if alpha is not None else LinearAlpha()
+        # the default β is fitted to the velocity box and the goal once r is known (gains.default_beta)
         self.beta: Gain = beta if beta is not None else LinearBeta()
+        self._default_beta = beta is None
         self.circulation = bool(circulation)
         self.normalize_tangent = bool(normalize_tangent)
         self.gradient_tolerance = float(gradient_tolerance)
@@ -203,6 +210,10 @@ class CCBFController:
         if constraints is not None and not callable(constraints):
             self._user_static = check_rows(*constraints, n=n)
         self.radius = ball_radius(self.box, self._user_static)
+        if self._default_beta:
+            self.beta, reachable = self._fit_beta(goal)
+            if not reachable:  # no β can pass β(D(q_g)) < 0: _fit_beta warned (GoalWarning)
+                goal = None
         self.check_assumptions(goal=goal, _stacklevel=3)
         self._rows = QPRows(n, self._count_user_rows())
         self._eps_abs = eps_abs
@@ -231,6 +242,21 @@ class CCBFController:
         if isinstance(omega, CirculationPolicy):
             return omega
         return FixedOmega(omega, n=self.n)
+
+    def _fit_beta(self, goal: np.ndarray | None) -> tuple[LinearBeta, bool]:
+        """The default β for this box and goal (:func:`~ccbf_manip.control.gains.default_beta`):
+        the band ends below D(q_g)/2, or D(q0)/2 without a goal; and whether D(q_g) > 0."""
+        q_ref = self.robot.q0 if goal is None else self.robot.check_configuration(goal, name="goal")
+        ev = self.field(q_ref)
+        if goal is not None and not ev.D > 0:
+            warnings.warn(
+                f"D(q_goal) = {ev.D:.4g} <= 0 (smallest term '{ev.closest}', {ev.values.min():.4g}): the goal is "
+                "inside the safety margin and the barrier will stop the robot before it. Move the goal, disable "
+                "that pair (SRDF) if it cannot collide, or lower smoothing",
+                GoalWarning,
+                stacklevel=4,
+            )
+        return default_beta(radius=self.radius, D_ref=ev.D), goal is None or ev.D > 0
 
     def _count_user_rows(self) -> int:
         if self._user is None:
@@ -268,7 +294,8 @@ class CCBFController:
             return
         check_beta(self.beta, radius=self.radius)
         if goal is not None:
-            check_beta_at_goal(self.beta, self.field(self.robot.check_configuration(goal, name="goal")).D)
+            ev = self.field(self.robot.check_configuration(goal, name="goal"))
+            check_beta_at_goal(self.beta, ev.D, closest=ev.closest)
 
     def reset(self) -> None:
         """Start a new run: cold-start the QP backend and reset the circulation policy."""
@@ -297,6 +324,14 @@ class CCBFController:
             zero = np.zeros(self.n)
             msg = f"distance evaluation failed: {exc}"
             return zero, FilterInfo(Status.FALLBACK, math.nan, zero, zero, math.nan, math.nan, message=msg)
+        overlaps = self.field.constant_overlaps
+        if overlaps:  # no command can clear them: stop, and say so
+            zero = np.zeros(self.n)
+            msg = "obstacle overlapping a pair no joint motion can clear: " + ", ".join(
+                f"{e.label} ({e.distance:+.3f} m)" for e in overlaps[:4]
+            )
+            return zero, FilterInfo(Status.CONSTANT_OVERLAP, ev.D, zero, zero, math.nan, math.nan,
+                                    message=msg, evaluation=ev)  # fmt: skip
         try:
             return self._solve(q, ud, ev)
         except Exception as exc:  # a user callback (alpha, beta, constraints, policy) failed mid-loop
@@ -363,6 +398,9 @@ class CCBFController:
             info = FilterInfo(Status.FALLBACK, D, N, T, alpha, beta, solve_time=dt, iterations=iters,
                               message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
             return self._fallback(N, bound), info
+        if D < 0.0 and status is Status.OK:
+            status = Status.IN_COLLISION
+            message = f"D = {D:.4g} < 0: in collision (closest: {ev.closest}), recovering"
         active = slack < _ACTIVE_TOL
         flags = {
             "barrier": bool(active[0]),

@@ -16,6 +16,7 @@ them at construction (:meth:`~ccbf_manip.control.filter.CCBFController.check_ass
 from __future__ import annotations
 
 import warnings
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -29,6 +30,7 @@ __all__ = [
     "check_alpha",
     "check_beta",
     "check_beta_at_goal",
+    "default_beta",
 ]
 
 Gain = Callable[[float], float]
@@ -37,6 +39,11 @@ Gain = Callable[[float], float]
 _ALPHA_POSITIVE_D = (1e-3, 0.1, 1.0, 10.0)
 _ALPHA_NEGATIVE_D = (-1e-3, -0.1)
 _BETA_GRID = np.linspace(0.0, 10.0, 201)
+#: The default band: circulate within D < 0.05 with β(0) = 0.5 (the first release's
+#: LinearBeta()); narrowed for goals closer than 0.1 and for small velocity boxes.
+_BAND, _BETA0 = 0.05, 0.5
+#: The band edge is at most this fraction of D(q_g), so that β(D(q_g)) = −β(0) or less.
+_GOAL_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,22 @@ class LinearBeta:
 
     def __call__(self, D: float) -> float:
         return self.a - self.b * D
+
+
+def default_beta(*, radius: float, D_ref: float | None) -> LinearBeta:
+    """The default β: β(D) = a·(1 − D/e), fitted to the velocity box and the goal.
+
+    a = min(0.5, r/2) keeps β(0) < r for any box (a gripper joint limited to 0.2 m/s no
+    longer breaks Assumption 1-7); e = min(0.05, D_ref/2) keeps β(D(q_g)) ≤ −a < 0 for any
+    goal with D(q_g) > 0 — a grasp 5 mm from a shelf included — so the robot can stop there.
+    ``D_ref`` is D(q_g) (or D(q0) without a goal); ``None`` or ≤ 0 keeps e = 0.05.
+    With r ≥ 1 and D_ref ≥ 0.1 this is the first release's 0.5 − 10 D.
+    """
+    a = _BETA0 if not math.isfinite(radius) else min(_BETA0, 0.5 * radius)
+    e = _BAND
+    if D_ref is not None and math.isfinite(D_ref) and D_ref > 0:
+        e = min(_BAND, _GOAL_FRACTION * D_ref)
+    return LinearBeta(a, a / e)
 
 
 def check_alpha(alpha: Gain, *, stacklevel: int = 2) -> None:
@@ -134,7 +157,9 @@ def check_beta(beta: Gain, *, radius: float) -> None:
     if not b0 < radius:
         raise ConfigurationError(
             f"beta(0) = {b0} must be < r = {radius} (Assumption 1-7: the radius of the velocity box); "
-            "otherwise the circulation row can be infeasible"
+            f"otherwise the circulation row can be infeasible. Fix: a smaller beta(0), e.g. "
+            f"beta=LinearBeta({0.5 * radius:.3g}, {0.5 * radius / _BAND:.3g}) (or leave beta unset: the default "
+            "adapts to the box), a larger velocity_limit, or lock the joints with the smallest velocity limits"
         )
     grid = _BETA_GRID
     vals = np.array([beta(D) for D in grid])
@@ -148,17 +173,34 @@ def check_beta(beta: Gain, *, radius: float) -> None:
         raise ConfigurationError(f"beta(D) must become negative for large D (Assumption 1-7), beta(10) = {vals[-1]}")
 
 
-def check_beta_at_goal(beta: Gain, D_goal: float) -> None:
+def check_beta_at_goal(beta: Gain, D_goal: float, *, closest: str | None = None) -> None:
     """Check β(D(q_g)) < 0 (Assumption 1-7): otherwise the robot could never stop at its goal.
+
+    ``closest`` (the label of the smallest term at the goal) is named in the error.
 
     Raises
     ------
     ConfigurationError
-        With β(D(q_g)) and D(q_g).
+        With β(D(q_g)), D(q_g) and the fix: the band that would work, or (D(q_g) ≤ 0) the
+        term that keeps D below 0 at the goal.
     """
     bg = float(beta(D_goal))
     if not bg < 0:  # also NaN
+        at = f"; the smallest term there is '{closest}'" if closest else ""
+        if D_goal > 0:
+            b0 = float(beta(0.0))
+            e = _GOAL_FRACTION * D_goal
+            fix = (
+                f"Fix: a band ending below D(q_goal), e.g. beta=LinearBeta({b0:.3g}, {b0 / e:.4g}) "
+                f"(zero at D = {e:.4g}), or leave beta unset (the default adapts to the goal)"
+            )
+        else:
+            fix = (
+                "No beta can work: the goal is inside the safety margin (D(q_goal) <= 0), so the barrier stops "
+                "the robot before it. Fix: move the goal, disable that pair (SRDF disable_collisions) if it "
+                "cannot collide, or lower smoothing (D >= min F - h ln(number of near terms))"
+            )
         raise ConfigurationError(
-            f"beta(D(q_goal)) = {bg:.4g} must be < 0 (Assumption 1-7; D(q_goal) = {D_goal:.4g}): "
-            "the robot could never stop at its goal"
+            f"beta(D(q_goal)) = {bg:.4g} must be < 0 (Assumption 1-7; D(q_goal) = {D_goal:.4g}{at}): "
+            f"the robot could never stop at its goal. {fix}"
         )

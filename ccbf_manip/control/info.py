@@ -32,7 +32,11 @@ class Status(str, Enum):
       Ḋ = ∇Dᵀμ + ∂D/∂t within the box (issue 11);
     * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
       the box but not together with the circulation row (a moving obstacle shifts the barrier
-      row, Theorem 1 no longer applies); solved without the circulation row.
+      row, Theorem 1 no longer applies); solved without the circulation row;
+    * ``IN_COLLISION`` (``"in_collision"``): D < 0 (starting or recovering in collision): the
+      verified QP command, which drives D back up (α(D) > 0 there);
+    * ``CONSTANT_OVERLAP`` (``"constant_overlap"``): an obstacle overlaps a pair that no joint
+      motion can clear (:attr:`~ccbf_manip.field.DistanceField.constant_overlaps`): zero velocity.
     """
 
     OK = "ok"
@@ -41,6 +45,8 @@ class Status(str, Enum):
     FALLBACK = "fallback"
     OVERWHELMED = "overwhelmed"
     CIRCULATION_DROPPED = "circulation_dropped"
+    IN_COLLISION = "in_collision"
+    CONSTANT_OVERLAP = "constant_overlap"
 
     def __str__(self) -> str:
         return str(self.value)
@@ -57,7 +63,8 @@ class FilterInfo:
     ----------
     status:
         A :class:`Status` (compares equal to ``"ok"``, ``"tangent_degenerate"``,
-        ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"`` or ``"circulation_dropped"``).
+        ``"degenerate_gradient"``, ``"fallback"``, ``"overwhelmed"``, ``"circulation_dropped"``,
+        ``"in_collision"`` or ``"constant_overlap"``).
     D, N, T:
         The distance, the unit normal and the tangent ΩN (zeros if undefined).
     alpha, beta:
@@ -124,4 +131,4 @@ class FilterInfo:
     @property
     def ok(self) -> bool:
         """True unless a fallback command was returned."""
-        return self.status in (Status.OK, Status.TANGENT_DEGENERATE, Status.CIRCULATION_DROPPED)
+        return self.status in (Status.OK, Status.TANGENT_DEGENERATE, Status.CIRCULATION_DROPPED, Status.IN_COLLISION)

@@ -12,8 +12,8 @@ A pair is tested on the configurations :func:`sample_configurations` draws (join
 random rotations, and ±1 m of base translation for floating bases), after placing its
 geometries with the robot's kinematics:
 
-* *invariant* — the signed distance varies by less than :data:`INVARIANT_TOLERANCE` over
-  every sample (q0 included);
+* *invariant* — the signed distance varies by less than :data:`INVARIANT_TOLERANCE` (1 mm:
+  tessellated axisymmetric links) over every sample, q0 included;
 * *always overlapping* (robot–obstacle pairs only) — negative at every sample: no command
   can clear it (a box placed through the shoulder). Such a pair would keep D < 0 at every q
   and the filter would chase it forever; it is left out of D and the controller reports
@@ -48,8 +48,11 @@ __all__ = [
 #: Samples per tested pair (q0 and 31 random configurations, fixed seed).
 SAMPLES = 32
 #: A pair whose signed distance spans less than this (metres) over the samples is invariant.
-#: Coal's distances on hulls and primitives repeat to ~1e-9 m at the field's GJK tolerance.
-INVARIANT_TOLERANCE = 1e-6
+#: Not 1e-9 (Coal's repeatability): a tessellated cylinder spinning on its axis varies by
+#: r·(1 − cos(π/k)) — 0.2 mm for r = 5 cm and k = 32 facets, 1 mm for k = 16 — and kinova's
+#: link 2 kept 0.23925–0.23926 m to the README's table with ‖∇D‖ < 1e-3 on most samples.
+#: The reported distance is the smallest sampled one.
+INVARIANT_TOLERANCE = 1e-3
 _BASE_SPAN = 1.0  # ± metres of base translation sampled for free and planar bases
 
 
@@ -59,7 +62,8 @@ class PairClass:
 
     invariant: np.ndarray
     overlapping: np.ndarray
-    distance_q0: np.ndarray
+    #: the smallest sampled distance of the invariant and overlapping pairs (0 for the others)
+    distance: np.ndarray
 
 
 def sample_configurations_with_base(model: pin.Model, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -128,8 +132,6 @@ def classify_pairs(
         pin.updateGeometryPlacements(model, data, gm, gd)
         for k in alive:
             d = _distance(gm, gd, req, *pairs[k])
-            if s == 0:
-                d0[k] = d
             lo[k], hi[k] = min(lo[k], d), max(hi[k], d)
         if s >= 1:  # keep only the pairs that could still be invariant or always overlapping
             still = (hi[alive] - lo[alive] < INVARIANT_TOLERANCE) | (np.asarray(obstacle_pair)[alive] & (hi[alive] < 0))
@@ -137,6 +139,7 @@ def classify_pairs(
             if not alive.size:
                 break
     for k in alive:
+        d0[k] = lo[k]
         invariant[k] = hi[k] - lo[k] < INVARIANT_TOLERANCE
         overlapping[k] = bool(obstacle_pair[k]) and hi[k] < 0
     return PairClass(invariant, overlapping, d0)
@@ -148,7 +151,7 @@ def constant_pairs(
 ) -> tuple[np.ndarray, list[ExcludedPair]]:
     """The hook of :meth:`CollisionPairs.build`: which ``candidates`` (those with ``test``
     set) are invariant or always overlapping, and their :class:`ExcludedPair` records
-    (``reason`` ``"invariant"`` or ``"always overlapping"``, distance at ``robot.q0``)."""
+    (``reason`` ``"invariant"`` or ``"always overlapping"``, the smallest sampled distance)."""
     idx = np.flatnonzero(test)
     mask = np.zeros(len(candidates), dtype=bool)
     if not idx.size:
@@ -162,5 +165,5 @@ def constant_pairs(
         if cls.invariant[k] or cls.overlapping[k]:
             mask[idx[k]] = True
             reason = "invariant" if cls.invariant[k] else "always overlapping"
-            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(cls.distance_q0[k]), reason))
+            out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(cls.distance[k]), reason))
     return mask, out
