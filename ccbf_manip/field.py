@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
-from .terms import checks
+from .terms import checks, scaling
 from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
@@ -214,11 +214,17 @@ class DistanceField:
     joint_limits:
         Add the joint-limit terms.
     joint_limit_gain:
-        g in g·(q − q_min); scalar or one value per 1-DoF joint with limits.
+        g in g·(q − q_min); scalar or one value per 1-DoF joint with limits. ``"auto"``
+        (default): g = max(1, 0.1 / half the joint's range), so that a short range (a
+        finger's 4 cm) does not cap D (:mod:`~ccbf_manip.terms.scaling`); 1 for the usual arm joint.
     squared:
         Use signed squared distances F = d·|d| (the paper's arm example, in m²).
     distance_scale:
         Multiplies every pair term.
+    self_pair_scale:
+        Scale each self pair by s_i = clip(0.1 / its largest sampled distance, 1, 20), so that
+        an always-close pair does not cap D (:mod:`~ccbf_manip.terms.scaling`; the sign of
+        F is d's). ``False``: s_i = 1.
     terms:
         Extra terms: :class:`~ccbf_manip.terms.callable.CustomTerm` objects or any
         :class:`~ccbf_manip.terms.term.Term`.
@@ -258,7 +264,7 @@ class DistanceField:
         margin: float | None = None,
         self_collision: bool = False,
         joint_limits: bool = True,
-        joint_limit_gain: float | Sequence[float] = 1.0,
+        joint_limit_gain: float | Sequence[float] | str = "auto",
         squared: bool = False,
         distance_scale: float = 1.0,
         terms: Sequence[CustomTerm | Term] = (),
@@ -267,6 +273,7 @@ class DistanceField:
         tolerance: float = 1e-10,
         culling: bool = True,
         refine_cutoff: float = -math.inf,
+        self_pair_scale: bool = True,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -294,10 +301,17 @@ class DistanceField:
             robot_geometries=robot_geometries,
             tolerance=tolerance,
             culling=culling,
+            self_pair_scale=self_pair_scale,
         )
         self._overlaps_of: list | None = None
         self._overlaps: list = []
         self._manifold = checks.manifold_blocks(robot.model)
+        if isinstance(joint_limit_gain, str):
+            if joint_limit_gain != "auto":
+                raise ValueError(f"joint_limit_gain must be a number, a sequence or 'auto', got {joint_limit_gain!r}")
+            joint_limit_gain = scaling.joint_limit_gains(robot.model)
+            if not joint_limit_gain.size:
+                joint_limit_gain = 1.0
         self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
         #: every term, in row order: collision pairs, joint limits, user terms

@@ -36,12 +36,14 @@ import pinocchio as pin
 from . import registry
 from .collision_matrix import warn_if_q0_in_collision
 from .exceptions import ConfigurationError
+from .grippers import expand_locks, gripper_joints
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
 __all__ = ["Robot", "RobotLoadError", "load_robot"]
 
 CollisionMode = Literal["convex", "mesh"]
 BaseMode = Literal["fixed", "free", "planar"]
+GripperMode = Literal["locked", "free"]
 _ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
@@ -237,14 +239,23 @@ def _posture_vector(model: pin.Model, joints: dict[str, list[float]], base: np.n
     return q
 
 
+#: q0 keeps this fraction of each joint's range (at most LIMIT_MARGIN_MAX) from its limits:
+#: neutral clipped onto a limit made D(q0) = 0 − h ln k < 0 (four of nine outside URDFs).
+LIMIT_MARGIN_FRACTION = 0.1
+LIMIT_MARGIN_MAX = 0.1
+
+
 def _neutral_in_limits(model: pin.Model) -> np.ndarray:
+    """Neutral, with every 1-DoF joint moved at least a margin (10 % of its range, at most
+    0.1 rad or m) inside its limits."""
     q = pin.neutral(model).copy()
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     for j in range(1, model.njoints):
         if model.nqs[j] == 1:
             i = model.idx_qs[j]
             if np.isfinite(lo[i]) and np.isfinite(hi[i]) and lo[i] <= hi[i]:
-                q[i] = min(max(q[i], lo[i]), hi[i])
+                m = min(LIMIT_MARGIN_FRACTION * (hi[i] - lo[i]), LIMIT_MARGIN_MAX)
+                q[i] = min(max(q[i], lo[i] + m), hi[i] - m)
     return q
 
 
@@ -260,6 +271,7 @@ def load_robot(
     name: str | None = None,
     base: BaseMode = "fixed",
     mimic: bool = True,
+    grippers: GripperMode | None = None,
 ) -> Robot:
     """Load a robot from a URDF file or a registry name.
 
@@ -289,6 +301,13 @@ def load_robot(
     mimic:
         Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
         independent joints (the old behaviour).
+    grippers:
+        ``"locked"`` (the default for a URDF) also locks the gripper joints
+        (:func:`~ccbf_manip.grippers.gripper_joints`: mimic groups, short prismatic leaf joints,
+        leaf joints named finger/gripper/jaw/claw) at their q0 value, so that a gripper's
+        velocity limit, range and always-close pairs do not break the filter's defaults;
+        ``"free"`` keeps them movable. A registry name locks what its entry lists (``None``).
+        Locking a driving joint locks its mimic joints too; locking only a mimic joint raises.
     """
     key = str(name_or_urdf)
     if registry.is_registered(key):
@@ -305,6 +324,7 @@ def load_robot(
             name=key,
             base=base,
             mimic=mimic,
+            grippers="free" if grippers is None else grippers,
         )
     path = Path(name_or_urdf)
     if not path.suffix and not path.exists():
@@ -316,6 +336,8 @@ def load_robot(
         raise ValueError(f"collision must be 'convex' or 'mesh', got {collision!r}")
     if base not in ("fixed", "free", "planar"):
         raise ValueError(f"base must be 'fixed', 'free' or 'planar', got {base!r}")
+    if grippers not in (None, "locked", "free"):
+        raise ValueError(f"grippers must be 'locked' or 'free', got {grippers!r}")
     pkgs = tuple(str(p) for p in normalize_package_dirs(package_dirs))
     report = check_urdf(path, package_dirs=pkgs)
     try:
@@ -330,7 +352,19 @@ def load_robot(
     base_full = _neutral_in_limits(full)
     if info:
         postures_full = {k: _posture_vector(full, v, base_full) for k, v in info.postures.items()}
-    model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
+    with_grippers = _with_grippers(full, locked_joints) if grippers != "free" else locked_joints
+    try:
+        model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, with_grippers, postures_full, posture, base_full)
+    except RobotLoadError as exc:
+        if with_grippers is locked_joints:
+            raise
+        # e.g. a joint and a link both named "gripper": Pinocchio cannot reduce the model
+        warnings.warn(
+            f"could not lock the gripper joints {sorted(set(with_grippers) - set(locked_joints or ()))} ({exc}); "
+            "they stay free. Pass grippers='free' to silence this, or locked_joints to choose",
+            stacklevel=2,
+        )
+        model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
     if collision == "convex":
         _convexify(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
@@ -402,6 +436,16 @@ def _pick_posture(postures: dict[str, np.ndarray], posture: str | None, fallback
     return fallback
 
 
+def _with_grippers(full: pin.Model, locked_joints):
+    """``locked_joints`` plus the gripper joints not already in it."""
+    extra = [n for n in gripper_joints(full) if not (locked_joints and n in locked_joints)]
+    if not extra:
+        return locked_joints
+    if isinstance(locked_joints, dict):
+        return {**locked_joints, **dict.fromkeys(extra)}
+    return [*(locked_joints or ()), *extra]
+
+
 def _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full):
     if not locked_joints:
         return full, cmodel, vmodel, ()
@@ -411,12 +455,13 @@ def _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full
         raise RobotLoadError(
             f"locked_joints names unknown joint(s) {unknown}; the robot's joints are {list(full.names)[1:]}"
         )
+    values = {n: values.get(n) for n in expand_locks(full, values)}  # a driving joint locks its mimics
     ref = _pick_posture(postures_full, posture if posture in postures_full else None, base_full, "")
     ids = []
     for n, v in values.items():
         j = full.getJointId(n)
         ids.append(j)
-        if v is not None:
+        if v is not None and full.nqs[j] > 0:  # a mimic joint has no q of its own
             idx = full.idx_qs[j]
             ref[idx] = float(v)
     try:

@@ -138,7 +138,7 @@ def test_mimic_rows_match_finite_differences(tmp_path):
     """Pairs on a mimic joint: ∇F on the nv independent velocities (chain rule through E)."""
     path = tmp_path / "mimic.urdf"
     path.write_text(MIMIC_URDF)
-    robot = load_robot(path)
+    robot = load_robot(path, grippers="free")
     assert (robot.nq, robot.nv) == (2, 2) and robot.mimic_joints == {"j3": ("j2", -2.0, 0.05)}
     scene = Scene([Sphere("s", 0.05, pose=np.array([0.25, -0.45, 0.02]))])
     pairs = CollisionPairs(robot, scene, self_collision=True, tolerance=1e-10)

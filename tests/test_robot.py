@@ -199,17 +199,19 @@ MIMIC_URDF = """<robot name="mimic">
 def test_mimic_joint_is_not_a_velocity(tmp_path):
     path = tmp_path / "m.urdf"
     path.write_text(MIMIC_URDF)
-    robot = load_robot(path)
+    robot = load_robot(path, grippers="free")
     assert (robot.nq, robot.nv) == (2, 2)
     assert robot.mimic_joints == {"j3": ("j2", -2.0, 0.0)}
-    assert load_robot(path, mimic=False).nv == 3
+    assert load_robot(path, mimic=False, grippers="free").nv == 3
 
 
 @pytest.mark.slow
 def test_romeo_mimic_joints_pinocchio_refuses_fall_back_with_a_warning():
     share = registry.erd_share_dir()
     with pytest.warns(UserWarning, match="mimic joints"):
-        robot = load_robot(share / "example-robot-data/robots/romeo_description/urdf/romeo.urdf", package_dirs=share)
+        robot = load_robot(
+            share / "example-robot-data/robots/romeo_description/urdf/romeo.urdf", package_dirs=share, grippers="free"
+        )
     assert robot.nv == 55
 
 
@@ -259,8 +261,8 @@ def _panda_copy(tmp_path, uri: str = "package://example-robot-data/robots/"):
 def test_package_dirs_single_string_and_tilde(tmp_path, monkeypatch):
     share = registry.erd_share_dir()
     path = _panda_copy(tmp_path)
-    assert load_robot(path, package_dirs=str(share)).nv == 8
-    assert load_robot(path, package_dirs=share).nv == 8
+    assert load_robot(path, package_dirs=str(share)).nv == 7  # the fingers locked by default (grippers="locked")
+    assert load_robot(path, package_dirs=share).nv == 7
     monkeypatch.setenv("HOME", str(share.parent))
     robot = load_robot(path, package_dirs=["~/" + share.name])
     assert robot.package_dirs == (str(share),)
@@ -269,7 +271,7 @@ def test_package_dirs_single_string_and_tilde(tmp_path, monkeypatch):
 def test_package_triple_slash_uri_is_accepted_and_confined(tmp_path):
     share = registry.erd_share_dir()
     path = _panda_copy(tmp_path, "package:///example-robot-data/robots/")
-    assert load_robot(path, package_dirs=share).nv == 8
+    assert load_robot(path, package_dirs=share).nv == 7
     bad = tmp_path / "bad.urdf"
     bad.write_text(path.read_text().replace("package:///example-robot-data/", "package:///../../../../etc/", 1))
     with pytest.raises(RobotLoadError) as exc:

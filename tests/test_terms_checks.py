@@ -341,15 +341,29 @@ def test_degenerate_contact_is_repaired_by_a_tiny_shift():
 
     link = dict(joint="revolute", axis=(0.0, 0.0, 1.0), length=0.5, size=0.03125, rpy=(0.0, 0.0, 0.0))
     chain = ChainSpec(links=(LinkSpec(shape="cylinder", **link), LinkSpec(shape="box", **link)))
+    from ccbf_manip.terms import CollisionPairs, KinematicState
+
     robot = load_urdf_text(serial_chain_urdf(chain))
-    field = DistanceField(robot, make_obstacles([("sphere", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.25,))]))
+    scene = make_obstacles([("sphere", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.25,))])
+    # the cylinder spins on its own axis through the sphere: a constant overlap, out of D
+    field = DistanceField(robot, scene)
+    assert [e.reason for e in field.constant_overlaps] == ["invariant"]
+
+    class KeepAll(CollisionPairs):  # keep the pair, to reach Coal's degenerate answer
+        def keeps_fixed_pairs(self, obstacle):
+            return True
+
+    pairs = KeepAll(robot, scene)
     q = robot.random_configuration(np.random.default_rng(0))
-    raw = field.pairs._results
-    field.pair_distances(q)
-    assert np.linalg.norm(np.asarray(raw[0].normal)) == 0.0  # the degenerate Coal answer
-    ev = field.evaluate(q)
-    assert np.all(np.isfinite(ev.values)) and np.all(np.isfinite(ev.jacobian))
-    assert ev.values[0] < 0 and abs(np.linalg.norm(np.diff(ev.witnesses[0], axis=0)) - abs(ev.values[0])) < 1e-9
+    state = KinematicState.compute(robot.model, robot.model.createData(), q)
+    pairs.pair_distances(state)
+    assert np.linalg.norm(np.asarray(pairs._results[0].normal)) == 0.0  # the degenerate Coal answer
+    values = pairs.values(state)
+    idx = np.arange(values.size)
+    rows = pairs.rows(state, idx)
+    witnesses = pairs.witnesses(idx)
+    assert np.all(np.isfinite(values)) and np.all(np.isfinite(rows))
+    assert values[0] < 0 and abs(np.linalg.norm(np.diff(witnesses[0], axis=0)) - abs(values[0])) < 1e-9
 
 
 def test_slightly_off_manifold_q_is_normalised_not_nan(get_robot):

@@ -100,7 +100,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from . import checks, coal_results, invariance, refine
+from . import checks, coal_results, invariance, refine, scaling
 from ._common import COAL_FAILED, CONTACT_DISTANCE, EPA_MIN_TOLERANCE, ExcludedPair, _cross
 from .coal_results import make_results
 from .culling import BOUND_SLACK, CullingMixin, bounding_capsule
@@ -175,6 +175,9 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         Skip the Coal queries that the bounding capsules prove negligible when
         :meth:`values` is given a finite ``slack`` and there are at least
         :attr:`cull_min_pairs` pairs (see module doc). ``False``: every pair is always queried.
+    self_pair_scale:
+        Scale each self pair so that an always-close pair does not cap D
+        (:mod:`.scaling`: F_i = s_i·d_i, s_i ≥ 1); ``False``: s_i = 1.
     """
 
     geometric = True
@@ -197,8 +200,10 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         robot_geometries: Sequence[int | str] | None = None,
         tolerance: float = 1e-10,
         culling: bool = True,
+        self_pair_scale: bool = True,
     ) -> None:
         self.robot = robot
+        self.self_pair_scale = bool(self_pair_scale)
         self.culling = bool(culling)
         self.scene = scene
         self.self_collision = bool(self_collision)
@@ -314,6 +319,8 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self.pair_joints = joints[movable]
         self.labels = [f"{gos[i].name} | {gos[j].name}" for i, j in pairs]
         self.pair_masks = np.ascontiguousarray(masks[movable], dtype=float)
+        #: per-pair factor on F (scaling.py; self pairs only), or None when every factor is 1
+        self.pair_scale = self._self_pair_scales(gm, pairs)
         #: pairs whose witnesses are refined exactly in :meth:`rows` (a cylinder: see refine.py)
         self.refined = np.array([refine.refinable(gos[i].geometry, gos[j].geometry) for i, j in pairs], dtype=bool)
         self._any_refined = bool(self.refined.any())
@@ -379,9 +386,20 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         self.results.refresh(idx[bad])
         return d
 
-    def _to_values(self, d: np.ndarray) -> np.ndarray:
-        """F = s·d or s·d|d| (increasing in d)."""
+    def _self_pair_scales(self, gm: pin.GeometryModel, pairs: list[tuple[int, int]]) -> np.ndarray | None:
+        obstacles = set(self.obstacle_ids.values())
+        own = [k for k, (_, j) in enumerate(pairs) if j not in obstacles]
+        if not (self.self_pair_scale and own):
+            return None
+        scale = np.ones(len(pairs))
+        scale[own] = scaling.self_pair_scales(self.robot, gm, [pairs[k] for k in own])
+        return scale if np.any(scale != 1.0) else None
+
+    def _to_values(self, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """F = s·d or s·d|d| (increasing in d) of every pair, or of the pairs ``idx``."""
         f = d * np.abs(d) if self.squared else d
+        if self.pair_scale is not None:
+            f = f * (self.pair_scale if idx is None else self.pair_scale[idx])
         return self.distance_scale * f if self.distance_scale != 1.0 else f
 
     def values(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> np.ndarray:
@@ -455,12 +473,14 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
         # bodies: ∇d = ([n; p₁ × n]ᵀ J) ⊙ (s_b − s_a).
         p1 = pts[:k]
         rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
-        return self._scaled_rows(rows, d)
+        return self._scaled_rows(rows, d, idx)
 
-    def _scaled_rows(self, rows: np.ndarray, d: np.ndarray) -> np.ndarray:
+    def _scaled_rows(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """∇d rows → ∇F rows: mimic columns folded (J = J_ext E), then F = s·d or s·d|d|."""
         if self.mimic is not None:
             rows = rows @ self.mimic
+        if self.pair_scale is not None:
+            rows = rows * self.pair_scale[idx][:, None]
         if self.squared:
             rows *= (2.0 * self.distance_scale) * np.abs(d)[:, None]
         elif self.distance_scale != 1.0:
@@ -488,7 +508,7 @@ class CollisionPairs(CullingMixin, RepairMixin, MotionMixin):
             return None
         self._witness = pts.reshape(2, k, 3).transpose(1, 0, 2)
         self._normal = n
-        return self._scaled_rows(rows, d)
+        return self._scaled_rows(rows, d, idx)
 
     def witnesses(self, idx: np.ndarray) -> np.ndarray:
         """World witness points [p₁, p₂] of the rows of the last :meth:`rows` call,

@@ -257,6 +257,8 @@ class CullingMixin:
         results = self.results
         if not (results.compiled and not results.fallback and getattr(self, "_kernel_ok", None)):
             return None
+        if getattr(self, "pair_scale", None) is not None:  # the kernel knows one scale only
+            return None
         n = len(self.labels)
         d, computed = np.empty(n), np.empty(n, dtype=bool)
         scale = self.distance_scale
@@ -279,7 +281,7 @@ class CullingMixin:
         # the pairs of the smallest bounds first: they give an upper bound on min F
         seed = np.argpartition(lower_f, _SEED - 1)[:_SEED] if d.size > _SEED else np.arange(d.size)
         self._query(seed, d, computed)
-        upper = float(self._to_values(d[seed]).min())
+        upper = float(self._to_values(d[seed], seed).min())
         if bound < upper:
             upper = bound
         self._query(np.flatnonzero(~computed & (lower_f < upper + slack)), d, computed)
