@@ -51,6 +51,7 @@ __all__ = [
     "CollisionMatrix",
     "LinkPair",
     "SelfCollisionWarning",
+    "adjacent_link_pairs",
     "compute_collision_matrix",
     "pairs_in_collision",
     "sample_configurations",
@@ -248,6 +249,16 @@ def _adjacent_pairs(edges: Iterable[tuple[str, str]], with_geometry: set[str]) -
         if up is not None:
             out.add(frozenset((link, up)))
     return out
+
+
+def adjacent_link_pairs(robot: Robot) -> set[frozenset[str]]:
+    """The link pairs :func:`compute_collision_matrix` calls ``Adjacent`` (cached on the robot)."""
+    cached = robot.__dict__.get("_adjacent_link_pairs")
+    if cached is None:
+        n = len(robot.collision_model.geometryObjects)
+        links = {robot.geometry_link(i) for i in range(n)}
+        cached = robot.__dict__["_adjacent_link_pairs"] = _adjacent_pairs(_link_edges(robot), links)
+    return cached
 
 
 # ------------------------------------------------------------------------------ sampling

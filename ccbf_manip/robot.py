@@ -132,18 +132,26 @@ class Robot:
         """Candidate self-collision pairs of collision geometries.
 
         All pairs of geometries on different joints, minus those on adjacent joints
-        (parent/child in the kinematic tree, which touch at their shared joint) and
+        (parent/child in the kinematic tree, which touch at their shared joint), minus the
+        link pairs joined through links without geometry (``ccbf-manip srdf``'s Adjacent) and
         minus the SRDF-disabled link pairs.
         """
+        from .collision_matrix import adjacent_link_pairs
+
         gos = self.collision_model.geometryObjects
         parents = self.model.parents
+        links = [self.geometry_link(i) for i in range(len(gos))]
+        # the links `ccbf-manip srdf` calls Adjacent (joined through links without geometry) too,
+        # so that `inspect` and `srdf` agree on which pairs are checked
+        adjacent = adjacent_link_pairs(self)
         pairs = []
         for i in range(len(gos)):
             for j in range(i + 1, len(gos)):
                 ji, jj = gos[i].parentJoint, gos[j].parentJoint
                 if ji == jj or parents[ji] == jj or parents[jj] == ji:
                     continue
-                if frozenset((self.geometry_link(i), self.geometry_link(j))) in self.disabled_pairs:
+                key = frozenset((links[i], links[j]))
+                if key in self.disabled_pairs or key in adjacent:
                     continue
                 pairs.append((i, j))
         return pairs

@@ -245,6 +245,15 @@ def _structure_errors(root: etree._Element) -> list[str]:
     children: set[str] = set()
     for joint in root.findall("joint"):
         name = joint.get("name")
+        kind = joint.get("type")
+        if kind not in URDF_JOINT_TYPES:
+            hint = (
+                ": spherical joints are not supported (URDF has none); model a ball joint as three revolute "
+                "joints about x, y and z through links without geometry"
+                if kind == "spherical"
+                else f"; URDF joint types are {', '.join(URDF_JOINT_TYPES)}"
+            )
+            errors.append(f"joint '{name}': type '{kind}' is not a URDF joint type{hint}")
         for tag in ("parent", "child"):
             el = joint.find(tag)
             link = None if el is None else el.get("link")
@@ -267,6 +276,10 @@ def _structure_errors(root: etree._Element) -> list[str]:
     if link_set and len(roots) != 1:
         errors.append(f"the URDF must have exactly one root link, found {sorted(roots)}")
     return errors
+
+
+#: The joint types of the URDF specification (what urdfdom and Pinocchio read).
+URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 
 def check_urdf(
@@ -305,7 +318,8 @@ def check_urdf(
     errors = _structure_errors(root)
     missing_packages: dict[str, list[tuple[str, str, list[Path]]]] = {}
     yerr, warnings = _yourdfpy_findings(root)
-    errors += yerr
+    odd = {f"joint '{j.get('name')}'" for j in root.findall("joint") if j.get("type") not in URDF_JOINT_TYPES}
+    errors += [e for e in yerr if not any(e.startswith(o) for o in odd)]  # ours names the type
     out = copy.deepcopy(root)
     report = UrdfReport(label, root.get("name", ""), len(root.findall("link")), len(root.findall("joint")))
     for link in out.findall("link"):

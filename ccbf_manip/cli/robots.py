@@ -65,6 +65,42 @@ def _print_model_checks(robot, *, shown: int | None) -> None:
     print(f"joints at a limit in q0: {', '.join(_joints_at_limit(robot)) or 'none'}")
 
 
+def _print_reach(robot, args, *, shown: int | None) -> None:
+    """The largest D with self-collision on (no obstacle), the terms that cap it, the reader."""
+    import pinocchio as pin
+
+    from ..field import DistanceField
+    from ..terms.coal_results import compiled_status
+
+    field = DistanceField(robot, None, self_collision=True)
+    rng_state = np.random.get_state()
+    np.random.seed(0)  # pin.randomConfiguration draws from NumPy's global generator
+    try:
+        best, tops = -np.inf, np.full(field.m, -np.inf)
+        for _ in range(300):
+            q = pin.randomConfiguration(robot.model) if np.all(np.isfinite(robot.upper)) else robot.q0
+            ev = field.evaluate(q)
+            tops = np.maximum(tops, ev.values)
+            if np.all(field.pair_distances(q) > 0):
+                best = max(best, ev.D)
+    finally:
+        np.random.set_state(rng_state)
+    d0 = field.evaluate(robot.q0).D
+    order = np.argsort(tops)[: 3 if shown is not None else 10]
+    caps = ", ".join(f"{field.labels[k]} (at most {tops[k]:.3f})" for k in order)
+    largest = f"{best:+.4f}" if np.isfinite(best) else "none of them is collision-free"
+    print(f"\nD with self-collision on, no obstacle: D(q0) = {d0:+.4f}; largest over 300 random q: {largest}")
+    print(f"  terms that cap it (largest F over the samples): {caps}")
+    if not d0 > 0:
+        print("  → D(q0) <= 0: CCBFController cannot start from q0 without recovering; fix the pairs above in the SRDF")
+    if best < 0.05:
+        print(
+            "  → the default circulation band adapts (it ends at min(0.05, D(q_goal)/2)); to widen it, disable a capping "
+            "pair that cannot collide (SRDF disable_collisions) or lock the joint of a capping limit (--lock)"
+        )
+    print(f"Coal reader: {compiled_status()}")
+
+
 def _joints_at_limit(robot) -> list[str]:
     """1-DoF joints whose q0 value is on (within 1e-9 of) a finite position limit."""
     model, out = robot.model, []
@@ -165,6 +201,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             f"  → self_collision=True cannot work as is; run: ccbf-manip srdf {args.robot} -o {robot.name}.srdf{opts}"
         )
 
+    _print_reach(robot, args, shown=None if args.all_pairs else 5)
+
     n = robot.nv
     omega = check_omega(default_omega(n), n)
     k = omega_kernel(omega)
@@ -252,7 +290,11 @@ def cmd_srdf(args: argparse.Namespace) -> int:
     print(
         f"\nwrote {out}: {sum(counts[r] for r in REASONS)} of {counts['total']} link pairs disabled ({cm.seconds:.1f} s)"
     )
-    print(
-        f"use it: load_robot({str(args.robot)!r}, srdf={str(out)!r})  or  ccbf-manip inspect {args.robot} --srdf {out}"
-    )
+    pkgs = [str(d) for d in args.package_dir or ()]
+    locks = list(args.lock or ())
+    py = f"load_robot({str(args.robot)!r}, srdf={str(out)!r}" + (f", package_dirs={pkgs!r}" if pkgs else "")
+    py += (f", locked_joints={locks!r}" if locks else "") + ")"
+    cli = f"ccbf-manip inspect {args.robot} --srdf {out}" + "".join(f" --package-dir {d}" for d in pkgs)
+    cli += "".join(f" --lock {j}" for j in locks)
+    print(f"use it: {py}  or  {cli}")
     return 0

@@ -9,6 +9,7 @@ Format (every section but ``[[obstacle]]`` is optional unless noted)::
     [demo]                      # name, title, description (free text)
     [robot]                     # required: name = "panda" (registry) or urdf = "file.urdf"
                                 # srdf, package_dirs, locked_joints, collision = "convex"
+                                # base = "fixed" | "free" | "planar", grippers = "locked" | "free"
                                 # disable_collisions = [["linkA", "linkB"], ...]
     [start]  q = [...]          # required (size nq)
     [goal]   q = [...]          # required (size nq)
@@ -56,7 +57,10 @@ __all__ = ["ScenarioFormatError", "load_scenario"]
 
 _SECTIONS = {
     "demo": {"name", "title", "description"},
-    "robot": {"name", "urdf", "srdf", "package_dirs", "locked_joints", "collision", "posture", "disable_collisions"},
+    "robot": {
+        "name", "urdf", "srdf", "package_dirs", "locked_joints", "collision", "posture", "disable_collisions", "base",
+        "grippers",
+    },
     "start": {"q"},
     "goal": {"q"},
     "field": {"smoothing", "margin", "clearance", "self_collision", "joint_limits", "joint_limit_gain", "squared"},
@@ -334,7 +338,7 @@ def load_scenario(
 def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
     if ("name" in ropt) == ("urdf" in ropt):
         raise _fail(src, "robot", None, "give exactly one of name (a registered robot) and urdf (a file)")
-    for key in ("name", "urdf", "srdf", "collision"):
+    for key in ("name", "urdf", "srdf", "collision", "base", "grippers"):
         if key in ropt:
             _text(src, "robot", key, ropt[key])
     for key in ("package_dirs", "locked_joints"):
@@ -345,7 +349,7 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
             src, "robot", "disable_collisions", f"must be a list of [link, link], got {ropt['disable_collisions']!r}"
         )
     kw: dict[str, Any] = {}
-    for key in ("locked_joints", "collision", "posture"):
+    for key in ("locked_joints", "collision", "posture", "base", "grippers"):
         if key in ropt:
             kw[key] = ropt[key]
     if "package_dirs" in ropt:
@@ -353,7 +357,13 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
     if "srdf" in ropt:
         kw["srdf"] = str(base / ropt["srdf"])
     target = ropt["name"] if "name" in ropt else str(base / ropt["urdf"])
-    robot = load_robot(target, **kw)
+    try:
+        robot = load_robot(target, **kw)
+    except ValueError as exc:  # a bad base / grippers / collision value: name the key
+        bad = next((k for k in ("base", "grippers", "collision") if k in ropt and repr(ropt[k]) in str(exc)), None)
+        if bad is None:
+            raise
+        raise _fail(src, "robot", bad, str(exc)) from None
     for pair in ropt.get("disable_collisions", []):
         if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
             raise _fail(src, "robot", "disable_collisions", f"entries must be [link, link], got {pair!r}")
