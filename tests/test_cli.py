@@ -228,3 +228,21 @@ def test_dodge_demo_prints_the_four_filters_side_by_side(capsys):
     assert re.search(r"CBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
     assert re.search(r"CCBF-QP, quasi-static\s+-0\.\d+\s+yes", out), out
     assert "the box absorbs" in out
+
+
+def test_srdf_hint_keeps_package_dir_and_inspect_reports_reach(capsys, tmp_path):
+    """The "use it:" line of ``srdf`` repeats --package-dir; ``inspect`` prints D(q0), the
+    largest D with self-collision on, the terms capping it and the Coal reader."""
+    from ccbf_manip.registry import erd_share_dir
+
+    share = erd_share_dir()
+    urdf = share / "example-robot-data/robots/z1_description/urdf/z1.urdf"
+    out = tmp_path / "z1.srdf"
+    assert main(["srdf", str(urdf), "-o", str(out), "--package-dir", str(share), "--samples", "300", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert f"package_dirs=[{str(share)!r}]" in text and f"--package-dir {share}" in text.split("use it:")[1]
+    assert main(["inspect", str(urdf), "--srdf", str(out), "--package-dir", str(share)]) == 0
+    text = capsys.readouterr().out
+    assert "D with self-collision on, no obstacle: D(q0) = +" in text  # q0 off the joint limits
+    assert "terms that cap it" in text and "Coal reader:" in text
+    assert "locked joints: jointGripper" in text  # the gripper, locked by default

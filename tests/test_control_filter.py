@@ -364,3 +364,36 @@ def test_omega_option_forms(get_robot):
     np.testing.assert_array_equal(ctrl.policy.matrix, -W)
     with pytest.raises(ValueError, match="skew"):
         ctrl.omega = np.eye(4)
+
+
+def test_start_in_contact_reports_in_collision_until_clear(get_robot):
+    """Starting in penetration (a robot powered on touching the table): every step says
+    ``in_collision`` while D < 0 and ``ok`` once clear, never ``ok`` below D = 0."""
+    from ccbf_manip import simulate
+    from ccbf_manip.nominal import GoalPotential
+
+    robot = get_robot("point_2d")
+    scene = Scene([Box("wall", size=(0.4, 1.6, 1.0), pose=[0.0, 0.0, 0.0])])
+    field = DistanceField(robot, scene, joint_limits=False)
+    ctrl = CCBFController(field, velocity_limit=1.0, alpha=LinearAlpha(0.5, recovery=0.2))
+    goal = np.array([-0.6, 0.3])
+    tr = simulate(ctrl, GoalPotential(goal, robot=robot), np.array([-0.15, 0.3]), dt=0.01, duration=3.0)
+    for D, status in zip(tr.D, tr.filter_status, strict=False):
+        assert (status == "in_collision") == (D < 0), (D, status)
+    assert tr.filter_status[0] == "in_collision" and tr.D[-1] > 0
+
+
+def test_readme_quick_start_loop_does_not_report_ok_in_penetration(get_robot):
+    """The README's Quick start: "lean forward" for 2 s; D never drops below 0 while ``ok``."""
+    robot = get_robot("panda")
+    scene = Scene([Sphere("ball", 0.08, pose=[0.45, 0.25, 0.45]), Box("table", (0.6, 1.0, 0.04), pose=[0.6, 0.0, 0.1])])
+    field = DistanceField(robot, scene, self_collision=True, smoothing=0.01)
+    ctrl = CCBFController(field, velocity_limit=1.0)
+    q = robot.q0.copy()
+    for _ in range(200):
+        u_des = np.zeros(robot.nv)
+        u_des[1] = 0.6
+        u, info = ctrl.filter(q, u_des)
+        assert info.D >= 0 or info.status != "ok"
+        q = robot.integrate(q, u * 0.01)
+    assert field.evaluate(q).min_distance > 0

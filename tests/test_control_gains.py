@@ -84,3 +84,47 @@ def test_assumption_checks(get_robot):
         CCBFController(field, goal=np.zeros(3))
     # CBF-only ignores β entirely
     CCBFController(field, beta=LinearBeta(a=5.0, b=1.0), circulation=False)
+
+
+# ---------------------------------------------------------------- the default β (fitted to box and goal)
+def test_default_beta_is_the_first_release_one_for_wide_boxes_and_far_goals():
+    from ccbf_manip.control.gains import default_beta
+
+    assert default_beta(radius=2.0, D_ref=0.3) == LinearBeta(0.5, 10.0)
+    assert default_beta(radius=float("inf"), D_ref=None) == LinearBeta(0.5, 10.0)
+    b = default_beta(radius=0.2, D_ref=0.008)  # a slow finger and a grasp 8 mm from the shelf
+    assert b(0.0) == pytest.approx(0.1) and b(0.004) == pytest.approx(0.0) and b(0.008) < 0
+
+
+def test_default_controller_builds_for_a_goal_next_to_an_obstacle(get_robot):
+    """A grasp-like goal 6 mm from a wall: the default β ends its band below D(q_g); an explicit
+    LinearBeta() cannot stop there and the error names a band that would."""
+    import ccbf_manip as cm
+
+    robot = get_robot("point_2d")
+    wall = cm.Box("wall", (0.4, 1.6, 1.0), pose=[0.0, 0.0, 0.0])
+    field = cm.DistanceField(robot, cm.Scene([wall]), joint_limits=False)  # m = 1: D = d
+    far = np.array([-0.3, 0.3])
+    goal = far + np.array([field.evaluate(far).D - 0.006, 0.0])
+    D_goal = field.evaluate(goal).D
+    assert D_goal == pytest.approx(0.006, abs=1e-6)
+    ctl = cm.CCBFController(field, goal=goal)
+    assert ctl.beta(D_goal) < 0 < ctl.beta(0.0) < ctl.radius
+    with pytest.raises(ValueError, match=r"could never stop at its goal\. Fix: a band ending below D\(q_goal\)"):
+        cm.CCBFController(field, goal=goal, beta=LinearBeta())
+    fix = cm.LinearBeta(0.5, 0.5 / 0.003)  # the band the message proposes
+    cm.CCBFController(field, goal=goal, beta=fix)
+
+
+def test_a_goal_inside_the_margin_warns_and_builds(get_robot):
+    import ccbf_manip as cm
+    from ccbf_manip.control import GoalWarning
+
+    robot = get_robot("point_2d")
+    wall = cm.Box("wall", (0.4, 1.6, 1.0), pose=[0.0, 0.0, 0.0])
+    field = cm.DistanceField(robot, cm.Scene([wall]), joint_limits=False)
+    goal = np.array([-0.195, 0.3])  # 5 mm inside the wall's face
+    with pytest.warns(GoalWarning, match="inside the safety margin"):
+        cm.CCBFController(field, goal=goal)
+    with pytest.raises(ValueError, match="No beta can work"):
+        cm.CCBFController(field, goal=goal, beta=LinearBeta())

@@ -158,3 +158,17 @@ def test_overridden_and_mapping_values_have_no_line(tmp_path):
                 "field": {"squared": 1},
             }
         )
+
+
+def test_robot_base_and_grippers_keys(tmp_path):
+    """[robot] base = "free" floats the robot (nq = 7 + joints); a bad value names the key."""
+    base = demos.demo_path("ur5_pillar").read_text()
+    path = tmp_path / "free.toml"
+    path.write_text(base.replace('name = "ur5"', 'name = "ur5"\nbase = "free"', 1))
+    with pytest.raises(demos.ScenarioFormatError, match=r"\[start\] q: must be a list of 13"):
+        demos.load_scenario(path)  # the start is written for the fixed base: the file says what to fix
+    path.write_text(base.replace('name = "ur5"', 'name = "ur5"\nbase = "wheels"', 1))
+    with pytest.raises(demos.ScenarioFormatError, match=r"\[robot\] base: base must be 'fixed', 'free' or 'planar'"):
+        demos.load_scenario(path)
+    path.write_text(base.replace('name = "ur5"', 'name = "ur5"\ngrippers = "free"', 1))
+    assert demos.load_scenario(path).robot.nv == 6

@@ -307,3 +307,24 @@ def test_wrong_size_q_is_a_named_configuration_error(get_robot):
             call()
         _short(exc, "expected (")
         assert "(7,)" in str(exc.value), what
+
+
+def test_spherical_joint_is_named_as_unsupported(tmp_path):
+    """Not "missing attribute 'velocity'" (what yourdfpy says about its <limit>): the type."""
+    path = tmp_path / "ball.urdf"
+    path.write_text(
+        '<robot name="ball"><link name="base"/><link name="a"/>'
+        '<joint name="ball" type="spherical"><parent link="base"/><child link="a"/><limit effort="1"/></joint></robot>'
+    )
+    with pytest.raises(RobotLoadError, match="joint 'ball': type 'spherical'.*spherical joints are not supported") as exc:
+        load_robot(path)
+    assert "velocity" not in str(exc.value)
+
+
+def test_q0_keeps_a_margin_from_every_limit():
+    """Without an SRDF posture, q0 is neutral moved inside the limits (z1's joint 2: [0, 2.96])."""
+    share = registry.erd_share_dir()
+    robot = load_robot(share / "example-robot-data/robots/z1_description/urdf/z1.urdf", package_dirs=share)
+    lo, hi = robot.lower, robot.upper
+    margin = np.minimum(0.1 * (hi - lo), 0.1)
+    assert np.all(robot.q0 >= lo + margin - 1e-12) and np.all(robot.q0 <= hi - margin + 1e-12)

@@ -102,7 +102,9 @@ class CullingMixin:
         """Bounding capsules of the robot geometries (in their joint frames) and bounding
         spheres of the obstacles (in the world), once per build (see module doc)."""
         gos = self.geometry_model.geometryObjects
-        caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
+        # every obstacle too: one whose pairs are all excluded (fixed, invariant) still has a slot
+        used = {g for pair in pairs for g in pair} | set(self.obstacle_ids.values())
+        caps = {g: bounding_capsule(gos[g].geometry) for g in used}
         # every robot geometry of a pair, in pair order (robot-obstacle block first)
         geoms = list(
             dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in self.obstacle_ids.values()])
