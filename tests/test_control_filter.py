@@ -378,7 +378,7 @@ def test_start_in_contact_reports_in_collision_until_clear(get_robot):
     ctrl = CCBFController(field, velocity_limit=1.0, alpha=LinearAlpha(0.5, recovery=0.2))
     goal = np.array([-0.6, 0.3])
     tr = simulate(ctrl, GoalPotential(goal, robot=robot), np.array([-0.15, 0.3]), dt=0.01, duration=3.0)
-    for D, status in zip(tr.D, tr.filter_status, strict=False):
+    for D, status in zip(tr.D, tr.filter_status, strict=False):  # m = 1, δ = 0: D < 0 is contact
         assert (status == "in_collision") == (D < 0), (D, status)
     assert tr.filter_status[0] == "in_collision" and tr.D[-1] > 0
 

@@ -398,9 +398,10 @@ class CCBFController:
             info = FilterInfo(Status.FALLBACK, D, N, T, alpha, beta, solve_time=dt, iterations=iters,
                               message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
             return self._fallback(N, bound), info
-        if D < 0.0 and status is Status.OK:
+        if D < 0.0 and status is Status.OK and ev.values.min() < 0.0:
+            # a term is violated (a pair penetrates, a joint is past a limit), not only the margin δ
             status = Status.IN_COLLISION
-            message = f"D = {D:.4g} < 0: in collision (closest: {ev.closest}), recovering"
+            message = f"D = {D:.4g} < 0 and {ev.closest} = {ev.values.min():.4g} < 0: in collision, recovering"
         active = slack < _ACTIVE_TOL
         flags = {
             "barrier": bool(active[0]),

@@ -33,8 +33,9 @@ class Status(str, Enum):
     * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
       the box but not together with the circulation row (a moving obstacle shifts the barrier
       row, Theorem 1 no longer applies); solved without the circulation row;
-    * ``IN_COLLISION`` (``"in_collision"``): D < 0 (starting or recovering in collision): the
-      verified QP command, which drives D back up (α(D) > 0 there);
+    * ``IN_COLLISION`` (``"in_collision"``): D < 0 and some F_i < 0 — a pair penetrates or a
+      joint is past its limit (starting or recovering in collision; D < 0 inside the margin δ
+      alone stays ``ok``): the verified QP command, which drives D back up (α(D) > 0 there);
     * ``CONSTANT_OVERLAP`` (``"constant_overlap"``): an obstacle overlaps a pair that no joint
       motion can clear (:attr:`~ccbf_manip.field.DistanceField.constant_overlaps`): zero velocity.
     """
