@@ -76,8 +76,14 @@ def overlay_text(trajectory, others=None) -> str:
     for name, tr in rows:
         s = tr.summary()
         tg = f"{s['time_to_goal']:.2f} s" if s["time_to_goal"] is not None else "—"
+        contact = [
+            f"{what} {n} steps"
+            for what, key in (("in collision", "in_collision"), ("constant overlap", "constant_overlap"))
+            if (n := s["filter_status"].get(key, 0))
+        ]
         lines.append(
             f"{name}: {s['status']}, time to goal {tg}, min D {s['min_D']:.3f}, min distance {s['min_distance']:.3f} m"
+            + "".join(f", {c}" for c in contact)
         )
     return "\n".join(lines)
 
