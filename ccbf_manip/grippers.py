@@ -57,7 +57,7 @@ def gripper_joints(model: pin.Model) -> list[str]:
     gripper = [False] * model.njoints
     for j in range(model.njoints - 1, 0, -1):  # Pinocchio numbers children after parents
         name = model.names[j]
-        below = all(gripper[k] or model.nvs[k] == 0 and name not in in_group for k in kids.get(j, []))
+        below = all(gripper[k] for k in kids.get(j, []))  # a leaf, or only gripper joints below
         if name in in_group:
             gripper[j] = True
             continue

@@ -42,7 +42,9 @@ def test_locking_the_driving_finger_locks_its_mimic():
 
 
 def test_locking_only_the_mimic_finger_is_refused_with_the_fix():
-    with pytest.raises(RobotLoadError, match=r"'panda_finger_joint2' mimics 'panda_finger_joint1'.*panda_finger_joint1"):
+    with pytest.raises(
+        RobotLoadError, match=r"'panda_finger_joint2' mimics 'panda_finger_joint1'.*panda_finger_joint1"
+    ):
         cm.load_robot(PANDA, package_dirs=SHARE, grippers="free", locked_joints=["panda_finger_joint2"])
 
 

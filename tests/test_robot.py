@@ -316,7 +316,9 @@ def test_spherical_joint_is_named_as_unsupported(tmp_path):
         '<robot name="ball"><link name="base"/><link name="a"/>'
         '<joint name="ball" type="spherical"><parent link="base"/><child link="a"/><limit effort="1"/></joint></robot>'
     )
-    with pytest.raises(RobotLoadError, match="joint 'ball': type 'spherical'.*spherical joints are not supported") as exc:
+    with pytest.raises(
+        RobotLoadError, match="joint 'ball': type 'spherical'.*spherical joints are not supported"
+    ) as exc:
         load_robot(path)
     assert "velocity" not in str(exc.value)
 

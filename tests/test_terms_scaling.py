@@ -50,7 +50,9 @@ def test_always_close_self_pairs_are_scaled_and_keep_their_sign(get_robot):
         q = robot.random_configuration(rng)
         a, b = field.evaluate(q), plain.evaluate(q)
         n = len(scale)
-        assert np.allclose(a.values[:n], scale * b.values[:n]) and np.all(np.sign(a.values[:n]) == np.sign(b.values[:n]))
+        assert np.allclose(a.values[:n], scale * b.values[:n]) and np.all(
+            np.sign(a.values[:n]) == np.sign(b.values[:n])
+        )
         assert np.allclose(a.jacobian[:n], scale[:, None] * b.jacobian[:n])
     # the registry robots are untouched: none of their pairs stays within the band edge
     assert cm.DistanceField(get_robot("ur5"), None, self_collision=True).pairs.pair_scale is None

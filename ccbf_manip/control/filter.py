@@ -121,6 +121,7 @@ __all__ = ["CCBFController", "GoalWarning"]
 class GoalWarning(UserWarning):
     """The goal given to :class:`CCBFController` has D(q_g) <= 0: the filter cannot reach it."""
 
+
 _ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
 _TANGENT_TOL = 1e-9  # ‖T‖ below this: N is in the kernel of Ω (odd n)
 _FALLBACK_MESSAGE = "; returned max(alpha(D), 0)·N scaled into the box"

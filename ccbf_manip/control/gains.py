@@ -15,8 +15,8 @@ them at construction (:meth:`~ccbf_manip.control.filter.CCBFController.check_ass
 
 from __future__ import annotations
 
-import warnings
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 

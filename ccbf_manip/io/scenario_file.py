@@ -58,7 +58,15 @@ __all__ = ["ScenarioFormatError", "load_scenario"]
 _SECTIONS = {
     "demo": {"name", "title", "description"},
     "robot": {
-        "name", "urdf", "srdf", "package_dirs", "locked_joints", "collision", "posture", "disable_collisions", "base",
+        "name",
+        "urdf",
+        "srdf",
+        "package_dirs",
+        "locked_joints",
+        "collision",
+        "posture",
+        "disable_collisions",
+        "base",
         "grippers",
     },
     "start": {"q"},

@@ -146,8 +146,13 @@ def classify_pairs(
 
 
 def constant_pairs(
-    robot, gm: pin.GeometryModel, candidates: Sequence[tuple[int, int]], test: np.ndarray, obstacle_ids: set[int],
-    *, tolerance: float,
+    robot,
+    gm: pin.GeometryModel,
+    candidates: Sequence[tuple[int, int]],
+    test: np.ndarray,
+    obstacle_ids: set[int],
+    *,
+    tolerance: float,
 ) -> tuple[np.ndarray, list[ExcludedPair]]:
     """The hook of :meth:`CollisionPairs.build`: which ``candidates`` (those with ``test``
     set) are invariant or always overlapping, and their :class:`ExcludedPair` records
@@ -157,9 +162,7 @@ def constant_pairs(
     if not idx.size:
         return mask, []
     tested = [candidates[k] for k in idx]
-    cls = classify_pairs(
-        robot.model, robot.q0, gm, tested, [j in obstacle_ids for _, j in tested], tolerance=tolerance
-    )
+    cls = classify_pairs(robot.model, robot.q0, gm, tested, [j in obstacle_ids for _, j in tested], tolerance=tolerance)
     gos, out = gm.geometryObjects, []
     for k, (i, j) in enumerate(tested):
         if cls.invariant[k] or cls.overlapping[k]:
