@@ -306,13 +306,15 @@ class DistanceField:
         self._overlaps_of: list | None = None
         self._overlaps: list = []
         self._manifold = checks.manifold_blocks(robot.model)
+        gain: float | Sequence[float]
         if isinstance(joint_limit_gain, str):
             if joint_limit_gain != "auto":
                 raise ValueError(f"joint_limit_gain must be a number, a sequence or 'auto', got {joint_limit_gain!r}")
-            joint_limit_gain = scaling.joint_limit_gains(robot.model)
-            if not joint_limit_gain.size:
-                joint_limit_gain = 1.0
-        self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
+            auto = scaling.joint_limit_gains(robot.model)
+            gain = auto.tolist() if auto.size else 1.0
+        else:
+            gain = joint_limit_gain
+        self.limits = JointLimits(robot.model, gain=gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
         #: every term, in row order: collision pairs, joint limits, user terms
         self.term_list: list[Any] = [self.pairs, self.limits, *user]

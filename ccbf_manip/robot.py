@@ -41,7 +41,7 @@ from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_packag
 
 __all__ = ["Robot", "RobotLoadError", "load_robot"]
 
-CollisionMode = Literal["convex", "mesh"]
+CollisionMode = Literal["convex", "mesh", "decomposed"]
 BaseMode = Literal["fixed", "free", "planar"]
 GripperMode = Literal["locked", "free"]
 _ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
@@ -297,7 +297,9 @@ def load_robot(
         at the SRDF posture value when no value is given, else at 0 (clipped to limits).
     collision:
         ``"convex"`` (default) replaces collision meshes by their convex hulls;
-        ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
+        ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals); ``"decomposed"``
+        replaces each mesh by the convex hulls of its CoACD parts (:mod:`ccbf_manip.decompose`:
+        no phantom contacts from covered hollows; needs the ``[decompose]`` extra; cached).
     posture:
         Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
     srdf_strict:
@@ -340,8 +342,8 @@ def load_robot(
             f"unknown robot '{key}': not a registered name and not a file. "
             f"Known robots: {', '.join(registry.robot_names())}"
         )
-    if collision not in ("convex", "mesh"):
-        raise ValueError(f"collision must be 'convex' or 'mesh', got {collision!r}")
+    if collision not in ("convex", "mesh", "decomposed"):
+        raise ValueError(f"collision must be 'convex', 'mesh' or 'decomposed', got {collision!r}")
     if base not in ("fixed", "free", "planar"):
         raise ValueError(f"base must be 'fixed', 'free' or 'planar', got {base!r}")
     if grippers not in (None, "locked", "free"):
@@ -368,13 +370,17 @@ def load_robot(
             raise
         # e.g. a joint and a link both named "gripper": Pinocchio cannot reduce the model
         warnings.warn(
-            f"could not lock the gripper joints {sorted(set(with_grippers) - set(locked_joints or ()))} ({exc}); "
+            f"could not lock the gripper joints {sorted(set(with_grippers or ()) - set(locked_joints or ()))} ({exc}); "
             "they stay free. Pass grippers='free' to silence this, or locked_joints to choose",
             stacklevel=2,
         )
         model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
     if collision == "convex":
         _convexify(cmodel)
+    elif collision == "decomposed":
+        from .decompose import decompose_geometry_model
+
+        cmodel = decompose_geometry_model(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
     q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
     robot = Robot(

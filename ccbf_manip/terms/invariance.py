@@ -131,7 +131,7 @@ def classify_pairs(
         pin.framesForwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, gm, gd)
         for k in alive:
-            d = _distance(gm, gd, req, *pairs[k])
+            d = _distance(gm, gd, req, *pairs[int(k)])
             lo[k], hi[k] = min(lo[k], d), max(hi[k], d)
         if s >= 1:  # keep only the pairs that could still be invariant or always overlapping
             still = (hi[alive] - lo[alive] < INVARIANT_TOLERANCE) | (np.asarray(obstacle_pair)[alive] & (hi[alive] < 0))
@@ -141,7 +141,7 @@ def classify_pairs(
     for k in alive:
         d0[k] = lo[k]
         invariant[k] = hi[k] - lo[k] < INVARIANT_TOLERANCE
-        overlapping[k] = bool(obstacle_pair[k]) and hi[k] < 0
+        overlapping[k] = bool(obstacle_pair[int(k)]) and hi[k] < 0
     return PairClass(invariant, overlapping, d0)
 
 
@@ -161,7 +161,7 @@ def constant_pairs(
     mask = np.zeros(len(candidates), dtype=bool)
     if not idx.size:
         return mask, []
-    tested = [candidates[k] for k in idx]
+    tested = [candidates[int(k)] for k in idx]
     cls = classify_pairs(robot.model, robot.q0, gm, tested, [j in obstacle_ids for _, j in tested], tolerance=tolerance)
     gos, out = gm.geometryObjects, []
     for k, (i, j) in enumerate(tested):
