@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
+from .terms import scaling
 from .terms.callable import CallableTerm, CustomTerm
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
@@ -147,9 +148,14 @@ class DistanceField:
             explicit δ triggers a warning.
         self_collision: Add robot–robot pairs (all pairs minus adjacent links and SRDF-disabled pairs).
         joint_limits: Add the joint-limit terms.
-        joint_limit_gain: g in g·(q − q_min); scalar or one value per 1-DoF joint with limits.
+        joint_limit_gain: g in g·(q − q_min); scalar or one value per 1-DoF joint with limits. ``"auto"``
+            (default): g = max(1, 0.1 / half the joint's range), so that a short range (a finger's 4 cm) does
+            not cap D (:mod:`~ccbf_manip.terms.scaling`); 1 for the usual arm joint.
         squared: Use signed squared distances F = d·|d| (the paper's arm example, in m²).
         distance_scale: Multiplies every pair term.
+        self_pair_scale: Scale each self pair by s_i = clip(0.1 / its largest sampled distance, 1, 20), so that an
+            always-close pair does not cap D (:mod:`~ccbf_manip.terms.scaling`; the sign of F is d's). ``False``:
+            s_i = 1.
         terms: Extra terms: :class:`~ccbf_manip.terms.callable.CustomTerm` objects or any
             :class:`~ccbf_manip.terms.term.Term`.
         robot_geometries: Indices (or names) of robot collision geometries to use (default: all).
@@ -181,7 +187,7 @@ class DistanceField:
         margin: float | None = None,
         self_collision: bool = False,
         joint_limits: bool = True,
-        joint_limit_gain: float | Sequence[float] = 1.0,
+        joint_limit_gain: float | Sequence[float] | str = "auto",
         squared: bool = False,
         distance_scale: float = 1.0,
         terms: Sequence[CustomTerm | Term] = (),
@@ -190,6 +196,7 @@ class DistanceField:
         tolerance: float = 1e-10,
         culling: bool = True,
         refine_cutoff: float = -math.inf,
+        self_pair_scale: bool = True,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -217,8 +224,19 @@ class DistanceField:
             robot_geometries=robot_geometries,
             tolerance=tolerance,
             culling=culling,
+            self_pair_scale=self_pair_scale,
         )
-        self.limits = JointLimits(robot.model, gain=joint_limit_gain, enabled=joint_limits)
+        self._overlaps_of: list | None = None
+        self._overlaps: list = []
+        gain: float | Sequence[float]
+        if isinstance(joint_limit_gain, str):
+            if joint_limit_gain != "auto":
+                raise ValueError(f"joint_limit_gain must be a number, a sequence or 'auto', got {joint_limit_gain!r}")
+            auto = scaling.joint_limit_gains(robot.model)
+            gain = auto.tolist() if auto.size else 1.0
+        else:
+            gain = joint_limit_gain
+        self.limits = JointLimits(robot.model, gain=gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
         #: every term as given, in row order: collision pairs, joint limits, user terms
         self.term_list: list[Any] = [self.pairs, self.limits, *user]
@@ -230,6 +248,7 @@ class DistanceField:
         self.m = len(self.labels)
         if self.m == 0:
             raise ValueError("the distance field has no terms: add obstacles, joint limits or custom terms")
+        self._margin_option = margin
         self.margin = self._margin(margin)
 
     @property
@@ -241,6 +260,17 @@ class DistanceField:
         Nothing is warned.
         """
         return self.pairs.excluded
+
+    @property
+    def constant_overlaps(self) -> list:
+        """Excluded pairs that overlap and that no joint motion can clear (an obstacle through
+        a link that only spins, or overlapping it at every q): the controller stops and
+        reports ``constant_overlap`` while there is one."""
+        excluded = self.pairs.excluded
+        if self._overlaps_of is not excluded:
+            self._overlaps = [e for e in excluded if e.constant_overlap]
+            self._overlaps_of = excluded
+        return self._overlaps
 
     def _relabel(self) -> None:
         self.labels = [lab for t in self._terms for lab in t.labels]
@@ -283,8 +313,9 @@ class DistanceField:
             rebuilt |= bool(sync())
         if rebuilt:
             self._relabel()
-            if len(self.labels) != self.m:
-                raise RuntimeError("the scene's obstacles changed count: build a new DistanceField")
+            if len(self.labels) != self.m:  # obstacles replaced, or a moved one made a pair (in)variant
+                self.m = len(self.labels)
+                self.margin = self._margin(self._margin_option)
 
     # ------------------------------------------------------------------ evaluation
     def pair_distances(self, q: np.ndarray) -> np.ndarray:

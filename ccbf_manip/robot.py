@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from . import registry
 from .configuration import MANIFOLD_TOLERANCE, ManifoldBlocks, as_finite_vector, check_manifold, manifold_blocks
+from .grippers import expand_locks, gripper_joints
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
 __all__ = [
@@ -49,8 +50,9 @@ __all__ = [
     "pairs_in_collision",
 ]
 
-CollisionMode = Literal["convex", "mesh"]
+CollisionMode = Literal["convex", "mesh", "decomposed"]
 BaseMode = Literal["fixed", "free", "planar"]
+GripperMode = Literal["locked", "free"]
 _ROOT_JOINTS = {"free": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
@@ -143,18 +145,26 @@ class Robot:
         """Candidate self-collision pairs of collision geometries.
 
         All pairs of geometries on different joints, minus those on adjacent joints
-        (parent/child in the kinematic tree, which touch at their shared joint) and
+        (parent/child in the kinematic tree, which touch at their shared joint), minus the
+        link pairs joined through links without geometry (``ccbf-manip srdf``'s Adjacent) and
         minus the SRDF-disabled link pairs.
         """
+        from .collision_matrix import adjacent_link_pairs
+
         gos = self.collision_model.geometryObjects
         parents = self.model.parents
+        links = [self.geometry_link(i) for i in range(len(gos))]
+        # the links `ccbf-manip srdf` calls Adjacent (joined through links without geometry) too,
+        # so that `inspect` and `srdf` agree on which pairs are checked
+        adjacent = adjacent_link_pairs(self)
         pairs = []
         for i in range(len(gos)):
             for j in range(i + 1, len(gos)):
                 ji, jj = gos[i].parentJoint, gos[j].parentJoint
                 if ji == jj or parents[ji] == jj or parents[jj] == ji:
                     continue
-                if frozenset((self.geometry_link(i), self.geometry_link(j))) in self.disabled_pairs:
+                key = frozenset((links[i], links[j]))
+                if key in self.disabled_pairs or key in adjacent:
                     continue
                 pairs.append((i, j))
         return pairs
@@ -240,14 +250,23 @@ def _posture_vector(model: pin.Model, joints: dict[str, list[float]], base: np.n
     return q
 
 
+#: q0 keeps this fraction of each joint's range (at most LIMIT_MARGIN_MAX) from its limits:
+#: neutral clipped onto a limit made D(q0) = 0 − h ln k < 0 (four of nine outside URDFs).
+LIMIT_MARGIN_FRACTION = 0.1
+LIMIT_MARGIN_MAX = 0.1
+
+
 def _neutral_in_limits(model: pin.Model) -> np.ndarray:
+    """Neutral, with every 1-DoF joint moved at least a margin (10 % of its range, at most
+    0.1 rad or m) inside its limits."""
     q = pin.neutral(model).copy()
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     for j in range(1, model.njoints):
         if model.nqs[j] == 1:
             i = model.idx_qs[j]
             if np.isfinite(lo[i]) and np.isfinite(hi[i]) and lo[i] <= hi[i]:
-                q[i] = min(max(q[i], lo[i]), hi[i])
+                m = min(LIMIT_MARGIN_FRACTION * (hi[i] - lo[i]), LIMIT_MARGIN_MAX)
+                q[i] = min(max(q[i], lo[i] + m), hi[i] - m)
     return q
 
 
@@ -263,6 +282,7 @@ def load_robot(
     name: str | None = None,
     base: BaseMode = "fixed",
     mimic: bool = True,
+    grippers: GripperMode | None = None,
 ) -> Robot:
     """Load a robot from a URDF file or a registry name.
 
@@ -271,8 +291,6 @@ def load_robot(
             A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
         srdf:
             SRDF file: disabled self-collision pairs and named postures (``q0``).
-        name:
-            The robot's name (default: the registry name or the URDF's ``<robot name>``).
         package_dirs:
             Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
             single string or Path is one directory, ``~`` is expanded.
@@ -281,7 +299,9 @@ def load_robot(
             at the SRDF posture value when no value is given, else at 0 (clipped to limits).
         collision:
             ``"convex"`` (default) replaces collision meshes by their convex hulls;
-            ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals).
+            ``"mesh"`` keeps the triangle meshes (slower, non-smooth normals); ``"decomposed"``
+            replaces each mesh by the convex hulls of its CoACD parts (:mod:`ccbf_manip.decompose`:
+            no phantom contacts from covered hollows; needs the ``[decompose]`` extra; cached).
         posture:
             Name of the SRDF posture used as ``q0`` (default: ``"default"`` or the first).
         srdf_strict:
@@ -293,6 +313,13 @@ def load_robot(
         mimic:
             Load ``<mimic>`` joints as Pinocchio mimic joints (default); ``False`` makes them
             independent joints (the old behaviour).
+        grippers:
+            ``"locked"`` (the default for a URDF) also locks the gripper joints
+            (:func:`~ccbf_manip.grippers.gripper_joints`: mimic groups, short prismatic leaf joints,
+            leaf joints named finger/gripper/jaw/claw) at their q0 value, so that a gripper's
+            velocity limit, range and always-close pairs do not break the filter's defaults;
+            ``"free"`` keeps them movable. A registry name locks what its entry lists (``None``).
+            Locking a driving joint locks its mimic joints too; locking only a mimic joint raises.
     """
     key = str(name_or_urdf)
     if registry.is_registered(key):
@@ -309,6 +336,7 @@ def load_robot(
             name=key,
             base=base,
             mimic=mimic,
+            grippers="free" if grippers is None else grippers,
         )
     path = Path(name_or_urdf)
     if not path.suffix and not path.exists():
@@ -316,10 +344,12 @@ def load_robot(
             f"unknown robot '{key}': not a registered name and not a file. "
             f"Known robots: {', '.join(registry.robot_names())}"
         )
-    if collision not in ("convex", "mesh"):
-        raise ValueError(f"collision must be 'convex' or 'mesh', got {collision!r}")
+    if collision not in ("convex", "mesh", "decomposed"):
+        raise ValueError(f"collision must be 'convex', 'mesh' or 'decomposed', got {collision!r}")
     if base not in ("fixed", "free", "planar"):
         raise ValueError(f"base must be 'fixed', 'free' or 'planar', got {base!r}")
+    if grippers not in (None, "locked", "free"):
+        raise ValueError(f"grippers must be 'locked' or 'free', got {grippers!r}")
     pkgs = tuple(str(p) for p in normalize_package_dirs(package_dirs))
     report = check_urdf(path, package_dirs=pkgs)
     try:
@@ -334,9 +364,25 @@ def load_robot(
     base_full = _neutral_in_limits(full)
     if info:
         postures_full = {k: _posture_vector(full, v, base_full) for k, v in info.postures.items()}
-    model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
+    with_grippers = _with_grippers(full, locked_joints) if grippers != "free" else locked_joints
+    try:
+        model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, with_grippers, postures_full, posture, base_full)
+    except RobotLoadError as exc:
+        if with_grippers is locked_joints:
+            raise
+        # e.g. a joint and a link both named "gripper": Pinocchio cannot reduce the model
+        warnings.warn(
+            f"could not lock the gripper joints {sorted(set(with_grippers or ()) - set(locked_joints or ()))} ({exc}); "
+            "they stay free. Pass grippers='free' to silence this, or locked_joints to choose",
+            stacklevel=2,
+        )
+        model, cmodel, vmodel, locked = _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full)
     if collision == "convex":
         _convexify(cmodel)
+    elif collision == "decomposed":
+        from .decompose import decompose_geometry_model
+
+        cmodel = decompose_geometry_model(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
     q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
     robot = Robot(
@@ -406,6 +452,16 @@ def _pick_posture(postures: dict[str, np.ndarray], posture: str | None, fallback
     return fallback
 
 
+def _with_grippers(full: pin.Model, locked_joints):
+    """``locked_joints`` plus the gripper joints not already in it."""
+    extra = [n for n in gripper_joints(full) if not (locked_joints and n in locked_joints)]
+    if not extra:
+        return locked_joints
+    if isinstance(locked_joints, dict):
+        return {**locked_joints, **dict.fromkeys(extra)}
+    return [*(locked_joints or ()), *extra]
+
+
 def _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full):
     if not locked_joints:
         return full, cmodel, vmodel, ()
@@ -415,12 +471,13 @@ def _lock(full, cmodel, vmodel, locked_joints, postures_full, posture, base_full
         raise RobotLoadError(
             f"locked_joints names unknown joint(s) {unknown}; the robot's joints are {list(full.names)[1:]}"
         )
+    values = {n: values.get(n) for n in expand_locks(full, values)}  # a driving joint locks its mimics
     ref = _pick_posture(postures_full, posture if posture in postures_full else None, base_full, "")
     ids = []
     for n, v in values.items():
         j = full.getJointId(n)
         ids.append(j)
-        if v is not None:
+        if v is not None and full.nqs[j] > 0:  # a mimic joint has no q of its own
             idx = full.idx_qs[j]
             ref[idx] = float(v)
     try:

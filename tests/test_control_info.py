@@ -18,7 +18,9 @@ def test_status_is_the_old_string():
     assert [s.value for s in Status][len(old) :] == [
         "overwhelmed",
         "circulation_dropped",
-    ]  # the moving-obstacle statuses
+        "in_collision",
+        "constant_overlap",
+    ]  # the moving-obstacle and contact statuses
     for s in Status:
         assert s == s.value and isinstance(s, str)
         assert str(s) == s.value and f"{s}" == s.value and f"{s:>10}" == f"{s.value:>10}"

@@ -200,17 +200,19 @@ MIMIC_URDF = """<robot name="mimic">
 def test_mimic_joint_is_not_a_velocity(tmp_path):
     path = tmp_path / "m.urdf"
     path.write_text(MIMIC_URDF)
-    robot = load_robot(path)
+    robot = load_robot(path, grippers="free")
     assert (robot.nq, robot.nv) == (2, 2)
     assert robot.mimic_joints == {"j3": ("j2", -2.0, 0.0)}
-    assert load_robot(path, mimic=False).nv == 3
+    assert load_robot(path, mimic=False, grippers="free").nv == 3
 
 
 @pytest.mark.slow
 def test_romeo_mimic_joints_pinocchio_refuses_fall_back_with_a_warning():
     share = registry.erd_share_dir()
     with pytest.warns(UserWarning, match="mimic joints"):
-        robot = load_robot(share / "example-robot-data/robots/romeo_description/urdf/romeo.urdf", package_dirs=share)
+        robot = load_robot(
+            share / "example-robot-data/robots/romeo_description/urdf/romeo.urdf", package_dirs=share, grippers="free"
+        )
     assert robot.nv == 55
 
 
@@ -260,8 +262,8 @@ def _panda_copy(tmp_path, uri: str = "package://example-robot-data/robots/"):
 def test_package_dirs_single_string_and_tilde(tmp_path, monkeypatch):
     share = registry.erd_share_dir()
     path = _panda_copy(tmp_path)
-    assert load_robot(path, package_dirs=str(share)).nv == 8
-    assert load_robot(path, package_dirs=share).nv == 8
+    assert load_robot(path, package_dirs=str(share)).nv == 7  # the fingers locked by default (grippers="locked")
+    assert load_robot(path, package_dirs=share).nv == 7
     monkeypatch.setenv("HOME", str(share.parent))
     robot = load_robot(path, package_dirs=["~/" + share.name])
     assert robot.package_dirs == (str(share),)
@@ -270,7 +272,7 @@ def test_package_dirs_single_string_and_tilde(tmp_path, monkeypatch):
 def test_package_triple_slash_uri_is_accepted_and_confined(tmp_path):
     share = registry.erd_share_dir()
     path = _panda_copy(tmp_path, "package:///example-robot-data/robots/")
-    assert load_robot(path, package_dirs=share).nv == 8
+    assert load_robot(path, package_dirs=share).nv == 7
     bad = tmp_path / "bad.urdf"
     bad.write_text(path.read_text().replace("package:///example-robot-data/", "package:///../../../../etc/", 1))
     with pytest.raises(RobotLoadError) as exc:
@@ -323,3 +325,26 @@ def test_robot_checks_the_configuration_manifold(get_robot):
         kinova.check_manifold(bad)
     panda = get_robot("panda")
     assert panda.check_manifold(panda.q0) is panda.q0
+
+
+def test_spherical_joint_is_named_as_unsupported(tmp_path):
+    """Not "missing attribute 'velocity'" (what yourdfpy says about its <limit>): the type."""
+    path = tmp_path / "ball.urdf"
+    path.write_text(
+        '<robot name="ball"><link name="base"/><link name="a"/>'
+        '<joint name="ball" type="spherical"><parent link="base"/><child link="a"/><limit effort="1"/></joint></robot>'
+    )
+    with pytest.raises(
+        RobotLoadError, match="joint 'ball': type 'spherical'.*spherical joints are not supported"
+    ) as exc:
+        load_robot(path)
+    assert "velocity" not in str(exc.value)
+
+
+def test_q0_keeps_a_margin_from_every_limit():
+    """Without an SRDF posture, q0 is neutral moved inside the limits (z1's joint 2: [0, 2.96])."""
+    share = registry.erd_share_dir()
+    robot = load_robot(share / "example-robot-data/robots/z1_description/urdf/z1.urdf", package_dirs=share)
+    lo, hi = robot.lower, robot.upper
+    margin = np.minimum(0.1 * (hi - lo), 0.1)
+    assert np.all(robot.q0 >= lo + margin - 1e-12) and np.all(robot.q0 <= hi - margin + 1e-12)

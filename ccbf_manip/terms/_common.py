@@ -26,12 +26,27 @@ class ExcludedPair:
     """A pair left out of D: its geometries cannot move relative to each other.
 
     Attributes:
-        label: ``"geometry 1 | geometry 2"``.
-        distance: The signed distance (metres) at ``robot.q0`` — the same at every q.
+        label:
+            ``"geometry 1 | geometry 2"``.
+        distance:
+            The signed distance (metres) at ``robot.q0`` — the same at every q for ``"fixed"``
+            and ``"invariant"`` pairs.
+        reason:
+            ``"fixed"`` (the geometries cannot move relative to each other), ``"invariant"``
+            (they move, but no joint changes their distance: :mod:`.invariance`) or
+            ``"always overlapping"`` (a robot–obstacle pair in penetration at every sampled q).
     """
 
     label: str
     distance: float
+    reason: str = "fixed"
+
+    @property
+    def constant_overlap(self) -> bool:
+        """A moving pair that overlaps and that no command can clear (the controller then
+        reports ``constant_overlap``); a fixed pair overlapping (a base in its mounting
+        plate) is not one."""
+        return self.reason == "always overlapping" or (self.reason == "invariant" and self.distance < 0)
 
     @property
     def in_contact(self) -> bool:
@@ -46,18 +61,28 @@ class ExcludedPair:
 
 @dataclass(frozen=True)
 class ValueMap:
-    """F = s·d or s·d|d| (``squared``), increasing in d, with its derivative."""
+    """F = s·c_i·d or s·c_i·d|d| (``squared``), increasing in d, with its derivative.
+
+    ``factor`` holds one c_i > 0 per pair (:mod:`.scaling`: always-close self pairs), or
+    ``None`` when every c_i is 1. Calls on a subset of the pairs pass its indices ``idx``.
+    """
 
     squared: bool = False
     scale: float = 1.0
+    factor: np.ndarray | None = None
 
-    def __call__(self, d: np.ndarray) -> np.ndarray:
-        """F of the distances ``d``."""
+    def __call__(self, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """F of the distances ``d`` (of every pair, or of the pairs ``idx``)."""
         f = d * np.abs(d) if self.squared else d
+        if self.factor is not None:
+            f = f * (self.factor if idx is None else self.factor[idx])
         return self.scale * f if self.scale != 1.0 else f
 
-    def scale_rows(self, rows: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s or ×2s|d|."""
+    def scale_rows(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s·c_i or ×2s·c_i|d|."""
+        if self.factor is not None:
+            c = self.factor if idx is None else self.factor[idx]
+            rows *= c[:, None] if rows.ndim == 2 else c
         if self.squared:
             factor = (2.0 * self.scale) * np.abs(d)
             rows *= factor[:, None] if rows.ndim == 2 else factor

@@ -58,6 +58,8 @@ class CollisionPairs(StatefulMethods):
             :attr:`cull_min_pairs` pairs. ``False``: every pair is always queried.
         compiled: The kernel strategy: ``None`` (default) compiled when available, ``True``
             compiled (raises when it is not available), ``False`` Python.
+        self_pair_scale: Scale each always-close self pair so that it does not cap D
+            (:mod:`.scaling`: F_i = s_i·d_i, s_i ≥ 1); ``False``: s_i = 1.
     """
 
     geometric = True
@@ -81,8 +83,10 @@ class CollisionPairs(StatefulMethods):
         tolerance: float = 1e-10,
         culling: bool = True,
         compiled: bool | None = None,
+        self_pair_scale: bool = True,
     ) -> None:
         self.robot = robot
+        self.self_pair_scale = bool(self_pair_scale)
         self.culling = bool(culling)
         self.scene = scene
         self.self_collision = bool(self_collision)
@@ -121,8 +125,10 @@ class CollisionPairs(StatefulMethods):
             masks=self.masks,
             tolerance=self.tolerance,
             epa_tolerance=self.epa_tolerance,
+            self_pair_scale=self.self_pair_scale,
         )
         self.pair_set = ps
+        self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale)
         self.geometry_data = pin.GeometryData(ps.geometry_model)
         self._configure_requests()
         #: the kernel strategy (:mod:`.kernels`); a compiled one that fails a check replaces itself
@@ -216,6 +222,9 @@ class CollisionPairs(StatefulMethods):
             gos = self.geometry_model.geometryObjects
             ids = self.pair_set.obstacle_ids
             moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
+            if self.pair_set.invariant_obstacles.intersection(moved):  # a constant distance may vary at the new pose
+                self.build()
+                return True
             for name in moved:
                 gos[ids[name]].placement = pin.SE3(scene[name].pose)
                 self.bounds.place_obstacle(name)
@@ -241,9 +250,9 @@ class CollisionPairs(StatefulMethods):
         self.kernel.refresh(idx[bad])
         return d
 
-    def _to_values(self, d: np.ndarray) -> np.ndarray:
-        """F = s·d or s·d|d| (increasing in d)."""
-        return self.value_map(d)
+    def _to_values(self, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """F = s·c_i·d or s·c_i·d|d| (increasing in d) of every pair, or of the pairs ``idx``."""
+        return self.value_map(d, idx)
 
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
         """Lower bounds d̲ ≤ d (metres) of every pair from the bounding capsules (needs ``data.oMi``)."""
@@ -332,7 +341,7 @@ class CollisionPairs(StatefulMethods):
         """∇d rows → ∇F rows (mimic columns folded, F = s·d or s·d|d|), witnesses and ∂F/∂t."""
         if self.mimic is not None:
             rows = rows @ self.mimic
-        rows = self.value_map.scale_rows(rows, d)
+        rows = self.value_map.scale_rows(rows, d, idx)
         witnesses = pts.reshape(2, idx.size, 3).transpose(1, 0, 2)  # (k, 2, 3) view: [p₁, p₂] per row
         dF_dt = self.motion.time_derivative(idx, d, n, witnesses, self.value_map)
         return TermRows(rows, witnesses, dF_dt, revised)
@@ -349,7 +358,7 @@ class CollisionPairs(StatefulMethods):
             return n, pts
         sel = self.pair_set.refined[idx] & (d > self.coincident)
         if exact_below < math.inf:
-            sel &= self.value_map(d) <= exact_below
+            sel &= self.value_map(d, idx) <= exact_below
         sel = np.flatnonzero(sel)
         if sel.size == 0:
             return n, pts

@@ -84,7 +84,7 @@ def bounding_capsule(geometry: Any) -> tuple[np.ndarray, np.ndarray, float]:
 
 
 def staged_query(
-    lower: np.ndarray, to_values: Callable[[np.ndarray], np.ndarray], bound: float, slack: float,
+    lower: np.ndarray, to_values: Callable[..., np.ndarray], bound: float, slack: float,
     query: Callable[[np.ndarray], np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(d, computed): the staged culled query on lower bounds ``lower`` (docs/terms.md, "Culling").
@@ -105,7 +105,7 @@ def staged_query(
 
     seed = np.argpartition(lower_f, SEEDS - 1)[:SEEDS] if d.size > SEEDS else np.arange(d.size)
     run(seed)
-    upper = float(to_values(d[seed]).min()) if seed.size else math.inf
+    upper = float(to_values(d[seed], seed).min()) if seed.size else math.inf
     if bound < upper:
         upper = bound
     run(np.flatnonzero(~computed & (lower_f < upper + slack)))
@@ -135,7 +135,9 @@ class CapsuleBounds:
         self.obstacle_ids = obstacle_ids
         self.n_pairs = len(pairs)
         gos = geometry_model.geometryObjects
-        caps = {g: bounding_capsule(gos[g].geometry) for g in {g for pair in pairs for g in pair}}
+        # every obstacle too: one whose pairs are all excluded (fixed, invariant) still has a slot
+        used = {g for pair in pairs for g in pair} | set(obstacle_ids.values())
+        caps = {g: bounding_capsule(gos[g].geometry) for g in used}
         # every robot geometry of a pair, in pair order (robot-obstacle block first)
         geoms = list(dict.fromkeys([i for i, _ in pairs] + [j for i, j in pairs if j not in obstacle_ids.values()]))
         slot = {g: k for k, g in enumerate(geoms)}

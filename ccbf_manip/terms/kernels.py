@@ -247,6 +247,8 @@ class CompiledKernel(PythonKernel):
             self.lower_bounds(state, bounds)
             if self.swapped:
                 return self.python.culled_query(state, bounds, to_values, bound, slack, query)
+        if to_values.factor is not None:  # the compiled call knows one scale only: staged path
+            return super().culled_query(state, bounds, to_values, bound, slack, query)
         n = bounds.n_pairs
         d, computed = np.empty(n), np.empty(n, dtype=bool)
         squared, scale = to_values.squared, to_values.scale

@@ -72,5 +72,5 @@ class ObstacleMotion:
         o = obs[sel]
         point_velocity = twists[o, :3] + _cross(twists[o, 3:], witnesses[sel, 1] - origins[o])
         dd = (n[sel] * point_velocity).sum(axis=1)
-        out[sel] = to_values.scale_rows(dd, d[sel])
+        out[sel] = to_values.scale_rows(dd, d[sel], idx[sel])
         return out

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from . import exclusion, refine
+from . import exclusion, invariance, refine, scaling
 from ._common import ExcludedPair
 
 __all__ = ["PairSet", "mimic_map", "support_masks"]
@@ -55,6 +55,7 @@ class PairSet:
         self_collision: Add the robot's self-collision pairs.
         robot_geometries: Indices or names of the robot geometries to use (``None``: all).
         keeps_fixed_pairs: Whether an obstacle keeps its pairs that cannot move (see exclusion).
+        self_pair_scale: Scale the always-close self pairs (:mod:`.scaling`); ``False``: every factor 1.
         masks: Support masks of the robot model (:func:`support_masks`).
         tolerance: Coal's GJK tolerance, for the report of the excluded pairs.
         epa_tolerance: Coal's EPA tolerance, likewise.
@@ -71,6 +72,7 @@ class PairSet:
         masks: np.ndarray,
         tolerance: float,
         epa_tolerance: float,
+        self_pair_scale: bool = True,
     ) -> None:
         gm = robot.collision_model.copy()
         self.robot_ids = _select_geometries(robot, robot_geometries)
@@ -91,9 +93,22 @@ class PairSet:
         joints = np.array([[gos[i].parentJoint, gos[j].parentJoint] for i, j in candidates], dtype=int).reshape(-1, 2)
         support = exclusion.relative_support(masks, joints)
         kept, pairs, fixed = exclusion.split_pairs(candidates, support, keep)
+        # moving pairs whose distance no joint can change (invariance.py): out of D too; pairs
+        # of obstacles that move in time or keep their fixed pairs are not tested
+        moving = {self.obstacle_ids[o.name] for o in (list(scene) if scene is not None else []) if np.any(o.velocity)}
+        test = kept & np.array([j not in keep and j not in moving for _, j in candidates], dtype=bool)
+        constant, constant_report = invariance.constant_pairs(
+            robot, gm, candidates, test, set(self.obstacle_ids.values()), tolerance=tolerance
+        )
+        kept = kept & ~constant
+        pairs = [p for p, k in zip(candidates, kept, strict=True) if k]
+        #: obstacles with pairs left out as invariant: re-tested when they move (CollisionPairs.sync)
+        self.invariant_obstacles = {gos[j].name for (_, j), c in zip(candidates, constant, strict=True) if c} & set(
+            self.obstacle_ids
+        )
         #: pairs left out of D (constant distance), with their distance at robot.q0
-        self.excluded: list[ExcludedPair] = exclusion.report(
-            robot, gm, fixed, tolerance=tolerance, epa_tolerance=epa_tolerance
+        self.excluded: list[ExcludedPair] = (
+            exclusion.report(robot, gm, fixed, tolerance=tolerance, epa_tolerance=epa_tolerance) + constant_report
         )
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
@@ -110,6 +125,14 @@ class PairSet:
         #: per pair: index of its obstacle in :attr:`obstacle_names`, −1 for self pairs
         index = {gid: k for k, gid in enumerate(self.obstacle_ids.values())}
         self.pair_obstacle = np.array([index.get(j, -1) for _, j in pairs], dtype=int)
+        #: per-pair factor on F (:mod:`.scaling`; always-close self pairs), ``None`` when all are 1
+        self.pair_scale: np.ndarray | None = None
+        own = [k for k, (_, j) in enumerate(pairs) if j not in index]
+        if self_pair_scale and own:
+            scale = np.ones(len(pairs))
+            scale[own] = scaling.self_pair_scales(robot, gm, [pairs[k] for k in own])
+            if np.any(scale != 1.0):
+                self.pair_scale = scale
 
 
 def _select_geometries(robot: Any, selection: Sequence[int | str] | None) -> list[int]:
