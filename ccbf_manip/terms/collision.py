@@ -187,6 +187,16 @@ class CollisionPairs(StatefulMethods):
         return self.pair_set.excluded
 
     @property
+    def pair_scale(self) -> np.ndarray | None:
+        """Per-pair factor on F (:mod:`.scaling`: always-close self pairs), ``None`` when every one is 1."""
+        return self.pair_set.pair_scale
+
+    @property
+    def invariant_obstacles(self) -> set[str]:
+        """Obstacles with pairs left out as invariant (re-tested when they move)."""
+        return self.pair_set.invariant_obstacles
+
+    @property
     def pair_geoms(self) -> np.ndarray:
         """(P, 2) geometry indices of the pairs."""
         return self.pair_set.pair_geoms
