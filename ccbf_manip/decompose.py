@@ -79,8 +79,10 @@ def _hull(points: np.ndarray) -> coal.ConvexBase:
 
 
 def decompose_geometry_model(gm: pin.GeometryModel, *, threshold: float = THRESHOLD) -> pin.GeometryModel:
-    """A copy of ``gm`` with every BVH mesh replaced by the convex hulls of its CoACD parts
-    (other geometries, primitives and existing convexes, unchanged)."""
+    """A copy of ``gm`` with every BVH mesh replaced by the convex hulls of its CoACD parts.
+
+    Other geometries (primitives, existing convexes) are unchanged.
+    """
     out = pin.GeometryModel()
     for go in gm.geometryObjects:
         g = go.geometry

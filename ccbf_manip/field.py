@@ -263,9 +263,11 @@ class DistanceField:
 
     @property
     def constant_overlaps(self) -> list:
-        """Excluded pairs that overlap and that no joint motion can clear (an obstacle through
-        a link that only spins, or overlapping it at every q): the controller stops and
-        reports ``constant_overlap`` while there is one."""
+        """Excluded pairs that overlap and that no joint motion can clear.
+
+        An obstacle through a link that only spins, or overlapping it at every q: the
+        controller stops and reports ``constant_overlap`` while there is one.
+        """
         excluded = self.pairs.excluded
         if self._overlaps_of is not excluded:
             self._overlaps = [e for e in excluded if e.constant_overlap]

@@ -77,7 +77,7 @@ def gripper_joints(model: pin.Model) -> list[str]:
 def expand_locks(model: pin.Model, names: Iterable[str]) -> list[str]:
     """``names`` plus the mimics of every locked driving joint, in model order.
 
-    Raises
+    Raises:
     ------
     RobotLoadError
         When a mimic joint is locked without its driving joint.

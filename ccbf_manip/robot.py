@@ -257,8 +257,10 @@ LIMIT_MARGIN_MAX = 0.1
 
 
 def _neutral_in_limits(model: pin.Model) -> np.ndarray:
-    """Neutral, with every 1-DoF joint moved at least a margin (10 % of its range, at most
-    0.1 rad or m) inside its limits."""
+    """Neutral, with every 1-DoF joint moved at least a margin inside its limits.
+
+    The margin is 10 % of the joint's range, at most 0.1 rad or m.
+    """
     q = pin.neutral(model).copy()
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     for j in range(1, model.njoints):
@@ -291,6 +293,8 @@ def load_robot(
             A registry name (see :func:`ccbf_manip.registry.robot_names`) or a path to a URDF.
         srdf:
             SRDF file: disabled self-collision pairs and named postures (``q0``).
+        name:
+            The robot's name (default: the registry name or the URDF's ``<robot name>``).
         package_dirs:
             Directories where ``package://NAME/...`` mesh URIs resolve (``DIR/NAME/...``); a
             single string or Path is one directory, ``~`` is expanded.

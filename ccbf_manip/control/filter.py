@@ -231,8 +231,11 @@ class CCBFController:
         return FixedOmega(omega, n=self.n)
 
     def _fit_beta(self, goal: np.ndarray | None) -> tuple[LinearBeta, bool]:
-        """The default β for this box and goal (:func:`~ccbf_manip.control.gains.default_beta`):
-        the band ends below D(q_g)/2, or D(q0)/2 without a goal; and whether D(q_g) > 0."""
+        """The default β for this box and goal, and whether D(q_g) > 0.
+
+        See :func:`~ccbf_manip.control.gains.default_beta`: the band ends below D(q_g)/2, or
+        D(q0)/2 without a goal.
+        """
         q_ref = self.robot.q0 if goal is None else self.robot.check_configuration(goal, name="goal")
         ev = self.field(q_ref)
         if goal is not None and not ev.D > 0:

@@ -43,9 +43,11 @@ class ExcludedPair:
 
     @property
     def constant_overlap(self) -> bool:
-        """A moving pair that overlaps and that no command can clear (the controller then
-        reports ``constant_overlap``); a fixed pair overlapping (a base in its mounting
-        plate) is not one."""
+        """A moving pair that overlaps and that no command can clear.
+
+        The controller then reports ``constant_overlap``; a fixed pair overlapping (a base in
+        its mounting plate) is not one.
+        """
         return self.reason == "always overlapping" or (self.reason == "invariant" and self.distance < 0)
 
     @property

@@ -154,9 +154,11 @@ def constant_pairs(
     *,
     tolerance: float,
 ) -> tuple[np.ndarray, list[ExcludedPair]]:
-    """The hook of :meth:`CollisionPairs.build`: which ``candidates`` (those with ``test``
-    set) are invariant or always overlapping, and their :class:`ExcludedPair` records
-    (``reason`` ``"invariant"`` or ``"always overlapping"``, the smallest sampled distance)."""
+    """Which ``candidates`` (those with ``test`` set) are invariant or always overlapping.
+
+    Returns the mask and their :class:`ExcludedPair` records (``reason`` ``"invariant"`` or
+    ``"always overlapping"``, the smallest sampled distance). Called by the pair set.
+    """
     idx = np.flatnonzero(test)
     mask = np.zeros(len(candidates), dtype=bool)
     if not idx.size:
