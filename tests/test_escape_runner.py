@@ -16,7 +16,7 @@ SMALL = {
     "scenes": 3,
     "seed": 5,
     "duration": 6.0,
-    "oracle_time": 0.5,
+    "oracle_time": 3.0,  # a wall-clock budget: 0.5 s missed a solvable scene on a loaded machine
     "progress": False,
 }
 
