@@ -14,7 +14,7 @@ import pytest
 
 from ccbf_manip.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_robots_lists_the_registry(capsys):
