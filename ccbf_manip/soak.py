@@ -13,7 +13,7 @@ While it runs, a progress line goes to stderr every ``--progress-every`` calls (
 5 %; the 100 000-call run takes ~90 s here): calls done, elapsed time, exceptions, NaN outputs,
 traced memory growth and the maximum RSS. ``--quiet`` turns it off. At the end it prints calls,
 wall time, time per call, memory growth and the status counts. The tests
-(tests/test_hardening_runtime.py) run a 3 000-call version.
+(tests/contract/test_hardening_runtime.py) run a 3 000-call version.
 """
 
 from __future__ import annotations

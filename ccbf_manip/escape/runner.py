@@ -6,7 +6,7 @@ Tasks ship :class:`~ccbf_manip.escape.suites.SceneSpec` dicts (numbers and strin
 Pinocchio objects; each worker process loads a robot once (``suites.robot_for`` is cached per
 process). A rollout is a deterministic function of its spec, so the controller results do not
 depend on the number of workers or on the order in which tasks run (checked by
-``tests/test_escape_runner.py``). Planner *times* are wall-clock measurements and do vary.
+``tests/escape/test_runner.py``). Planner *times* are wall-clock measurements and do vary.
 
 By default a :class:`distributed.LocalCluster` of ``workers`` processes with one thread each is
 started and closed; ``scheduler="tcp://HOST:8786"`` uses an existing cluster instead (start one

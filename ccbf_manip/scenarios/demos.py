@@ -4,7 +4,7 @@ Each goal-reaching demo is a TOML scene file shipped next to this module
 (``ccbf_manip/scenarios/*.toml``); ``ccbf-manip demo NAME`` and
 ``ccbf-manip run FILE.toml`` load them with :func:`load_scenario`. In every one the plain
 CBF-QP (paper eq. 1) stops at a spurious equilibrium against the obstacle and the CCBF-QP
-(eq. 2) reaches the goal; ``tests/test_demos.py`` checks both outcomes headless, and
+(eq. 2) reaches the goal; ``tests/scenarios/test_demos.py`` checks both outcomes headless, and
 :func:`robustness` re-runs them from perturbed starts.
 
 The scene file format is documented in :mod:`ccbf_manip.io.scenario_file`.

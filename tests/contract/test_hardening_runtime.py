@@ -432,7 +432,7 @@ def _rollout(controller, nominal, q0, duration=6.0, dt=0.01):
     return traj
 
 
-#: Explicit-Euler slack on D for dt = 0.01: ε = 10·dt² (see tests/test_properties.py).
+#: Explicit-Euler slack on D for dt = 0.01: ε = 10·dt² (see tests/contract/test_properties.py).
 EPS = 10 * 0.01**2
 
 

@@ -15,10 +15,8 @@ from ccbf_manip import FilterInfo, Status
 def test_status_is_the_old_string():
     old = ["ok", "tangent_degenerate", "degenerate_gradient", "fallback"]
     assert [s.value for s in Status][: len(old)] == old
-    assert [s.value for s in Status][len(old) :] == [
-        "overwhelmed",
-        "circulation_dropped",
-    ]  # the moving-obstacle statuses
+    # then the moving-obstacle statuses
+    assert [s.value for s in Status][len(old) :] == ["overwhelmed", "circulation_dropped"]
     for s in Status:
         assert s == s.value and isinstance(s, str)
         assert str(s) == s.value and f"{s}" == s.value and f"{s:>10}" == f"{s.value:>10}"

@@ -1,6 +1,6 @@
 """Tests for ccbf_manip.viewer without a browser: recording, streaming, moving obstacles,
 static HTML, the localhost-only server and attaching to it (the browser checks are in
-tests/test_browser.py)."""
+tests/viewer/test_browser.py)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 A new backend is one file here with a class that has ``name``, ``setup(n, n_in, box)``,
 ``solve(g, C, l) -> (x, z, iterations, solved)`` and ``reset()``, plus one line in
-:data:`BACKENDS`; ``tests/test_control_backends.py`` runs the KKT contract test on it.
+:data:`BACKENDS`; ``tests/contract/test_backends.py`` runs the KKT contract test on it.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ BACKENDS: dict[str, Callable[..., QPSolver]] = {"daqp": Daqp, "proxsuite": Proxs
 # The default, picked by measurement (``python -m ccbf_manip.bench`` prints every backend on the
 # same QPs): on the panda bench daqp's warm-started solve is ~2x faster than proxsuite's
 # (median 20.8 vs 42.9 µs through this interface; 6.5 vs 39 µs raw) and returns the cold-start
-# answer exactly (tests/test_control_backends.py::test_warm_start_equals_cold_start).
+# answer exactly (tests/contract/test_backends.py::test_warm_start_equals_cold_start).
 DEFAULT_BACKEND = "daqp"
 
 

@@ -4,7 +4,7 @@ The settings (measured on the first release, proxsuite 0.8.0):
 
 * ``eps_abs`` = 1e-9, ``eps_rel`` = 0, and the duality-gap test on with the same tolerance:
   without it the returned point satisfies the residual tests but not complementarity to 1e-6
-  (tests/test_control_filter.py::test_kkt_conditions), even from a cold start;
+  (tests/control/test_filter.py::test_kkt_conditions), even from a cold start;
 * ``max_iter`` = 1000, ``max_iter_in`` = 100: an infeasible QP then costs ~20 ms, not seconds
   (1500 × 1000 inner iterations);
 * no warm start. WARM_START_WITH_PREVIOUS_RESULT returned the previous solution in 0
