@@ -15,7 +15,7 @@ import pytest
 import ccbf_manip
 from ccbf_manip.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: the sys.path entry of the ccbf_manip under test (site-packages or the checkout): subprocesses
 #: run the same package
 PACKAGE_PARENT = str(Path(ccbf_manip.__file__).resolve().parents[1])
