@@ -167,7 +167,7 @@ class DistanceField:
         tolerance: Coal's GJK/EPA tolerance (metres). GJK's stopping test bounds the distance error by the
             tolerance but the witness points (so ∇F) only by ~√tolerance: at 1e-6 the worst relative ∇F error
             of non-cylinder pairs was 1e-3–2.8e-2 on 9 of 13 registry robots, at 1e-10 ≤ 2.2e-6 (pr2; so101
-            1.9e-6, panda 5.4e-7; FD contract of tests/test_terms_checks.py), at no measurable cost on the
+            1.9e-6, panda 5.4e-7; FD contract of tests/terms/test_checks.py), at no measurable cost on the
             panda bench (filter median 335 µs at 1e-6, 318 µs at 1e-10). Cylinder pairs (Coal's curved
             support: 1e-5–6e-3 at 1e-10, no Coal tolerance or GJK variant brings them below ~1e-6) get exact
             witnesses from terms/refine.py: ≤ 9.1e-7 on every registry robot and on tiago, anymal, baxter,

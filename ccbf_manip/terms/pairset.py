@@ -31,7 +31,7 @@ def mimic_map(model: pin.Model) -> np.ndarray | None:
     """E (nvExtended × nv, 0/1) with J = J_ext E, or ``None`` when the model has no mimic joint.
 
     A mimic joint's extended column of ``data.J`` already carries its multiplier (measured:
-    the finite-difference test in tests/test_collision.py); E adds it to the column of the
+    the finite-difference test in tests/terms/test_collision.py); E adds it to the column of the
     mimicked joint's velocity (``model.idx_vs`` of a mimic joint is its mimicked joint's).
     """
     if model.nvExtended == model.nv and not len(model.mimicking_joints):

@@ -15,7 +15,7 @@ import pytest
 import ccbf_manip as cm
 from ccbf_manip.ros.markers import CUBE, CYLINDER, DELETE, DELETEALL, SPHERE, marker_batch, stamp_seconds, world_frames
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def marker(ns="m", mid=0, kind=SPHERE, action=0, p=(0.5, 0.0, 0.5), q=(0.0, 0.0, 0.0, 1.0), scale=(0.1, 0.1, 0.1),

@@ -12,7 +12,7 @@ import pytest
 
 from ccbf_manip.escape import mbm, mbm_report
 
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm"
+MBM = Path(__file__).resolve().parents[3] / "shared" / "mbm"
 if not MBM.is_dir():
     MBM = Path("/work/shared/mbm")
 needs_mbm = pytest.mark.skipif(not MBM.is_dir(), reason="MotionBenchMaker development split not available")

@@ -13,7 +13,7 @@ import ccbf_manip as cm
 from ccbf_manip.exceptions import SceneFormatError
 from ccbf_manip.scene import Box, Cone, ConvexMesh, Cylinder, Sphere
 
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm"
+MBM = Path(__file__).resolve().parents[3] / "shared" / "mbm"
 if not MBM.is_dir():
     MBM = Path("/work/shared/mbm")
 

@@ -39,7 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 import ccbf_manip as cm  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 JOINTS = [f"panda_joint{k}" for k in range(1, 8)]
 SHUFFLED = ["panda_joint5", "panda_finger_joint1", "panda_joint2", "panda_joint7", "panda_joint1",
             "panda_joint4", "panda_joint3", "panda_finger_joint2", "panda_joint6"]  # fmt: skip
