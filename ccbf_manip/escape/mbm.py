@@ -273,7 +273,10 @@ def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
     Phantom self pairs: pairs closer than :data:`PHANTOM_CLEARANCE` on the convex hulls but not
     on the triangle meshes at the start or the goal (the ur5 forearm hull over wrist 2) are left
     out of the *filter's* field (a concave link's hull would keep D < 0 for a contact that
-    does not exist); the true-geometry check keeps every pair.
+    does not exist); the true-geometry check keeps every pair. Measured on the subset run:
+    a stopgap that is unsafe — nothing then protects the real pair (ur5 bookshelf_thin,
+    ``planned``: the forearm hit wrist 2). A convex decomposition of the concave links that
+    keeps the pair in the field replaces it.
     """
     t0 = time.perf_counter()
     if isinstance(spec, dict):
