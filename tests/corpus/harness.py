@@ -254,7 +254,8 @@ def measure(entry: Entry, counts: Counts, workdir: Path) -> dict:
                 built += 1
             except Exception as exc:
                 first_error = first_error or f"{type(exc).__name__}: {str(exc)[:300]}"
-        res.update(goals_free=len(free_goals), goals_built=built, goal_error=first_error)
+        positive = sum(float(free_field.evaluate(g).D) > 0 for g in free_goals)
+        res.update(goals_free=len(free_goals), goals_positive=positive, goals_built=built, goal_error=first_error)
         step = "free"
         rng = np.random.default_rng(counts.seed + 1)
         runs = []
@@ -442,7 +443,7 @@ def _fmt(x, pct: bool = False) -> str:
 
 
 def markdown(results: list[dict]) -> str:
-    head = "| robot | kind | nv | D(q0) | goals built/free | reach free | reach obstacle | pen | table ∇0 | overlap ok+moving | s |"
+    head = "| robot | kind | nv | D(q0) | goals built/free (D>0) | reach free | reach obstacle | pen | table ∇0 | overlap ok+moving | s |"
     rows = [head, "|" + "---|" * 11]
     for r in results:
         if "error" in r:
@@ -450,7 +451,7 @@ def markdown(results: list[dict]) -> str:
             continue
         arm = r["arm"]
         rows.append(
-            f"| {r['name']} | {r['kind']} | {r['nv']} | {r['D_q0']:.3f} | {r['goals_built']}/{r['goals_free']} | "
+            f"| {r['name']} | {r['kind']} | {r['nv']} | {r['D_q0']:.3f} | {r['goals_built']}/{r['goals_free']} ({r.get('goals_positive', '—')}) | "
             f"{_fmt(r['reach_free'], True)} | {_fmt(r['reach_obstacle'], True)} | {r['penetrations']} | "
             f"{_fmt(r.get('table_zero_gradient'), True) if arm else 'n/a'} | "
             f"{r.get('overlap_ok_moving', '—') if arm else 'n/a'} | {r['seconds']:.0f} |"
