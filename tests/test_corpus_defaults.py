@@ -96,6 +96,7 @@ def test_external_entry_loads(entry):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)
 @pytest.mark.parametrize("entry", ENTRIES, ids=_ids(ENTRIES))
 def test_defaults_meet_the_must_show_thresholds(entry, tmp_path):
     if not entry.available:

@@ -398,10 +398,11 @@ def summarize(res: dict) -> dict:
         float(g) for g in (res.get("table_zero_gradient_readme"), res.get("table_zero_gradient_self")) if g is not None
     ]
     res["table_zero_gradient"] = max(grads) if grads else None
-    outcomes: dict[str, int] = {}
-    for r in free + obs:
-        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
-    res["outcomes"] = outcomes
+    for key, runs in (("outcomes_free", free), ("outcomes_obstacle", obs)):
+        outcomes: dict[str, int] = {}
+        for r in runs:
+            outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+        res[key] = outcomes
     return res
 
 
@@ -420,7 +421,7 @@ def failures(res: dict) -> list[str]:
         )
     for key in ("reach_free", "reach_obstacle"):
         if res[key] is None or res[key] < THRESHOLDS[key]:
-            out.append(f"{key} = {res[key]} < {THRESHOLDS[key]} ({res['outcomes']})")
+            out.append(f"{key} = {res[key]} < {THRESHOLDS[key]} ({res['outcomes_' + key[len('reach_') :]]})")
     if res["penetrations"]:
         out.append(f"{res['penetrations']} penetrating runs")
     if res["arm"]:
@@ -529,7 +530,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=Counts.duration)
     ap.add_argument("--seed", type=int, default=Counts.seed)
     ap.add_argument("--phantom", action="store_true", help="measure convex-hull phantom contacts instead (arms)")
+    ap.add_argument("--render", type=Path, help="only re-render the table of an earlier results.json")
     args = ap.parse_args(argv)
+    if args.render:
+        saved = json.loads(args.render.read_text())["robots"]
+        print(markdown([summarize(r) for r in saved]))
+        return 0
     entries = [e for e in load_manifest() if e.available]
     if args.robots:
         names = set(args.robots.split(","))
