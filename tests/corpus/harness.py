@@ -207,7 +207,14 @@ def _run(robot, field, truth: Truth, start, goal, counts: Counts) -> dict:
     statuses: dict[str, int] = {}
     for s in traj.filter_status:
         statuses[s] = statuses.get(s, 0) + 1
-    return {"outcome": str(traj.status), "penetrated": bool(pen), "steps": len(traj.t), "statuses": statuses}
+    return {
+        "outcome": str(traj.status),
+        "penetrated": bool(pen),
+        "steps": len(traj.t),
+        "statuses": statuses,
+        "final_error": float(traj.final_error),
+        "min_D": float(np.nanmin(traj.D)) if len(traj.D) else None,
+    }
 
 
 def _obstacle_on_the_way(robot, hand: int, start, goal, truth_free: Truth, srdf: Path):
