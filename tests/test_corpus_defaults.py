@@ -1,7 +1,8 @@
 """The dev corpus (robots outside the registry) and the defaults' must-show thresholds on it.
 
-Fast: the manifest is complete (source, commit, licence, kind) and every vendored entry has its
-licence file and loads. Slow (``--runslow``): every example-robot-data entry loads, and the
+Fast: the manifest is complete (source, commit, licence, kind), every vendored entry has its
+licence file and loads, every other entry's kinematic tree builds. Slow (``--runslow``): every
+example-robot-data and MBM entry loads with its meshes, and the
 harness (``tests/corpus/harness.py``) at a small count meets the must-show thresholds on every
 available robot: D(q0) > 0, the default controller constructs for every collision-free random
 goal, ``simulate`` reaches the goals in free space and around an obstacle on the way without
@@ -23,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).parent / "corpus"))
 import harness
 
 ENTRIES = harness.load_manifest()
+VENDORED = [e for e in ENTRIES if e.raw["vendored"]]
+EXTERNAL = [e for e in ENTRIES if not e.raw["vendored"]]
 KINDS = {
     "arm",
     "arm+gripper",
@@ -59,9 +62,7 @@ def test_manifest_is_complete():
         assert isinstance(r["locked_joints"], list), r["name"]
 
 
-@pytest.mark.parametrize(
-    "entry", [e for e in ENTRIES if e.raw["vendored"]], ids=_ids([e for e in ENTRIES if e.raw["vendored"]])
-)
+@pytest.mark.parametrize("entry", VENDORED, ids=_ids(VENDORED))
 def test_vendored_entry_loads(entry):
     from ccbf_manip import load_robot
 
@@ -80,10 +81,22 @@ def test_vendored_data_is_small():
     assert total < 20e6, f"tests/data/corpus is {total / 1e6:.1f} MB"
 
 
+@pytest.mark.parametrize("entry", EXTERNAL, ids=_ids(EXTERNAL))
+def test_external_entry_kinematics_load(entry):
+    # fast: the file is where the manifest says and its kinematic tree builds (meshes: slow test)
+    if not entry.available:
+        pytest.skip(f"{entry.urdf} is not on this machine")
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(entry.urdf))
+    assert model.nv > 0
+    assert all(d.is_dir() for d in entry.package_dirs)
+    if entry.srdf:
+        assert entry.srdf.is_file()
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "entry", [e for e in ENTRIES if not e.raw["vendored"]], ids=_ids([e for e in ENTRIES if not e.raw["vendored"]])
-)
+@pytest.mark.parametrize("entry", EXTERNAL, ids=_ids(EXTERNAL))
 def test_external_entry_loads(entry):
     if not entry.available:
         pytest.skip(f"{entry.urdf} is not on this machine")
