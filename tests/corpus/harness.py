@@ -549,7 +549,8 @@ def main(argv: list[str] | None = None) -> int:
         unknown = names - {e.name for e in entries}
         if unknown:
             ap.error(f"unknown or unavailable robots: {', '.join(sorted(unknown))}")
-        entries = [e for e in entries if e.name in names]
+        by_name = {e.name: e for e in entries}
+        entries = [by_name[n] for n in dict.fromkeys(args.robots.split(","))]  # in the order given
     if args.kinds:
         entries = [e for e in entries if e.kind in set(args.kinds.split(","))]
     counts = Counts(
