@@ -451,15 +451,15 @@ def _fmt(x, pct: bool = False) -> str:
 
 
 def markdown(results: list[dict]) -> str:
-    head = "| robot | kind | nv | D(q0) | goals built/free (D>0) | reach free | reach obstacle | pen | table ∇0 | overlap ok+moving | s |"
-    rows = [head, "|" + "---|" * 11]
+    head = "| robot | kind | nv | D(q0) | goals built/free (D>0) | N | reach free | reach obstacle | pen | table ∇0 | overlap ok+moving | s |"
+    rows = [head, "|" + "---|" * 12]
     for r in results:
         if "error" in r:
-            rows.append(f"| {r['name']} | {r['kind']} | {r.get('nv', '—')} | error: {r['error'][:90]} |" + " |" * 7)
+            rows.append(f"| {r['name']} | {r['kind']} | {r.get('nv', '—')} | error: {r['error'][:90]} |" + " |" * 8)
             continue
         arm = r["arm"]
         rows.append(
-            f"| {r['name']} | {r['kind']} | {r['nv']} | {r['D_q0']:.3f} | {r['goals_built']}/{r['goals_free']} ({r.get('goals_positive', '—')}) | "
+            f"| {r['name']} | {r['kind']} | {r['nv']} | {r['D_q0']:.3f} | {r['goals_built']}/{r['goals_free']} ({r.get('goals_positive', '—')}) | {len(r.get('free_runs', []))} | "
             f"{_fmt(r['reach_free'], True)} | {_fmt(r['reach_obstacle'], True)} | {r['penetrations']} | "
             f"{_fmt(r.get('table_zero_gradient'), True) if arm else 'n/a'} | "
             f"{r.get('overlap_ok_moving', '—') if arm else 'n/a'} | {r['seconds']:.0f} |"
@@ -537,11 +537,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=Counts.duration)
     ap.add_argument("--seed", type=int, default=Counts.seed)
     ap.add_argument("--phantom", action="store_true", help="measure convex-hull phantom contacts instead (arms)")
-    ap.add_argument("--render", type=Path, help="only re-render the table of an earlier results.json")
+    ap.add_argument(
+        "--render", type=Path, nargs="+", help="only re-render earlier results.json files (merged by robot)"
+    )
     args = ap.parse_args(argv)
     if args.render:
-        saved = json.loads(args.render.read_text())["robots"]
-        print(markdown([summarize(r) for r in saved]))
+        merged: dict[str, dict] = {}
+        for path in args.render:
+            doc = json.loads(path.read_text())
+            for r in doc["robots"]:
+                merged[r["name"]] = {**r, "code": doc["meta"]["code"]["commit"]}
+        print(markdown([summarize(r) for r in merged.values()]))
         return 0
     entries = [e for e in load_manifest() if e.available]
     if args.robots:
