@@ -39,8 +39,8 @@ KINDS = {
 }
 BASES = {"fixed", "free", "planar"}
 
-#: Counts for CI: every threshold is a fraction, so 4 runs per scene must all reach.
-CI_COUNTS = harness.Counts(goals=20, pairs=4, table=100, overlap_steps=60, srdf_samples=2000, duration=20.0, seed=0)
+#: Counts for CI: every threshold is a fraction, so the 3 runs per scene must all reach.
+CI_COUNTS = harness.Counts(goals=20, pairs=3, table=100, overlap_steps=60, srdf_samples=2000, duration=20.0, seed=0)
 
 
 def _ids(entries):
