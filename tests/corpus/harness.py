@@ -208,6 +208,8 @@ def _run(robot, field, truth: Truth, start, goal, counts: Counts) -> dict:
     for s in traj.filter_status:
         statuses[s] = statuses.get(s, 0) + 1
     return {
+        "start": [float(x) for x in start],
+        "goal": [float(x) for x in goal],
         "outcome": str(traj.status),
         "penetrated": bool(pen),
         "steps": len(traj.t),
