@@ -24,6 +24,9 @@ CHECKOUT = Path(__file__).resolve().parents[1]
 
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False, help="also run tests marked slow")
+    parser.addoption(
+        "--runcorpus", action="store_true", default=False, help="also run the dev-corpus must-show tests (hours)"
+    )
 
 
 def _tested_package() -> tuple[Path, bool]:
@@ -36,6 +39,9 @@ def _tested_package() -> tuple[Path, bool]:
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: slow test (robots that take seconds to load); run with --runslow")
+    config.addinivalue_line(
+        "markers", "corpus: the defaults' must-show thresholds on every dev-corpus robot; run with --runcorpus"
+    )
     where, checkout = _tested_package()
     if not checkout:
         # the tests' own `python -c ...` subprocesses (run from the checkout) must not put the
@@ -57,12 +63,13 @@ def pytest_report_header(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    if config.getoption("--runslow"):
-        return
-    skip = pytest.mark.skip(reason="slow: run with --runslow")
+    corpus = pytest.mark.skip(reason="corpus: run with --runcorpus (minutes per robot)")
+    slow = pytest.mark.skip(reason="slow: run with --runslow")
     for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip)
+        if "corpus" in item.keywords and not config.getoption("--runcorpus"):
+            item.add_marker(corpus)
+        elif "slow" in item.keywords and not config.getoption("--runslow"):
+            item.add_marker(slow)
 
 
 @functools.cache
