@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from ccbf_manip import CCBFController, DistanceField, Status
+from ccbf_manip import CCBFController, DistanceField, LinearBeta, Status
 from ccbf_manip.scene import Scene, Sphere
 
 TOL = 1e-6
@@ -24,7 +24,10 @@ def _setup(get_robot, centre, *, circulation=False, obstacle_velocity=True):
     robot = get_robot("point_2d")
     scene = Scene([Sphere("ball", 0.3, pose=centre)])
     field = DistanceField(robot, scene, joint_limits=False)
-    ctrl = CCBFController(field, velocity_limit=1.0, circulation=circulation, obstacle_velocity=obstacle_velocity)
+    # β = 0.5 − 10 D explicitly: the default β would fit its band to D(q0) = 1 cm (gains.default_beta)
+    ctrl = CCBFController(
+        field, velocity_limit=1.0, circulation=circulation, obstacle_velocity=obstacle_velocity, beta=LinearBeta()
+    )
     return ctrl, scene
 
 

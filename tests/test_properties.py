@@ -168,7 +168,7 @@ def _ball_term(center: np.ndarray, radius: float) -> cm.CustomTerm:
 def _check_constraints(c: cm.CCBFController, u: np.ndarray, info, *, rows=None, tol=1e-6) -> None:
     """Every constraint of the QP holds at u (the caller checks the status first)."""
     assert info.N @ u >= info.alpha - tol, ("barrier", info.N @ u, info.alpha)
-    if c.circulation and info.status == "ok":
+    if c.circulation and info.status in ("ok", "in_collision"):
         t = info.T / np.linalg.norm(info.T) if c.normalize_tangent else info.T
         assert t @ u >= info.beta - tol, ("circulation", t @ u, info.beta)
     if c.box is not None:
@@ -205,11 +205,11 @@ def test_filter_omega_properties(n, seed, data):
         assert abs(np.linalg.norm(info.T) - 1.0) < 1e-9  # Ω orthonormal
     else:  # ‖T‖² = 1 − (kᵀN)²
         assert abs(np.linalg.norm(info.T) ** 2 - (1.0 - (k @ info.N) ** 2)) < 1e-9
-    if info.status in ("ok", "tangent_degenerate"):
+    if info.status in ("ok", "tangent_degenerate", "in_collision"):  # in_collision: the same verified QP
         _check_constraints(c, u, info)
         # KKT stationarity (paper eq. 10): u − u_d = λ_N N + λ_T T̂ (+ box multipliers on
         # saturated components only)
-        t = info.T / np.linalg.norm(info.T) if info.status == "ok" else np.zeros(n)
+        t = info.T / np.linalg.norm(info.T) if info.status in ("ok", "in_collision") else np.zeros(n)
         resid = u - u_d - info.lambda_N * info.N - info.lambda_T * t
         free = np.ones(n, bool) if c.box is None else np.abs(u) < c.box - 1e-6
         assert np.all(np.abs(resid[free]) < 1e-5), resid[free]
@@ -244,8 +244,10 @@ def test_filter_output_satisfies_constraints_or_says_so(chain, obstacles, seed, 
         u_d = rng.uniform(-3, 3, n)
         u, info = c.filter(q, u_d)
         assert np.all(np.isfinite(u)) and np.all(np.isfinite(info.N)) and np.all(np.isfinite(info.T))
-        if info.status in ("ok", "tangent_degenerate"):
+        if info.status in ("ok", "tangent_degenerate", "in_collision"):
             _check_constraints(c, u, info, rows=rows)
+        elif info.status == "constant_overlap":  # an obstacle through a link no joint can clear
+            assert field.constant_overlaps and np.all(u == 0)
         elif info.status == "fallback":  # documented: max(α(D), 0)·N scaled into the box
             expected = max(info.alpha, 0.0) * info.N if math.isfinite(info.alpha) else np.zeros(n)
             big = np.abs(expected).max()
