@@ -33,7 +33,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def assert_finite(u, info):
     assert np.all(np.isfinite(u)), (u, info.status, info.message)
     assert np.all(np.isfinite(info.N)) and np.all(np.isfinite(info.T)), info
-    assert info.status in ("ok", "tangent_degenerate", "degenerate_gradient", "fallback")
+    assert info.status in ("ok", "in_collision", "tangent_degenerate", "degenerate_gradient", "fallback")
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_infeasible_qp_ccbf_callable_constraints(ball_field):
     for q in ([0.6, 0.05], [-0.8, 0.3], [1.0, 0.45]):
         u, info = c.filter(np.array(q), np.array([1.0, 0.0]))
         assert_finite(u, info)
-        if info.status == "ok":  # feasible where the row is compatible
+        if info.status in ("ok", "in_collision"):  # feasible where the row is compatible
             assert u[0] >= 0.2 - 1e-6
         else:
             assert info.status == "fallback"
@@ -105,7 +105,7 @@ def test_solver_not_converging_max_iter_1(ball_field):
     # recovers once the solver is given its iterations back
     c.solver.settings.max_iter = 1000
     u, info = c.filter(np.array([-0.6, 0.1]), np.array([1.0, 0.0]))
-    assert info.status == "ok"
+    assert info.status in ("ok", "in_collision")  # a verified QP (q is in penetration)
 
 
 class _BrokenQP:
@@ -191,7 +191,7 @@ def test_odd_n_nearly_in_kernel(point3, eps):
         u, info = c.filter(np.zeros(3), np.array([0.3, 0.2, -1.0]))
         assert_finite(u, info)
         if normalize:  # T̂ = T/|T| is a unit vector: the QP stays feasible
-            assert info.status == "ok"
+            assert info.status in ("ok", "in_collision")
             That = info.T / np.linalg.norm(info.T)
             assert That @ u >= info.beta - 1e-6 and info.N @ u >= info.alpha - 1e-6
         else:  # the literal row Tᵀμ ≥ β needs |μ| ≥ β/|T|: infeasible in the box
@@ -280,7 +280,7 @@ def test_user_constraint_callback_trouble(ball_field, bad):
     assert info.N @ u >= info.alpha - 1e-9 and info.alpha > 0
     state["on"] = False  # and the controller keeps working afterwards
     u, info = c.filter(np.array([-0.7, 0.1]), np.array([1.0, 0.0]))
-    assert info.status == "ok"
+    assert info.status in ("ok", "in_collision")
 
 
 # ------------------------------------------------------------------ Coal failures
@@ -355,7 +355,7 @@ def test_coal_nan_witness_points_are_repaired(local):
     # moving the box along its face normal (into the sphere) decreases d at unit rate
     np.testing.assert_allclose(ev.jacobian[0], -face_normal, atol=1e-6)
     u, info = cm.CCBFController(field, circulation=False).filter(q, np.zeros(3))
-    assert info.status == "ok" and info.N @ u >= info.alpha - 1e-7 and info.alpha > 0
+    assert info.status in ("ok", "in_collision") and info.N @ u >= info.alpha - 1e-7 and info.alpha > 0
 
 
 # ------------------------------------------------------------------ penetration: normals point out
@@ -427,7 +427,7 @@ def test_planar_arm_link_overlapping_circle_gradient_points_out(arm):
 def _rollout(controller, nominal, q0, duration=6.0, dt=0.01):
     traj = cm.simulate(controller, nominal, np.asarray(q0, float), dt=dt, duration=duration, stop_at_goal=False)
     for s in traj.filter_status:
-        assert s in ("ok", "fallback", "tangent_degenerate", "degenerate_gradient")
+        assert s in ("ok", "in_collision", "fallback", "tangent_degenerate", "degenerate_gradient")
     assert np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.D))
     return traj
 

@@ -247,9 +247,14 @@ class CCBFController:
     def _fit_beta(self, goal: np.ndarray | None) -> tuple[LinearBeta, bool]:
         """The default β for this box and goal (:func:`~ccbf_manip.control.gains.default_beta`):
         the band ends below D(q_g)/2, or D(q0)/2 without a goal; and whether D(q_g) > 0."""
-        q_ref = self.robot.q0 if goal is None else self.robot.check_configuration(goal, name="goal")
-        ev = self.field(q_ref)
-        if goal is not None and not ev.D > 0:
+        if goal is None:
+            try:  # a term that fails at q0 is the filter's business (a fallback), not construction's
+                D0 = float(self.field(self.robot.q0).D)
+            except Exception:
+                D0 = math.nan
+            return default_beta(radius=self.radius, D_ref=D0), True
+        ev = self.field(self.robot.check_configuration(goal, name="goal"))
+        if not ev.D > 0:
             warnings.warn(
                 f"D(q_goal) = {ev.D:.4g} <= 0 (smallest term '{ev.closest}', {ev.values.min():.4g}): the goal is "
                 "inside the safety margin and the barrier will stop the robot before it. Move the goal, disable "
@@ -257,7 +262,7 @@ class CCBFController:
                 GoalWarning,
                 stacklevel=4,
             )
-        return default_beta(radius=self.radius, D_ref=ev.D), goal is None or ev.D > 0
+        return default_beta(radius=self.radius, D_ref=ev.D), ev.D > 0
 
     def _count_user_rows(self) -> int:
         if self._user is None:
