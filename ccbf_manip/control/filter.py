@@ -236,9 +236,14 @@ class CCBFController:
         See :func:`~ccbf_manip.control.gains.default_beta`: the band ends below D(q_g)/2, or
         D(q0)/2 without a goal.
         """
-        q_ref = self.robot.q0 if goal is None else self.robot.check_configuration(goal, name="goal")
-        ev = self.field(q_ref)
-        if goal is not None and not ev.D > 0:
+        if goal is None:
+            try:  # a term that fails at q0 is the filter's business (a fallback), not construction's
+                D0 = float(self.field(self.robot.q0).D)
+            except Exception:
+                D0 = math.nan
+            return default_beta(radius=self.radius, D_ref=D0), True
+        ev = self.field(self.robot.check_configuration(goal, name="goal"))
+        if not ev.D > 0:
             warnings.warn(
                 f"D(q_goal) = {ev.D:.4g} <= 0 (smallest term '{ev.closest}', {ev.values.min():.4g}): the goal is "
                 "inside the safety margin and the barrier will stop the robot before it. Move the goal, disable "
@@ -246,7 +251,7 @@ class CCBFController:
                 GoalWarning,
                 stacklevel=4,
             )
-        return default_beta(radius=self.radius, D_ref=ev.D), goal is None or ev.D > 0
+        return default_beta(radius=self.radius, D_ref=ev.D), ev.D > 0
 
     def _count_user_rows(self) -> int:
         if self._user is None:
