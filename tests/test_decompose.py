@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -15,9 +13,7 @@ def test_decomposed_parts_sit_inside_the_hulls_and_are_cached(tmp_path, monkeypa
     """Each part is a convex piece of its mesh, so no distance is below the hull's; the second
     load reads the cache."""
     monkeypatch.setenv("CCBF_MANIP_CACHE", str(tmp_path))
-    t0 = time.perf_counter()
     dec = cm.load_robot("ur5", collision="decomposed")
-    first = time.perf_counter() - t0
     hull = cm.load_robot("ur5")
     names = [g.name for g in dec.collision_model.geometryObjects]
     assert len(names) > len(hull.collision_model.geometryObjects)
@@ -39,9 +35,14 @@ def test_decomposed_parts_sit_inside_the_hulls_and_are_cached(tmp_path, monkeypa
 
         a, b = per_link(fd, fd.pair_distances(q)), per_link(fh, fh.pair_distances(q))
         assert all(a[k] >= b[k] - 1e-6 for k in b if k in a)
-    t0 = time.perf_counter()
-    cm.load_robot("ur5", collision="decomposed")
-    assert time.perf_counter() - t0 < max(first, 1e-9)  # cached: no CoACD run
+    import coacd
+
+    def no_coacd(*args, **kwargs):
+        raise AssertionError("CoACD ran although every mesh is cached")
+
+    monkeypatch.setattr(coacd, "run_coacd", no_coacd)
+    again = cm.load_robot("ur5", collision="decomposed")  # cached: no CoACD run
+    assert [g.name for g in again.collision_model.geometryObjects] == names
 
 
 def test_bad_collision_value_names_the_choices():
