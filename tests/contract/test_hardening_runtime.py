@@ -155,7 +155,7 @@ def test_penetration_escaping_out_of_plane_is_degenerate(arm):
     # A planar arm whose link is deep inside a sphere: Coal's shortest separating direction
     # is +z (0.225 m, less than sideways), which no joint of the arm can move along, so
     # ∇D = 0 (q ∉ W). Handled explicitly (status, zero command, no NaN) — but the arm
-    # stays inside: see the closing note of issue 5.
+    # stays inside (README, "Known limitations": ∇D = 0 outside the set W).
     field = cm.DistanceField(arm, cm.Scene([cm.Sphere("ball", 0.2, pose=[0.35, 0.0, 0.0])]))
     u, info = cm.CCBFController(field).filter(np.zeros(4), np.array([0.5, 0.0, 0.0, 0.0]))
     assert_finite(u, info)
