@@ -36,6 +36,7 @@ import pinocchio as pin
 from . import registry
 from .configuration import MANIFOLD_TOLERANCE, ManifoldBlocks, as_finite_vector, check_manifold, manifold_blocks
 from .grippers import expand_locks, gripper_joints
+from .links import adjacent_link_pairs
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
 __all__ = [
@@ -149,8 +150,6 @@ class Robot:
         link pairs joined through links without geometry (``ccbf-manip srdf``'s Adjacent) and
         minus the SRDF-disabled link pairs.
         """
-        from .collision_matrix import adjacent_link_pairs
-
         gos = self.collision_model.geometryObjects
         parents = self.model.parents
         links = [self.geometry_link(i) for i in range(len(gos))]
