@@ -27,6 +27,9 @@ def pytest_addoption(parser):
     parser.addoption(
         "--runcorpus", action="store_true", default=False, help="also run the dev-corpus must-show tests (hours)"
     )
+    parser.addoption(
+        "--runheavy", action="store_true", default=False, help="also run tests marked heavy (CoACD decompositions)"
+    )
 
 
 def _tested_package() -> tuple[Path, bool]:
@@ -41,6 +44,9 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "slow: slow test (robots that take seconds to load); run with --runslow")
     config.addinivalue_line(
         "markers", "corpus: the defaults' must-show thresholds on every dev-corpus robot; run with --runcorpus"
+    )
+    config.addinivalue_line(
+        "markers", "heavy: minutes of CPU (a whole robot's CoACD decomposition, uncached); run with --runheavy"
     )
     where, checkout = _tested_package()
     if not checkout:
@@ -65,9 +71,12 @@ def pytest_report_header(config):
 def pytest_collection_modifyitems(config, items):
     corpus = pytest.mark.skip(reason="corpus: run with --runcorpus (minutes per robot)")
     slow = pytest.mark.skip(reason="slow: run with --runslow")
+    heavy = pytest.mark.skip(reason="heavy: run with --runheavy (a whole robot's CoACD decomposition: > 5 min)")
     for item in items:
         if "corpus" in item.keywords and not config.getoption("--runcorpus"):
             item.add_marker(corpus)
+        elif "heavy" in item.keywords and not config.getoption("--runheavy"):
+            item.add_marker(heavy)
         elif "slow" in item.keywords and not config.getoption("--runslow"):
             item.add_marker(slow)
 

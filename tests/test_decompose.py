@@ -8,7 +8,8 @@ import pytest
 import ccbf_manip as cm
 
 
-@pytest.mark.slow
+@pytest.mark.heavy
+@pytest.mark.timeout(3600)
 def test_decomposed_parts_sit_inside_the_hulls_and_are_cached(tmp_path, monkeypatch):
     """Each part is a convex piece of its mesh, so no distance is below the hull's; the second
     load reads the cache."""
