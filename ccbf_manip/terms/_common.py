@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import coal
 import numpy as np
+import pinocchio as pin
 
 __all__ = ["COAL_FAILED", "CONTACT_DISTANCE", "EPA_MIN_TOLERANCE", "ExcludedPair", "ValueMap"]
 
@@ -96,3 +98,19 @@ class ValueMap:
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (k, 3) arrays (np.cross is slow for small k)."""
     return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
+def placed_distance(gm: pin.GeometryModel, gd: pin.GeometryData, req: coal.DistanceRequest, i: int, j: int) -> float:
+    """Coal's signed distance between geometries ``i`` and ``j`` at their placements ``gd.oMg``."""
+    gos = gm.geometryObjects
+    Mi, Mj = gd.oMg[i], gd.oMg[j]
+    res = coal.DistanceResult()
+    coal.distance(
+        gos[i].geometry,
+        coal.Transform3s(Mi.rotation, Mi.translation),
+        gos[j].geometry,
+        coal.Transform3s(Mj.rotation, Mj.translation),
+        req,
+        res,
+    )
+    return float(res.min_distance)

@@ -15,7 +15,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ._common import ExcludedPair
+from ._common import ExcludedPair, placed_distance
 
 __all__ = ["relative_support", "report", "split_pairs"]
 
@@ -56,17 +56,5 @@ def report(
     req = coal.DistanceRequest()
     req.gjk_tolerance = tolerance
     req.epa_tolerance = epa_tolerance
-    gos, out = gm.geometryObjects, []
-    for i, j in fixed:
-        res = coal.DistanceResult()
-        Mi, Mj = gdata.oMg[i], gdata.oMg[j]
-        coal.distance(
-            gos[i].geometry,
-            coal.Transform3s(Mi.rotation, Mi.translation),
-            gos[j].geometry,
-            coal.Transform3s(Mj.rotation, Mj.translation),
-            req,
-            res,
-        )
-        out.append(ExcludedPair(f"{gos[i].name} | {gos[j].name}", float(res.min_distance)))
-    return out
+    gos = gm.geometryObjects
+    return [ExcludedPair(f"{gos[i].name} | {gos[j].name}", placed_distance(gm, gdata, req, i, j)) for i, j in fixed]

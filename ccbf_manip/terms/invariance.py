@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..collision_matrix import sample_configurations
-from ._common import ExcludedPair
+from ._common import ExcludedPair, placed_distance
 
 __all__ = [
     "INVARIANT_TOLERANCE",
@@ -82,21 +82,6 @@ def sample_configurations_with_base(model: pin.Model, count: int, rng: np.random
     return q
 
 
-def _distance(gm: pin.GeometryModel, gd: pin.GeometryData, req: coal.DistanceRequest, i: int, j: int) -> float:
-    gos = gm.geometryObjects
-    Mi, Mj = gd.oMg[i], gd.oMg[j]
-    res = coal.DistanceResult()
-    coal.distance(
-        gos[i].geometry,
-        coal.Transform3s(Mi.rotation, Mi.translation),
-        gos[j].geometry,
-        coal.Transform3s(Mj.rotation, Mj.translation),
-        req,
-        res,
-    )
-    return float(res.min_distance)
-
-
 def classify_pairs(
     model: pin.Model,
     q0: np.ndarray,
@@ -131,7 +116,7 @@ def classify_pairs(
         pin.framesForwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, gm, gd)
         for k in alive:
-            d = _distance(gm, gd, req, *pairs[int(k)])
+            d = placed_distance(gm, gd, req, *pairs[int(k)])
             lo[k], hi[k] = min(lo[k], d), max(hi[k], d)
         if s >= 1:  # keep only the pairs that could still be invariant or always overlapping
             still = (hi[alive] - lo[alive] < INVARIANT_TOLERANCE) | (np.asarray(obstacle_pair)[alive] & (hi[alive] < 0))

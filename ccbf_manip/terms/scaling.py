@@ -26,6 +26,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ._common import placed_distance
+
 __all__ = ["CLOSE", "MAX_SCALE", "REFERENCE", "SAMPLES", "joint_limit_gains", "self_pair_scales"]
 
 #: The value (m or rad) a lifted term reaches: twice the default band edge.
@@ -45,24 +47,13 @@ def _max_distances(robot, gm: pin.GeometryModel, pairs: Sequence[tuple[int, int]
 
     model, data, gd = robot.model, robot.model.createData(), pin.GeometryData(gm)
     req = coal.DistanceRequest()
-    gos = gm.geometryObjects
     qs = sample_configurations(model, SAMPLES, np.random.default_rng(0))
     best = np.full(len(pairs), -np.inf)
     for q in qs:
         pin.framesForwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, gm, gd)
         for k, (i, j) in enumerate(pairs):
-            Mi, Mj = gd.oMg[i], gd.oMg[j]
-            res = coal.DistanceResult()
-            coal.distance(
-                gos[i].geometry,
-                coal.Transform3s(Mi.rotation, Mi.translation),
-                gos[j].geometry,
-                coal.Transform3s(Mj.rotation, Mj.translation),
-                req,
-                res,
-            )
-            best[k] = max(best[k], res.min_distance)
+            best[k] = max(best[k], placed_distance(gm, gd, req, i, j))
     return best
 
 
