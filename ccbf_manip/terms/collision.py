@@ -92,7 +92,6 @@ class CollisionPairs(StatefulMethods):
         self.self_collision = bool(self_collision)
         self.squared = bool(squared)
         self.distance_scale = float(distance_scale)
-        self.value_map = ValueMap(self.squared, self.distance_scale)
         self.tolerance = float(tolerance)
         self.epa_tolerance = max(self.tolerance, EPA_MIN_TOLERANCE)
         # below this |d| the witness points (nearly) coincide: read Coal's normal instead
@@ -128,6 +127,7 @@ class CollisionPairs(StatefulMethods):
             self_pair_scale=self.self_pair_scale,
         )
         self.pair_set = ps
+        #: F of d (per-pair factors of the always-close self pairs come with the pair set)
         self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale)
         self.geometry_data = pin.GeometryData(ps.geometry_model)
         self._configure_requests()
