@@ -6,11 +6,12 @@ through the joint-limit rows, and its finger–finger and finger–hand pairs ar
 :func:`load_robot` therefore locks them by default (``grippers="locked"``; ``"free"`` keeps
 them), at their q0 value.
 
-A joint is a gripper joint when it is in a mimic group (a driving joint and the joints that
-mimic it), or when every movable joint below it is a gripper joint and it is prismatic with a
-range of at most :data:`FINGER_RANGE` or its name says finger, gripper, jaw, claw, thumb,
-knuckle or hand_ (a multi-joint finger, locked from its root). When that would lock every
-joint (a hand on its own) nothing is locked.
+A joint is a gripper joint when every movable joint below it is a gripper joint and it is in
+a mimic group (a driving joint and the joints that mimic it) or prismatic with a range of at
+most :data:`FINGER_RANGE` or its name says finger, gripper, jaw, claw, thumb, knuckle or hand_
+(a multi-joint finger, locked from its root). A mimic group counts only as a whole: one with
+an arm joint below a member (a coupled wrist, e.g. ABB IRB 5400's joint5/joint5b) is not a
+gripper. When that would lock every joint (a hand on its own) nothing is locked.
 
 Mimic groups. A mimic joint has no configuration of its own (q_mimic = k·q + offset), so
 locking only the driving joint must lock its mimics too (:func:`expand_locks` adds them;
@@ -58,15 +59,22 @@ def gripper_joints(model: pin.Model) -> list[str]:
     for j in range(model.njoints - 1, 0, -1):  # Pinocchio numbers children after parents
         name = model.names[j]
         below = all(gripper[k] for k in kids.get(j, []))  # a leaf, or only gripper joints below
+        if not below:
+            continue
         if name in in_group:
             gripper[j] = True
             continue
-        if not below or model.nqs[j] != 1:
+        if model.nqs[j] != 1:
             continue
         i = model.idx_qs[j]
         span = model.upperPositionLimit[i] - model.lowerPositionLimit[i]
         prismatic_finger = model.joints[j].shortname().startswith("JointModelP") and 0 <= span <= FINGER_RANGE
         gripper[j] = bool(prismatic_finger or _NAME.search(name))
+    for driver, mimics in groups.items():  # a group is a gripper's only as a whole
+        members = [model.getJointId(n) for n in (driver, *mimics)]
+        if not all(gripper[j] for j in members):
+            for j in members:
+                gripper[j] = False
     found = [model.names[j] for j in range(1, model.njoints) if gripper[j]]
     movable = [model.names[j] for j in range(1, model.njoints) if model.nvs[j] > 0]
     if all(n in found for n in movable):  # a hand on its own keeps its joints

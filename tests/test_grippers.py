@@ -56,6 +56,48 @@ def test_a_multi_joint_hand_is_locked_from_its_roots_and_a_lone_hand_is_not():
     assert cm.load_robot(hand, package_dirs=SHARE).nv == 16  # only a hand: nothing locked
 
 
+def _chain_urdf(tmp_path, *, mimic_parent: str) -> str:
+    """A 4-joint serial arm whose joint ``j3b`` mimics ``j3``; ``j4`` hangs below ``mimic_parent``."""
+    links = "".join(
+        f'<link name="{n}"><collision><geometry><box size="0.05 0.05 0.2"/></geometry></collision></link>'
+        for n in ("base", "l1", "l2", "l3", "l3b", "l4")
+    )
+
+    def joint(name: str, parent: str, child: str, extra: str = "") -> str:
+        return (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>'
+            f'<limit lower="-2" upper="2" effort="10" velocity="1"/>{extra}</joint>'
+        )
+
+    joints = (
+        joint("j1", "base", "l1")
+        + joint("j2", "l1", "l2")
+        + joint("j3", "l2", "l3")
+        + joint("j3b", "l3", "l3b", '<mimic joint="j3" multiplier="-1" offset="0"/>')
+        + joint("j4", mimic_parent, "l4")
+    )
+    path = tmp_path / "chain.urdf"
+    path.write_text(f'<robot name="chain">{links}{joints}</robot>')
+    return str(path)
+
+
+def test_a_coupled_wrist_mimic_is_not_a_gripper(tmp_path):
+    """A mimic pair with an arm joint below it (ABB IRB 5400's joint5/joint5b) stays free."""
+    robot = cm.load_robot(_chain_urdf(tmp_path, mimic_parent="l3b"))
+    assert mimic_groups(robot.model) == {"j3": ["j3b"]}
+    assert gripper_joints(robot.model) == [] and tuple(robot.locked_joints) == ()
+    assert robot.nv == 4  # j1, j2, j3 (driving j3b), j4
+
+
+def test_a_mimic_pair_at_the_leaves_is_a_gripper(tmp_path):
+    """The same pair with nothing below it (j4 hangs from l2) is a gripper, locked as a whole."""
+    urdf = _chain_urdf(tmp_path, mimic_parent="l2")
+    assert gripper_joints(cm.load_robot(urdf, grippers="free").model) == ["j3", "j3b"]
+    robot = cm.load_robot(urdf)
+    assert robot.locked_joints == ("j3", "j3b") and robot.nv == 3
+
+
 def test_bad_grippers_value_is_named():
     with pytest.raises(ValueError, match="grippers must be 'locked' or 'free'"):
         cm.load_robot(PANDA, package_dirs=SHARE, grippers="open")

@@ -66,7 +66,7 @@ def floor_times(model, data, gmodel, gdata, q, ud, info, ctrl: CCBFController, r
     pin.computeDistances(gmodel, gdata)
     t3 = perf()
     nt = float(np.linalg.norm(info.T))
-    rows.set_barrier(info.N, info.alpha)
+    rows.set_barrier(info.N, info.bound)
     rows.set_circulation(info.T / nt if ctrl.circulation and nt > 1e-9 else None, info.beta)
     g = -ud
     t4 = perf()

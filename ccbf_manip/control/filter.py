@@ -22,6 +22,14 @@ the paper for even n, feasible for odd n whenever T ≠ 0) and is dropped, statu
 ``"tangent_degenerate"``, when T vanishes; ``normalize_tangent=False`` is the paper's literal
 row Tᵀμ ≥ β(D).
 
+Barrier rate (``barrier_rate``): the paper's row Nᵀμ ≥ α(D) bounds the joint speed along −N,
+so where ‖∇D‖ is small (a pair the joints barely move, e.g. a finger beside its own wrist) it
+bounds Ḋ = ‖∇D‖Nᵀμ far below α(D) and stalls every motion with a component along −N. The
+default ``"gradient"`` bounds Ḋ itself where ‖∇D‖ < 1: b_N = α(D)/min(‖∇D‖, 1) while α(D) < 0
+(outside the obstacle region; Ḋ ≥ α(D), the plain CBF condition), and α(D) inside it (the
+recovery rate stays a joint speed the box can give). ``"normalized"`` is the paper's row
+(the paper scenarios use it). ``docs/filter.md`` has the measurements.
+
 Moving obstacles (the paper treats static obstacles only): the barrier row becomes
 Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ (∂D/∂t from :attr:`~ccbf_manip.field.Evaluation.dD_dt`) and the
 circulation row is kept unchanged. ``obstacle_velocity=False`` drops ∂D/∂t: the quasi-static
@@ -93,6 +101,7 @@ class GoalWarning(UserWarning):
 _ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
 _TANGENT_TOL = 1e-9  # ‖T‖ below this: N is in the kernel of Ω (odd n)
 _FALLBACK_MESSAGE = "; returned max(alpha(D), 0)·N scaled into the box"
+_BARRIER_RATES = ("gradient", "normalized")
 
 Rows = tuple[np.ndarray, np.ndarray]
 Constraints = Rows | tuple[object, object] | Callable[[np.ndarray], tuple[object, object]] | None
@@ -138,6 +147,9 @@ class CCBFController:
         obstacle_velocity:
             Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
             quasi-static filter; with every obstacle at rest both give identical commands.
+        barrier_rate:
+            ``"gradient"`` (default): the barrier row bounds Ḋ by α(D) where ‖∇D‖ < 1;
+            ``"normalized"``: the paper's Nᵀμ ≥ α(D) (module docstring).
     """
 
     def __init__(
@@ -157,7 +169,11 @@ class CCBFController:
         eps_abs: float = 1e-9,
         solver: str | QPSolver | None = None,
         obstacle_velocity: bool = True,
+        barrier_rate: str = "gradient",
     ) -> None:
+        if barrier_rate not in _BARRIER_RATES:
+            raise ConfigurationError(f"barrier_rate must be one of {_BARRIER_RATES}, got {barrier_rate!r}")
+        self.barrier_rate = barrier_rate
         self.field = field
         self.robot = field.robot
         n = self.robot.nv
@@ -211,6 +227,7 @@ class CCBFController:
             gradient_tolerance=self.gradient_tolerance,
             feasibility_tolerance=self.feasibility_tolerance,
             obstacle_velocity=self.obstacle_velocity,
+            barrier_rate=self.barrier_rate,
         )
 
     def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:
@@ -359,8 +376,11 @@ class CCBFController:
         use_T = self.circulation
         if use_T and tnorm < _TANGENT_TOL:
             use_T, status, message = False, Status.TANGENT_DEGENERATE, f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
-        # time-varying barrier row (module docstring); a static scene keeps b_N = α(D) exactly
-        bound = alpha if dD_dt == 0.0 else alpha - dD_dt / gnorm
+        # barrier bound b_N (module docstring): α(D), or α(D)/‖∇D‖ outside the obstacle region
+        # where ‖∇D‖ < 1 (barrier_rate="gradient"); minus (∂D/∂t)/‖∇D‖ for moving obstacles
+        bound = alpha / gnorm if alpha < 0.0 and gnorm < 1.0 and self.barrier_rate == "gradient" else alpha
+        if dD_dt != 0.0:
+            bound -= dD_dt / gnorm
         if dD_dt != 0.0 and self._overwhelmed(N, bound):
             return self._max_ascent(grad, dD_dt, D, N, T, alpha, beta, bound, ev)
         rows = self._rows
@@ -388,7 +408,7 @@ class CCBFController:
             ) + _FALLBACK_MESSAGE
             self.solver.reset()  # cold start next time
             info = FilterInfo(Status.FALLBACK, D, N, T, alpha, beta, solve_time=dt, iterations=iters,
-                              message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
+                              message=message, evaluation=ev, policy=self.policy.state, bound=bound)  # fmt: skip
             return self._fallback(N, bound), info
         if D < 0.0 and status is Status.OK and ev.values.min() < 0.0:
             # a term is violated (a pair penetrates, a joint is past a limit), not only the margin δ
@@ -407,7 +427,7 @@ class CCBFController:
             lambda_T=max(-float(z[CIRCULATION]), 0.0) if use_T else 0.0,
             lambda_box=z[C.shape[0]:] if self.box is not None else None,
             active=flags, solve_time=dt, iterations=iters, message=message, evaluation=ev,
-            policy=self.policy.state,
+            policy=self.policy.state, bound=bound,
         )  # fmt: skip
         return x, info
 
@@ -456,7 +476,7 @@ class CCBFController:
             f"‖∇D‖α(D) = {gnorm * alpha:.3g})"
         )
         info = FilterInfo(Status.OVERWHELMED, D, N, T, alpha, beta, active={"barrier": True, "box": True},
-                          message=message, evaluation=ev, policy=self.policy.state)  # fmt: skip
+                          message=message, evaluation=ev, policy=self.policy.state, bound=bound)  # fmt: skip
         return u, info
 
     def _user_rows(self, q: np.ndarray) -> Rows:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
@@ -69,6 +71,10 @@ class FilterInfo:
             The distance, the unit normal and the tangent ΩN (zeros if undefined).
         alpha, beta:
             α(D), β(D).
+        bound:
+            b_N, the barrier row's right-hand side Nᵀμ ≥ b_N: α(D) in the paper's row, α(D)/‖∇D‖
+            where the filter bounds Ḋ (``barrier_rate="gradient"``), minus (∂D/∂t)/‖∇D‖ for
+            moving obstacles.
         lambda_N, lambda_T:
             Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
             conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
@@ -101,6 +107,7 @@ class FilterInfo:
     message: str = ""
     evaluation: Evaluation | None = None
     policy: Mapping[str, Any] = field(default_factory=lambda: EMPTY_STATE)
+    bound: float = math.nan
 
     def __init__(
         self,
@@ -119,6 +126,7 @@ class FilterInfo:
         message: str = "",
         evaluation: Evaluation | None = None,
         policy: Mapping[str, Any] = EMPTY_STATE,
+        bound: float | None = None,
     ) -> None:
         # One dict update instead of the frozen dataclass's per-field object.__setattr__:
         # ~1-2 µs instead of ~7 µs per step (timeit, python 3.11, on the shared 2-core machine).
@@ -126,6 +134,7 @@ class FilterInfo:
             status=status, D=D, N=N, T=T, alpha=alpha, beta=beta, lambda_N=lambda_N, lambda_T=lambda_T,
             lambda_box=lambda_box, active={} if active is None else active, solve_time=solve_time,
             iterations=iterations, message=message, evaluation=evaluation, policy=policy,
+            bound=alpha if bound is None else bound,
         )  # fmt: skip
 
     @property

@@ -167,7 +167,7 @@ def _ball_term(center: np.ndarray, radius: float) -> cm.CustomTerm:
 
 def _check_constraints(c: cm.CCBFController, u: np.ndarray, info, *, rows=None, tol=1e-6) -> None:
     """Every constraint of the QP holds at u (the caller checks the status first)."""
-    assert info.N @ u >= info.alpha - tol, ("barrier", info.N @ u, info.alpha)
+    assert info.N @ u >= info.bound - tol, ("barrier", info.N @ u, info.bound)
     if c.circulation and info.status in ("ok", "in_collision"):
         t = info.T / np.linalg.norm(info.T) if c.normalize_tangent else info.T
         assert t @ u >= info.beta - tol, ("circulation", t @ u, info.beta)
@@ -219,7 +219,7 @@ def test_filter_omega_properties(n, seed, data):
     if info.D >= 0 and np.linalg.norm(info.T) > 1e-6:  # Theorem 1: K·T̂ strictly feasible in W
         mu = c.feasibility_witness(q)
         t = info.T / np.linalg.norm(info.T)
-        assert info.N @ mu > info.alpha - 1e-12 and t @ mu > info.beta
+        assert info.N @ mu > info.bound - 1e-12 and t @ mu > info.beta
         if c.box is not None:
             assert np.linalg.norm(mu) < c.radius and np.all(np.abs(mu) < c.box)
         assert info.status == "ok", (info.status, info.message)  # feasible ⇒ the solver found it

@@ -45,7 +45,7 @@ def test_solution_satisfies_every_constraint(get_robot, sample_free, name, count
             u, info = ctrl.filter(q, ud)
             assert info.status == "ok", info.message
             N, That = _rows(ctrl, info)
-            assert N @ u >= info.alpha - FEAS
+            assert N @ u >= info.bound - FEAS
             assert That @ u >= info.beta - FEAS
             assert np.all(np.abs(u) <= r + FEAS)
             assert abs(N @ That) < 1e-12  # T ⟂ N (Ω skew-symmetric)
@@ -134,7 +134,7 @@ def test_kkt_conditions(get_robot, sample_free, name):
             recon = ud + N * info.lambda_N + That * info.lambda_T - lam_box
             np.testing.assert_allclose(u, recon, rtol=0, atol=1e-6)
             assert info.lambda_N >= 0 and info.lambda_T >= 0
-            assert info.lambda_N * (N @ u - info.alpha) == pytest.approx(0, abs=1e-6)
+            assert info.lambda_N * (N @ u - info.bound) == pytest.approx(0, abs=1e-6)
             assert info.lambda_T * (That @ u - info.beta) == pytest.approx(0, abs=1e-6)
             # box duals: only on active bounds, with the side's sign
             up = u >= ctrl.box - 1e-6
@@ -156,7 +156,7 @@ def test_cbf_only_matches_analytic_solution(get_robot, sample_free, name):
             ud = rng.normal(size=robot.nv) * rng.choice([0.1, 1.0, 10.0])
             u, info = ctrl.filter(q, ud)
             N = info.N
-            lam = max(0.0, -(N @ ud) + info.alpha)
+            lam = max(0.0, -(N @ ud) + info.bound)
             np.testing.assert_allclose(u, ud + N * lam, rtol=0, atol=1e-7 * max(1.0, np.abs(ud).max()))
             assert info.lambda_N == pytest.approx(lam, abs=1e-6 * max(1.0, lam))
             assert info.lambda_T == 0.0 and not info.active["circulation"]
@@ -397,3 +397,38 @@ def test_readme_quick_start_loop_does_not_report_ok_in_penetration(get_robot):
         assert info.D >= 0 or info.status != "ok"
         q = robot.integrate(q, u * 0.01)
     assert field.evaluate(q).min_distance > 0
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_4dof"])
+def test_gradient_barrier_rate_bounds_the_rate_of_D(get_robot, sample_free, name):
+    """Default barrier_rate="gradient": Ḋ = ∇Dᵀu ≥ α(D) where ‖∇D‖ < 1 (not ‖∇D‖α(D));
+    ``"normalized"`` keeps the paper's Nᵀu ≥ α(D). Both solve the same QP otherwise."""
+    robot = get_robot(name)
+    rng = np.random.default_rng(5)
+    small = 0
+    for q, field in _samples(robot, sample_free, rng, 10):
+        fast = CCBFController(field, circulation=False, velocity_limit=None)
+        paper = CCBFController(field, circulation=False, velocity_limit=None, barrier_rate="normalized")
+        grad = field.evaluate(q, full_jacobian=False).gradient
+        g = float(np.linalg.norm(grad))
+        D = field.evaluate(q, full_jacobian=False).D
+        ud = -(1.0 + 2.0 * abs(fast.alpha(D)) / min(g, 1.0)) * grad / g  # straight at the obstacle, fast
+        u, info = fast.filter(q, ud)
+        u_p, info_p = paper.filter(q, ud)
+        np.testing.assert_allclose(info.evaluation.gradient, grad, rtol=0, atol=1e-12)
+        assert info.status == info_p.status == "ok" and info.D > 0
+        assert info_p.bound == info_p.alpha
+        if g < 1.0:
+            small += 1
+            assert info.bound == pytest.approx(info.alpha / g)
+            assert grad @ u == pytest.approx(info.alpha, abs=1e-6)  # the rate of D is α(D), active
+            assert grad @ u_p == pytest.approx(g * info.alpha, abs=1e-6)  # ‖∇D‖ times slower
+        else:
+            np.testing.assert_allclose(u, u_p, atol=1e-9)
+    assert small > 0
+
+
+def test_bad_barrier_rate_is_named(get_robot):
+    field = DistanceField(get_robot("point_2d"), Scene([Sphere("s", 0.2, pose=[1.0, 0.0, 0.0])]))
+    with pytest.raises(ValueError, match="barrier_rate must be one of .*'gradient'.*'normalized'.*'fast'"):
+        CCBFController(field, barrier_rate="fast")
