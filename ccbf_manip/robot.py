@@ -37,6 +37,7 @@ from . import registry
 from .configuration import MANIFOLD_TOLERANCE, ManifoldBlocks, as_finite_vector, check_manifold, manifold_blocks
 from .grippers import expand_locks, gripper_joints
 from .links import adjacent_link_pairs
+from .posture import clear_of_self_contact, neutral_in_limits
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
 __all__ = [
@@ -75,7 +76,8 @@ class Robot:
             ``collision="convex"``).
         q0:
             Reference configuration: the SRDF posture named ``posture`` (or the first one),
-            else the neutral configuration clipped into the joint limits.
+            else the neutral configuration moved into the joint limits and, with an SRDF, clear
+            of self-contact (:mod:`ccbf_manip.posture`).
         postures:
             Named SRDF postures as configuration vectors of the (reduced) model.
         disabled_pairs:
@@ -249,28 +251,6 @@ def _posture_vector(model: pin.Model, joints: dict[str, list[float]], base: np.n
     return q
 
 
-#: q0 keeps this fraction of each joint's range (at most LIMIT_MARGIN_MAX) from its limits:
-#: neutral clipped onto a limit made D(q0) = 0 − h ln k < 0 (four of nine outside URDFs).
-LIMIT_MARGIN_FRACTION = 0.1
-LIMIT_MARGIN_MAX = 0.1
-
-
-def _neutral_in_limits(model: pin.Model) -> np.ndarray:
-    """Neutral, with every 1-DoF joint moved at least a margin inside its limits.
-
-    The margin is 10 % of the joint's range, at most 0.1 rad or m.
-    """
-    q = pin.neutral(model).copy()
-    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    for j in range(1, model.njoints):
-        if model.nqs[j] == 1:
-            i = model.idx_qs[j]
-            if np.isfinite(lo[i]) and np.isfinite(hi[i]) and lo[i] <= hi[i]:
-                m = min(LIMIT_MARGIN_FRACTION * (hi[i] - lo[i]), LIMIT_MARGIN_MAX)
-                q[i] = min(max(q[i], lo[i] + m), hi[i] - m)
-    return q
-
-
 def load_robot(
     name_or_urdf: str | Path,
     *,
@@ -364,7 +344,7 @@ def load_robot(
     link_names = [f.name for f in full.frames]
     info = parse_srdf(srdf, link_names=link_names, strict=srdf_strict) if srdf else None
     postures_full = {}
-    base_full = _neutral_in_limits(full)
+    base_full = neutral_in_limits(full)
     if info:
         postures_full = {k: _posture_vector(full, v, base_full) for k, v in info.postures.items()}
     with_grippers = _with_grippers(full, locked_joints) if grippers != "free" else locked_joints
@@ -387,7 +367,7 @@ def load_robot(
 
         cmodel = decompose_geometry_model(cmodel)
     postures = {k: _reduce_q(full, model, v) for k, v in postures_full.items()}
-    q0 = _pick_posture(postures, posture, _neutral_in_limits(model), key)
+    q0 = _pick_posture(postures, posture, neutral_in_limits(model), key)
     robot = Robot(
         name=name or report.robot_name or path.stem,
         model=model,
@@ -405,6 +385,8 @@ def load_robot(
         base=base,
         mimic_joints=_mimic_joints(model),
     )
+    if srdf and posture is None and not postures:  # neutral q0: moved clear of self-contact (posture.py)
+        robot.q0 = clear_of_self_contact(model, cmodel, robot.self_collision_pairs(), robot.q0)
     # one computeCollisions at q0 over the self pairs: 0.8 ms of panda's 0.5 s load, 1.4 ms of so101's 2.9 s
     via_registry = bool(name) and registry.is_registered(str(name))  # then called from load_robot(NAME): one more frame
     warn_if_q0_in_collision(robot, source=str(name) if via_registry else key, stacklevel=4 if via_registry else 3)

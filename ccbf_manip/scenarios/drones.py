@@ -163,7 +163,10 @@ def scenario(
     q0 = np.asarray(START if start is None else start, dtype=float).reshape(-1)
     qg = np.asarray(GOAL if goal is None else goal, dtype=float).reshape(-1)
     common: dict[str, Any] = dict(
-        omega=drone_omega(15), alpha=LinearAlpha(0.5), velocity_limit=None, normalize_tangent=normalize_tangent,
+        omega=drone_omega(15),
+        alpha=LinearAlpha(0.5),
+        velocity_limit=None,
+        normalize_tangent=normalize_tangent,
         barrier_rate="normalized",
     )
     ccbf = CCBFController(field, beta=LinearBeta(0.9, 6.0), circulation=True, goal=qg, **common)

@@ -180,9 +180,10 @@ def prepare(entry: Entry, counts: Counts, workdir: Path) -> tuple[Any, Path, dic
 def _controller(field, goal):
     import ccbf_manip as cm
 
+    opts = {"omega": "auto"} if os.environ.get("CORPUS_OMEGA") == "auto" else {}  # --omega auto
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return cm.CCBFController(field, goal=goal)
+        return cm.CCBFController(field, goal=goal, **opts)
 
 
 def _draw_free(robot, truth: Truth, rng, tries: int = 200) -> np.ndarray | None:
