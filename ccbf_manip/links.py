@@ -13,7 +13,7 @@ from typing import Any
 import pinocchio as pin
 from lxml import etree
 
-__all__ = ["adjacent_link_pairs"]
+__all__ = ["adjacent_link_pairs", "self_collision_pairs"]
 
 
 def _link_edges(robot: Any) -> list[tuple[str, str]]:
@@ -63,7 +63,49 @@ def adjacent_link_pairs(robot: Any) -> set[frozenset[str]]:
     """The link pairs :func:`compute_collision_matrix` calls ``Adjacent`` (cached on the robot)."""
     cached = robot.__dict__.get("_adjacent_link_pairs")
     if cached is None:
-        n = len(robot.collision_model.geometryObjects)
-        links = {robot.geometry_link(i) for i in range(n)}
+        held = set(getattr(robot, "attached", {}))  # attached objects are not links of the graph
+        gos = robot.collision_model.geometryObjects
+        links = {robot.geometry_link(i) for i in range(len(gos)) if gos[i].name not in held}
         cached = robot.__dict__["_adjacent_link_pairs"] = _adjacent_pairs(_link_edges(robot), links)
     return cached
+
+
+def self_collision_pairs(robot: Any) -> list[tuple[int, int]]:
+    """Candidate self-collision pairs of collision geometries (:meth:`Robot.self_collision_pairs`).
+
+    All pairs of geometries on different joints, minus those on adjacent joints (parent/child in
+    the kinematic tree, which touch at their shared joint), minus the link pairs joined through
+    links without geometry (``ccbf-manip srdf``'s Adjacent) and minus the SRDF-disabled link
+    pairs. Adjacency only counts within one robot of a combined model (``robot.groups``: link →
+    robot prefix; two arms' links are never adjacent). Attached objects (``robot.attached``) pair
+    with every link except their touch links and the geometries on their own joint
+    (:mod:`ccbf_manip.attach`).
+    """
+    gos = robot.collision_model.geometryObjects
+    parents = robot.model.parents
+    held = getattr(robot, "attached", {})
+    groups = getattr(robot, "groups", {})
+    links = [robot.geometry_link(i) for i in range(len(gos))]
+    # the links `ccbf-manip srdf` calls Adjacent (joined through links without geometry) too,
+    # so that `inspect` and `srdf` agree on which pairs are checked
+    adjacent = adjacent_link_pairs(robot)
+    pairs = []
+    for i in range(len(gos)):
+        for j in range(i + 1, len(gos)):
+            ji, jj = gos[i].parentJoint, gos[j].parentJoint
+            if ji == jj:
+                continue
+            a, b = held.get(gos[i].name), held.get(gos[j].name)
+            if a is not None or b is not None:
+                if (a is None and links[i] in b.touch_links) or (b is None and links[j] in a.touch_links):
+                    continue
+                pairs.append((i, j))
+                continue
+            one_robot = groups.get(links[i]) == groups.get(links[j])
+            if one_robot and (parents[ji] == jj or parents[jj] == ji):
+                continue
+            key = frozenset((links[i], links[j]))
+            if key in robot.disabled_pairs or (one_robot and key in adjacent):
+                continue
+            pairs.append((i, j))
+    return pairs

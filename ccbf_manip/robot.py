@@ -27,16 +27,19 @@ import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from . import registry
+from .attach import AttachedObject
+from .attach import attach as attach_object
+from .attach import detach as detach_object
 from .configuration import MANIFOLD_TOLERANCE, ManifoldBlocks, as_finite_vector, check_manifold, manifold_blocks
 from .grippers import expand_locks, gripper_joints
-from .links import adjacent_link_pairs
+from .links import self_collision_pairs
 from .urdf_check import RobotLoadError, UrdfReport, check_urdf, normalize_package_dirs, parse_srdf
 
 __all__ = [
@@ -86,6 +89,12 @@ class Robot:
             ``"fixed"``, ``"free"`` (free-flyer root joint ``root_joint``) or ``"planar"``.
         mimic_joints:
             Mimic joint name → (mimicked joint, multiplier, offset): q_mimic = k·q + offset.
+        attached:
+            Held objects by name (:meth:`attach`); their geometry is robot geometry.
+        groups:
+            Link → robot prefix in a combined model (:func:`ccbf_manip.combine.combine`), else empty.
+        geometry_version:
+            Bumped by :meth:`attach` and :meth:`detach`; collision terms rebuild when it changes.
     """
 
     name: str
@@ -103,6 +112,9 @@ class Robot:
     srdf_unknown_links: list[str] = field(default_factory=list)
     base: str = "fixed"
     mimic_joints: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    attached: dict[str, AttachedObject] = field(default_factory=dict)
+    groups: dict[str, str] = field(default_factory=dict)
+    geometry_version: int = field(default=0, compare=False)
     _manifold: tuple[pin.Model, ManifoldBlocks] | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
@@ -143,30 +155,20 @@ class Robot:
         return self.model.frames[go.parentFrame].name
 
     def self_collision_pairs(self) -> list[tuple[int, int]]:
-        """Candidate self-collision pairs of collision geometries.
+        """Candidate self-collision pairs of collision geometries (:func:`ccbf_manip.links.self_collision_pairs`).
 
-        All pairs of geometries on different joints, minus those on adjacent joints
-        (parent/child in the kinematic tree, which touch at their shared joint), minus the
-        link pairs joined through links without geometry (``ccbf-manip srdf``'s Adjacent) and
-        minus the SRDF-disabled link pairs.
+        All pairs of geometries on different joints, minus adjacent links and SRDF-disabled pairs;
+        attached objects pair with every link but their touch links.
         """
-        gos = self.collision_model.geometryObjects
-        parents = self.model.parents
-        links = [self.geometry_link(i) for i in range(len(gos))]
-        # the links `ccbf-manip srdf` calls Adjacent (joined through links without geometry) too,
-        # so that `inspect` and `srdf` agree on which pairs are checked
-        adjacent = adjacent_link_pairs(self)
-        pairs = []
-        for i in range(len(gos)):
-            for j in range(i + 1, len(gos)):
-                ji, jj = gos[i].parentJoint, gos[j].parentJoint
-                if ji == jj or parents[ji] == jj or parents[jj] == ji:
-                    continue
-                key = frozenset((links[i], links[j]))
-                if key in self.disabled_pairs or key in adjacent:
-                    continue
-                pairs.append((i, j))
-        return pairs
+        return self_collision_pairs(self)
+
+    def attach(self, obstacle: Any, frame: str, **options: Any) -> AttachedObject:
+        """Hold ``obstacle`` on ``frame``: it becomes robot geometry (:func:`ccbf_manip.attach.attach`)."""
+        return attach_object(self, obstacle, frame, **options)
+
+    def detach(self, name: str, *, q: np.ndarray | None = None) -> Any:
+        """Release a held object; returns it as an obstacle at its world pose at ``q`` (:func:`~ccbf_manip.attach.detach`)."""
+        return detach_object(self, name, q=q)
 
     def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Q ⊕ v (``pinocchio.integrate``): the configuration after moving with velocity v for 1 s.

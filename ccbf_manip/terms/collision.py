@@ -143,6 +143,7 @@ class CollisionPairs(StatefulMethods):
         self.motion = ObstacleMotion(self.scene, ps.obstacle_names, ps.pair_obstacle)
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
+        self._robot_geometry = getattr(self.robot, "geometry_version", 0)  # attach/detach
         self._calls += 1  # records of the old pair set are stale
         self._last_values = self._last_rows = None
 
@@ -217,11 +218,16 @@ class CollisionPairs(StatefulMethods):
 
     # ------------------------------------------------------------------ scene sync
     def sync(self) -> bool:
-        """Follow the scene: move obstacles that moved, rebuild when obstacles were replaced.
+        """Follow the scene and the robot: move moved obstacles, rebuild on replaced or attached ones.
+
+        Rebuilds when obstacles were replaced, or objects were attached to / detached from the robot.
 
         Returns:
             True when the pairs were rebuilt (labels may have changed).
         """
+        if getattr(self.robot, "geometry_version", 0) != self._robot_geometry:
+            self.build()
+            return True
         scene = self.scene
         if scene is None:
             return False
