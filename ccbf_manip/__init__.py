@@ -6,6 +6,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 >>> robot = cm.load_robot("planar_4dof")
 """
 
+from .combine import combine, load_cell
 from .control import (
     AutoCirculation,
     CCBFController,
@@ -71,7 +72,9 @@ __all__ = [
     "Trajectory",
     "Viewer",
     "check_omega",
+    "combine",
     "default_omega",
+    "load_cell",
     "load_motion_request",
     "load_moveit_scene",
     "load_robot",

@@ -97,7 +97,8 @@ def self_collision_pairs(robot: Any) -> list[tuple[int, int]]:
                 continue
             a, b = held.get(gos[i].name), held.get(gos[j].name)
             if a is not None or b is not None:
-                if (a is None and links[i] in b.touch_links) or (b is None and links[j] in a.touch_links):
+                partner, holder = (links[j], a) if b is None else (links[i], b) if a is None else ("", None)
+                if holder is not None and partner in holder.touch_links:
                     continue
                 pairs.append((i, j))
                 continue

@@ -20,8 +20,13 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "CellPart",
+    "CellSpec",
     "RobotSpec",
+    "cell_names",
+    "cell_spec",
     "erd_share_dir",
+    "is_cell",
     "is_registered",
     "own_robots_dir",
     "resolve_paths",
@@ -135,6 +140,57 @@ _SPECS: dict[str, RobotSpec] = {
         description="Five point drones in 3-D (paper Sec. V-B), n = 15",
     ),
 }
+
+
+@dataclass(frozen=True)
+class CellPart:
+    """One robot of a cell: a registry name, its name prefix and its base pose (metres, radians)."""
+
+    robot: str
+    prefix: str
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """Several registered robots in one model (:func:`ccbf_manip.combine.load_cell`)."""
+
+    parts: tuple[CellPart, ...]
+    description: str = ""
+
+
+_CELLS: dict[str, CellSpec] = {
+    "dual_panda": CellSpec(
+        (CellPart("panda", "left_", (0.0, 0.45, 0.0)), CellPart("panda", "right_", (0.0, -0.45, 0.0))),
+        description="Two Franka Pandas side by side, 0.9 m apart (n = 14)",
+    ),
+    "dual_ur5": CellSpec(
+        (
+            CellPart("ur5", "left_", (0.0, 0.5, 0.0)),
+            CellPart("ur5", "right_", (0.0, -0.5, 0.0), (0.0, 0.0, 3.141592653589793)),
+        ),
+        description="Two UR5 facing each other across a shared workspace, 1.0 m apart (n = 12)",
+    ),
+}
+
+
+def cell_names() -> list[str]:
+    """Names of the registered cells (several robots in one model), sorted."""
+    return sorted(_CELLS)
+
+
+def is_cell(name: str) -> bool:
+    """True when ``name`` is a registered cell."""
+    return name in _CELLS
+
+
+def cell_spec(name: str) -> CellSpec:
+    """The :class:`CellSpec` of ``name``; KeyError listing the known cells."""
+    try:
+        return _CELLS[name]
+    except KeyError:
+        raise KeyError(f"unknown cell '{name}'. Known cells: {', '.join(cell_names())}") from None
 
 
 def erd_share_dir() -> Path:

@@ -343,6 +343,8 @@ def load_robot(
             mimic=mimic,
             grippers="free" if grippers is None else grippers,
         )
+    if registry.is_cell(key):
+        raise RobotLoadError(f"'{key}' is a cell of several robots: load it with ccbf_manip.load_cell('{key}')")
     path = Path(name_or_urdf)
     if not path.suffix and not path.exists():
         raise RobotLoadError(
