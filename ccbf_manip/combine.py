@@ -81,6 +81,7 @@ def combine(
         model_c, cmodel = pin.appendModel(model, m, cmodel, cm, 0, pose)
         model, vmodel = pin.appendModel(model, m, vmodel, vm, 0, pose)
         assert model.nq == model_c.nq
+    cmodel.removeAllCollisionPairs()  # appendModel pairs every geometry of A with every one of B
     model.name = name or "+".join(r.name for r in robots)
     groups = {f"{p}{f.name}": p for r, p in zip(robots, prefixes, strict=True) for f in r.model.frames[1:]}
     q0 = _stack(model, robots, prefixes, [r.q0 for r in robots])

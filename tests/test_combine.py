@@ -107,3 +107,17 @@ def test_viewer_shows_both_robots(dual):
     assert any(n.startswith("l_") for n in names) and any(n.startswith("r_") for n in names)
     for name in names:
         assert find_node(v.window.tree, ["meshcat", "ccbf", "robot", "visuals", name]).object is not None
+
+
+def test_combined_rows_match_finite_differences(panda, dual):
+    """Every pair, inter-robot ones included (appendModel's own collision pairs must not shift Coal's results)."""
+    from contract.test_terms import check_contract
+
+    from ccbf_manip.scene import Scene, Sphere
+    from ccbf_manip.terms import CollisionPairs
+
+    assert len(dual.collision_model.collisionPairs) == 0
+    rng = np.random.default_rng(4)
+    q = np.concatenate([panda.random_configuration(rng), panda.random_configuration(rng)])
+    term = CollisionPairs(dual, Scene([Sphere("ball", 0.1, pose=[0.5, 0.0, 0.4])]), self_collision=True)
+    check_contract(term, dual.model, q, atol=2e-6)

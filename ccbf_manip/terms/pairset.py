@@ -75,6 +75,7 @@ class PairSet:
         self_pair_scale: bool = True,
     ) -> None:
         gm = robot.collision_model.copy()
+        gm.removeAllCollisionPairs()  # Coal results are indexed by *our* pairs (appendModel adds its own)
         self.robot_ids = _select_geometries(robot, robot_geometries)
         #: obstacle name → geometry id, in the order of :attr:`pair_obstacle`'s indices
         self.obstacle_ids: dict[str, int] = {}
