@@ -130,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="zero",
         help="dodge: u_d = 0 (hold still, default) or P-control back to the start pose",
     )
+    p.add_argument(
+        "--problems", type=int, default=None, metavar="N", help="handover: number of swap problems (default 5)"
+    )
     _add_run_options(p)
     p = sub.add_parser("run", help="run a scenario from a scene file (robot, obstacles, start, goal, controller)")
     p.add_argument("scene", metavar="SCENE.toml")

@@ -163,6 +163,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return _run_teleop(args)
     if name == "dodge":
         return _run_dodge(args)
+    if name in ("carry", "handover"):  # a held box; two arms in one filter
+        from . import cells
+
+        return cells.run(name, args)
     if name not in demos.DEMOS:
         print(f"ccbf-manip demo: unknown demo '{name}'. Demos:", file=sys.stderr)
         _list_demos(sys.stderr)
@@ -180,7 +184,9 @@ def _list_demos(stream=None) -> None:
         with open(demos.demo_path(name), "rb") as f:
             title = _toml.load(f).get("demo", {}).get("title", "")
         print(f"  {name:12s} {title}", file=stream)
-    for name, desc in demos.SPECIAL_DEMOS.items():
+    from .cells import DEMOS as CELL_DEMOS
+
+    for name, desc in {**demos.SPECIAL_DEMOS, **CELL_DEMOS}.items():
         print(f"  {name:12s} {desc}", file=stream)
 
 
