@@ -159,6 +159,9 @@ class SweepOutcome:
     invisible_min: float
     attached_status: str
     invisible_status: str
+    #: the same box as a plain obstacle at its start pose: its distance to the hand holding it (< 0:
+    #: the filter starts "in collision" with what it holds and pushes the hand off it)
+    plain_start: float = math.nan
 
 
 def attached_sweep(
@@ -209,11 +212,23 @@ def _sweep(robot: Robot, count: int, kind: str, seed: int, dt: float, duration: 
             )
             robot.attach(box, TOOL, pose=pose)  # measure the invisible run with the box's pairs
             inv_min = min(true_min_distance(f_att, q, held) for q in inv.q)
-            out.append(SweepOutcome(s - 1, kind, att_min, inv_min, att.status, inv.status))
+            plain = _plain_start(robot, scene, q_start)
+            out.append(SweepOutcome(s - 1, kind, att_min, inv_min, att.status, inv.status, plain))
         finally:
             if "held" in robot.attached:
                 robot.detach("held")
     return out
+
+
+def _plain_start(robot: Robot, scene: Scene | None, q: np.ndarray) -> float:
+    """Distance between the robot (nothing attached) and the held box put in the scene at its pose at q."""
+    record = robot.attached["held"]
+    box = robot.detach("held", q=q)  # the same box, a plain obstacle where the hand holds it
+    try:
+        plain = Scene([*(list(scene) if scene is not None else []), box])
+        return true_min_distance(DistanceField(robot, plain), q, _involves("held"))
+    finally:
+        robot.attach(record.obstacle, TOOL, pose=record.pose)
 
 
 def _problem(robot: Robot, rng: np.random.Generator, kind: str):
@@ -256,7 +271,10 @@ def _difference(robot: Robot, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def format_sweep(rows: list[SweepOutcome]) -> str:
     """Counts of scenes with a negative true box distance, attached vs invisible."""
-    lines = [f"{'kind':9s} {'scenes':>6s} {'attached: hits':>15s} {'min d':>9s} {'invisible: hits':>16s} {'min d':>9s}"]
+    lines = [
+        f"{'kind':9s} {'scenes':>6s} {'attached: hits':>15s} {'min d':>9s} {'invisible: hits':>16s} {'min d':>9s}"
+        f" {'plain obstacle: d<0 at start':>29s}"
+    ]
     for kind in ("obstacle", "self"):
         sel = [r for r in rows if r.kind == kind]
         if not sel:
@@ -265,5 +283,6 @@ def format_sweep(rows: list[SweepOutcome]) -> str:
         b = [r.invisible_min for r in sel]
         lines.append(
             f"{kind:9s} {len(sel):6d} {sum(x < 0 for x in a):15d} {min(a) * 1e3:7.1f}mm {sum(x < 0 for x in b):16d} {min(b) * 1e3:7.1f}mm"
+            f" {sum(r.plain_start < 0 for r in sel):29d}"
         )
     return "\n".join(lines)

@@ -30,6 +30,8 @@ def test_attached_box_short_sweep(panda):
     assert any(r.invisible_min < 0.0 for r in rows)
     assert not panda.attached
     assert "invisible: hits" in ca.format_sweep(rows)
+    # the same box as a plain obstacle: the hand holding it is already "in collision" with it
+    assert all(r.plain_start < 0.0 for r in rows)
 
 
 @pytest.mark.slow
