@@ -117,3 +117,40 @@ def test_viewer_draws_the_attached_object_with_the_hand(panda):
 
     node = find_node(v.window.tree, ["meshcat", "ccbf", "robot", "visuals", "box"])
     assert node.object is not None
+
+
+def test_scenario_file_attach_section(tmp_path):
+    from ccbf_manip.exceptions import ScenarioFormatError
+    from ccbf_manip.io.scenario_file import load_scenario
+
+    q = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]
+    text = f"""
+[robot]
+name = "panda"
+[start]
+q = {q}
+[goal]
+q = {[0.5, *q[1:]]}
+[[obstacle]]
+name = "wall"
+type = "box"
+size = [0.1, 1.0, 1.0]
+position = [0.9, 0.0, 0.5]
+[[obstacle]]
+name = "box"
+type = "box"
+size = [0.05, 0.05, 0.15]
+position = [0.3, 0.0, 0.4]
+[[attach]]
+obstacle = "box"
+frame = "panda_hand_tcp"
+pose = [0.0, 0.0, 0.06]
+"""
+    path = tmp_path / "carry.toml"
+    path.write_text(text)
+    sc = load_scenario(path)
+    assert "box" in sc.robot.attached and sc.scene.names == ["wall"]
+    assert any(lab.startswith("box | ") or lab.endswith("| box") for lab in sc.ccbf.field.labels)
+    path.write_text(text.replace('obstacle = "box"', 'obstacle = "crate"'))
+    with pytest.raises(ScenarioFormatError, match=r"\[attach\] obstacle: no \[\[obstacle\]\] named 'crate'"):
+        load_scenario(path)

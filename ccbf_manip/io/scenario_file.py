@@ -22,6 +22,9 @@ Format (every section but ``[[obstacle]]`` is optional unless noted)::
     [simulation]                # dt, duration, goal_tolerance, stuck_speed, stuck_time
     [viewer]                    # camera = [x, y, z], frame = "tool0"
     [[obstacle]]                # see ccbf_manip.io.scene_file (sphere, box, cylinder, capsule, mesh)
+    [[attach]]                  # obstacle = "box" (an [[obstacle]] name: held, not an obstacle),
+                                # frame = "panda_hand_tcp", pose = [x, y, z] (in frame; default:
+                                # where it is at [start] q), touch_links = [...] (ccbf_manip.attach)
 
 Errors name the file, the section and the key (:class:`~ccbf_manip.exceptions.ScenarioFormatError`);
 obstacle errors come from :mod:`ccbf_manip.io.scene_file` with a line number.
@@ -78,6 +81,7 @@ _SECTIONS = {
     "simulation": {"dt", "duration", "goal_tolerance", "stuck_speed", "stuck_time"},
     "viewer": {"camera", "frame"},
     "obstacle": None,  # checked by ccbf_manip.io.scene_file
+    "attach": None,  # checked by _attach
 }
 
 
@@ -230,6 +234,7 @@ def load_scenario(
     goal = _vector(src, "goal", "q", data["goal"].get("q"), robot.nq)
     q0 = robot.check_configuration(q0, name=f"{src.where('start', 'q')}: [start] q")
     goal = robot.check_configuration(goal, name=f"{src.where('goal', 'q')}: [goal] q")
+    _attach(src, data.get("attach", []), robot, scene, q0)
 
     fopt = dict(data.get("field", {}))
     h = _number(src, "field", "smoothing", fopt.get("smoothing", 0.01))
@@ -380,3 +385,26 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
             raise _fail(src, "robot", "disable_collisions", f"unknown link(s) {unknown}")
         robot.disabled_pairs.add(frozenset(pair))
     return robot
+
+
+def _attach(src: _Source, entries: Any, robot: Robot, scene: Scene, q0: np.ndarray) -> None:
+    """``[[attach]]``: move the named obstacles from the scene onto the robot (:mod:`ccbf_manip.attach`)."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise src.error("[[attach]] must be an array of tables", section="attach")
+    for entry in entries:
+        bad = sorted(set(entry) - {"obstacle", "frame", "pose", "touch_links"})
+        if bad:
+            raise _fail(src, "attach", bad[0], "unknown key; allowed: frame, obstacle, pose, touch_links")
+        for key in ("obstacle", "frame"):
+            if key not in entry:
+                raise _fail(src, "attach", None, f"missing key '{key}'")
+        name = _text(src, "attach", "obstacle", entry["obstacle"])
+        if name not in scene:
+            raise _fail(src, "attach", "obstacle", f"no [[obstacle]] named '{name}'; obstacles: {scene.names}")
+        pose = entry.get("pose")
+        touch = _texts(src, "attach", "touch_links", entry["touch_links"]) if "touch_links" in entry else None
+        obstacle = scene.remove(name)
+        try:
+            robot.attach(obstacle, _text(src, "attach", "frame", entry["frame"]), pose=pose, q=q0, touch_links=touch)
+        except ValueError as exc:
+            raise _fail(src, "attach", None, str(exc)) from None
