@@ -154,3 +154,24 @@ pose = [0.0, 0.0, 0.06]
     path.write_text(text.replace('obstacle = "box"', 'obstacle = "crate"'))
     with pytest.raises(ScenarioFormatError, match=r"\[attach\] obstacle: no \[\[obstacle\]\] named 'crate'"):
         load_scenario(path)
+
+
+def test_moving_obstacle_time_derivative_of_the_attached_box_pairs(panda):
+    q = np.array([0.3, -0.2, 0.1, -1.9, 0.2, 1.7, 0.5])
+    panda.attach(Box("box", size=(0.06, 0.06, 0.2)), "panda_hand_tcp", pose=[0, 0, 0.1])
+    data = panda.model.createData()
+    pin.framesForwardKinematics(panda.model, data, q)
+    centre = (data.oMf[panda.model.getFrameId("panda_hand_tcp")] * pin.SE3(np.eye(3), np.array([0, 0, 0.1]))).translation
+    start = centre + np.array([0.3, 0.0, 0.0])
+    v = np.array([-0.5, 0.1, 0.0])
+    scene = Scene([Sphere("ball", 0.05, pose=start, velocity=v)])
+    field = DistanceField(panda, scene, self_collision=True)
+    k = field.labels.index("box | ball")
+    ev = field(q)
+    assert ev.dF_dt[k] < -0.4  # approaching at ~0.5 m/s
+    h = 1e-6
+    d = []
+    for s in (h, -h):
+        scene.set_pose("ball", start + v * s, velocity=v)
+        d.append(field.pair_distances(q)[k])
+    assert ev.dF_dt[k] == pytest.approx((d[0] - d[1]) / (2 * h), abs=1e-6)
