@@ -161,7 +161,9 @@ def test_moving_obstacle_time_derivative_of_the_attached_box_pairs(panda):
     panda.attach(Box("box", size=(0.06, 0.06, 0.2)), "panda_hand_tcp", pose=[0, 0, 0.1])
     data = panda.model.createData()
     pin.framesForwardKinematics(panda.model, data, q)
-    centre = (data.oMf[panda.model.getFrameId("panda_hand_tcp")] * pin.SE3(np.eye(3), np.array([0, 0, 0.1]))).translation
+    centre = (
+        data.oMf[panda.model.getFrameId("panda_hand_tcp")] * pin.SE3(np.eye(3), np.array([0, 0, 0.1]))
+    ).translation
     start = centre + np.array([0.3, 0.0, 0.0])
     v = np.array([-0.5, 0.1, 0.0])
     scene = Scene([Sphere("ball", 0.05, pose=start, velocity=v)])

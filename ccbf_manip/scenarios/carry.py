@@ -91,10 +91,10 @@ def carry(
     robot = load_robot("panda") if robot is None else robot
     scene, box = carry_scene()
     top = box.pose.translation + [0.0, 0.0, BOX_SIZE[2] / 2]
-    q_pre = hand_ik(robot, TOOL, top + [0.0, 0.0, 0.12], robot.q0)
-    q_grasp = hand_ik(robot, TOOL, top - [0.0, 0.0, 0.03], q_pre)
     place = np.array([0.5, -0.42, 0.34])
-    q_place = hand_ik(robot, TOOL, place + [0.0, 0.0, 0.03], q_grasp)
+    q_pre = hand_ik(robot, TOOL, top + [0.0, 0.0, 0.12], robot.q0)
+    q_grasp = None if q_pre is None else hand_ik(robot, TOOL, top - [0.0, 0.0, 0.03], q_pre)
+    q_place = None if q_grasp is None else hand_ik(robot, TOOL, place + [0.0, 0.0, 0.03], q_grasp)
     if q_pre is None or q_grasp is None or q_place is None:
         raise RuntimeError("carry: IK found no pre-grasp/grasp/place configuration")
     phases: dict[str, Trajectory] = {}
