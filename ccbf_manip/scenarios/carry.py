@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -99,50 +100,35 @@ def carry(
         raise RuntimeError("carry: IK found no pre-grasp/grasp/place configuration")
     phases: dict[str, Trajectory] = {}
     dmin = math.inf
+    opts: dict[str, Any] = {"dt": dt, "duration": duration, "circulation": circulation}
     f1 = _field(robot, scene)
-    phases["approach"] = simulate(
-        _controller(f1, q_pre, circulation=circulation),
-        GoalPotential(q_pre, gain=1.0, saturation=1.0),
-        robot.q0,
-        dt=dt,
-        duration=duration,
-    )
+    phases["approach"] = _reach(f1, robot.q0, q_pre, **opts)
     dmin = min(dmin, min(true_min_distance(f1, q) for q in phases["approach"].q))
     scene.remove("box")
     f2 = _field(robot, scene)
-    q1 = phases["approach"].q[-1]
-    phases["descend"] = simulate(
-        _controller(f2, q_grasp, circulation=circulation),
-        GoalPotential(q_grasp, gain=1.0, saturation=0.5),
-        q1,
-        dt=dt,
-        duration=duration,
-    )
+    phases["descend"] = _reach(f2, phases["approach"].q[-1], q_grasp, saturation=0.5, **opts)
     dmin = min(dmin, min(true_min_distance(f2, q) for q in phases["descend"].q))
     q2 = phases["descend"].q[-1]
-    # the carry planned blind (box not attached) for comparison, then the real one
-    blind = simulate(
-        _controller(f2, q_place, circulation=circulation),
-        GoalPotential(q_place, gain=1.0, saturation=1.0),
-        q2,
-        dt=dt,
-        duration=duration,
-    )
+    blind = _reach(f2, q2, q_place, **opts)  # the carry planned blind (box not attached), for comparison
     robot.attach(box, TOOL, q=q2)
     f3 = _field(robot, scene)
-    phases["carry"] = simulate(
-        _controller(f3, q_place, circulation=circulation),
-        GoalPotential(q_place, gain=1.0, saturation=1.0),
-        q2,
-        dt=dt,
-        duration=duration,
-    )
+    phases["carry"] = _reach(f3, q2, q_place, **opts)
     held = _involves("box")
     box_min = min(true_min_distance(f3, q, held) for q in phases["carry"].q)
     blind_min = min(true_min_distance(f3, q, held) for q in blind.q)
     dmin = min(dmin, min(true_min_distance(f3, q) for q in phases["carry"].q))
     robot.detach("box", q=phases["carry"].q[-1])
     return CarryResult(phases, box_min, dmin, blind_min, {"blind_status": blind.status, "q_place": q_place})
+
+
+def _reach(
+    field: DistanceField, q_start: np.ndarray, q_goal: np.ndarray, *, dt: float, duration: float,
+    circulation: bool = True, saturation: float = 1.0,
+) -> Trajectory:  # fmt: skip
+    """One CCBF-QP (or CBF-QP) run of the goal potential from ``q_start`` to ``q_goal``."""
+    ctrl = _controller(field, q_goal, circulation=circulation)
+    nominal = GoalPotential(q_goal, gain=1.0, saturation=saturation)
+    return simulate(ctrl, nominal, q_start, dt=dt, duration=duration)
 
 
 def _involves(name: str):
@@ -192,24 +178,11 @@ def _sweep(robot: Robot, count: int, kind: str, seed: int, dt: float, duration: 
             if kind == "self":  # the goal is inside the arm on purpose: the goal checks' warnings are expected
                 warnings.filterwarnings("ignore", message=".*(D\\(q_goal\\)|beta\\(D\\(q_goal\\)\\)).*")
             f_att = _field(robot, scene)
-            att = simulate(
-                _controller(f_att, q_goal),
-                GoalPotential(q_goal, gain=1.0, saturation=1.0),
-                q_start,
-                dt=dt,
-                duration=duration,
-            )
+            att = _reach(f_att, q_start, q_goal, dt=dt, duration=duration)
             held = _involves("held")
             att_min = min(true_min_distance(f_att, q, held) for q in att.q)
             robot.detach("held")
-            f_inv = _field(robot, scene)
-            inv = simulate(
-                _controller(f_inv, q_goal),
-                GoalPotential(q_goal, gain=1.0, saturation=1.0),
-                q_start,
-                dt=dt,
-                duration=duration,
-            )
+            inv = _reach(_field(robot, scene), q_start, q_goal, dt=dt, duration=duration)
             robot.attach(box, TOOL, pose=pose)  # measure the invisible run with the box's pairs
             inv_min = min(true_min_distance(f_att, q, held) for q in inv.q)
             plain = _plain_start(robot, scene, q_start)
