@@ -121,3 +121,24 @@ def test_combined_rows_match_finite_differences(panda, dual):
     q = np.concatenate([panda.random_configuration(rng), panda.random_configuration(rng)])
     term = CollisionPairs(dual, Scene([Sphere("ball", 0.1, pose=[0.5, 0.0, 0.4])]), self_collision=True)
     check_contract(term, dual.model, q, atol=2e-6)
+
+
+def test_attached_objects_come_along_prefixed(ur5):
+    from ccbf_manip.scene import Box
+
+    holder = load_robot("ur5")
+    holder.attach(Box("part", (0.05, 0.05, 0.1)), "tool0", pose=[0, 0, 0.05])
+    cell = combine(holder, ur5, placements=[[0, 0.5, 0], [0, -0.5, 0]], prefixes=["a_", "b_"])
+    rec = cell.attached["a_part"]
+    assert rec.frame == "a_tool0" and rec.touch_links == {"a_" + t for t in holder.attached["part"].touch_links}
+    gos = cell.collision_model.geometryObjects
+    partners = [
+        j if gos[i].name == "a_part" else i
+        for i, j in cell.self_collision_pairs()
+        if "a_part" in (gos[i].name, gos[j].name)
+    ]
+    assert any(gos[k].name.startswith("b_") for k in partners)  # the other arm
+    assert any(gos[k].name.startswith("a_") for k in partners)  # its own arm's upper links
+    assert not any(cell.geometry_link(k) in rec.touch_links for k in partners)
+    cell.detach("a_part")
+    assert "a_part" not in [g.name for g in cell.collision_model.geometryObjects]
