@@ -5,11 +5,13 @@ from __future__ import annotations
 from ccbf_manip.cli import main
 
 
-def test_demo_carry_headless(capsys):
-    assert main(["demo", "carry", "--quiet"]) == 0
+def test_demo_carry_headless_with_html(capsys, tmp_path):
+    html = tmp_path / "carry.html"
+    assert main(["demo", "carry", "--quiet", "--html", str(html)]) == 0
     out = capsys.readouterr().out
     assert "held box: smallest true distance" in out and "collides" in out
     assert out.count("reached") == 3
+    assert html.stat().st_size > 10_000  # the viewer draws the held box as a robot visual: tests/test_attach.py
 
 
 def test_demo_handover_headless_one_problem(capsys):
