@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from ccbf_manip.bench.combined import main
 
 
+@pytest.mark.slow  # loading the cell and both arms is most of its ~25 s
 def test_combined_benchmark_prints_cell_vs_sum(capsys):
     r = main(["--steps", "20", "--warmup", "5"])
     out = capsys.readouterr().out

@@ -17,7 +17,8 @@ def test_demo_carry_headless_with_html(capsys, tmp_path):
 def test_demo_handover_headless_one_problem(capsys):
     assert main(["demo", "handover", "--problems", "1", "--circulation-only", "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "handover suite — dual_panda, 1 swap problems" in out and "CCBF-QP" in out
+    assert "handover suite — dual_panda, 1 swap problems" in out
+    assert [line.split()[1] for line in out.splitlines() if line.startswith("CCBF-QP ")] == ["100%"]  # reached
 
 
 def test_demo_list_names_the_cell_demos(capsys):

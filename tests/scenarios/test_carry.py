@@ -42,6 +42,7 @@ def test_attached_box_sweep_50_scenes(panda, kind):
     _check(rows, 50)
 
 
+@pytest.mark.slow  # the default run has it through `ccbf-manip demo carry` (tests/cli/test_cells.py)
 def test_carry_demo_box_never_touches_and_blind_carry_hits_the_wall(panda):
     res = ca.carry(panda)
     assert res.ok, {k: t.status for k, t in res.phases.items()}

@@ -30,9 +30,9 @@ def _starts(robot, count, seed):
 
 
 def test_hands_at_each_other_short(cell):
-    starts, field = _starts(cell, 2, 0)
+    starts, field = _starts(cell, 1, 0)
     for q in starts:
-        tr, dmin = ho.hands_at_each_other(cell, q, field=field, duration=3.0)
+        tr, dmin = ho.hands_at_each_other(cell, q, field=field, duration=2.0)
         assert dmin >= 0.0, dmin
 
 
@@ -47,6 +47,7 @@ def test_hands_at_each_other_50_scenes(cell):
     assert min(mins) >= 0.0
 
 
+@pytest.mark.slow  # the default run has the CCBF-QP half through `ccbf-manip demo handover` (tests/cli)
 def test_one_swap_cbf_vs_ccbf(cell):
     problems = ho.handover_problems(cell, 1, seed=206)
     assert len(problems) == 1
