@@ -142,3 +142,10 @@ def test_attached_objects_come_along_prefixed(ur5):
     assert not any(cell.geometry_link(k) in rec.touch_links for k in partners)
     cell.detach("a_part")
     assert "a_part" not in [g.name for g in cell.collision_model.geometryObjects]
+
+
+def test_scenario_file_loads_a_cell_by_name():
+    from ccbf_manip.io.scenario_file import load_scenario
+
+    sc = load_scenario({"robot": {"name": "dual_ur5"}, "start": {"q": [0.0] * 12}, "goal": {"q": [0.3] + [0.0] * 11}})
+    assert sc.robot.nv == 12 and sc.robot.name == "dual_ur5"

@@ -7,7 +7,7 @@ r"""Scenario files: a robot, its obstacles, start, goal, field, controller, nomi
 Format (every section but ``[[obstacle]]`` is optional unless noted)::
 
     [demo]                      # name, title, description (free text)
-    [robot]                     # required: name = "panda" (registry) or urdf = "file.urdf"
+    [robot]                     # required: name = "panda" (registry or a cell: "dual_panda") or urdf = "file.urdf"
                                 # srdf, package_dirs, locked_joints, collision = "convex"
                                 # base = "fixed" | "free" | "planar", grippers = "locked" | "free"
                                 # disable_collisions = [["linkA", "linkB"], ...]
@@ -40,12 +40,14 @@ from typing import Any
 
 import numpy as np
 
+from ..combine import load_cell
 from ..control.filter import CCBFController
 from ..control.gains import LinearAlpha, LinearBeta
 from ..exceptions import ScenarioFormatError
 from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import default_omega, omega_from_pairs
+from ..registry import is_cell
 from ..robot import Robot, load_robot
 from ..scenarios.paper import DemoScenario
 from ..scene import Scene
@@ -370,7 +372,10 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
         kw["srdf"] = str(base / ropt["srdf"])
     target = ropt["name"] if "name" in ropt else str(base / ropt["urdf"])
     try:
-        robot = load_robot(target, **kw)
+        if "name" in ropt and is_cell(target):  # several robots in one model (dual_panda, dual_ur5)
+            robot = load_cell(target, **{k: v for k, v in kw.items() if k in ("collision", "grippers")})
+        else:
+            robot = load_robot(target, **kw)
     except ValueError as exc:  # a bad base / grippers / collision value: name the key
         bad = next((k for k in ("base", "grippers", "collision") if k in ropt and repr(ropt[k]) in str(exc)), None)
         if bad is None:
