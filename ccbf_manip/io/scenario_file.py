@@ -7,7 +7,7 @@ r"""Scenario files: a robot, its obstacles, start, goal, field, controller, nomi
 Format (every section but ``[[obstacle]]`` is optional unless noted)::
 
     [demo]                      # name, title, description (free text)
-    [robot]                     # required: name = "panda" (registry) or urdf = "file.urdf"
+    [robot]                     # required: name = "panda" (registry or a cell: "dual_panda") or urdf = "file.urdf"
                                 # srdf, package_dirs, locked_joints, collision = "convex"
                                 # base = "fixed" | "free" | "planar", grippers = "locked" | "free"
                                 # disable_collisions = [["linkA", "linkB"], ...]
@@ -22,6 +22,9 @@ Format (every section but ``[[obstacle]]`` is optional unless noted)::
     [simulation]                # dt, duration, goal_tolerance, stuck_speed, stuck_time
     [viewer]                    # camera = [x, y, z], frame = "tool0"
     [[obstacle]]                # see ccbf_manip.io.scene_file (sphere, box, cylinder, capsule, mesh)
+    [[attach]]                  # obstacle = "box" (an [[obstacle]] name: held, not an obstacle),
+                                # frame = "panda_hand_tcp", pose = [x, y, z] (in frame; default:
+                                # where it is at [start] q), touch_links = [...] (ccbf_manip.attach)
 
 Errors name the file, the section and the key (:class:`~ccbf_manip.exceptions.ScenarioFormatError`);
 obstacle errors come from :mod:`ccbf_manip.io.scene_file` with a line number.
@@ -37,12 +40,14 @@ from typing import Any
 
 import numpy as np
 
+from ..combine import load_cell
 from ..control.filter import CCBFController
 from ..control.gains import LinearAlpha, LinearBeta
 from ..exceptions import ScenarioFormatError
 from ..field import DistanceField
 from ..nominal import GoalPotential
 from ..omega import default_omega, omega_from_pairs
+from ..registry import is_cell
 from ..robot import Robot, load_robot
 from ..scenarios.paper import DemoScenario
 from ..scene import Scene
@@ -78,6 +83,7 @@ _SECTIONS = {
     "simulation": {"dt", "duration", "goal_tolerance", "stuck_speed", "stuck_time"},
     "viewer": {"camera", "frame"},
     "obstacle": None,  # checked by ccbf_manip.io.scene_file
+    "attach": None,  # checked by _attach
 }
 
 
@@ -230,6 +236,7 @@ def load_scenario(
     goal = _vector(src, "goal", "q", data["goal"].get("q"), robot.nq)
     q0 = robot.check_configuration(q0, name=f"{src.where('start', 'q')}: [start] q")
     goal = robot.check_configuration(goal, name=f"{src.where('goal', 'q')}: [goal] q")
+    _attach(src, data.get("attach", []), robot, scene, q0)
 
     fopt = dict(data.get("field", {}))
     h = _number(src, "field", "smoothing", fopt.get("smoothing", 0.01))
@@ -365,7 +372,10 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
         kw["srdf"] = str(base / ropt["srdf"])
     target = ropt["name"] if "name" in ropt else str(base / ropt["urdf"])
     try:
-        robot = load_robot(target, **kw)
+        if "name" in ropt and is_cell(target):  # several robots in one model (dual_panda, dual_ur5)
+            robot = load_cell(target, **{k: v for k, v in kw.items() if k in ("collision", "grippers")})
+        else:
+            robot = load_robot(target, **kw)
     except ValueError as exc:  # a bad base / grippers / collision value: name the key
         bad = next((k for k in ("base", "grippers", "collision") if k in ropt and repr(ropt[k]) in str(exc)), None)
         if bad is None:
@@ -380,3 +390,26 @@ def _load_robot(src: _Source, ropt: Mapping[str, Any], base: Path) -> Robot:
             raise _fail(src, "robot", "disable_collisions", f"unknown link(s) {unknown}")
         robot.disabled_pairs.add(frozenset(pair))
     return robot
+
+
+def _attach(src: _Source, entries: Any, robot: Robot, scene: Scene, q0: np.ndarray) -> None:
+    """``[[attach]]``: move the named obstacles from the scene onto the robot (:mod:`ccbf_manip.attach`)."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise src.error("[[attach]] must be an array of tables", section="attach")
+    for entry in entries:
+        bad = sorted(set(entry) - {"obstacle", "frame", "pose", "touch_links"})
+        if bad:
+            raise _fail(src, "attach", bad[0], "unknown key; allowed: frame, obstacle, pose, touch_links")
+        for key in ("obstacle", "frame"):
+            if key not in entry:
+                raise _fail(src, "attach", None, f"missing key '{key}'")
+        name = _text(src, "attach", "obstacle", entry["obstacle"])
+        if name not in scene:
+            raise _fail(src, "attach", "obstacle", f"no [[obstacle]] named '{name}'; obstacles: {scene.names}")
+        pose = entry.get("pose")
+        touch = _texts(src, "attach", "touch_links", entry["touch_links"]) if "touch_links" in entry else None
+        obstacle = scene.remove(name)
+        try:
+            robot.attach(obstacle, _text(src, "attach", "frame", entry["frame"]), pose=pose, q=q0, touch_links=touch)
+        except ValueError as exc:
+            raise _fail(src, "attach", None, str(exc)) from None
