@@ -25,9 +25,10 @@ row Tᵀμ ≥ β(D).
 Barrier rate (``barrier_rate``): the paper's row Nᵀμ ≥ α(D) bounds the joint speed along −N,
 so where ‖∇D‖ is small (a pair the joints barely move, e.g. a finger beside its own wrist) it
 bounds Ḋ = ‖∇D‖Nᵀμ far below α(D) and stalls every motion with a component along −N. The
-default ``"gradient"`` bounds Ḋ itself where ‖∇D‖ < 1: b_N = α(D)/min(‖∇D‖, 1) while α(D) < 0
-(outside the obstacle region; Ḋ ≥ α(D), the plain CBF condition), and α(D) inside it (the
-recovery rate stays a joint speed the box can give). ``"normalized"`` is the paper's row
+default ``"gradient"`` bounds Ḋ itself where ‖∇D‖ < g_ref = :data:`GRADIENT_REFERENCE`:
+b_N = α(D)·g_ref/min(‖∇D‖, g_ref) while α(D) < 0 (outside the obstacle region; Ḋ ≥ g_ref·α(D),
+a class-K CBF condition), and α(D) inside it (the recovery rate stays a joint speed the box
+can give). ``"normalized"`` is the paper's row
 (the paper scenarios use it). ``docs/filter.md`` has the measurements.
 
 Moving obstacles (the paper treats static obstacles only): the barrier row becomes
@@ -91,7 +92,7 @@ from .qp import (
     velocity_box,
 )
 
-__all__ = ["CCBFController", "GoalWarning"]
+__all__ = ["GRADIENT_REFERENCE", "CCBFController", "GoalWarning"]
 
 
 class GoalWarning(UserWarning):
@@ -102,6 +103,11 @@ _ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
 _TANGENT_TOL = 1e-9  # ‖T‖ below this: N is in the kernel of Ω (odd n)
 _FALLBACK_MESSAGE = "; returned max(alpha(D), 0)·N scaled into the box"
 _BARRIER_RATES = ("gradient", "normalized")
+#: g_ref of barrier_rate="gradient" (m/rad): below it the barrier row bounds Ḋ ≥ g_ref·α(D).
+#: 1.0 reached as much of the dev corpus but dropped the fixed-Ω CCBF-QP on the panda `single`
+#: escape suite from 85 % to 77.5 % (seed 1, 40 scenes); 0.3 and 0.1 kept 85 %; 0.1 lost
+#: corpus reach (moveit_panda 100 → 80 %, erd_ur5_gripper obstacle 80 → 40 %), 0.3 did not.
+GRADIENT_REFERENCE = 0.3
 
 Rows = tuple[np.ndarray, np.ndarray]
 Constraints = Rows | tuple[object, object] | Callable[[np.ndarray], tuple[object, object]] | None
@@ -148,7 +154,8 @@ class CCBFController:
             Use ∂D/∂t (moving obstacles) in the barrier row (module docstring). ``False`` is the
             quasi-static filter; with every obstacle at rest both give identical commands.
         barrier_rate:
-            ``"gradient"`` (default): the barrier row bounds Ḋ by α(D) where ‖∇D‖ < 1;
+            ``"gradient"`` (default): the barrier row bounds Ḋ by g_ref·α(D) where ‖∇D‖ < g_ref
+            (:data:`GRADIENT_REFERENCE`);
             ``"normalized"``: the paper's Nᵀμ ≥ α(D) (module docstring).
     """
 
@@ -376,9 +383,12 @@ class CCBFController:
         use_T = self.circulation
         if use_T and tnorm < _TANGENT_TOL:
             use_T, status, message = False, Status.TANGENT_DEGENERATE, f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
-        # barrier bound b_N (module docstring): α(D), or α(D)/‖∇D‖ outside the obstacle region
-        # where ‖∇D‖ < 1 (barrier_rate="gradient"); minus (∂D/∂t)/‖∇D‖ for moving obstacles
-        bound = alpha / gnorm if alpha < 0.0 and gnorm < 1.0 and self.barrier_rate == "gradient" else alpha
+        # barrier bound b_N (module docstring): α(D), or α(D)·g_ref/‖∇D‖ outside the obstacle
+        # region where ‖∇D‖ < g_ref (barrier_rate="gradient"); minus (∂D/∂t)/‖∇D‖ for moving obstacles
+        if alpha < 0.0 and gnorm < GRADIENT_REFERENCE and self.barrier_rate == "gradient":
+            bound = alpha * GRADIENT_REFERENCE / gnorm
+        else:
+            bound = alpha
         if dD_dt != 0.0:
             bound -= dD_dt / gnorm
         if dD_dt != 0.0 and self._overwhelmed(N, bound):

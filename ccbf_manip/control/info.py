@@ -71,8 +71,8 @@ class FilterInfo:
         alpha, beta:
             α(D), β(D).
         bound:
-            b_N, the barrier row's right-hand side Nᵀμ ≥ b_N: α(D) in the paper's row, α(D)/‖∇D‖
-            where the filter bounds Ḋ (``barrier_rate="gradient"``), minus (∂D/∂t)/‖∇D‖ for
+            b_N, the barrier row's right-hand side Nᵀμ ≥ b_N: α(D) in the paper's row,
+            α(D)·g_ref/‖∇D‖ where the filter bounds Ḋ (``barrier_rate="gradient"``), minus (∂D/∂t)/‖∇D‖ for
             moving obstacles.
         lambda_N, lambda_T:
             Dual variables of the barrier and circulation rows (≥ 0), as in the KKT

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from ccbf_manip import CCBFController, DistanceField, LinearAlpha, LinearBeta
+from ccbf_manip.control.filter import GRADIENT_REFERENCE as G
 from ccbf_manip.scene import Box, Scene, Sphere
 
 FEAS = 1e-6  # solver tolerance on constraint satisfaction
@@ -401,7 +402,7 @@ def test_readme_quick_start_loop_does_not_report_ok_in_penetration(get_robot):
 
 @pytest.mark.parametrize("name", ["panda", "planar_4dof"])
 def test_gradient_barrier_rate_bounds_the_rate_of_D(get_robot, sample_free, name):
-    """Default barrier_rate="gradient": Ḋ = ∇Dᵀu ≥ α(D) where ‖∇D‖ < 1 (not ‖∇D‖α(D));
+    """Default barrier_rate="gradient": Ḋ = ∇Dᵀu ≥ g_ref·α(D) where ‖∇D‖ < g_ref (not ‖∇D‖α(D));
     ``"normalized"`` keeps the paper's Nᵀu ≥ α(D). Both solve the same QP otherwise."""
     robot = get_robot(name)
     rng = np.random.default_rng(5)
@@ -412,16 +413,16 @@ def test_gradient_barrier_rate_bounds_the_rate_of_D(get_robot, sample_free, name
         grad = field.evaluate(q, full_jacobian=False).gradient
         g = float(np.linalg.norm(grad))
         D = field.evaluate(q, full_jacobian=False).D
-        ud = -(1.0 + 2.0 * abs(fast.alpha(D)) / min(g, 1.0)) * grad / g  # straight at the obstacle, fast
+        ud = -(1.0 + 2.0 * abs(fast.alpha(D)) * G / min(g, G)) * grad / g  # straight at the obstacle, fast
         u, info = fast.filter(q, ud)
         u_p, info_p = paper.filter(q, ud)
         np.testing.assert_allclose(info.evaluation.gradient, grad, rtol=0, atol=1e-12)
         assert info.status == info_p.status == "ok" and info.D > 0
         assert info_p.bound == info_p.alpha
-        if g < 1.0:
+        if g < G:
             small += 1
-            assert info.bound == pytest.approx(info.alpha / g)
-            assert grad @ u == pytest.approx(info.alpha, abs=1e-6)  # the rate of D is α(D), active
+            assert info.bound == pytest.approx(info.alpha * G / g)
+            assert grad @ u == pytest.approx(G * info.alpha, abs=1e-6)  # the rate of D is g_ref·α(D), active
             assert grad @ u_p == pytest.approx(g * info.alpha, abs=1e-6)  # ‖∇D‖ times slower
         else:
             np.testing.assert_allclose(u, u_p, atol=1e-9)
