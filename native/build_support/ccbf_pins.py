@@ -52,6 +52,7 @@ class Provider:
     """``[[tool.dynamic-metadata]]`` provider: fills ``dependencies``."""
 
     def dynamic_metadata(self, settings: Mapping[str, Any], project: Mapping[str, Any]) -> dict[str, Any]:
+        """The ``dependencies`` field: the pins of the libraries this build compiled against."""
         if settings:
             raise RuntimeError(f"ccbf_pins takes no settings, got {sorted(settings)}")
         return {"dependencies": requirements()}
