@@ -9,7 +9,8 @@ apart (baxter's forearm–elbow, both arms) gave D(q0) = −0.006, an allegro ha
 apart −0.005. The move is a seeded local random search over the joints (the best of
 :data:`SEARCH_SAMPLES` perturbations per round, shrinking steps), kept inside the limit margin;
 it stops as soon as every enabled self pair is :data:`CLEARANCE` apart, and q0 stays
-neutral when that already holds (the registry robots: unchanged).
+neutral when that already holds (the registry robots: unchanged) or when a pair is in
+collision there (the SRDF then most likely misses a pair: the load warns).
 """
 
 from __future__ import annotations
@@ -77,15 +78,16 @@ def clear_of_self_contact(
 ) -> np.ndarray:
     """q0 moved until the self pairs ``pairs`` (geometry indices) are :data:`CLEARANCE` apart.
 
-    Returns q0 itself when they already are, or the best configuration found (largest
-    smallest distance) when the search cannot reach the clearance (e.g. a pair that is always
-    closer). Deterministic (fixed seed). Only 1-DoF joints with finite limits move.
+    Returns q0 itself when they already are or when a pair is in collision at q0 (then the
+    SRDF most likely misses a pair, and :func:`~ccbf_manip.robot.load_robot` warns with the
+    fix), else the best configuration found (largest smallest distance) when the search cannot
+    reach the clearance (e.g. a pair that is always closer). Deterministic (fixed seed). Only 1-DoF joints with finite limits move.
     """
     if not pairs:
         return q0
     data, gd, req = model.createData(), pin.GeometryData(geometry_model), coal.DistanceRequest()
     best_q, best = q0, _min_distance(model, data, geometry_model, gd, req, pairs, q0)
-    if best >= CLEARANCE:
+    if best >= CLEARANCE or best < 0.0:  # in collision: left as is, load_robot warns (an SRDF gap)
         return q0
     lo, hi, mask = _margins(model)
     if not mask.any():

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 import ccbf_manip as cm
 from ccbf_manip.posture import CLEARANCE, LIMIT_MARGIN_MAX, clear_of_self_contact, neutral_in_limits
+from ccbf_manip.robot import SelfCollisionWarning
 
 _LINK = (
     '<link name="{n}"><collision><geometry><box size="0.04 0.04 {L}"/></geometry>'
@@ -48,11 +50,11 @@ def test_neutral_is_moved_inside_the_limits():
 
 
 def test_a_folded_neutral_is_moved_clear_of_self_contact(tmp_path):
-    urdf, srdf = _folded_arm(tmp_path, fold=2.9)  # l3 folded back onto l1, a few mm apart
+    urdf, srdf = _folded_arm(tmp_path, fold=2.0)  # l3 folded back towards l1 and the base: ~13 mm
     plain = cm.load_robot(urdf)  # no SRDF: q0 stays neutral
     assert np.allclose(plain.q0, 0.0)
-    assert _min_self_distance(plain, plain.q0) < CLEARANCE
     robot = cm.load_robot(urdf, srdf=srdf)
+    assert 0.0 < _min_self_distance(robot, pin.neutral(robot.model)) < CLEARANCE
     assert not np.allclose(robot.q0, 0.0)
     assert _min_self_distance(robot, robot.q0) >= CLEARANCE - 1e-9
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
@@ -69,3 +71,12 @@ def test_a_clear_neutral_is_kept(tmp_path):
     assert _min_self_distance(robot, pin.neutral(robot.model)) >= CLEARANCE
     assert np.array_equal(robot.q0, neutral_in_limits(robot.model))
     assert clear_of_self_contact(robot.model, robot.collision_model, [], robot.q0) is robot.q0
+
+
+def test_a_neutral_in_collision_is_left_for_the_warning(tmp_path):
+    """A pair colliding at neutral is an SRDF gap: q0 stays neutral and load_robot warns."""
+    urdf, srdf = _folded_arm(tmp_path, fold=2.9)  # l3 folded into l1
+    with pytest.warns(SelfCollisionWarning, match="l1–l3"):
+        robot = cm.load_robot(urdf, srdf=srdf)
+    assert _min_self_distance(robot, robot.q0) < 0
+    assert np.array_equal(robot.q0, neutral_in_limits(robot.model))
