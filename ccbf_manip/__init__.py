@@ -24,7 +24,7 @@ from .nominal import GoalPotential, PathFollower
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
-from .scene import Box, Capsule, ConvexMesh, Cylinder, Scene, Sphere
+from .scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
 from .simulate import Trajectory, simulate
 from .terms.callable import CustomTerm
 from .terms.term import Term
@@ -62,6 +62,7 @@ __all__ = [
     "MotionRequest",
     "PathFollower",
     "PerformanceWarning",
+    "PointCloud",
     "Robot",
     "RobotLoadError",
     "Scene",

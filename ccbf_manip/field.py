@@ -20,6 +20,7 @@ import numpy as np
 from .robot import Robot
 from .terms import scaling
 from .terms.callable import CallableTerm, CustomTerm
+from .terms.cloud import CloudPairs
 from .terms.collision import CollisionPairs
 from .terms.joint_limits import JointLimits
 from .terms.term import KinematicState, Term, TermValues, as_term
@@ -226,6 +227,16 @@ class DistanceField:
             culling=culling,
             self_pair_scale=self_pair_scale,
         )
+        #: the scene's point clouds (terms/cloud.py; no rows without clouds)
+        self.clouds = CloudPairs(
+            robot,
+            scene,
+            squared=squared,
+            distance_scale=distance_scale,
+            robot_geometries=robot_geometries,
+            tolerance=tolerance,
+            culling=culling,
+        )
         self._overlaps_of: list | None = None
         self._overlaps: list = []
         gain: float | Sequence[float]
@@ -238,8 +249,8 @@ class DistanceField:
             gain = joint_limit_gain
         self.limits = JointLimits(robot.model, gain=gain, enabled=joint_limits)
         user = [CallableTerm(t, robot.nv) if isinstance(t, CustomTerm) else t for t in self.terms]
-        #: every term as given, in row order: collision pairs, joint limits, user terms
-        self.term_list: list[Any] = [self.pairs, self.limits, *user]
+        #: every term as given, in row order: collision pairs, joint limits, user terms, point clouds
+        self.term_list: list[Any] = [self.pairs, self.limits, *user, self.clouds]
         #: the same through the :class:`~ccbf_manip.terms.term.Term` protocol (older terms adapted)
         self._terms: list[Term] = [as_term(t) for t in self.term_list]
         self._syncs = [t.sync for t in self.term_list if callable(getattr(t, "sync", None))]

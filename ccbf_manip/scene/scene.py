@@ -179,6 +179,28 @@ class Scene:
         self.version += 1
         self.velocity_version += 1
 
+    def set_points(self, name: str, points: Any, stamp: Any = None) -> None:
+        """Replace the points of the point cloud ``name`` (a sensor's new frame), at sensor rate.
+
+        ``points`` is (N, 3) in the cloud's frame (N may be 0; NaN rows are dropped); ``stamp``
+        (any value, e.g. the sensor time) is kept as ``scene[name].stamp``. Nothing is rebuilt:
+        ``version`` is incremented and the cloud's ``revision``; ``pose_version`` is not.
+
+        Raises:
+            KeyError:
+                Unknown ``name``.
+            TypeError:
+                ``name`` is not a :class:`~ccbf_manip.scene.cloud.PointCloud`.
+            ObstacleError:
+                ``points`` is not an (N, 3) array of numbers.
+        """
+        obst = self[name]
+        replace = getattr(obst, "_replace", None)
+        if obst.kind != "points" or replace is None:
+            raise TypeError(f"set_points: obstacle {name!r} is a {type(obst).__name__}, not a PointCloud")
+        replace(points, stamp)
+        self.version += 1
+
     @staticmethod
     def _twist(name: str, velocity: Any) -> Any:
         try:

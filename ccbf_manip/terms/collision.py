@@ -236,6 +236,8 @@ class CollisionPairs(StatefulMethods):
                 self.build()
                 return True
             for name in moved:
+                if name not in ids:  # a point cloud (its own term)
+                    continue
                 gos[ids[name]].placement = pin.SE3(scene[name].pose)
                 self.bounds.place_obstacle(name)
             self._scene_version = scene.version

@@ -79,7 +79,9 @@ class PairSet:
         #: obstacle name → geometry id, in the order of :attr:`pair_obstacle`'s indices
         self.obstacle_ids: dict[str, int] = {}
         keep: set[int] = set()
-        for obs in list(scene) if scene is not None else []:
+        # point clouds are the rows of their own term (cloud.py), not Coal pairs here
+        obstacles = [o for o in (list(scene) if scene is not None else []) if o.kind != "points"]
+        for obs in obstacles:
             go = pin.GeometryObject(obs.name, 0, 0, pin.SE3(obs.pose), obs.geometry())
             self.obstacle_ids[obs.name] = oid = gm.addGeometryObject(go)
             if keeps_fixed_pairs(obs):
@@ -95,7 +97,7 @@ class PairSet:
         kept, pairs, fixed = exclusion.split_pairs(candidates, support, keep)
         # moving pairs whose distance no joint can change (invariance.py): out of D too; pairs
         # of obstacles that move in time or keep their fixed pairs are not tested
-        moving = {self.obstacle_ids[o.name] for o in (list(scene) if scene is not None else []) if np.any(o.velocity)}
+        moving = {self.obstacle_ids[o.name] for o in obstacles if np.any(o.velocity)}
         test = kept & np.array([j not in keep and j not in moving for _, j in candidates], dtype=bool)
         constant, constant_report = invariance.constant_pairs(
             robot, gm, candidates, test, set(self.obstacle_ids.values()), tolerance=tolerance

@@ -1,0 +1,205 @@
+"""Point-cloud obstacles: sensed points, voxelised, as spheres that certify a lower bound.
+
+:class:`PointCloud` keeps the points it is given (obstacle frame; ``pose`` places them in the
+world) voxelised on a grid of edge ``resolution / √3``: one sphere of radius ``resolution / 2``
+per occupied voxel, centred at the voxel centre, covers every point of the voxel. The distance
+of a robot geometry to those spheres is therefore never above its distance to the sensed points
+and at most ``resolution`` below it (docs/pointcloud.md). A k-d tree over the world centres
+answers the nearest-voxel queries of :class:`~ccbf_manip.terms.cloud.CloudPairs`.
+
+Replace the points at sensor rate with :meth:`Scene.set_points`; the obstacle keeps its name,
+its rows in D and its place in every consumer (no rebuild).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import coal
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .geometry import DrawingSpec
+from .schema import NUMBER, PATH, POINTS, KeyType
+from .shapes import OBSTACLE_TYPES, Obstacle
+
+__all__ = ["DEFAULT_RESOLUTION", "PointCloud", "as_points"]
+
+#: Width (metres) of the certified band of the distance to a cloud: the voxel spheres' distance
+#: lies in [d − resolution, d] for d the distance to the sensed points.
+DEFAULT_RESOLUTION = 0.02
+
+
+def as_points(points: Any, *, what: str = "points") -> np.ndarray:
+    """``points`` as a finite float (N, 3) array (N may be 0); ``ValueError`` naming ``what`` otherwise.
+
+    Rows with a NaN (a depth camera's dropouts) are dropped; an infinite coordinate is an error.
+    """
+    try:
+        arr = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be numeric (N, 3), got {type(points).__name__}") from None
+    if arr.size == 0:
+        return np.zeros((0, 3))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{what} must have shape (N, 3), got {arr.shape}")
+    if np.isinf(arr).any():
+        raise ValueError(f"{what} contain infinite coordinates (row {int(np.flatnonzero(np.isinf(arr).any(1))[0])})")
+    nan = np.isnan(arr).any(axis=1)
+    return np.ascontiguousarray(arr[~nan] if nan.any() else arr)
+
+
+@dataclass(eq=False)
+class PointCloud(Obstacle):
+    """Sensed points as an obstacle (voxel spheres behind a k-d tree; module doc).
+
+    Args:
+        name: Unique name.
+        points: (N, 3) points in the obstacle frame (N may be 0; NaN rows are dropped).
+        resolution: Width of the certified band (metres, > 0): the distance to the cloud is in
+            ``[d − resolution, d]``, d the distance to the points. Voxel edge ``resolution / √3``.
+        pose: World <- obstacle frame (e.g. the camera's pose for points in its frame).
+        path: A ``.npy`` (N, 3) or text (x y z per line) file to read the points from instead.
+
+    Attributes:
+        revision: Incremented by every :meth:`Scene.set_points` (consumers compare it).
+        stamp: The ``stamp`` given with the last points (``None``: none given).
+    """
+
+    kind: ClassVar[str] = "points"
+    required_keys: ClassVar[tuple[str, ...]] = ()
+    key_types: ClassVar[Mapping[str, KeyType]] = {"points": POINTS, "path": PATH, "resolution": NUMBER}
+    points: Any = None
+    resolution: float = field(default=DEFAULT_RESOLUTION, kw_only=True)
+    path: Any = field(default=None, kw_only=True)
+
+    def _validate(self) -> None:
+        self.resolution = self._positive("resolution", self.resolution)
+        if self.path is not None:
+            if self.points is not None:
+                raise self._fail("path", "give points or path, not both")
+            self.path = Path(self.path)
+            if not self.path.is_file():
+                raise self._fail("path", f"point file not found: '{self.path}'")
+            try:
+                raw = np.load(self.path) if self.path.suffix == ".npy" else np.loadtxt(self.path, ndmin=2)
+            except Exception as exc:
+                raise self._fail("path", f"cannot read points from '{self.path}': {exc}") from None
+        else:
+            raw = () if self.points is None else self.points
+        self.revision = 0
+        self.stamp: Any = None
+        self._tree_key: tuple[int, bytes] | None = None
+        self._tree: cKDTree | None = None
+        self._world: np.ndarray = np.zeros((0, 3))
+        self._replace(raw)
+
+    # -- points ------------------------------------------------------------------
+    @property
+    def voxel_size(self) -> float:
+        """The voxel edge, ``resolution / √3``."""
+        return self.resolution / math.sqrt(3.0)
+
+    @property
+    def radius(self) -> float:
+        """The voxel spheres' radius, ``resolution / 2`` (half the voxel diagonal)."""
+        return 0.5 * self.resolution
+
+    def _replace(self, points: Any, stamp: Any = None) -> None:
+        """Validate, voxelise and keep ``points`` (obstacle frame)."""
+        try:
+            pts = as_points(points, what=f"{self._label()}: points")
+        except ValueError as exc:
+            raise self._fail("points", str(exc).split(": ", 1)[-1]) from None
+        self.points = pts
+        h = self.voxel_size
+        if pts.shape[0]:
+            keys = np.floor(pts / h).astype(np.int64)
+            # one centre per occupied voxel: unique rows of the integer keys (packed into one int64
+            # when the keys fit 21 bits each, a 1-D unique being ~3x faster than np.unique(axis=0))
+            lo = keys.min(axis=0)
+            k = keys - lo
+            if int(k.max()) < (1 << 21):
+                packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+                u = np.unique(packed)
+                k = np.stack((u >> 42, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF), axis=1)
+            else:
+                k = np.unique(k, axis=0)
+            self.centres = (k + lo + 0.5) * h
+        else:
+            self.centres = np.zeros((0, 3))
+        self.stamp = stamp
+        self.revision += 1
+
+    def world_centres(self) -> np.ndarray:
+        """(V, 3) voxel centres in the world frame (at the current pose)."""
+        self._ensure_tree()
+        return self._world
+
+    def tree(self) -> cKDTree | None:
+        """A k-d tree of :meth:`world_centres` (``None`` for an empty cloud), rebuilt only on change."""
+        self._ensure_tree()
+        return self._tree
+
+    def _ensure_tree(self) -> None:
+        key = (self.revision, np.asarray(self.pose.homogeneous).tobytes())
+        if key == self._tree_key:
+            return
+        R = np.asarray(self.pose.rotation)
+        t = np.asarray(self.pose.translation)
+        self._world = self.centres @ R.T + t if self.centres.shape[0] else np.zeros((0, 3))
+        self._tree = cKDTree(self._world, balanced_tree=False, compact_nodes=False) if self._world.shape[0] else None
+        self._tree_key = key
+
+    # -- the Obstacle interface ------------------------------------------------------
+    @classmethod
+    def from_entry(cls, entry: Mapping[str, Any], *, base_dir: Path | None, **common: Any) -> PointCloud:
+        """``points`` inline or ``path`` (relative to ``base_dir``) to a ``.npy`` / text file."""
+        kw: dict[str, Any] = {}
+        if "resolution" in entry:
+            kw["resolution"] = entry["resolution"]
+        if "path" in entry:
+            p = Path(entry["path"])
+            if not p.is_absolute() and base_dir is not None:
+                p = base_dir / p
+            return cls(entry["name"], path=p, **kw, **common)
+        return cls(entry["name"], entry.get("points", ()), **kw, **common)
+
+    @classmethod
+    def check_entry(cls, entry: Mapping[str, Any]) -> tuple[str, str] | None:
+        """At most one of ``points`` and ``path``."""
+        if "path" in entry and "points" in entry:
+            return "path", "type 'points' takes 'points' or 'path', not both"
+        return None
+
+    def geometry(self) -> coal.CollisionGeometry:
+        """A :class:`coal.OcTree` of the voxel centres (obstacle frame) for generic Coal users.
+
+        The distance field does not use it (:class:`~ccbf_manip.terms.cloud.CloudPairs` queries the
+        voxel spheres); an empty cloud gives a far-away empty octree.
+        """
+        pts = self.centres if self.centres.shape[0] else np.array([[1e6, 1e6, 1e6]])
+        return coal.makeOctree(np.ascontiguousarray(pts), self.voxel_size)
+
+    def _shape_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"resolution": self.resolution}
+        if self.path is not None and self.revision == 1:
+            out["path"] = str(self.path)
+        else:
+            out["points"] = self.points.tolist()
+        return out
+
+    def surface_points(self, samples: int = 48) -> np.ndarray:
+        """The voxel centres (obstacle frame)."""
+        return self.centres
+
+    def drawing(self) -> DrawingSpec:
+        """``points`` with the voxel ``centres`` (obstacle frame) and the ``size`` of one voxel."""
+        return DrawingSpec("points", {"points": self.centres, "size": self.voxel_size})
+
+
+OBSTACLE_TYPES["points"] = PointCloud
