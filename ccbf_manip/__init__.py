@@ -25,6 +25,7 @@ from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
 from .scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .sensors import DepthCamera, SelfFilter, self_filter
 from .simulate import Trajectory, simulate
 from .terms.callable import CustomTerm
 from .terms.term import Term
@@ -52,6 +53,7 @@ __all__ = [
     "ConvexMesh",
     "CustomTerm",
     "Cylinder",
+    "DepthCamera",
     "DistanceField",
     "Evaluation",
     "FilterInfo",
@@ -66,6 +68,7 @@ __all__ = [
     "Robot",
     "RobotLoadError",
     "Scene",
+    "SelfFilter",
     "Sphere",
     "Status",
     "Term",
@@ -79,6 +82,7 @@ __all__ = [
     "omega_from_pairs",
     "random_omega",
     "robot_names",
+    "self_filter",
     "simulate",
     "softmin",
 ]
