@@ -38,7 +38,7 @@ def look_at(eye: Any, target: Any, up: Any = (0.0, 0.0, 1.0)) -> np.ndarray:
     return H
 
 
-def _quadratic_hits(b: np.ndarray, c: np.ndarray) -> np.ndarray:
+def _quadratic_hits(b: np.ndarray, c: np.ndarray | float) -> np.ndarray:
     """Smallest t ≥ 0 of t² + 2bt + c = 0 (unit directions), ``inf`` where there is none."""
     disc = b * b - c
     t = np.full(b.shape, np.inf)
@@ -142,9 +142,9 @@ class DepthCamera:
         self.fov, self.noise, self.dropout, self.max_range = float(fov), float(noise), float(dropout), float(max_range)
         self.rng = np.random.default_rng(seed)
         f = 0.5 * self.width / math.tan(0.5 * self.fov)
-        u = np.arange(self.width) + 0.5 - 0.5 * self.width
-        v = np.arange(self.height) + 0.5 - 0.5 * self.height
-        uu, vv = np.meshgrid(u, v)
+        cols = np.arange(self.width) + 0.5 - 0.5 * self.width
+        rows = np.arange(self.height) + 0.5 - 0.5 * self.height
+        uu, vv = np.meshgrid(cols, rows)
         rays = np.stack((uu / f, vv / f, np.ones_like(uu)), axis=-1).reshape(-1, 3)
         #: unit ray directions in the camera frame, row-major pixels (height × width, 3)
         self.rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
