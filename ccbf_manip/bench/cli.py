@@ -1,7 +1,7 @@
 """Command line of the benchmarks: ``python -m ccbf_manip.bench`` and ``ccbf-manip bench``.
 
 Without ``--obstacles`` it runs the per-step benchmark (:mod:`.step`); with it, the scaling
-benchmark (:mod:`.scale`).
+benchmark (:mod:`.scale`); with ``--cloud``, the point-cloud benchmark (:mod:`.cloud`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,11 @@ __all__ = ["main"]
 
 def main(argv=None) -> dict:
     """Command-line entry point; returns the summary figures (µs) as a dict."""
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    if "--cloud" in args_in:  # the point-cloud benchmark (.cloud) has its own options
+        from .cloud import main as cloud_main
+
+        return cloud_main([a for a in args_in if a != "--cloud"])
     ap = argparse.ArgumentParser(
         prog="python -m ccbf_manip.bench",
         description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "

@@ -134,6 +134,7 @@ class PointCloud(Obstacle):
             self.centres = np.zeros((0, 3))
         self.stamp = stamp
         self.revision += 1
+        self._ensure_tree()  # the k-d tree is part of the update (set_points pays for it, not the filter)
 
     def world_centres(self) -> np.ndarray:
         """(V, 3) voxel centres in the world frame (at the current pose)."""
