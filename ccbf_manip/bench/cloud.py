@@ -140,7 +140,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
     out: dict[str, Any] = {"baseline_filter_ms": base}
     for n in counts:
         s, f = _ms(t_set[n]), _ms(t_filter[n])
-        voxels = clouds[n][0]["camera"].centres.shape[0]
+        voxels = int(clouds[n][0]["camera"].centres.shape[0])
         ratio = f[0] / base[0]
         print(
             f"{n:>8} {voxels:>7} {s[0]:>12.3f} ms {s[1]:>7.3f} {f[0]:>8.3f} ms {f[1]:>7.3f} {ratio:>6.2f}  "

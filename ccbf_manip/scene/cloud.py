@@ -119,13 +119,14 @@ class PointCloud(Obstacle):
         h = self.voxel_size
         if pts.shape[0]:
             keys = np.floor(pts / h).astype(np.int64)
-            # one centre per occupied voxel: unique rows of the integer keys (packed into one int64
-            # when the keys fit 21 bits each, a 1-D unique being ~3x faster than np.unique(axis=0))
+            # one centre per occupied voxel: unique rows of the integer keys, packed into one int64
+            # when they fit 21 bits each, deduplicated by a sort (20 k points: 1.2 ms against 4.8 ms
+            # for numpy 2.4's np.unique, which hashes)
             lo = keys.min(axis=0)
             k = keys - lo
             if int(k.max()) < (1 << 21):
-                packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
-                u = np.unique(packed)
+                u = np.sort((k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2])
+                u = u[np.concatenate(([True], u[1:] != u[:-1]))]
                 k = np.stack((u >> 42, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF), axis=1)
             else:
                 k = np.unique(k, axis=0)

@@ -2,9 +2,9 @@
 
 One row per (moving robot geometry, :class:`~ccbf_manip.scene.cloud.PointCloud`): d is the Coal
 distance of the geometry to the nearest voxel sphere, found exactly by a k-d tree search bounded
-with the geometry's bounding capsule, so d ≤ the distance to the sensed points ≤ d + resolution.
+with spheres covering the geometry, so d ≤ the distance to the sensed points ≤ d + resolution.
 The gradient is the collision pairs' one, through the witness points and the kinematic Jacobians;
-culling skips the Coal queries of geometries whose capsule bound proves them negligible.
+culling skips the Coal queries of geometries whose cover-sphere bound proves them negligible.
 Derivation and measurements: docs/pointcloud.md.
 """
 
@@ -20,10 +20,10 @@ import numpy as np
 import pinocchio as pin
 
 from ._common import EPA_MIN_TOLERANCE, ExcludedPair, ValueMap, _cross
-from .culling import BOUND_SLACK, bounding_capsule, staged_query
+from .culling import BOUND_SLACK, staged_query
 from .exclusion import relative_support
 from .pairset import _select_geometries, mimic_map, support_masks
-from .point_bounds import DIRECTIONS, kdop_support, local_bound
+from .point_bounds import DIRECTIONS, cover_spheres, kdop_support, local_bound
 from .term import KinematicState, StatefulMethods, TermRows, TermValues
 
 if TYPE_CHECKING:
@@ -64,7 +64,7 @@ class CloudPairs(StatefulMethods):
         distance_scale: s.
         robot_geometries: Indices or names of the robot geometries to use (default: all).
         tolerance: Coal's GJK tolerance (EPA: at least 1e-6).
-        culling: Skip the Coal queries of rows whose capsule bound proves them negligible.
+        culling: Skip the Coal queries of rows whose cover-sphere bound proves them negligible.
 
     Attributes:
         excluded: Rows left out: robot geometries no joint moves (their distance to a cloud
@@ -126,17 +126,19 @@ class CloudPairs(StatefulMethods):
         self._geometry = [gos[g].geometry for g in moving]
         self._local = [local_bound(gos[g].geometry) for g in moving]
         self._support = np.array([kdop_support(gos[g].geometry) for g in moving]).reshape(-1, len(DIRECTIONS))
-        caps = [bounding_capsule(gos[g].geometry) for g in moving]
-        self._cap_ends = np.array([[a, b] for a, b, _ in caps]).reshape(-1, 2, 3)
-        self._cap_radius = np.array([r for _, _, r in caps])
-        # capsule samples at most max(r, 1 cm) apart; every axis point is ≤ step/2 from one
-        lengths = np.linalg.norm(self._cap_ends[:, 1] - self._cap_ends[:, 0], axis=1)
-        counts = [max(2, math.ceil(L / max(r, 0.01)) + 1) for L, r in zip(lengths, self._cap_radius, strict=True)]
-        self._step = np.array([L / (n - 1) for L, n in zip(lengths, counts, strict=True)])
-        self._sample_geom = np.repeat(np.arange(len(moving)), counts)
-        self._sample_tau = np.concatenate([np.linspace(0.0, 1.0, n) for n in counts]) if counts else np.zeros(0)
-        self._sample_start = (
-            np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64) if counts else np.zeros(0, int)
+        # spheres covering each geometry (point_bounds.cover_spheres), grouped by geometry
+        covers = [cover_spheres(gos[g].geometry) for g in moving]
+        counts = [c.shape[0] for c, _ in covers]
+        self._cov_local = np.concatenate([c for c, _ in covers]) if covers else np.zeros((0, 3))
+        self._cov_radius = np.concatenate([r for _, r in covers]) if covers else np.zeros(0)
+        self._cov_geom = np.repeat(np.arange(len(moving)), counts)
+        # and one bounding sphere of each cover (the cheap lower bound of every row)
+        self._ball_local = np.array([c.mean(axis=0) for c, _ in covers]).reshape(-1, 3)
+        self._ball_radius = np.array(
+            [
+                float((np.linalg.norm(c - m, axis=1) + r).max())
+                for (c, r), m in zip(covers, self._ball_local, strict=True)
+            ]
         )
         mask_of = dict(zip(sel, support, strict=True))
         G = len(moving)
@@ -161,17 +163,16 @@ class CloudPairs(StatefulMethods):
 
     # ------------------------------------------------------------------ distances
     def _place(self) -> None:
-        """World rotations, origins, capsule samples of the robot geometries (placements updated)."""
+        """World rotations, origins and cover-sphere centres of the robot geometries (placements updated)."""
         oMg = self.geometry_data.oMg
         H = np.array([oMg[g].homogeneous for g in self.geoms]).reshape(-1, 4, 4)
         self._R, self._t = H[:, :3, :3], H[:, :3, 3]
-        ends = np.matmul(self._cap_ends, self._R.transpose(0, 2, 1)) + self._t[:, None, :]
-        self._ends = ends
-        a, e = ends[:, 0][self._sample_geom], (ends[:, 1] - ends[:, 0])[self._sample_geom]
-        self._samples = a + self._sample_tau[:, None] * e
+        g = self._cov_geom
+        self._cov_world = np.einsum("ijk,ik->ij", self._R[g], self._cov_local) + self._t[g]
+        self._ball_world = np.einsum("ijk,ik->ij", self._R, self._ball_local) + self._t
 
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
-        """d̲ ≤ d of every row (metres): nearest voxel to the capsule's samples, less the capsule reach."""
+        """d̲ ≤ d of every row (metres): the nearest voxel sphere to the geometry's cover spheres."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
         self._place()
         return self._lower_bounds()
@@ -184,12 +185,11 @@ class CloudPairs(StatefulMethods):
             tree = cloud.tree()
             if tree is None or not G:
                 continue
-            e, nn = tree.query(self._samples, k=1)
-            # per geometry: its sample nearest to a voxel (samples are grouped by geometry)
-            order = np.lexsort((e, self._sample_geom))
-            firsts = order[self._sample_start]
-            lower[c * G : (c + 1) * G] = e[firsts] - 0.5 * self._step - self._cap_radius - cloud.radius - BOUND_SLACK
-            self._first[c * G : (c + 1) * G] = nn[firsts]
+            # one k-d query per geometry, from the centre of its bounding sphere: the cover's 678
+            # spheres on the panda cost 5.5 ms here against 0.2 ms (far queries visit many nodes)
+            e, nn = tree.query(self._ball_world, k=1)
+            lower[c * G : (c + 1) * G] = e - self._ball_radius - cloud.radius - BOUND_SLACK
+            self._first[c * G : (c + 1) * G] = nn
         return lower
 
     def _coal(self, p: int, v: int, centres: np.ndarray, rho: float) -> float:
@@ -212,9 +212,9 @@ class CloudPairs(StatefulMethods):
     def _query(self, idx: np.ndarray) -> np.ndarray:
         """Exact distances of the rows ``idx`` (witnesses kept for :meth:`gradients`).
 
-        Per row: a Coal query on the voxel nearest to the capsule's samples gives d₀; every voxel
-        nearer than d₀ is within d₀ + ρ + r_cap of the capsule axis (one ball query around the
-        samples of every row); the 26-plane k-DOP bound, then the geometry's own bound
+        Per row: a Coal query on the voxel nearest to the geometry's cover spheres gives d₀; every
+        voxel nearer than d₀ is within d₀ + ρ + r_s of a cover sphere (one ball query around the
+        cover spheres of every row); the k-DOP bound, then the geometry's own bound
         (point_bounds.py) discard most; the rest are queried in increasing order of their bound
         until it reaches the best distance (docs/pointcloud.md).
         """
@@ -241,20 +241,21 @@ class CloudPairs(StatefulMethods):
         """The exact search of :meth:`_query` for the rows of one cloud."""
         centres, rho = cloud.world_centres(), cloud.radius
         best = self._best
+        first = self._first
         for p in rows.tolist():
-            self._coal(p, int(self._first[p]), centres, rho)
-        # every sample of the rows, with the reach of its row
+            self._coal(p, int(first[p]), centres, rho)
+        # every cover sphere of the rows, with the reach of its row: a voxel sphere nearer than the
+        # best distance has its centre within best + ρ + r_s of a cover sphere's centre
         of_row = np.full(len(self.geoms), -1)
         of_row[geoms] = np.arange(rows.size)
-        mine = np.flatnonzero(of_row[self._sample_geom] >= 0)
-        local_row = of_row[self._sample_geom[mine]]
-        k_of = geoms[local_row]
-        reach = best[rows][local_row] + rho + self._cap_radius[k_of] + 0.5 * self._step[k_of] + BOUND_SLACK
+        mine = np.flatnonzero(of_row[self._cov_geom] >= 0)
+        local_row = of_row[self._cov_geom[mine]]
+        reach = best[rows][local_row] + rho + self._cov_radius[mine] + BOUND_SLACK
         ok = reach > 0.0
         mine, local_row, reach = mine[ok], local_row[ok], reach[ok]
         if not mine.size:
             return best[rows]
-        found = tree.query_ball_point(self._samples[mine], reach, return_sorted=False)
+        found = tree.query_ball_point(self._cov_world[mine], reach, return_sorted=False)
         lengths = np.fromiter(map(len, found), np.int64, len(found))
         flat = np.fromiter(itertools.chain.from_iterable(found), np.int64, int(lengths.sum()))
         V = centres.shape[0]
@@ -272,8 +273,15 @@ class CloudPairs(StatefulMethods):
             np.split(cand_row, split), np.split(cand, split), np.split(x, split), np.split(lb, split), strict=True
         ):
             p = int(rows[r_local[0]])
-            kk = int(geoms[r_local[0]])
-            local = self._local[kk]
+            local = self._local[int(geoms[r_local[0]])]
+            # the smallest k-DOP bound first: it brings the best distance down before the filter
+            j0 = int(np.argmin(coarse))
+            if int(vox[j0]) != int(first[p]):
+                self._coal(p, int(vox[j0]), centres, rho)
+            keep = coarse < best[p] - TIE
+            vox, xs, coarse = vox[keep], xs[keep], coarse[keep]
+            if not vox.size:
+                continue
             fine = np.maximum(local(xs) - rho, coarse) if local is not None else coarse
             n_queried = 0
             for j in np.argsort(fine).tolist():

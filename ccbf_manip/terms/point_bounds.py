@@ -15,7 +15,7 @@ from typing import Any
 import coal
 import numpy as np
 
-__all__ = ["DIRECTIONS", "Bound", "kdop_support", "local_bound"]
+__all__ = ["DIRECTIONS", "Bound", "cover_spheres", "kdop_support", "local_bound"]
 
 Bound = Callable[[np.ndarray], np.ndarray]
 
@@ -87,18 +87,56 @@ def local_bound(geometry: Any) -> Bound | None:
     return None
 
 
-def _directions() -> np.ndarray:
-    """The 26 unit directions of a cube's faces, edges and corners."""
+def _directions(n_spiral: int = 64) -> np.ndarray:
+    """The 26 unit directions of a cube's faces, edges and corners and ``n_spiral`` on a Fibonacci sphere."""
     u = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)])
-    return u / np.linalg.norm(u, axis=1, keepdims=True)
+    cube = u / np.linalg.norm(u, axis=1, keepdims=True)
+    k = np.arange(n_spiral) + 0.5
+    z = 1.0 - 2.0 * k / n_spiral
+    phi = np.pi * (1.0 + 5**0.5) * k
+    rho = np.sqrt(1.0 - z * z)
+    return np.vstack((cube, np.stack((rho * np.cos(phi), rho * np.sin(phi), z), axis=1)))
 
 
-#: the 26 unit directions of the k-DOP bounds (cube faces, edges, corners)
+#: the 90 unit directions of the k-DOP bounds (cube faces, edges, corners; a Fibonacci sphere):
+#: (measured choice: docs/pointcloud.md)
 DIRECTIONS = _directions()
 
 
+def cover_spheres(geometry: Any, *, cell: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres (centres (m, 3) in the geometry frame, radii (m,)) whose union contains ``geometry``.
+
+    The cells of a grid over the geometry's k-DOP box that may intersect it (their centre's bound
+    below the half-diagonal), each as its circumscribed sphere. ``cell`` (metres): the grid step,
+    default a third of the largest extent within [1.5 cm, 4 cm].
+    """
+    support = kdop_support(geometry)
+    if not np.all(np.isfinite(support)):
+        raise ValueError(f"cover_spheres: {type(geometry).__name__} has no finite extent")
+    hi = np.array([support[_axis(d)] for d in range(3)])
+    lo = -np.array([support[_axis(d, -1)] for d in range(3)])
+    extent = hi - lo
+    step = float(cell) if cell is not None else float(np.clip(extent.max() / 3.0, 0.015, 0.04))
+    n = np.maximum(np.ceil(extent / step - 1e-9), 1).astype(int)
+    axes = [lo[d] + (np.arange(n[d]) + 0.5) * extent[d] / n[d] for d in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    half = 0.5 * float(np.linalg.norm(extent / n))
+    bound = local_bound(geometry)
+    inside = (centres @ DIRECTIONS.T - support).max(axis=1) <= half
+    if bound is not None:
+        inside &= bound(centres) <= half
+    return np.ascontiguousarray(centres[inside]), np.full(int(inside.sum()), half)
+
+
+def _axis(d: int, sign: int = 1) -> int:
+    """Index in :data:`DIRECTIONS` of the unit vector ``sign·e_d``."""
+    e = np.zeros(3)
+    e[d] = sign
+    return int(np.argmax(DIRECTIONS @ e))
+
+
 def kdop_support(geometry: Any) -> np.ndarray:
-    """h(u) = max over the geometry of uᵀp for the 26 :data:`DIRECTIONS` u (geometry frame).
+    """h(u) = max over the geometry of uᵀp for the :data:`DIRECTIONS` u (geometry frame).
 
     The k-DOP {x : uᵀx ≤ h(u)} contains the geometry, so ``max_u (uᵀx − h(u))`` is below the
     signed distance of x to it: the cheap first test of the point-cloud search. The swept-sphere
