@@ -103,8 +103,9 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
     frames = {n: [surface_cloud(prims, n, rng) for _ in range(4)] for n in counts}
     clouds = {}
     for n in counts:
-        scene = Scene([PointCloud("camera", frames[n][0], resolution=args.resolution)])
-        clouds[n] = (scene, CCBFController(DistanceField(robot, scene, self_collision=True)))
+        cloud = PointCloud("camera", frames[n][0], resolution=args.resolution)
+        scene = Scene([cloud])
+        clouds[n] = (scene, CCBFController(DistanceField(robot, scene, self_collision=True)), cloud)
     steps = args.steps
     q_ref, v_ref = reference_path(robot, steps + args.warmup, 0.01, rng, 0.35)
     t_base = np.zeros(steps, dtype=np.int64)
@@ -121,7 +122,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
         if j >= 0:
             t_base[j] = t1 - t0
         for n in counts:
-            scene, ctrl = clouds[n]
+            scene, ctrl, _ = clouds[n]
             frame = frames[n][k % 4]
             t0 = clock()
             scene.set_points("camera", frame, stamp=k)
@@ -149,7 +150,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
         out[str(n)] = {"set_points_ms": s, "filter_ms": f, "ratio": ratio, "voxels": voxels}
     if args.memory:
         n = max(counts)
-        scene, ctrl = clouds[n]
+        scene, ctrl, _ = clouds[n]
         rss = np.zeros(args.memory, dtype=np.int64)
         for k in range(args.memory):
             scene.set_points("camera", frames[n][k % 4], stamp=k)
