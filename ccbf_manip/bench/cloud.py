@@ -101,7 +101,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
     prims = primitives()
     base_ctrl = CCBFController(DistanceField(robot, Scene(prims), self_collision=True))
     frames = {n: [surface_cloud(prims, n, rng) for _ in range(4)] for n in counts}
-    clouds = {}
+    clouds: dict[int, tuple[Scene, CCBFController, PointCloud]] = {}
     for n in counts:
         cloud = PointCloud("camera", frames[n][0], resolution=args.resolution)
         scene = Scene([cloud])
@@ -141,7 +141,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
     out: dict[str, Any] = {"baseline_filter_ms": base}
     for n in counts:
         s, f = _ms(t_set[n]), _ms(t_filter[n])
-        voxels = int(clouds[n][0]["camera"].centres.shape[0])
+        voxels = int(clouds[n][2].centres.shape[0])
         ratio = f[0] / base[0]
         print(
             f"{n:>8} {voxels:>7} {s[0]:>12.3f} ms {s[1]:>7.3f} {f[0]:>8.3f} ms {f[1]:>7.3f} {ratio:>6.2f}  "
