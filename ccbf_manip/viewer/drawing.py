@@ -118,7 +118,19 @@ _PRIMITIVES: dict[str, Callable[..., tuple[mg.Geometry, np.ndarray]]] = {
     "cylinder": lambda radius, length: (mg.Cylinder(length, radius), _Y_TO_Z),
     "capsule": lambda radius, length: (_capsule(radius, length), np.eye(4)),
     "mesh": lambda vertices, faces: (mg.TriangularMeshGeometry(vertices, faces), np.eye(4)),
+    "points": lambda points, size: (_points(points, size), np.eye(4)),
 }
+
+#: colour of point clouds drawn without one of their own
+POINTS_COLOR = (0.15, 0.55, 0.95, 1.0)
+
+
+def _points(points: np.ndarray, size: float) -> mg.Points:
+    """A meshcat point cloud (an object with its own material: set it without another)."""
+    pts = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    if not pts.shape[0]:  # meshcat needs a vertex
+        pts = np.zeros((1, 3), dtype=np.float32)
+    return mg.Points(mg.PointsGeometry(pts.T), mg.PointsMaterial(size=float(size), color=_rgb_int(POINTS_COLOR)))
 
 
 def obstacle_geometry(obs: Any) -> tuple[mg.Geometry, np.ndarray]:

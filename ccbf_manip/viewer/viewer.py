@@ -151,6 +151,7 @@ class Viewer:
         self._obstacle_geoms: dict[str, tuple[Any, Any]] = {}
         self._drawn_structure = None
         self._drawn_version = None
+        self._cloud_revisions: dict[str, int] = {}
         self.camera = np.array(camera, dtype=float) if camera is not None else None
         self.grid = bool(grid)
         self._setup_stage()
@@ -297,22 +298,36 @@ class Viewer:
         if force or scene.structure_version != self._drawn_structure:
             self.vis[f"{self.prefix}/obstacles"].delete()
             self._obstacle_geoms = {}
+            self._cloud_revisions = {}
             for obs in scene:
-                geom, intrinsic = obstacle_geometry(obs)
+                self._draw_obstacle(obs)
                 node = self.vis[f"{self.prefix}/obstacles/{obs.name}"]
-                node["shape"].set_object(geom, _material(obs.color or DEFAULT_OBSTACLE_COLOR))
-                node["shape"].set_transform(intrinsic)
                 node.set_transform(obs.pose.homogeneous)
         elif scene.version != self._drawn_version:
             for name in scene.changed_since(self._drawn_version):
                 self.vis[f"{self.prefix}/obstacles/{name}"].set_transform(scene[name].pose.homogeneous)
+            for obs in scene:  # point clouds with new points (Scene.set_points)
+                if obs.kind == "points" and self._cloud_revisions.get(obs.name) != getattr(obs, "revision", 0):
+                    self._draw_obstacle(obs)
         self._drawn_structure = scene.structure_version
         self._drawn_version = scene.version
 
+    def _draw_obstacle(self, obs: Any) -> None:
+        geom, intrinsic = obstacle_geometry(obs)
+        node = self.vis[f"{self.prefix}/obstacles/{obs.name}"]
+        if obs.kind == "points":  # a meshcat point cloud carries its own material
+            node["shape"].set_object(geom)
+            self._cloud_revisions[obs.name] = getattr(obs, "revision", 0)
+        else:
+            node["shape"].set_object(geom, _material(obs.color or DEFAULT_OBSTACLE_COLOR))
+        node["shape"].set_transform(intrinsic)
+
     def _obstacle_geometry(self, name: str):
-        if name not in self._obstacle_geoms:
-            self._obstacle_geoms[name] = self.scene[name].geometry()
-        return self._obstacle_geoms[name]
+        obs = self.scene[name]
+        key = (name, getattr(obs, "revision", 0))  # a point cloud's geometry follows its points
+        if self._obstacle_geoms.get(name, (None,))[0] != key:
+            self._obstacle_geoms[name] = (key, obs.geometry())
+        return self._obstacle_geoms[name][1]
 
     # ---------------------------------------------------------------------------- closest pair
     def _closest_pair(self, drawing: RobotDrawing, q: np.ndarray, label: str | None):
