@@ -163,6 +163,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return _run_teleop(args)
     if name == "dodge":
         return _run_dodge(args)
+    if name == "cloud":
+        return _run_cloud(args)
     if name not in demos.DEMOS:
         print(f"ccbf-manip demo: unknown demo '{name}'. Demos:", file=sys.stderr)
         _list_demos(sys.stderr)
@@ -327,6 +329,56 @@ def _run_dodge(args: argparse.Namespace) -> int:
             _replay_until_interrupt(viewer, tr, {}, args)
         viewer.close()
     return 0
+
+
+def _run_cloud(args: argparse.Namespace) -> int:
+    from ..scenarios.cloud_demo import run_cloud_demo
+
+    viewer: Any = None
+    on_step = None
+    if args.viewer:
+        from ..robot import load_robot
+        from ..scene import Scene
+        from ..viewer import Viewer
+
+        robot = load_robot("panda")
+        shown = Scene()  # the sensed cloud and, translucent, the true primitives
+
+        def on_step(k, t, q, scene, world):
+            nonlocal viewer
+            if viewer is None:
+                for obs in (*scene, *world):
+                    shown.add(obs)
+                viewer = Viewer(robot, shown, server=True, open=args.open, quiet=True)
+                print(f"meshcat viewer: {viewer.url}", flush=True)
+                if args.wait_browser:
+                    _wait_browser(viewer, args.wait_browser)
+            for obs in world:
+                shown.set_pose(obs.name, obs.pose)  # also tells the viewer to look at the cloud
+            viewer.display(q)
+
+    duration = args.duration or 8.0
+    print(f"cloud — panda; the filter sees only a 2-camera point cloud (10 Hz, self-filtered); {duration:g} s at 50 Hz")
+    res, _, _ = run_cloud_demo(duration=duration, on_step=on_step)
+    ms = np.asarray(res.step_ms)
+    print(
+        f"steps {res.steps}; points per frame {res.points_per_frame:.0f}; filter step median {np.median(ms):.2f} ms, "
+        f"p95 {np.percentile(ms, 95):.2f} ms; status {', '.join(sorted(res.statuses))}"
+    )
+    print(
+        f"true distance to the primitives: min {res.min_true_distance * 100:.1f} cm; penetrations {res.penetrations}; "
+        f"final ‖q ⊖ q_goal‖ {res.goal_error:.3f} rad"
+    )
+    if viewer is not None:
+        if args.viewer and not args.no_wait:
+            print("ctrl-c to exit", flush=True)
+            try:
+                while True:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                pass
+        viewer.close()
+    return 0 if res.penetrations == 0 else 1
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:

@@ -76,6 +76,7 @@ DEFAULT_DEMO = "panda_wall"
 SPECIAL_DEMOS = {
     "teleop": "filter any velocity: a scripted teleoperation signal through the filter at 100 Hz",
     "dodge": "a ball thrown at the panda's hand: CBF/CCBF with and without the velocity term (--sweep: speeds)",
+    "cloud": "a panda that knows the world only as a depth camera's point cloud (a sliding box, a reaching arm)",
 }
 
 
