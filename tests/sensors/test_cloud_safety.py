@@ -81,3 +81,25 @@ def test_no_penetration_with_a_sensed_obstacle(panda):
 @pytest.mark.slow
 def test_no_penetration_across_twenty_scenes(panda):
     _sweep(panda, range(100, 120))
+
+
+@pytest.mark.slow
+def test_memory_is_flat_over_set_points_and_filter_cycles(panda):
+    """3000 set_points + filter cycles (20 k-point frames): resident memory flat after warm-up."""
+    import psutil
+
+    from ccbf_manip.bench.cloud import primitives, surface_cloud
+
+    rng = np.random.default_rng(0)
+    frames = [surface_cloud(primitives(), 20000, rng) for _ in range(4)]
+    scene = Scene([PointCloud("camera", frames[0], resolution=RES)])
+    ctrl = cm.CCBFController(cm.DistanceField(panda, scene))
+    proc = psutil.Process()
+    rss = []
+    for k in range(3000):
+        scene.set_points("camera", frames[k % 4], stamp=k)
+        ctrl.filter(panda.q0, np.zeros(panda.nv))
+        if k % 100 == 99:
+            rss.append(proc.memory_info().rss)
+    growth = (rss[-1] - rss[2]) / 2**20
+    assert growth < 8.0, f"resident memory grew by {growth:.1f} MiB"

@@ -61,11 +61,14 @@ def test_cloud_distance_is_within_the_band_of_the_true_one(panda, source):
         for _ in range(5):
             q = pin.randomConfiguration(panda.model)
             t, c, rows = _row_pairs(truth, cloud, q)
-            near = rows[:, 0] < 0.3  # rows whose true distance matters
+            # rows whose true distance matters; a link already inside a primitive is left out: a
+            # cloud is the sensed surface, hollow (docs/pointcloud.md, measured: +70 mm there)
+            near = (rows[:, 0] < 0.3) & (rows[:, 0] > 0.0)
             errors.append(rows[near, 1] - rows[near, 0])
-            d_errors.append(c.D - t.D)
+            if rows[:, 0].min() > 0.0:
+                d_errors.append(c.D - t.D)
     err = np.concatenate(errors)
-    assert err.size > 50
+    assert err.size > 50 and len(d_errors) > 10
     # never above the true distance by more than the resolution (camera: + 3σ of its noise)
     slack = 1e-6 if source == "surface" else 0.003
     assert err.max() <= RES + slack, err.max()
