@@ -40,6 +40,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -253,6 +254,7 @@ class SafetyLoop:
         self._tracks: dict[str, PoseTrack] = {}
         self._moving: set[str] = set()
         self._events: list[str] = []
+        self._self_filter: Any = None  # built with the first point cloud (set_points)
         self.dropped = 0
 
     @property
@@ -377,6 +379,39 @@ class SafetyLoop:
         if structural:
             ok = self._rebuild(structural, t) and ok
         return ok
+
+    def set_points(
+        self, points: Any, *, name: str = "points", resolution: float = 0.02, padding: float = 0.02,
+        stamp: float | None = None,
+    ) -> bool:  # fmt: skip
+        """Replace the sensed cloud ``name`` by world ``points`` (N, 3), self-filtered first.
+
+        The first cloud adds a :class:`~ccbf_manip.scene.PointCloud` (one controller rebuild);
+        later ones are :meth:`Scene.set_points` (no rebuild). Points within ``padding`` of the
+        robot at the last joint state are removed (all of them until one arrived: unfiltered
+        points would make the arm avoid its own image). Returns False when dropped.
+        """
+        from .scene.cloud import PointCloud
+        from .sensors.self_filter import SelfFilter
+
+        if name in self._fixed:
+            return self._drop(f"points dropped: a fixed obstacle is named '{name}'")
+        try:
+            pts = PointCloud(name, points, resolution=resolution).points
+        except Exception as exc:
+            return self._drop(f"points dropped: {exc}")
+        q = self._positions
+        if not np.isfinite(q).all():
+            pts = pts[:0]
+        else:
+            if self._self_filter is None or self._self_filter.padding != padding:
+                self._self_filter = SelfFilter(self.robot, padding=padding)
+            pts = self._self_filter(pts, self.joints.configuration(q))
+        if name in self.scene and self.scene[name].kind == "points":
+            self.scene.set_points(name, pts, stamp)
+            return True
+        changes: dict[str, Obstacle | None] = {name: PointCloud(name, pts, resolution=resolution)}
+        return self._rebuild(changes, self._now(None) if stamp is None else float(stamp))
 
     def _move(self, obs: Obstacle, t: float) -> None:
         track = self._tracks.get(obs.name)

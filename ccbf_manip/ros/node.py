@@ -6,6 +6,8 @@ Topics (relative names resolve under the node: ``~/command`` is ``/ccbf_filter/c
     in   ~/nominal              std_msgs/Float64MultiArray      nv values, model joint order
     in   ~/nominal_trajectory   trajectory_msgs/JointTrajectory first point's velocities by joint_names (Servo)
     in   ~/obstacles            visualization_msgs/MarkerArray  SPHERE, CUBE, CYLINDER (ccbf_manip.ros.markers)
+    in   ~/points               sensor_msgs/PointCloud2         xyz FLOAT32/64 in a world-fixed frame: one sensed
+                                obstacle, self-filtered (ccbf_manip.ros.points, SafetyLoop.set_points)
     out  ~/command              std_msgs/Float64MultiArray (velocity) or trajectory_msgs/JointTrajectory
                                 (trajectory: one point q + q̇·dt at dt = 1/rate), once per joint state
     out  ~/status               diagnostic_msgs/DiagnosticArray
@@ -40,6 +42,7 @@ import numpy as np
 from ..loop import Level, LoopStep, SafetyLoop, default_controller
 from . import require_rclpy
 from .markers import marker_batch, stamp_seconds, world_frames
+from .points import cloud_points
 
 __all__ = ["FilterNode", "build_parser", "main"]
 
@@ -124,7 +127,7 @@ class FilterNode:
     def __init__(self, node: Any, loop: SafetyLoop, options: argparse.Namespace) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         from rclpy.qos import QoSProfile
-        from sensor_msgs.msg import JointState
+        from sensor_msgs.msg import JointState, PointCloud2
         from std_msgs.msg import Float64MultiArray, MultiArrayDimension
         from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
         from visualization_msgs.msg import MarkerArray
@@ -156,6 +159,7 @@ class FilterNode:
             JointTrajectory, "~/nominal_trajectory", self._guard("nominal_trajectory", self.on_nominal_trajectory), 10
         )
         node.create_subscription(MarkerArray, "~/obstacles", self._guard("obstacles", self.on_obstacles), 10)
+        node.create_subscription(PointCloud2, "~/points", self._guard("points", self.on_points), latest)
         command_type = JointTrajectory if self.trajectory else Float64MultiArray
         self.command_pub = node.create_publisher(command_type, "~/command", latest)
         self.status_pub = node.create_publisher(DiagnosticArray, "~/status", 10)
@@ -223,6 +227,15 @@ class FilterNode:
             self.loop.drop(problem)
         if batch.obstacles or batch.remove:
             self.loop.update_obstacles(batch.obstacles, remove=batch.remove, stamp=batch.stamp, now=self.now())
+
+    def on_points(self, msg: Any) -> None:
+        """Replace the sensed obstacle by a ``PointCloud2``'s points (world frame, self-filtered)."""
+        try:
+            pts = cloud_points(msg, self._frames)
+        except ValueError as exc:
+            self.loop.drop(f"points dropped: {exc}")
+            return
+        self.loop.set_points(pts, stamp=stamp_seconds(msg.header.stamp))
 
     def on_timer(self) -> None:
         """Watchdog: when joint states stop, one zero command, then ERROR statuses."""
