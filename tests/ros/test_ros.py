@@ -513,6 +513,35 @@ def test_markers_of_every_shape_delete_by_namespace_and_unusable_ones(ros):
         wait_for(lambda: "0" in count(t), 10.0, "DELETEALL")
 
 
+def test_a_pointcloud2_on_points_becomes_the_sensed_obstacle(ros, get_robot):
+    """A wall of points ahead of the hand on /ccbf_probe/points (PointCloud2): one obstacle, its rows
+    the closest, a command pushing back from it; the hand's own points are filtered out."""
+    from test_points import _cloud2
+
+    probe, robot = ros["probe"], get_robot("panda")
+    q = robot.q0.copy()
+    q[:7] = Q0
+    hand = hand_position(robot, q)
+    grid = np.stack(np.meshgrid(np.linspace(-0.3, 0.3, 25), np.linspace(-0.3, 0.3, 25)), -1).reshape(-1, 2)
+    wall = np.column_stack((np.full(len(grid), hand[0] + 0.1), grid + hand[1:]))
+    own = hand + np.random.default_rng(0).normal(0.0, 0.005, (40, 3))
+    msg = _cloud2(np.vstack([wall, own]), frame="panda_link0")
+    forward = Float64MultiArray(data=[0.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0])  # leans the hand into the wall
+    with Streamer(probe, lambda: joint_state(probe, JOINTS, Q0)):
+        t = time.monotonic()
+        probe.publish("/ccbf_probe/points", msg)
+
+        def seen() -> list:
+            probe.publish("/ccbf_probe/nominal", forward)
+            return [s for s in statuses(probe, "ccbf_probe", t) if s["closest_pair"].endswith("| points")]
+
+        found = wait_for(seen, 20.0, "the point cloud in the probe filter")
+    s = found[-1]
+    assert s["level"] == 0 and 0.0 < float(s["closest_distance"]) < 0.1, s
+    field = cm.DistanceField(robot, cm.Scene([cm.PointCloud("w", wall)]), joint_limits=False)
+    assert float(s["closest_distance"]) == pytest.approx(field.evaluate(q).min_distance, abs=0.03)
+
+
 def test_sigterm_and_sigint_shut_the_processes_down_cleanly(ros):
     probe, procs = ros["probe"], ros["procs"]
     procs["filter"].send_signal(signal.SIGTERM)
