@@ -185,7 +185,7 @@ class CloudPairs(StatefulMethods):
             tree = cloud.tree()
             if tree is None or not G:
                 continue
-            # one k-d query per geometry, from the centre of its bounding sphere: the cover's 678
+            # one k-d query per geometry, from the centre of its bounding sphere: a cover of 678
             # spheres on the panda cost 5.5 ms here against 0.2 ms (far queries visit many nodes)
             e, nn = tree.query(self._ball_world, k=1)
             lower[c * G : (c + 1) * G] = e - self._ball_radius - cloud.radius - BOUND_SLACK

@@ -108,7 +108,7 @@ def cover_spheres(geometry: Any, *, cell: float | None = None) -> tuple[np.ndarr
 
     The cells of a grid over the geometry's k-DOP box that may intersect it (their centre's bound
     below the half-diagonal), each as its circumscribed sphere. ``cell`` (metres): the grid step,
-    default a third of the largest extent within [1.5 cm, 4 cm].
+    default half the largest extent within [3 cm, 8 cm].
     """
     support = kdop_support(geometry)
     if not np.all(np.isfinite(support)):
@@ -116,7 +116,9 @@ def cover_spheres(geometry: Any, *, cell: float | None = None) -> tuple[np.ndarr
     hi = np.array([support[_axis(d)] for d in range(3)])
     lo = -np.array([support[_axis(d, -1)] for d in range(3)])
     extent = hi - lo
-    step = float(cell) if cell is not None else float(np.clip(extent.max() / 3.0, 0.015, 0.04))
+    # half the largest extent in [3, 8] cm: on the panda (interleaved, one run) 156 spheres and a
+    # 35 ms filter step, against 678 and 46 ms at a third in [1.5, 4] cm, 2227 and 70 ms at a fifth
+    step = float(cell) if cell is not None else float(np.clip(extent.max() / 2.0, 0.03, 0.08))
     n = np.maximum(np.ceil(extent / step - 1e-9), 1).astype(int)
     axes = [lo[d] + (np.arange(n[d]) + 0.5) * extent[d] / n[d] for d in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
