@@ -27,10 +27,10 @@ from ..field import DistanceField
 from ..robot import load_robot
 from ..scene.cloud import PointCloud
 from ..scene.scene import Scene
-from ..scene.shapes import Box, Cylinder, Sphere
+from ..scene.shapes import Box, Capsule, Cylinder, Sphere
 from .floor import reference_path
 
-__all__ = ["cloud_main", "primitives", "surface_cloud"]
+__all__ = ["cloud_main", "primitives", "surface_cloud", "surface_samples"]
 
 
 def primitives() -> list[Any]:
@@ -43,7 +43,7 @@ def primitives() -> list[Any]:
 
 
 def surface_cloud(obstacles: list[Any], n: int, rng: np.random.Generator, noise: float = 0.001) -> np.ndarray:
-    """``n`` world points on the surfaces of boxes, spheres and cylinders (area-weighted), with noise."""
+    """``n`` world points on the surfaces of boxes, spheres, cylinders and capsules (area-weighted), noisy."""
     areas = []
     for o in obstacles:
         if isinstance(o, Box):
@@ -51,31 +51,46 @@ def surface_cloud(obstacles: list[Any], n: int, rng: np.random.Generator, noise:
             areas.append(2 * (a * b + b * c + a * c))
         elif isinstance(o, Sphere):
             areas.append(4 * np.pi * o.radius**2)
-        else:
+        elif isinstance(o, Cylinder):
             areas.append(2 * np.pi * o.radius * (o.length + o.radius))
-    counts = rng.multinomial(n, np.array(areas) / sum(areas))
-    out = []
-    for o, k in zip(obstacles, counts, strict=True):
-        if isinstance(o, Box):
-            h = np.asarray(o.size) / 2.0
-            face = np.array([h[1] * h[2], h[0] * h[2], h[0] * h[1]])
-            axis = rng.choice(3, k, p=face / face.sum())
-            p = rng.uniform(-h, h, (k, 3))
-            p[np.arange(k), axis] = rng.choice([-1.0, 1.0], k) * h[axis]
-        elif isinstance(o, Sphere):
-            u = rng.normal(size=(k, 3))
-            p = o.radius * u / np.linalg.norm(u, axis=1, keepdims=True)
         else:
-            r, hl = o.radius, o.length / 2.0
-            th = rng.uniform(0.0, 2 * np.pi, k)
-            p = np.stack((r * np.cos(th), r * np.sin(th), rng.uniform(-hl, hl, k)), axis=1)
-            cap = rng.random(k) < r / (o.length + r)
-            rad = r * np.sqrt(rng.random(int(cap.sum())))
-            p[cap] = np.stack((rad * np.cos(th[cap]), rad * np.sin(th[cap]), rng.choice([-hl, hl], int(cap.sum()))), 1)
-        R, t = np.asarray(o.pose.rotation), np.asarray(o.pose.translation)
-        out.append(p @ R.T + t)
-    pts = np.concatenate(out)
+            areas.append(2 * np.pi * o.radius * (o.length + 2 * o.radius))
+    counts = rng.multinomial(n, np.array(areas) / sum(areas))
+    pts = np.concatenate([surface_samples(o, int(k), rng) for o, k in zip(obstacles, counts, strict=True)])
     return pts + rng.normal(0.0, noise, pts.shape) if noise > 0 else pts
+
+
+def surface_samples(obstacle: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` world points uniformly on the surface of a box, sphere, cylinder or capsule."""
+    if isinstance(obstacle, Box):
+        h = np.asarray(obstacle.size) / 2.0
+        area = np.array([h[1] * h[2], h[0] * h[2], h[0] * h[1]])
+        axis = rng.choice(3, n, p=area / area.sum())
+        pts = rng.uniform(-h, h, (n, 3))
+        pts[np.arange(n), axis] = rng.choice([-1.0, 1.0], n) * h[axis]
+    elif isinstance(obstacle, Sphere):
+        u = rng.normal(size=(n, 3))
+        pts = obstacle.radius * u / np.linalg.norm(u, axis=1, keepdims=True)
+    elif isinstance(obstacle, (Cylinder, Capsule)):
+        r, half = obstacle.radius, obstacle.length / 2.0
+        th = rng.uniform(0.0, 2 * np.pi, n)
+        # side 2πr·2h against the caps 2πr² (cylinder) or the two half spheres 4πr² (capsule)
+        p_side = 2 * half / (2 * half + (r if isinstance(obstacle, Cylinder) else 2 * r))
+        pts = np.stack((r * np.cos(th), r * np.sin(th), rng.uniform(-half, half, n)), axis=1)
+        k = rng.random(n) >= p_side
+        m = int(k.sum())
+        if isinstance(obstacle, Cylinder):
+            rad = r * np.sqrt(rng.random(m))
+            pts[k] = np.stack((rad * np.cos(th[k]), rad * np.sin(th[k]), rng.choice([-half, half], m)), axis=1)
+        else:
+            u = rng.normal(size=(m, 3))
+            u = r * u / np.linalg.norm(u, axis=1, keepdims=True)
+            u[:, 2] += np.sign(u[:, 2]) * half
+            pts[k] = u
+    else:
+        raise TypeError(type(obstacle).__name__)
+    R, t = np.asarray(obstacle.pose.rotation), np.asarray(obstacle.pose.translation)
+    return pts @ R.T + t
 
 
 def _rss() -> int:
