@@ -139,3 +139,30 @@ def test_robot_geometries_option_and_no_cloud(panda):
     assert term.labels == ["panda_hand_0 | cloud"]
     assert CloudPairs(panda, Scene()).labels == []
     assert CloudPairs(panda, None).labels == []
+
+
+def test_set_pose_moves_the_cloud_like_moving_its_points(panda):
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-0.1, 0.1, (500, 3))
+    moved = Scene([PointCloud("c", pts, pose=[0.5, 0.0, 0.5])])
+    field = DistanceField(panda, moved, joint_limits=False)
+    before = field.evaluate(panda.q0).values.copy()
+    moved.set_pose("c", [0.45, 0.1, 0.45])
+    after = field.evaluate(panda.q0).values
+    same = DistanceField(panda, Scene([PointCloud("c", pts + [0.45, 0.1, 0.45])]), joint_limits=False)
+    assert not np.allclose(before, after)
+    # the voxel grid lives in the cloud's frame: a moved cloud equals moved points up to the band
+    np.testing.assert_allclose(after, same.evaluate(panda.q0).values, atol=RES)
+
+
+def test_tiny_and_penetrating_clouds_never_raise(panda):
+    data = panda.model.createData()
+    pin.framesForwardKinematics(panda.model, data, panda.q0)
+    hand = np.asarray(data.oMf[panda.model.getFrameId("panda_hand")].translation)
+    for pts in ([[0.5, 0.0, 0.5]], [hand], np.vstack([hand + 0.01 * k for k in range(5)])):
+        field = DistanceField(panda, Scene([PointCloud("c", pts)]))
+        ev = field.evaluate(panda.q0)
+        assert np.isfinite(ev.D) and np.isfinite(ev.gradient).all()
+        ctrl_ev = field.evaluate(panda.q0, full_jacobian=False)
+        assert ctrl_ev.D == pytest.approx(ev.D, abs=1e-9)
+    assert ev.min_distance < 0.0  # a point inside the hand: penetration, reported as such
