@@ -4,8 +4,9 @@
 world) voxelised on a grid of edge ``resolution / √3``: one sphere of radius ``resolution / 2``
 per occupied voxel, centred at the voxel centre, covers every point of the voxel. The distance
 of a robot geometry to those spheres is therefore never above its distance to the sensed points
-and at most ``resolution`` below it (docs/pointcloud.md). A k-d tree over the world centres
-answers the nearest-voxel queries of :class:`~ccbf_manip.terms.cloud.CloudPairs`.
+and at most ``resolution`` below it (docs/pointcloud.md). The voxels are grouped in blocks of
+4³ voxels, each with a bounding sphere: the coarse level of the search of
+:class:`~ccbf_manip.terms.cloud.CloudPairs`.
 
 Replace the points at sensor rate with :meth:`Scene.set_points`; the obstacle keeps its name,
 its rows in D and its place in every consumer (no rebuild).
@@ -55,7 +56,7 @@ def as_points(points: Any, *, what: str = "points") -> np.ndarray:
 
 @dataclass(eq=False)
 class PointCloud(Obstacle):
-    """Sensed points as an obstacle (voxel spheres behind a k-d tree; module doc).
+    """Sensed points as an obstacle (voxel spheres grouped in blocks; module doc).
 
     Args:
         name: Unique name.
@@ -119,42 +120,80 @@ class PointCloud(Obstacle):
         h = self.voxel_size
         if pts.shape[0]:
             keys = np.floor(pts / h).astype(np.int64)
-            # one centre per occupied voxel: unique rows of the integer keys, packed into one int64
-            # when they fit 21 bits each, deduplicated by a sort (20 k points: 1.2 ms against 4.8 ms
-            # for numpy 2.4's np.unique, which hashes)
             lo = keys.min(axis=0)
             k = keys - lo
             if int(k.max()) < (1 << 21):
-                u = np.sort((k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2])
+                # one centre per occupied voxel, in block-major order: a block is 4³ voxels, the
+                # packed key is (block x, y, z: 19 bits each, offsets in the block: 2 bits each),
+                # deduplicated by a sort (20 k points: 1.2 ms against 4.8 ms for numpy 2.4's
+                # np.unique, which hashes)
+                b, o = k >> 2, k & 3
+                u = np.sort(
+                    (b[:, 0] << 44) | (b[:, 1] << 25) | (b[:, 2] << 6) | (o[:, 0] << 4) | (o[:, 1] << 2) | o[:, 2]
+                )
                 u = u[np.concatenate(([True], u[1:] != u[:-1]))]
-                k = np.stack((u >> 42, (u >> 21) & 0x1FFFFF, u & 0x1FFFFF), axis=1)
-            else:
+                m = 0x7FFFF
+                k = np.stack(
+                    (
+                        ((u >> 44) << 2) | ((u >> 4) & 3),
+                        (((u >> 25) & m) << 2) | ((u >> 2) & 3),
+                        (((u >> 6) & m) << 2) | (u & 3),
+                    ),
+                    axis=1,
+                )
+                blocks = u >> 6
+            else:  # a cloud wider than 2²¹ voxels: one block per voxel
                 k = np.unique(k, axis=0)
+                blocks = np.arange(k.shape[0])
             self.centres = (k + lo + 0.5) * h
+            self._block_start = np.flatnonzero(np.concatenate(([True], blocks[1:] != blocks[:-1])))
+            # each block's bounding sphere (obstacle frame): its voxel centres' box centre, and the
+            # largest distance of a centre to it
+            c = self.centres
+            mid = 0.5 * (np.minimum.reduceat(c, self._block_start) + np.maximum.reduceat(c, self._block_start))
+            sizes = np.diff(np.append(self._block_start, c.shape[0]))
+            off = c - np.repeat(mid, sizes, axis=0)
+            self._block_centre = mid
+            self.block_radius = np.sqrt(np.maximum.reduceat((off * off).sum(axis=1), self._block_start))
         else:
             self.centres = np.zeros((0, 3))
+            self._block_start = np.zeros(0, dtype=np.int64)
+            self._block_centre = np.zeros((0, 3))
+            self.block_radius = np.zeros(0)
+        self.block_end = np.append(self._block_start[1:], self.centres.shape[0]).astype(np.int64)
+        self.block_start = self._block_start.astype(np.int64)
         self.stamp = stamp
         self.revision += 1
-        self._ensure_tree()  # the k-d tree is part of the update (set_points pays for it, not the filter)
 
     def world_centres(self) -> np.ndarray:
-        """(V, 3) voxel centres in the world frame (at the current pose)."""
-        self._ensure_tree()
+        """(V, 3) voxel centres in the world frame (at the current pose), grouped by block."""
+        self._ensure_world()
         return self._world
 
+    def world_blocks(self) -> np.ndarray:
+        """(B, 3) world centres of the blocks' bounding spheres (radii :attr:`block_radius`).
+
+        Block i holds the voxels ``block_start[i]:block_end[i]`` of :meth:`world_centres`.
+        """
+        self._ensure_world()
+        return self._world_blocks
+
     def tree(self) -> cKDTree | None:
-        """A k-d tree of :meth:`world_centres` (``None`` for an empty cloud), rebuilt only on change."""
-        self._ensure_tree()
+        """A k-d tree of :meth:`world_centres` (``None`` for an empty cloud), built on first use."""
+        self._ensure_world()
+        if self._tree is None and self._world.shape[0]:
+            self._tree = cKDTree(self._world)
         return self._tree
 
-    def _ensure_tree(self) -> None:
+    def _ensure_world(self) -> None:
         key = (self.revision, np.asarray(self.pose.homogeneous).tobytes())
         if key == self._tree_key:
             return
         R = np.asarray(self.pose.rotation)
         t = np.asarray(self.pose.translation)
         self._world = self.centres @ R.T + t if self.centres.shape[0] else np.zeros((0, 3))
-        self._tree = cKDTree(self._world, balanced_tree=False, compact_nodes=False) if self._world.shape[0] else None
+        self._world_blocks = self._block_centre @ R.T + t if self._block_centre.shape[0] else np.zeros((0, 3))
+        self._tree = None
         self._tree_key = key
 
     # -- the Obstacle interface ------------------------------------------------------

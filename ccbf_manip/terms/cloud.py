@@ -10,7 +10,6 @@ Derivation and measurements: docs/pointcloud.md.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -19,11 +18,12 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from . import coal_results
 from ._common import EPA_MIN_TOLERANCE, ExcludedPair, ValueMap, _cross
-from .culling import BOUND_SLACK, staged_query
+from .culling import BOUND_SLACK, bounding_capsule, staged_query
 from .exclusion import relative_support
 from .pairset import _select_geometries, mimic_map, support_masks
-from .point_bounds import DIRECTIONS, cover_spheres, kdop_support, local_bound
+from .point_bounds import DIRECTIONS, kdop_support, local_bound
 from .term import KinematicState, StatefulMethods, TermRows, TermValues
 
 if TYPE_CHECKING:
@@ -38,10 +38,13 @@ EMPTY_DISTANCE = 10.0
 TIE = 1e-9
 #: Coal queries per row at most; beyond, the row reports the certified lower bound.
 MAX_QUERIES = 48
+#: voxel spheres queried per compiled batch (one row's probes)
+PROBES = 4
 
 
 _EYE = np.eye(3)
 _DIRS_T = np.ascontiguousarray(DIRECTIONS.T)
+_DIRS26_T = np.ascontiguousarray(DIRECTIONS[:26].T)
 
 
 def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -120,26 +123,14 @@ class CloudPairs(StatefulMethods):
             for g in sel
             if g not in moving
         ]
-        self.geometry_model = gm
-        self.geometry_data = pin.GeometryData(gm)
         self.geoms = moving
         self._geometry = [gos[g].geometry for g in moving]
         self._local = [local_bound(gos[g].geometry) for g in moving]
         self._support = np.array([kdop_support(gos[g].geometry) for g in moving]).reshape(-1, len(DIRECTIONS))
-        # spheres covering each geometry (point_bounds.cover_spheres), grouped by geometry
-        covers = [cover_spheres(gos[g].geometry) for g in moving]
-        counts = [c.shape[0] for c, _ in covers]
-        self._cov_local = np.concatenate([c for c, _ in covers]) if covers else np.zeros((0, 3))
-        self._cov_radius = np.concatenate([r for _, r in covers]) if covers else np.zeros(0)
-        self._cov_geom = np.repeat(np.arange(len(moving)), counts)
-        # and one bounding sphere of each cover (the cheap lower bound of every row)
-        self._ball_local = np.array([c.mean(axis=0) for c, _ in covers]).reshape(-1, 3)
-        self._ball_radius = np.array(
-            [
-                float((np.linalg.norm(c - m, axis=1) + r).max())
-                for (c, r), m in zip(covers, self._ball_local, strict=True)
-            ]
-        )
+        caps = [bounding_capsule(gos[g].geometry) for g in moving]
+        self._cap_a = np.array([a for a, _, _ in caps]).reshape(-1, 3)
+        self._cap_b = np.array([b for _, b, _ in caps]).reshape(-1, 3)
+        self._cap_r = np.array([r for _, _, r in caps])
         mask_of = dict(zip(sel, support, strict=True))
         G = len(moving)
         self.pairs = [(k, c) for c in range(len(self.clouds)) for k in range(G)]
@@ -147,12 +138,38 @@ class CloudPairs(StatefulMethods):
         self.pair_masks = np.array([mask_of[self.geoms[k]] for k, _ in self.pairs]).reshape(
             len(self.pairs), self._masks.shape[1]
         )
+        self._build_probes(gos)
         self._scene_structure = getattr(scene, "structure_version", 0)
         n = len(self.pairs)
         self._w = np.zeros((n, 2, 3))
         self._normal = np.zeros((n, 3))
         self._calls += 1
         self._last_values = self._last_rows = None
+
+    def _build_probes(self, gos: Any) -> None:
+        """The term's geometry model: the moving robot geometries, then :data:`PROBES` voxel spheres per row.
+
+        With the compiled kernels, a batch of voxel spheres is placed on a row's probes and queried
+        in one call (1.3 µs per Coal query against 56 µs through the Python bindings, measured on
+        the panda's convex links).
+        """
+        G = len(self.geoms)
+        model = pin.GeometryModel()
+        for g in self.geoms:
+            model.addGeometryObject(gos[g])
+        self._native = coal_results.has_kernel() and bool(self.pairs)
+        if self._native:
+            for p, (k, c) in enumerate(self.pairs):
+                sphere = coal.Sphere(self.clouds[c].radius)
+                for j in range(PROBES):
+                    model.addGeometryObject(pin.GeometryObject(f"probe {p} {j}", 0, pin.SE3.Identity(), sphere))
+                    model.addCollisionPair(pin.CollisionPair(k, G + p * PROBES + j))
+        self.geometry_model = model
+        self.geometry_data = pin.GeometryData(model)
+        for req in self.geometry_data.distanceRequests:
+            req.gjk_tolerance = self.request.gjk_tolerance
+            req.epa_tolerance = self.request.epa_tolerance
+        self._table = np.zeros((len(model.collisionPairs), coal_results.COLUMNS))
 
     def sync(self) -> bool:
         """Rebuild when the scene's obstacles were replaced (new points need nothing: module doc)."""
@@ -163,16 +180,15 @@ class CloudPairs(StatefulMethods):
 
     # ------------------------------------------------------------------ distances
     def _place(self) -> None:
-        """World rotations, origins and cover-sphere centres of the robot geometries (placements updated)."""
+        """World rotations, origins and bounding-capsule ends of the robot geometries (placements updated)."""
         oMg = self.geometry_data.oMg
-        H = np.array([oMg[g].homogeneous for g in self.geoms]).reshape(-1, 4, 4)
+        H = np.array([oMg[k].homogeneous for k in range(len(self.geoms))]).reshape(-1, 4, 4)
         self._R, self._t = H[:, :3, :3], H[:, :3, 3]
-        g = self._cov_geom
-        self._cov_world = np.einsum("ijk,ik->ij", self._R[g], self._cov_local) + self._t[g]
-        self._ball_world = np.einsum("ijk,ik->ij", self._R, self._ball_local) + self._t
+        self._A = np.einsum("ijk,ik->ij", self._R, self._cap_a) + self._t
+        self._B = np.einsum("ijk,ik->ij", self._R, self._cap_b) + self._t
 
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
-        """d̲ ≤ d of every row (metres): the nearest voxel sphere to the geometry's cover spheres."""
+        """d̲ ≤ d of every row (metres): the bounding capsule against the clouds' block spheres."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
         self._place()
         return self._lower_bounds()
@@ -180,43 +196,78 @@ class CloudPairs(StatefulMethods):
     def _lower_bounds(self) -> np.ndarray:
         G = len(self.geoms)
         lower = np.full(len(self.pairs), EMPTY_DISTANCE)
-        self._first = np.zeros(len(self.pairs), dtype=np.int64)
+        self._block_lb: list[np.ndarray | None] = []
+        e = self._B - self._A
+        ee = (e * e).sum(axis=1)
+        inv = np.divide(1.0, ee, out=np.zeros_like(ee), where=ee > 0.0)
         for c, cloud in enumerate(self.clouds):
-            tree = cloud.tree()
-            if tree is None or not G:
+            blocks = cloud.world_blocks()
+            if not blocks.shape[0] or not G:
+                self._block_lb.append(None)
                 continue
-            # one k-d query per geometry, from the centre of its bounding sphere: a cover of 678
-            # spheres on the panda cost 5.5 ms here against 0.2 ms (far queries visit many nodes)
-            e, nn = tree.query(self._ball_world, k=1)
-            lower[c * G : (c + 1) * G] = e - self._ball_radius - cloud.radius - BOUND_SLACK
-            self._first[c * G : (c + 1) * G] = nn
+            # (G, B): capsule axis to block centre, minus the capsule, block and voxel radii
+            x = blocks[None, :, :] - self._A[:, None, :]
+            t = np.clip(np.einsum("gbi,gi->gb", x, e) * inv[:, None], 0.0, 1.0)
+            r = x - t[:, :, None] * e[:, None, :]
+            L = np.sqrt((r * r).sum(axis=2)) - (
+                self._cap_r[:, None] + cloud.block_radius[None, :] + cloud.radius + BOUND_SLACK
+            )
+            self._block_lb.append(L)
+            lower[c * G : (c + 1) * G] = L.min(axis=1)
         return lower
 
-    def _coal(self, p: int, v: int, centres: np.ndarray, rho: float) -> float:
-        """Coal distance of row ``p``'s geometry to the voxel sphere ``v``; witnesses kept when best."""
+    def _local_x(self, k: int, centres: np.ndarray) -> np.ndarray:
+        """``centres`` (world) in geometry ``k``'s frame."""
+        return (centres - self._t[k]) @ self._R[k]
+
+    def _coarse(self, k: int, x: np.ndarray, rho: float) -> np.ndarray:
+        """The 26-direction k-DOP bound of geometry ``k`` to voxel spheres at local ``x`` (cheap, ≤ the fine one's target)."""
+        return (x @ _DIRS26_T - self._support[k, :26]).max(axis=1) - rho
+
+    def _fine(self, k: int, x: np.ndarray, rho: float) -> np.ndarray:
+        """The geometry's own bound (point_bounds.local_bound) or the 90-direction k-DOP one."""
+        local = self._local[k]
+        if local is not None:
+            return local(x) - rho
+        return (x @ _DIRS_T - self._support[k]).max(axis=1) - rho
+
+    def _keep(self, p: int, d: float, w1: np.ndarray, w2: np.ndarray, normal: np.ndarray) -> None:
+        if d < self._best[p]:
+            self._best[p] = d
+            self._w[p, 0] = w1
+            self._w[p, 1] = w2
+            self._normal[p] = normal
+
+    def _coal(self, p: int, centres: np.ndarray, rho: float) -> None:
+        """Coal distances of row ``p``'s geometry to the voxel spheres at ``centres`` (at most PROBES); best kept."""
+        if self._native:
+            base = len(self.geoms) + p * PROBES
+            oMg = self.geometry_data.oMg
+            for j in range(centres.shape[0]):
+                oMg[base + j].translation = centres[j]
+            idx = np.arange(p * PROBES, p * PROBES + centres.shape[0], dtype=np.int64)
+            coal_results.query(self.geometry_model, self.geometry_data, idx, self._table)
+            rows = self._table[idx]
+            j = int(np.argmin(rows[:, 0]))
+            self._keep(p, float(rows[j, 0]), rows[j, 1:4], rows[j, 4:7], rows[j, 7:10])
+            return
         k = self.pairs[p][0]
-        res = coal.DistanceResult()
         sphere = self._spheres.get(rho)
         if sphere is None:
             sphere = self._spheres[rho] = coal.Sphere(rho)
         tf = coal.Transform3s(self._R[k], self._t[k])
-        coal.distance(self._geometry[k], tf, sphere, coal.Transform3s(_EYE, centres[v]), self.request, res)
-        d = float(res.min_distance)
-        if d < self._best[p]:
-            self._best[p] = d
-            self._w[p, 0] = res.getNearestPoint1()
-            self._w[p, 1] = res.getNearestPoint2()
-            self._normal[p] = res.normal
-        return d
+        for x in centres:
+            res = coal.DistanceResult()
+            coal.distance(self._geometry[k], tf, sphere, coal.Transform3s(_EYE, x), self.request, res)
+            self._keep(p, float(res.min_distance), res.getNearestPoint1(), res.getNearestPoint2(), res.normal)
 
     def _query(self, idx: np.ndarray) -> np.ndarray:
-        """Exact distances of the rows ``idx`` (witnesses kept for :meth:`gradients`).
+        """Exact distances of the rows ``idx`` (witnesses kept for :meth:`gradients`; docs/pointcloud.md).
 
-        Per row: a Coal query on the voxel nearest to the geometry's cover spheres gives d₀; every
-        voxel nearer than d₀ is within d₀ + ρ + r_s of a cover sphere (one ball query around the
-        cover spheres of every row); the k-DOP bound, then the geometry's own bound
-        (point_bounds.py) discard most; the rest are queried in increasing order of their bound
-        until it reaches the best distance (docs/pointcloud.md).
+        Per row: the voxel of smallest bound in the block of smallest bound gives, by a Coal query,
+        an upper bound d₀; every block whose bound is below it is expanded, its voxels bounded by
+        the geometry's own bound (point_bounds.py), and queried in increasing order of that bound
+        until it reaches the best distance.
         """
         out = np.empty(idx.size)
         G = len(self.geoms)
@@ -226,74 +277,60 @@ class CloudPairs(StatefulMethods):
             if not sel.size:
                 continue
             rows = idx[sel]
-            tree = cloud.tree()
-            if tree is None:  # no points: far, constant
+            L = self._block_lb[c]
+            if L is None:  # no points: far, constant
                 k = rows - c * G
                 self._w[rows, 0] = self._t[k]
                 self._w[rows, 1] = self._t[k] + (0.0, 0.0, EMPTY_DISTANCE)
                 self._normal[rows] = (0.0, 0.0, 1.0)
                 out[sel] = EMPTY_DISTANCE
                 continue
-            out[sel] = self._search(rows, rows - c * G, cloud, tree)
+            for i, p in zip(sel.tolist(), rows.tolist(), strict=True):
+                out[i] = self._search(p, p - c * G, cloud, L[p - c * G])
         return out
 
-    def _search(self, rows: np.ndarray, geoms: np.ndarray, cloud: Any, tree: Any) -> np.ndarray:
-        """The exact search of :meth:`_query` for the rows of one cloud."""
+    def _search(self, p: int, k: int, cloud: Any, L: np.ndarray) -> float:
+        """The exact search of :meth:`_query` for row ``p`` (geometry ``k``; ``L`` its block bounds)."""
         centres, rho = cloud.world_centres(), cloud.radius
+        starts, ends = cloud.block_start, cloud.block_end
+        # an upper bound: the voxel of smallest k-DOP bound in the block of smallest bound
+        b0 = int(np.argmin(L))
+        x0 = self._local_x(k, centres[starts[b0] : ends[b0]])
+        v0 = int(starts[b0]) + int(np.argmin(self._coarse(k, x0, rho)))
+        self._coal(p, centres[v0 : v0 + 1], rho)
         best = self._best
-        first = self._first
-        for p in rows.tolist():
-            self._coal(p, int(first[p]), centres, rho)
-        # every cover sphere of the rows, with the reach of its row: a voxel sphere nearer than the
-        # best distance has its centre within best + ρ + r_s of a cover sphere's centre
-        of_row = np.full(len(self.geoms), -1)
-        of_row[geoms] = np.arange(rows.size)
-        mine = np.flatnonzero(of_row[self._cov_geom] >= 0)
-        local_row = of_row[self._cov_geom[mine]]
-        reach = best[rows][local_row] + rho + self._cov_radius[mine] + BOUND_SLACK
-        ok = reach > 0.0
-        mine, local_row, reach = mine[ok], local_row[ok], reach[ok]
-        if not mine.size:
-            return best[rows]
-        found = tree.query_ball_point(self._cov_world[mine], reach, return_sorted=False)
-        lengths = np.fromiter(map(len, found), np.int64, len(found))
-        flat = np.fromiter(itertools.chain.from_iterable(found), np.int64, int(lengths.sum()))
-        V = centres.shape[0]
-        keys = np.unique(np.repeat(local_row, lengths) * V + flat)
-        cand_row, cand = keys // V, keys % V
-        k = geoms[cand_row]
-        x = np.einsum("ij,ijk->ik", centres[cand] - self._t[k], self._R[k])
-        lb = (x @ _DIRS_T - self._support[k]).max(axis=1) - rho
-        keep = lb < best[rows][cand_row] - TIE
-        cand_row, cand, x, lb = cand_row[keep], cand[keep], x[keep], lb[keep]
-        if not cand.size:
-            return best[rows]
-        split = np.flatnonzero(np.diff(cand_row)) + 1
-        for r_local, vox, xs, coarse in zip(
-            np.split(cand_row, split), np.split(cand, split), np.split(x, split), np.split(lb, split), strict=True
-        ):
-            p = int(rows[r_local[0]])
-            local = self._local[int(geoms[r_local[0]])]
-            # the smallest k-DOP bound first: it brings the best distance down before the filter
-            j0 = int(np.argmin(coarse))
-            if int(vox[j0]) != int(first[p]):
-                self._coal(p, int(vox[j0]), centres, rho)
-            keep = coarse < best[p] - TIE
-            vox, xs, coarse = vox[keep], xs[keep], coarse[keep]
-            if not vox.size:
-                continue
-            fine = np.maximum(local(xs) - rho, coarse) if local is not None else coarse
-            n_queried = 0
-            for j in np.argsort(fine).tolist():
-                if fine[j] >= best[p] - TIE:
-                    break
-                if n_queried >= MAX_QUERIES:
-                    self.uncertified += 1
-                    best[p] = float(fine[j])  # the certified bound (witnesses of the best query)
-                    break
-                n_queried += 1
-                self._coal(p, int(vox[j]), centres, rho)
-        return best[rows]
+        blocks = np.flatnonzero(L < best[p] - TIE)
+        if not blocks.size:
+            return float(best[p])
+        lengths = ends[blocks] - starts[blocks]
+        offsets = np.cumsum(lengths) - lengths
+        vox = np.repeat(starts[blocks] - offsets, lengths) + np.arange(int(lengths.sum()))
+        # the bounds from cheap to tight, each on the survivors of the previous one: the bounding
+        # capsule (world frame), the 26-direction k-DOP, the geometry's own bound
+        cap = point_segment_distances(centres[vox], self._A[k], self._B[k]) - (self._cap_r[k] + rho + BOUND_SLACK)
+        vox = vox[(cap < best[p] - TIE) & (vox != v0)]
+        x = self._local_x(k, centres[vox])
+        keep = self._coarse(k, x, rho) < best[p] - TIE
+        vox, x = vox[keep], x[keep]
+        fine = self._fine(k, x, rho)
+        keep = fine < best[p] - TIE
+        vox, fine = vox[keep], fine[keep]
+        order = np.argsort(fine)
+        vox, fine = vox[order], fine[order]
+        batch = PROBES if self._native else 1
+        i, n_queried = 0, 0
+        while i < vox.size and fine[i] < best[p] - TIE:
+            if n_queried >= MAX_QUERIES:
+                self.uncertified += 1
+                best[p] = float(fine[i])  # the certified bound (witnesses of the best query)
+                break
+            j = i + 1
+            while j < vox.size and j - i < batch and fine[j] < best[p] - TIE:
+                j += 1
+            self._coal(p, centres[vox[i:j]], rho)
+            n_queried += j - i
+            i = j
+        return float(best[p])
 
     # ------------------------------------------------------------------ the Term protocol
     def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
