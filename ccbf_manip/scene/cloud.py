@@ -191,8 +191,10 @@ class PointCloud(Obstacle):
             return
         R = np.asarray(self.pose.rotation)
         t = np.asarray(self.pose.translation)
-        self._world = self.centres @ R.T + t if self.centres.shape[0] else np.zeros((0, 3))
-        self._world_blocks = self._block_centre @ R.T + t if self._block_centre.shape[0] else np.zeros((0, 3))
+        self._world = np.einsum("ki,ji->kj", self.centres, R) + t if self.centres.shape[0] else np.zeros((0, 3))
+        self._world_blocks = (
+            np.einsum("ki,ji->kj", self._block_centre, R) + t if self._block_centre.shape[0] else np.zeros((0, 3))
+        )
         self._tree = None
         self._tree_key = key
 

@@ -23,7 +23,7 @@ from ._common import EPA_MIN_TOLERANCE, ExcludedPair, ValueMap, _cross
 from .culling import BOUND_SLACK, bounding_capsule, staged_query
 from .exclusion import relative_support
 from .pairset import _select_geometries, mimic_map, support_masks
-from .point_bounds import DIRECTIONS, kdop_support, local_bound
+from .point_bounds import DIRECTIONS, kdop_support, local_bound, mul
 from .term import KinematicState, StatefulMethods, TermRows, TermValues
 
 if TYPE_CHECKING:
@@ -39,7 +39,7 @@ TIE = 1e-9
 #: Coal queries per row at most; beyond, the row reports the certified lower bound.
 MAX_QUERIES = 48
 #: voxel spheres queried per compiled batch (one row's probes)
-PROBES = 4
+PROBES = 8
 
 
 _EYE = np.eye(3)
@@ -127,6 +127,7 @@ class CloudPairs(StatefulMethods):
         self._geometry = [gos[g].geometry for g in moving]
         self._local = [local_bound(gos[g].geometry) for g in moving]
         self._support = np.array([kdop_support(gos[g].geometry) for g in moving]).reshape(-1, len(DIRECTIONS))
+        self._support26 = np.ascontiguousarray(self._support[:, :26])
         caps = [bounding_capsule(gos[g].geometry) for g in moving]
         self._cap_a = np.array([a for a, _, _ in caps]).reshape(-1, 3)
         self._cap_b = np.array([b for _, b, _ in caps]).reshape(-1, 3)
@@ -216,20 +217,12 @@ class CloudPairs(StatefulMethods):
             lower[c * G : (c + 1) * G] = L.min(axis=1)
         return lower
 
-    def _local_x(self, k: int, centres: np.ndarray) -> np.ndarray:
-        """``centres`` (world) in geometry ``k``'s frame."""
-        return (centres - self._t[k]) @ self._R[k]
-
-    def _coarse(self, k: int, x: np.ndarray, rho: float) -> np.ndarray:
-        """The 26-direction k-DOP bound of geometry ``k`` to voxel spheres at local ``x`` (cheap, ≤ the fine one's target)."""
-        return (x @ _DIRS26_T - self._support[k, :26]).max(axis=1) - rho
-
     def _fine(self, k: int, x: np.ndarray, rho: float) -> np.ndarray:
         """The geometry's own bound (point_bounds.local_bound) or the 90-direction k-DOP one."""
         local = self._local[k]
         if local is not None:
             return local(x) - rho
-        return (x @ _DIRS_T - self._support[k]).max(axis=1) - rho
+        return (mul(x, _DIRS_T) - self._support[k]).max(axis=1) - rho
 
     def _keep(self, p: int, d: float, w1: np.ndarray, w2: np.ndarray, normal: np.ndarray) -> None:
         if d < self._best[p]:
@@ -238,26 +231,36 @@ class CloudPairs(StatefulMethods):
             self._w[p, 1] = w2
             self._normal[p] = normal
 
-    def _coal(self, p: int, centres: np.ndarray, rho: float) -> None:
-        """Coal distances of row ``p``'s geometry to the voxel spheres at ``centres`` (at most PROBES); best kept."""
+    def _coal(self, rows: np.ndarray, slots: np.ndarray, centres: np.ndarray, rho: float) -> None:
+        """Coal distances of the rows' geometries to voxel spheres at ``centres`` (world); each row's best kept.
+
+        ``slots``: distinct probe slots (< :data:`PROBES`) of each row's queries in this batch.
+        """
         if self._native:
-            base = len(self.geoms) + p * PROBES
+            pair = rows * PROBES + slots
             oMg = self.geometry_data.oMg
-            for j in range(centres.shape[0]):
-                oMg[base + j].translation = centres[j]
-            idx = np.arange(p * PROBES, p * PROBES + centres.shape[0], dtype=np.int64)
-            coal_results.query(self.geometry_model, self.geometry_data, idx, self._table)
-            rows = self._table[idx]
-            j = int(np.argmin(rows[:, 0]))
-            self._keep(p, float(rows[j, 0]), rows[j, 1:4], rows[j, 4:7], rows[j, 7:10])
+            base = len(self.geoms)
+            for i, x in zip(pair.tolist(), centres, strict=True):
+                oMg[base + i].translation = x
+            coal_results.query(self.geometry_model, self.geometry_data, pair, self._table)
+            out = self._table[pair]
+            order = np.lexsort((out[:, 0], rows))
+            first = order[np.flatnonzero(np.diff(rows[order], prepend=-1))]
+            p, out = rows[first], out[first]
+            better = out[:, 0] < self._best[p]
+            p, out = p[better], out[better]
+            self._best[p] = out[:, 0]
+            self._w[p, 0] = out[:, 1:4]
+            self._w[p, 1] = out[:, 4:7]
+            self._normal[p] = out[:, 7:10]
             return
-        k = self.pairs[p][0]
         sphere = self._spheres.get(rho)
         if sphere is None:
             sphere = self._spheres[rho] = coal.Sphere(rho)
-        tf = coal.Transform3s(self._R[k], self._t[k])
-        for x in centres:
+        for p, x in zip(rows.tolist(), centres, strict=True):
+            k = self.pairs[p][0]
             res = coal.DistanceResult()
+            tf = coal.Transform3s(self._R[k], self._t[k])
             coal.distance(self._geometry[k], tf, sphere, coal.Transform3s(_EYE, x), self.request, res)
             self._keep(p, float(res.min_distance), res.getNearestPoint1(), res.getNearestPoint2(), res.normal)
 
@@ -285,52 +288,99 @@ class CloudPairs(StatefulMethods):
                 self._normal[rows] = (0.0, 0.0, 1.0)
                 out[sel] = EMPTY_DISTANCE
                 continue
-            for i, p in zip(sel.tolist(), rows.tolist(), strict=True):
-                out[i] = self._search(p, p - c * G, cloud, L[p - c * G])
+            out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
         return out
 
-    def _search(self, p: int, k: int, cloud: Any, L: np.ndarray) -> float:
-        """The exact search of :meth:`_query` for row ``p`` (geometry ``k``; ``L`` its block bounds)."""
-        centres, rho = cloud.world_centres(), cloud.radius
-        starts, ends = cloud.block_start, cloud.block_end
-        # an upper bound: the voxel of smallest k-DOP bound in the block of smallest bound
-        b0 = int(np.argmin(L))
-        x0 = self._local_x(k, centres[starts[b0] : ends[b0]])
-        v0 = int(starts[b0]) + int(np.argmin(self._coarse(k, x0, rho)))
-        self._coal(p, centres[v0 : v0 + 1], rho)
-        best = self._best
-        blocks = np.flatnonzero(L < best[p] - TIE)
-        if not blocks.size:
-            return float(best[p])
-        lengths = ends[blocks] - starts[blocks]
+    def _expand(self, cloud: Any, owner: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(owner of each voxel, voxel index) of the ``blocks`` (``owner``: their row positions)."""
+        starts, ends = cloud.block_start[blocks], cloud.block_end[blocks]
+        lengths = ends - starts
         offsets = np.cumsum(lengths) - lengths
-        vox = np.repeat(starts[blocks] - offsets, lengths) + np.arange(int(lengths.sum()))
-        # the bounds from cheap to tight, each on the survivors of the previous one: the bounding
-        # capsule (world frame), the 26-direction k-DOP, the geometry's own bound
-        cap = point_segment_distances(centres[vox], self._A[k], self._B[k]) - (self._cap_r[k] + rho + BOUND_SLACK)
-        vox = vox[(cap < best[p] - TIE) & (vox != v0)]
-        x = self._local_x(k, centres[vox])
-        keep = self._coarse(k, x, rho) < best[p] - TIE
-        vox, x = vox[keep], x[keep]
-        fine = self._fine(k, x, rho)
-        keep = fine < best[p] - TIE
-        vox, fine = vox[keep], fine[keep]
-        order = np.argsort(fine)
-        vox, fine = vox[order], fine[order]
+        vox = np.repeat(starts - offsets, lengths) + np.arange(int(lengths.sum()))
+        return np.repeat(owner, lengths), vox
+
+    def _search(self, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
+        """The exact search of :meth:`_query` for the ``rows`` of one cloud (``L``: their block bounds), all rows at once."""
+        centres, rho = cloud.world_centres(), cloud.radius
+        best = self._best
+        n = rows.size
+        pos = np.arange(n)
+        # an upper bound per row: the voxel of smallest 26-DOP bound in its block of smallest bound
+        who, vox = self._expand(cloud, pos, np.argmin(L, axis=1))
+        k = geoms[who]
+        x = np.einsum("mi,mij->mj", centres[vox] - self._t[k], self._R[k])
+        coarse = (mul(x, _DIRS26_T) - self._support26[k]).max(axis=1)
+        order = np.lexsort((coarse, who))
+        first = order[np.flatnonzero(np.diff(who[order], prepend=-1))]
+        v0 = np.full(n, -1)
+        v0[who[first]] = vox[first]
+        self._coal(rows, np.zeros(n, dtype=np.int64), centres[v0], rho)
+        # every voxel of every block whose bound is below the row's best distance; the bounds from
+        # cheap to tight, each on the survivors of the previous one: the bounding capsule (world
+        # frame), the 26-direction k-DOP, the geometry's own bound
+        top = best[rows] - TIE
+        r_b, b_b = np.nonzero(L < top[:, None])
+        who, vox = self._expand(cloud, r_b, b_b)
+        k = geoms[who]
+        A, e = self._A[k], self._B[k] - self._A[k]
+        y = centres[vox] - A
+        ee = (e * e).sum(axis=1)
+        t = np.clip((y * e).sum(axis=1) / np.where(ee > 0.0, ee, 1.0), 0.0, 1.0)
+        y -= t[:, None] * e
+        cap = np.sqrt((y * y).sum(axis=1)) - (self._cap_r[k] + rho + BOUND_SLACK)
+        keep = (cap < top[who]) & (vox != v0[who])
+        who, vox, k = who[keep], vox[keep], k[keep]
+        x = np.einsum("mi,mij->mj", centres[vox] - self._t[k], self._R[k])
+        keep = (mul(x, _DIRS26_T) - self._support26[k]).max(axis=1) - rho < top[who]
+        who, vox, k, x = who[keep], vox[keep], k[keep], x[keep]
+        if not who.size:
+            return best[rows]
+        # the 90-direction k-DOP, all rows in one product; the geometries' own bounds (one call per
+        # row) only for the rows still open after their first batch of Coal queries
+        fine = (mul(x, _DIRS_T) - self._support[k]).max(axis=1) - rho
+        keep = fine < top[who]
+        who, vox, fine = who[keep], vox[keep], fine[keep]
+        order = np.lexsort((fine, who))
+        who, vox, fine = who[order], vox[order], fine[order]
+        # rounds: each row still open queries its next PROBES candidates (one compiled batch per round)
+        start = np.searchsorted(who, pos)
+        end = np.searchsorted(who, pos, side="right")
         batch = PROBES if self._native else 1
-        i, n_queried = 0, 0
-        while i < vox.size and fine[i] < best[p] - TIE:
-            if n_queried >= MAX_QUERIES:
-                self.uncertified += 1
-                best[p] = float(fine[i])  # the certified bound (witnesses of the best query)
+        queried = np.zeros(n, dtype=np.int64)
+        refined = np.zeros(n, dtype=bool)
+        while True:
+            open_ = np.flatnonzero(start < end)
+            if open_.size:
+                open_ = open_[fine[start[open_]] < best[rows[open_]] - TIE]
+            if open_.size and queried[open_].any():
+                # a row still open after its first batch: the geometry's own bound on the rest
+                for r in open_[~refined[open_] & (queried[open_] > 0)].tolist():
+                    refined[r] = True
+                    seg = slice(int(start[r]), int(end[r]))
+                    kk = int(geoms[r])
+                    x = np.einsum("mi,ij->mj", centres[vox[seg]] - self._t[kk], self._R[kk])
+                    f2 = np.maximum(self._fine(kk, x, rho), fine[seg])
+                    order = np.argsort(f2)
+                    vox[seg], fine[seg] = vox[seg][order], f2[order]
+                open_ = open_[fine[start[open_]] < best[rows[open_]] - TIE]
+            if not open_.size:
                 break
-            j = i + 1
-            while j < vox.size and j - i < batch and fine[j] < best[p] - TIE:
-                j += 1
-            self._coal(p, centres[vox[i:j]], rho)
-            n_queried += j - i
-            i = j
-        return float(best[p])
+            capped = open_[queried[open_] >= MAX_QUERIES]
+            for r in capped.tolist():  # the certified bound (witnesses of the best query)
+                self.uncertified += 1
+                best[rows[r]] = float(fine[start[r]])
+                start[r] = end[r]
+            open_ = open_[queried[open_] < MAX_QUERIES]
+            if not open_.size:
+                break
+            take = np.minimum(end[open_] - start[open_], batch)
+            who_q = np.repeat(open_, take)
+            slot = np.arange(int(take.sum())) - np.repeat(np.cumsum(take) - take, take)
+            j = start[who_q] + slot
+            self._coal(rows[who_q], slot, centres[vox[j]], rho)
+            start[open_] += take
+            queried[open_] += take
+        return best[rows]
 
     # ------------------------------------------------------------------ the Term protocol
     def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
@@ -343,12 +393,31 @@ class CloudPairs(StatefulMethods):
         self._place()
         lower = self._lower_bounds()
         if self.culling and math.isfinite(slack):
-            d, computed = staged_query(lower, self.value_map, bound, slack, self._query)
+            d, computed = self._culled(lower, bound, slack)
             culled = ~computed
         else:
             d, culled = self._query(np.arange(n)), None
         queried = n if culled is None else int((~culled).sum())
         return TermValues(self.value_map(d), d, culled, queried, self._calls)
+
+    def _culled(self, lower: np.ndarray, bound: float, slack: float) -> tuple[np.ndarray, np.ndarray]:
+        """(d, computed) of the culled query: with a finite ``bound`` (min F of the terms before), one search.
+
+        Every row with F(d̲) < ``bound`` + ``slack`` is searched in one pass (a culled row then has
+        F ≥ min F + slack, the guarantee of :func:`.culling.staged_query`, which runs otherwise),
+        then every row with d̲ below the smallest distance found.
+        """
+        computed = self.value_map(lower) < bound + slack
+        idx = np.flatnonzero(computed)
+        if not math.isfinite(bound) or not idx.size:  # the seeds give a true smallest distance
+            return staged_query(lower, self.value_map, bound, slack, self._query)
+        d = lower.copy()
+        d[idx] = self._query(idx)
+        rest = np.flatnonzero(~computed & (lower <= float(d[idx].min())))
+        if rest.size:
+            d[rest] = self._query(rest)
+            computed[rest] = True
+        return d, computed
 
     def gradients(
         self, state: KinematicState, values: TermValues, idx: np.ndarray, *, exact_below: float = math.inf

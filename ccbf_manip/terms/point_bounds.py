@@ -15,9 +15,18 @@ from typing import Any
 import coal
 import numpy as np
 
-__all__ = ["DIRECTIONS", "Bound", "cover_spheres", "kdop_support", "local_bound"]
+__all__ = ["DIRECTIONS", "Bound", "cover_spheres", "kdop_support", "local_bound", "mul"]
 
 Bound = Callable[[np.ndarray], np.ndarray]
+
+
+def mul(x: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``x @ m`` for a (k, 3) ``x`` without BLAS.
+
+    OpenBLAS threads small products: (40, 3) @ (3, 300) took 840 µs on the loaded 2-core machine
+    against 37 µs for this einsum (which does not call BLAS).
+    """
+    return np.einsum("ki,im->km", x, m)
 
 
 def _planes(points: np.ndarray) -> np.ndarray | None:
@@ -76,11 +85,11 @@ def local_bound(geometry: Any) -> Bound | None:
             # every unit u gives uᵀx − h(u) ≤ signed distance (h: the support function); the face
             # normals are exact in front of a face, u towards x from its nearest vertex is exact
             # where a vertex is nearest and close near an edge
-            planes = (x @ normals + offsets).max(axis=1)
-            u = x - vertices[np.argmin(vv - 2.0 * (x @ vt), axis=1)]
+            planes = (mul(x, normals) + offsets).max(axis=1)
+            u = x - vertices[np.argmin(vv - 2.0 * mul(x, vt), axis=1)]
             norm = np.sqrt((u * u).sum(axis=1))
             u /= np.where(norm > 0.0, norm, 1.0)[:, None]
-            vertex = (u * x).sum(axis=1) - (u @ vt).max(axis=1)
+            vertex = (u * x).sum(axis=1) - mul(u, vt).max(axis=1)
             return np.maximum(planes, np.where(norm > 0.0, vertex, -np.inf)) - inflate
 
         return convex
