@@ -320,6 +320,13 @@ class CloudPairs(StatefulMethods):
         # frame), the 26-direction k-DOP, the geometry's own bound
         top = best[rows] - TIE
         r_b, b_b = np.nonzero(L < top[:, None])
+        # the blocks' own 90-direction k-DOP bound (block centre in the geometry frame, minus the
+        # block and voxel radii) drops most of them before their voxels are expanded
+        kb = geoms[r_b]
+        xb = np.einsum("mi,mij->mj", cloud.world_blocks()[b_b] - self._t[kb], self._R[kb])
+        lbb = (mul(xb, _DIRS_T) - self._support[kb]).max(axis=1) - (cloud.block_radius[b_b] + rho + BOUND_SLACK)
+        near = lbb < top[r_b]
+        r_b, b_b = r_b[near], b_b[near]
         who, vox = self._expand(cloud, r_b, b_b)
         k = geoms[who]
         A, e = self._A[k], self._B[k] - self._A[k]
