@@ -305,16 +305,21 @@ class CloudPairs(StatefulMethods):
         best = self._best
         n = rows.size
         pos = np.arange(n)
-        # an upper bound per row: the voxel of smallest 26-DOP bound in its block of smallest bound
+        # an upper bound per row: the PROBES voxels of smallest 26-DOP bound in its block of
+        # smallest bound, in one compiled batch
         who, vox = self._expand(cloud, pos, np.argmin(L, axis=1))
         k = geoms[who]
         x = np.einsum("mi,mij->mj", centres[vox] - self._t[k], self._R[k])
         coarse = (mul(x, _DIRS26_T) - self._support26[k]).max(axis=1)
         order = np.lexsort((coarse, who))
-        first = order[np.flatnonzero(np.diff(who[order], prepend=-1))]
-        v0 = np.full(n, -1)
-        v0[who[first]] = vox[first]
-        self._coal(rows, np.zeros(n, dtype=np.int64), centres[v0], rho)
+        who, vox = who[order], vox[order]
+        group = np.flatnonzero(np.diff(who, prepend=-1))
+        rank = np.arange(who.size) - np.repeat(group, np.diff(np.append(group, who.size)))
+        first = rank < (PROBES if self._native else 1)
+        who, vox, rank = who[first], vox[first], rank[first]
+        self._coal(rows[who], rank, centres[vox], rho)
+        V = centres.shape[0]
+        done = who * V + vox
         # every voxel of every block whose bound is below the row's best distance; the bounds from
         # cheap to tight, each on the survivors of the previous one: the bounding capsule (world
         # frame), the 26-direction k-DOP, the geometry's own bound
@@ -335,7 +340,7 @@ class CloudPairs(StatefulMethods):
         t = np.clip((y * e).sum(axis=1) / np.where(ee > 0.0, ee, 1.0), 0.0, 1.0)
         y -= t[:, None] * e
         cap = np.sqrt((y * y).sum(axis=1)) - (self._cap_r[k] + rho + BOUND_SLACK)
-        keep = (cap < top[who]) & (vox != v0[who])
+        keep = (cap < top[who]) & ~np.isin(who * V + vox, done)
         who, vox, k = who[keep], vox[keep], k[keep]
         x = np.einsum("mi,mij->mj", centres[vox] - self._t[k], self._R[k])
         keep = (mul(x, _DIRS26_T) - self._support26[k]).max(axis=1) - rho < top[who]
