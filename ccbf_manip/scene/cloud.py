@@ -69,6 +69,9 @@ class PointCloud(Obstacle):
     Attributes:
         revision: Incremented by every :meth:`Scene.set_points` (consumers compare it).
         stamp: The ``stamp`` given with the last points (``None``: none given).
+        centres: (V, 3) voxel centres (obstacle frame), grouped by block.
+        block_start, block_end: Block i holds the voxels ``block_start[i]:block_end[i]``.
+        block_radius: (B,) radius of each block's bounding sphere (:meth:`world_blocks` centres).
     """
 
     kind: ClassVar[str] = "points"

@@ -1,10 +1,11 @@
 """Robot–point-cloud terms: F = s·d of each robot geometry to each cloud's voxel spheres.
 
 One row per (moving robot geometry, :class:`~ccbf_manip.scene.cloud.PointCloud`): d is the Coal
-distance of the geometry to the nearest voxel sphere, found exactly by a k-d tree search bounded
-with spheres covering the geometry, so d ≤ the distance to the sensed points ≤ d + resolution.
-The gradient is the collision pairs' one, through the witness points and the kinematic Jacobians;
-culling skips the Coal queries of geometries whose cover-sphere bound proves them negligible.
+distance of the geometry to the nearest voxel sphere, found exactly by a search over the cloud's
+voxel blocks (bounding capsule, k-DOP and the geometry's own bounds, Coal in compiled batches), so
+d ≤ the distance to the sensed points ≤ d + resolution. The gradient is the collision pairs' one,
+through the witness points and the kinematic Jacobians; culling skips the search of geometries
+whose block bound proves them negligible.
 Derivation and measurements: docs/pointcloud.md.
 """
 
@@ -29,7 +30,7 @@ from .term import KinematicState, StatefulMethods, TermRows, TermValues
 if TYPE_CHECKING:
     from ..robot import Robot
 
-__all__ = ["EMPTY_DISTANCE", "CloudPairs", "point_segment_distances"]
+__all__ = ["EMPTY_DISTANCE", "PROBES", "CloudPairs"]
 
 #: The distance (metres) reported for a cloud with no points: far enough to weigh nothing in D.
 EMPTY_DISTANCE = 10.0
@@ -47,16 +48,6 @@ _DIRS_T = np.ascontiguousarray(DIRECTIONS.T)
 _DIRS26_T = np.ascontiguousarray(DIRECTIONS[:26].T)
 
 
-def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances of (k, 3) ``points`` to the segment [a, b]."""
-    e = b - a
-    ee = float(e @ e)
-    x = points - a
-    t = np.clip(x @ e / ee, 0.0, 1.0) if ee > 0.0 else np.zeros(points.shape[0])
-    r = x - t[:, None] * e
-    return np.sqrt((r * r).sum(axis=1))
-
-
 class CloudPairs(StatefulMethods):
     """Robot geometries × point clouds of a scene (a :class:`~.term.Term`; module doc).
 
@@ -67,7 +58,7 @@ class CloudPairs(StatefulMethods):
         distance_scale: s.
         robot_geometries: Indices or names of the robot geometries to use (default: all).
         tolerance: Coal's GJK tolerance (EPA: at least 1e-6).
-        culling: Skip the Coal queries of rows whose cover-sphere bound proves them negligible.
+        culling: Skip the search of rows whose block bound proves them negligible.
 
     Attributes:
         excluded: Rows left out: robot geometries no joint moves (their distance to a cloud

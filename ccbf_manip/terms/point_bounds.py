@@ -15,7 +15,7 @@ from typing import Any
 import coal
 import numpy as np
 
-__all__ = ["DIRECTIONS", "Bound", "cover_spheres", "kdop_support", "local_bound", "mul"]
+__all__ = ["DIRECTIONS", "Bound", "kdop_support", "local_bound", "mul"]
 
 Bound = Callable[[np.ndarray], np.ndarray]
 
@@ -110,40 +110,6 @@ def _directions(n_spiral: int = 64) -> np.ndarray:
 #: the 90 unit directions of the k-DOP bounds (cube faces, edges, corners; a Fibonacci sphere):
 #: (measured choice: docs/pointcloud.md)
 DIRECTIONS = _directions()
-
-
-def cover_spheres(geometry: Any, *, cell: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Spheres (centres (m, 3) in the geometry frame, radii (m,)) whose union contains ``geometry``.
-
-    The cells of a grid over the geometry's k-DOP box that may intersect it (their centre's bound
-    below the half-diagonal), each as its circumscribed sphere. ``cell`` (metres): the grid step,
-    default half the largest extent within [3 cm, 8 cm].
-    """
-    support = kdop_support(geometry)
-    if not np.all(np.isfinite(support)):
-        raise ValueError(f"cover_spheres: {type(geometry).__name__} has no finite extent")
-    hi = np.array([support[_axis(d)] for d in range(3)])
-    lo = -np.array([support[_axis(d, -1)] for d in range(3)])
-    extent = hi - lo
-    # half the largest extent in [3, 8] cm: on the panda (interleaved, one run) 156 spheres and a
-    # 35 ms filter step, against 678 and 46 ms at a third in [1.5, 4] cm, 2227 and 70 ms at a fifth
-    step = float(cell) if cell is not None else float(np.clip(extent.max() / 2.0, 0.03, 0.08))
-    n = np.maximum(np.ceil(extent / step - 1e-9), 1).astype(int)
-    axes = [lo[d] + (np.arange(n[d]) + 0.5) * extent[d] / n[d] for d in range(3)]
-    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    half = 0.5 * float(np.linalg.norm(extent / n))
-    bound = local_bound(geometry)
-    inside = (centres @ DIRECTIONS.T - support).max(axis=1) <= half
-    if bound is not None:
-        inside &= bound(centres) <= half
-    return np.ascontiguousarray(centres[inside]), np.full(int(inside.sum()), half)
-
-
-def _axis(d: int, sign: int = 1) -> int:
-    """Index in :data:`DIRECTIONS` of the unit vector ``sign·e_d``."""
-    e = np.zeros(3)
-    e[d] = sign
-    return int(np.argmax(DIRECTIONS @ e))
 
 
 def kdop_support(geometry: Any) -> np.ndarray:
