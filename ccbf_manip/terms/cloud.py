@@ -383,6 +383,11 @@ class CloudPairs(StatefulMethods):
             self._coal(rows[who_q], slot, centres[vox[j]], rho)
             start[open_] += take
             queried[open_] += take
+        bad = np.flatnonzero(~np.isfinite(best[rows]))
+        if bad.size:  # every Coal query of these rows failed: the certified block bound, no gradient
+            self.uncertified += int(bad.size)
+            best[rows[bad]] = L[bad].min(axis=1)
+            self._w[rows[bad]] = 0.0
         return best[rows]
 
     # ------------------------------------------------------------------ the Term protocol
