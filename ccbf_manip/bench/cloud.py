@@ -8,8 +8,8 @@ point count N, one :class:`~ccbf_manip.scene.PointCloud` of N points sampled on 
 same primitives (1 mm noise) as the only obstacle. The configuration follows a smooth sinusoid
 around ``robot.q0`` (:func:`~.floor.reference_path`) with u_d its velocity. At every step, at the
 same q, the benchmark times, interleaved: ``filter(q, u_d)`` with the primitives (the baseline)
-and with each cloud, and ``scene.set_points`` of a fresh N-point frame (voxelising and the k-d
-tree). It prints median and p95 of each and the ratio of the cloud's filter median to the
+and with each cloud, and ``scene.set_points`` of a fresh N-point frame (voxelising and the
+voxel blocks). It prints median and p95 of each and the ratio of the cloud's filter median to the
 baseline's. ``--memory N``: N more ``set_points`` + ``filter`` cycles at the largest cloud and the
 resident-memory growth between the first and the last tenth.
 """
