@@ -25,7 +25,8 @@ from .nominal import GoalPotential, PathFollower
 from .omega import check_omega, default_omega, omega_from_pairs, random_omega
 from .registry import robot_names
 from .robot import Robot, RobotLoadError, load_robot
-from .scene import Box, Capsule, ConvexMesh, Cylinder, Scene, Sphere
+from .scene import Box, Capsule, ConvexMesh, Cylinder, PointCloud, Scene, Sphere
+from .sensors import DepthCamera, SelfFilter, self_filter
 from .simulate import Trajectory, simulate
 from .terms.callable import CustomTerm
 from .terms.term import Term
@@ -53,6 +54,7 @@ __all__ = [
     "ConvexMesh",
     "CustomTerm",
     "Cylinder",
+    "DepthCamera",
     "DistanceField",
     "Evaluation",
     "FilterInfo",
@@ -63,9 +65,11 @@ __all__ = [
     "MotionRequest",
     "PathFollower",
     "PerformanceWarning",
+    "PointCloud",
     "Robot",
     "RobotLoadError",
     "Scene",
+    "SelfFilter",
     "Sphere",
     "Status",
     "Term",
@@ -81,6 +85,7 @@ __all__ = [
     "omega_from_pairs",
     "random_omega",
     "robot_names",
+    "self_filter",
     "simulate",
     "softmin",
 ]
