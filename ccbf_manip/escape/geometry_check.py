@@ -124,7 +124,7 @@ class TrueGeometryCheck:
         """Self pairs closer than ``clearance`` on the hulls but not on the meshes at one of ``qs``.
 
         These are contacts the hull model invents (a concave link's hull over its neighbour).
-        Returned as link-name pairs, e.g. to disable them in the filter's field.
+        Returned as link-name pairs.
         """
         out: set[tuple[str, str]] = set()
         for q in qs:
@@ -135,3 +135,43 @@ class TrueGeometryCheck:
                     a, b = self.hull.robot.geometry_link(i), self.hull.robot.geometry_link(j)
                     out.add((min(a, b), max(a, b)))
         return sorted(out)
+
+    def true_by_label(self, q: np.ndarray) -> dict[tuple[str, str], float]:
+        """True-geometry distance per (link, link-or-obstacle) pair at q (the minimum over its geometries)."""
+        _, true = self.distances(q)
+        out: dict[tuple[str, str], float] = {}
+        for k, d in enumerate(true):
+            a, b = self.label(k).split(" | ")
+            key = (min(a, b), max(a, b))
+            out[key] = min(out.get(key, np.inf), float(d))
+        return out
+
+    def phantoms_of(self, field: Any, *qs: np.ndarray, clearance: float = 0.0) -> list[dict[str, Any]]:
+        """Pairs of another model (``field``: a DistanceField) closer than ``clearance`` where the meshes are not.
+
+        One record per (pair, q index): ``{"pair": (a, b), "q": k, "model": d_field, "true": d_mesh}``;
+        pairs are named by link (a decomposed link's parts share its name) or obstacle.
+        """
+        robot = field.robot
+        n = len(robot.collision_model.geometryObjects)
+        gm = field.geometry_model
+        names = [
+            robot.geometry_link(g) if g < n else gm.geometryObjects[g].name for g in range(len(gm.geometryObjects))
+        ]
+        out: list[dict[str, Any]] = []
+        for k, q in enumerate(qs):
+            d = field.pair_distances(q)
+            close = np.flatnonzero(d < clearance)
+            if not close.size:
+                continue
+            true = self.true_by_label(q)
+            best: dict[tuple[str, str], float] = {}
+            for p in close:
+                i, j = (int(g) for g in field.pairs.pair_geoms[p])
+                key = (min(names[i], names[j]), max(names[i], names[j]))
+                best[key] = min(best.get(key, np.inf), float(d[p]))
+            for key, dm in sorted(best.items()):
+                t = true.get(key, np.inf)
+                if t > clearance:
+                    out.append({"pair": key, "q": k, "model": dm, "true": t})
+        return out

@@ -14,7 +14,10 @@ Controllers (:data:`MBM_CONTROLLERS`): ``cbf`` (CBF-QP), ``ccbf`` (CCBF-QP, defa
 :class:`~ccbf_manip.PathFollower` through the CBF-QP (plan, then execute through the safety
 layer).
 
-Field and gains per problem: :func:`problem_parameters` (the one place to change them).
+Field and gains: one benchmark-wide setting (:data:`SMOOTHING`, margin δ = h ln m, the
+library's default α and goal-aware default β), never per problem; the filter's robot geometry
+is :data:`COLLISION` (convex parts of a CoACD decomposition: concave links' hulls invent
+contacts, docs/mbm.md).
 
 Outcome of a run (MπNets / robometrics definition of success): ``reached`` — ‖q ⊖ q_g‖ <
 :data:`GOAL_TOLERANCE` within the horizon; ``collided`` — the minimum distance on the **true
@@ -26,7 +29,6 @@ violation.
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 import re
@@ -54,7 +56,6 @@ __all__ = [
     "discover",
     "parse_problems",
     "plan_task",
-    "problem_parameters",
     "rollout",
 ]
 
@@ -75,8 +76,17 @@ DURATION = 30.0
 #: MBM's own ``allowed_planning_time``). Checks, not seconds, so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
 PLAN_TIME = 60.0
-#: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
-PHANTOM_CLEARANCE = 0.005
+#: The filter's collision geometry (``load_robot(collision=...)``). Convex hulls of concave links
+#: can overlap where the meshes do not ("phantom" contacts: 2 of 42 start/goal states on ur5
+#: problems 1–3, 0 of 700 on panda; "decomposed": 0 of 42) — such pairs stay in the field (the
+#: filter then pushes them apart) and are reported. "decomposed" (CoACD parts) removes them but
+#: costs 31x per step on the ur5 (m = 428 → 25 320 pairs; 1.45 → 44.9 ms per evaluation,
+#: docs/mbm.md), so it is an option (``--collision decomposed``), not the default.
+COLLISION = "convex"
+#: Softmin smoothing h (m) for every problem: δ = h ln m ≈ 5 mm at m ≈ 100–200 pairs, below the
+#: goal clearance of 95 % of the development split's panda goals (p5 9.4 mm on the hulls; grasps
+#: sit 3–10 mm from a shelf), so D(q_g) > 0. A goal closer than δ is refused, and counted.
+SMOOTHING = 1e-3
 
 _FILE_RE = re.compile(r"^scene(\d+)\.ya?ml$")
 
@@ -95,6 +105,8 @@ class MbmSpec:
     duration: float = DURATION
     plan_time: float = PLAN_TIME
     plan_checks: int = PLAN_CHECKS
+    collision: str = COLLISION
+    smoothing: float = SMOOTHING
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict (inverse: ``MbmSpec(**d)``)."""
@@ -145,6 +157,8 @@ def discover(
     duration: float = DURATION,
     plan_time: float = PLAN_TIME,
     plan_checks: int = PLAN_CHECKS,
+    collision: str = COLLISION,
+    smoothing: float = SMOOTHING,
 ) -> list[MbmSpec]:
     """The problems under ``directory`` (scenario folders of ``sceneNNNN.yaml``/``requestNNNN.yaml``).
 
@@ -194,6 +208,8 @@ def discover(
                     float(duration),
                     float(plan_time),
                     int(plan_checks),
+                    str(collision),
+                    float(smoothing),
                 )
             )
     if not out:
@@ -202,53 +218,35 @@ def discover(
 
 
 @functools.lru_cache(maxsize=4)
-def _robots(urdf: str, srdf: str | None, package_dirs: tuple[str, ...]) -> tuple[cm.Robot, cm.Robot]:
-    """(hull robot, triangle-mesh robot), loaded once per worker process."""
+def _robots(
+    urdf: str, srdf: str | None, package_dirs: tuple[str, ...], collision: str
+) -> tuple[cm.Robot, cm.Robot, cm.Robot]:
+    """(filter robot, hull robot, triangle-mesh robot), loaded once per worker process."""
     kw: dict[str, Any] = {"srdf": srdf, "package_dirs": package_dirs}
-    return cm.load_robot(urdf, **kw), cm.load_robot(urdf, collision="mesh", **kw)
+    hull = cm.load_robot(urdf, **kw)
+    filt = hull if collision == "convex" else cm.load_robot(urdf, collision=collision, **kw)
+    return filt, hull, cm.load_robot(urdf, collision="mesh", **kw)
 
 
 @dataclass(frozen=True)
 class ProblemParameters:
-    """Field and gain choices for one problem (:func:`problem_parameters`)."""
+    """What the benchmark-wide settings give on one problem (reported with every run).
+
+    ``phantom_pairs``: pairs (by link or obstacle name) that the filter's geometry puts in
+    contact (< 0) at the start or goal while the triangle meshes do not. They are *kept* in the
+    field (no pair is dropped: the filter pushes them apart, which may cost success) and reported
+    with every run.
+    """
 
     smoothing: float
     margin: float
-    alpha: float
-    beta0: float
-    beta_slope: float
-    disabled_pairs: tuple[tuple[str, str], ...] = ()
+    D_start: float
+    D_goal: float
+    phantom_pairs: tuple[tuple[str, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as plain data (a Dask task argument)."""
+        """The record as plain data (a Dask task argument)."""
         return asdict(self)
-
-
-def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.ndarray) -> ProblemParameters:
-    r"""The field and gains of a problem, derived from its start and goal — the one place to change them.
-
-    MBM goals sit 1–3 cm (grasps: 5–10 mm) from a shelf or a can, below the default margin
-    δ = h ln m (≈ 5 cm at h = 0.01 and m ≈ 200) and the default band β(D) = 0.5 − 10 D (zero
-    at D = 5 cm); with the defaults D(q_goal) < 0 or β(D(q_goal)) > 0 and the filter refuses
-    the goal. The rule (general: it reads only the clearances of this problem's start and goal,
-    nothing tuned per problem):
-
-    * d = min(min F(q_start), min F(q_goal)) on ``probe`` (every pair and joint-limit term);
-    * h = clip(d / (2 ln m), 1e-5, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
-    * α(D) = −D; β(D) = a − b·D with a = min(0.5, r/2) (r: the smallest joint velocity limit,
-      Assumption 1-7 β(0) < r) and the zero of β at D(q_goal)/2 (β(D(q_g)) = −a < 0).
-
-    A robot/goal-aware default (the any-robot defaults) replaces this function when it lands.
-    """
-    ev_s, ev_g = probe(q_start), probe(q_goal)
-    m = max(int(probe.m), 2)
-    d = float(min(np.min(ev_s.values), np.min(ev_g.values)))
-    h = float(np.clip(d / (2.0 * math.log(m)), 1e-5, 0.01))
-    margin = h * math.log(m)
-    r = float(np.min(probe.robot.velocity_limit))
-    a = min(0.5, 0.5 * r)
-    d_goal = max(float(np.min(ev_g.values)) - margin, 1e-4)  # lower bound of D(q_g) with this margin
-    return ProblemParameters(h, margin, 1.0, a, a / (0.5 * d_goal))
 
 
 @dataclass
@@ -268,31 +266,39 @@ class MbmProblem:
 
 
 def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
-    """Load robot (cached), scene and request; drop phantom self pairs; field by :func:`problem_parameters`.
+    """Load robot (cached), scene and request; the field of the benchmark-wide settings.
 
-    Phantom self pairs: pairs closer than :data:`PHANTOM_CLEARANCE` on the convex hulls but not
-    on the triangle meshes at the start or the goal (the ur5 forearm hull over wrist 2) are left
-    out of the *filter's* field (a concave link's hull would keep D < 0 for a contact that
-    does not exist); the true-geometry check keeps every pair. Measured on the subset run:
-    a stopgap that is unsafe — nothing then protects the real pair (ur5 bookshelf_thin,
-    ``planned``: the forearm hit wrist 2). A convex decomposition of the concave links that
-    keeps the pair in the field replaces it.
+    Pairs that the filter's geometry puts in contact (< 0) at the start or the goal while the
+    triangle meshes do not are *phantoms*: reported in ``params.phantom_pairs`` (and in every
+    run's record) and kept in the field.
     """
     t0 = time.perf_counter()
     if isinstance(spec, dict):
         spec = MbmSpec(**spec)
-    hull, mesh = _robots(spec.urdf, spec.srdf, tuple(spec.package_dirs))
+    filt, hull, mesh = _robots(spec.urdf, spec.srdf, tuple(spec.package_dirs), spec.collision)
     scene = cm.load_moveit_scene(spec.scene)
-    req = cm.load_motion_request(spec.request, hull)
+    req = cm.load_motion_request(spec.request, filt)
     check = TrueGeometryCheck(hull, mesh, scene)
-    phantom = check.phantom_self_pairs(req.q_start, req.q_goal, clearance=PHANTOM_CLEARANCE)
-    robot = copy.copy(hull)
-    robot.disabled_pairs = set(hull.disabled_pairs) | {frozenset(p) for p in phantom}
-    probe = cm.DistanceField(robot, scene, self_collision=True)
-    p = problem_parameters(probe, req.q_start, req.q_goal)
-    p = ProblemParameters(p.smoothing, p.margin, p.alpha, p.beta0, p.beta_slope, tuple(phantom))
-    dfield = cm.DistanceField(robot, scene, self_collision=True, smoothing=p.smoothing, margin=p.margin)
-    return MbmProblem(spec, robot, scene, dfield, req.q_start, req.q_goal, check, p, time.perf_counter() - t0)
+    probe = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing)
+    phantoms = check.phantoms_of(probe, req.q_start, req.q_goal)
+    robot, dfield = filt, probe
+    phantom_pairs = tuple(sorted({p["pair"] for p in phantoms}))
+    p = ProblemParameters(
+        dfield.h, dfield.margin, float(dfield(req.q_start).D), float(dfield(req.q_goal).D), phantom_pairs
+    )
+    prob = MbmProblem(spec, robot, scene, dfield, req.q_start, req.q_goal, check, p, time.perf_counter() - t0)
+    prob.meta["phantoms"] = phantoms
+    return prob
+
+
+def plan_clearance(prob: MbmProblem) -> float:
+    """The planner's clearance: the margin δ, or half the start/goal clearance when that is smaller.
+
+    A plan δ from every obstacle keeps D > 0 along it, so the filter does not deflect it; a goal
+    3 mm from a shelf still needs a plan, hence the cap by the start and goal themselves.
+    """
+    d = min(float(np.min(prob.field.pair_distances(q))) for q in (prob.start, prob.goal))
+    return float(max(0.0, min(prob.params.margin, 0.5 * d)))
 
 
 def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
@@ -301,7 +307,7 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
     prob = build(spec)
     res, path = plan_path(
-        prob, time_limit=prob.spec.plan_time, clearance=prob.params.margin, max_checks=prob.spec.plan_checks
+        prob, time_limit=prob.spec.plan_time, clearance=plan_clearance(prob), max_checks=prob.spec.plan_checks
     )
     return {
         "spec": prob.spec.to_dict(),
@@ -312,38 +318,26 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def _controller(name: str, prob: MbmProblem) -> cm.CCBFController:
-    p = prob.params
-    opts: dict[str, Any] = {
-        "alpha": cm.LinearAlpha(p.alpha),
-        "beta": cm.LinearBeta(p.beta0, p.beta_slope),
-        "velocity_limit": "urdf",
-    }
+    # the library's defaults: α(D) = −0.5 D, the goal-aware default β (docs/defaults.md)
+    opts: dict[str, Any] = {"velocity_limit": "urdf", "goal": prob.goal}
     n = prob.robot.nv
     if name in ("cbf", "planned"):
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=False, **opts)
     if name == "ccbf":
-        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, **opts)
     if name == "auto":
-        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega="auto", circulation=True, **opts)
     raise ValueError(f"controller must be one of {sorted(MBM_CONTROLLERS)}, got {name!r}")
 
 
-def true_min_distance(prob: MbmProblem, q: np.ndarray, filter_min: np.ndarray) -> tuple[float, str]:
-    """Minimum true-geometry distance along ``q`` (K, nq) and its pair.
+def true_min_distance(prob: MbmProblem, q: np.ndarray) -> tuple[float, str]:
+    """Minimum true-geometry distance along ``q`` (K, nq) and its pair, every step measured.
 
-    Steps where the filter's own (hull) minimum is ≥ the check threshold and no phantom pair is
-    left out are bounded below by that hull minimum (a hull contains its mesh); every other step
-    is measured by :class:`TrueGeometryCheck` (hull pairs, meshes below the threshold).
+    :class:`TrueGeometryCheck` at every step (hull pairs, meshes below its threshold): the
+    filter's own geometry is not used as a bound (CoACD parts need not contain the mesh).
     """
     best, label = math.inf, ""
-    thr = prob.check.threshold
-    every = bool(prob.params.disabled_pairs)
     for k in range(len(q)):
-        fm = float(filter_min[k]) if np.isfinite(filter_min[k]) else -math.inf
-        if not every and fm >= thr:
-            if fm < best:
-                best, label = fm, "(hull bound)"
-            continue
         _, true = prob.check.distances(q[k])
         j = int(np.argmin(true))
         if true[j] < best:
@@ -373,8 +367,8 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         "path_length": math.nan,
         "status": "",
         "min_D": math.nan,
-        "D_start": float(prob.field(prob.start).D),
-        "D_goal": float(prob.field(prob.goal).D),
+        "D_start": prob.params.D_start,
+        "D_goal": prob.params.D_goal,
     }
     if controller == "planned":
         if planned.get("path") is None:
@@ -401,7 +395,9 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         stuck_speed=1e-3,
         stuck_time=1.0,
     )
-    md, closest = true_min_distance(prob, traj.q, traj.min_distance)
+    t_check = time.perf_counter()
+    md, closest = true_min_distance(prob, traj.q)
+    t_check = time.perf_counter() - t_check
     lo, hi = prob.robot.lower, prob.robot.upper
     jlv = bool(np.any(traj.q < lo - 1e-6) or np.any(traj.q > hi + 1e-6))
     reached = traj.status == "reached"
@@ -417,6 +413,9 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         min_D=float(np.min(traj.D)),
         fallbacks=int(sum(s == "fallback" for s in traj.filter_status)),
         sim_wall_s=float(traj.wall_time),
+        check_wall_s=t_check,
+        steps=len(traj.q),
+        phantom_pairs=[list(p) for p in prob.params.phantom_pairs],
     )
     row["success"] = bool(reached and not row["collided"] and not jlv)
     row["wall_s"] = time.perf_counter() - t0

@@ -101,21 +101,26 @@ def test_true_geometry_check_and_phantom_pairs(ur5_problem):
     assert p.check.label(k) == "forearm_link | wrist_2_link"
     assert hull[k] < 0 < true[k]
     assert np.all(true >= hull - 1e-9)  # a hull contains its mesh
-    assert ("forearm_link", "wrist_2_link") in p.params.disabled_pairs
+    # reported, and kept in the filter's field (no pair is dropped)
+    assert ("forearm_link", "wrist_2_link") in p.params.phantom_pairs
+    assert any("forearm" in lab and "wrist_2" in lab for lab in p.field.labels)
+    assert p.params.D_start < 0
 
 
 @needs_mbm
-def test_problem_parameters_pass_the_assumption_checks():
+def test_benchmark_wide_settings_give_a_reachable_goal():
+    """One smoothing for every problem (δ = h ln m) and the library's goal-aware default β."""
     d = MBM / "panda"
     specs = mbm.discover(
         d / "problems", urdf=d / "panda.urdf", srdf=d / "panda.srdf", package_dirs=[d], problems=[1], scenarios=["box"]
     )
     p = mbm.build(specs[0])
-    Dg = p.field(p.goal).D
-    assert Dg > 0 and p.field(p.start).D > 0
-    beta = p.params.beta0 - p.params.beta_slope * Dg
-    assert beta < 0 and p.params.beta0 < float(np.min(p.robot.velocity_limit))
-    assert p.params.margin >= p.params.smoothing * math.log(p.field.m) - 1e-12
+    assert p.params.smoothing == mbm.SMOOTHING
+    assert math.isclose(p.params.margin, mbm.SMOOTHING * math.log(p.field.m))
+    assert p.params.D_goal > 0 and p.params.D_start > 0 and not p.params.phantom_pairs
+    ctrl = mbm._controller("ccbf", p)
+    ctrl.check_assumptions(goal=p.goal)  # β(D(q_g)) < 0 and β(0) < r with the defaults
+    assert 0 < mbm.plan_clearance(p) <= p.params.margin
 
 
 @needs_mbm
