@@ -245,7 +245,7 @@ def plot(result: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``ccbf-manip mbm``."""
-    from .mbm import DURATION, MBM_CONTROLLERS, PLAN_CHECKS, PLAN_TIME
+    from .mbm import COLLISION, DURATION, MBM_CONTROLLERS, PLAN_CHECKS, PLAN_TIME, SMOOTHING
 
     p = argparse.ArgumentParser(
         prog="ccbf-manip mbm",
@@ -264,6 +264,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--plan-checks", type=int, default=PLAN_CHECKS, help=f"OMPL budget in validity checks (default {PLAN_CHECKS})"
     )
+    p.add_argument(
+        "--collision",
+        default=COLLISION,
+        choices=("convex", "decomposed"),
+        help=f"the filter's robot geometry (default {COLLISION}; decomposed: CoACD parts, slower)",
+    )
+    p.add_argument(
+        "--smoothing", type=float, default=SMOOTHING, help=f"softmin h for every problem (m, default {SMOOTHING:g})"
+    )
     p.add_argument("--workers", type=int, default=2, help="LocalCluster processes (default 2; 0: in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="use an existing Dask scheduler")
     p.add_argument(
@@ -281,8 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .mbm import discover, parse_problems
 
     try:
-        if not (args.duration > 0 and args.plan_time > 0 and args.plan_checks > 0):
-            raise ValueError("--duration, --plan-time and --plan-checks must be > 0")
+        if not (args.duration > 0 and args.plan_time > 0 and args.plan_checks > 0 and args.smoothing > 0):
+            raise ValueError("--duration, --plan-time, --plan-checks and --smoothing must be > 0")
         specs = discover(
             args.directory,
             urdf=args.robot,
@@ -293,6 +302,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             duration=args.duration,
             plan_time=args.plan_time,
             plan_checks=args.plan_checks,
+            collision=args.collision,
+            smoothing=args.smoothing,
         )
         controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
         result = run_mbm(
