@@ -71,11 +71,13 @@ GOAL_TOLERANCE = 0.02
 DT = 0.01
 #: Default simulated horizon (s).
 DURATION = 30.0
-#: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core, so
-#: ≈ 15 s; a plan that RRT-Connect finds takes ~2–20 k on these scenes) and a wall-time cap (s,
-#: MBM's own ``allowed_planning_time``). Checks, not seconds, so a busy machine gets as many tries.
+#: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core; a
+#: plan that RRT-Connect finds takes ~2–30 k on these scenes) and a wall-time cap (s) that only
+#: guards against a hang: with MBM's own 60 s cap, a loaded machine (2 ms per check) stopped
+#: panda bookshelf_tall 1 at 29.8 k of its 50 k checks. Checks, not seconds, are the budget,
+#: so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
-PLAN_TIME = 60.0
+PLAN_TIME = 600.0
 #: The filter's collision geometry (``load_robot(collision=...)``). Convex hulls of concave links
 #: can overlap where the meshes do not ("phantom" contacts: 2 of 42 start/goal states on ur5
 #: problems 1–3, 0 of 700 on panda; "decomposed": 0 of 42) — such pairs stay in the field (the
