@@ -78,6 +78,11 @@ DURATION = 30.0
 #: so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
 PLAN_TIME = 600.0
+#: RRT-Connect's extension range (rad). OMPL's default (a fifth of the extent, ≈ 3 rad) spends
+#: most checks on long edges that fail in a shelf: measured at 0.5 rad, panda bookshelf_tall 1
+#: 13.8 k checks (default: not found in 50 k), bookshelf_thin 1 9.3 k (14.7 k), ur5
+#: bookshelf_tall 1 14.2 k (22.1 k).
+PLAN_RANGE = 0.5
 #: The filter's collision geometry (``load_robot(collision=...)``). Convex hulls of concave links
 #: can overlap where the meshes do not ("phantom" contacts: 2 of 42 start/goal states on ur5
 #: problems 1–3, 0 of 700 on panda; "decomposed": 0 of 42) — such pairs stay in the field (the
@@ -309,7 +314,11 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
     prob = build(spec)
     res, path = plan_path(
-        prob, time_limit=prob.spec.plan_time, clearance=plan_clearance(prob), max_checks=prob.spec.plan_checks
+        prob,
+        time_limit=prob.spec.plan_time,
+        clearance=plan_clearance(prob),
+        max_checks=prob.spec.plan_checks,
+        planner_range=PLAN_RANGE,
     )
     return {
         "spec": prob.spec.to_dict(),

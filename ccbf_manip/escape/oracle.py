@@ -122,6 +122,7 @@ def plan_path(
     clearance: float = CLEARANCE,
     seed: int | None = 0,
     max_checks: int | None = None,
+    planner_range: float | None = None,
 ) -> tuple[OracleResult, np.ndarray | None]:
     """RRT-Connect from ``prob.start`` to ``prob.goal``: the result and the shortcut path (K, nq) or None.
 
@@ -136,6 +137,9 @@ def plan_path(
             loaded the machine is (the time limit alone gives a busy machine fewer tries).
         clearance:
             Minimum pair distance of a valid state (m).
+        planner_range:
+            RRT-Connect's maximum extension (rad, joint-space norm); ``None``: OMPL's default
+            (a fifth of the space's extent, ≈ 3 rad for a 7-joint arm).
         seed:
             OMPL's random seed (set for the process before the first query only; OMPL ignores
             later calls), ``None`` to leave it.
@@ -174,7 +178,12 @@ def plan_path(
         start[i] = float(v_start[i])
         goal[i] = float(v_goal[i])
     ss.setStartAndGoalStates(start, goal)
-    ss.setPlanner(og.RRTConnect(si))
+    planner = og.RRTConnect(si)
+    if planner_range is not None:
+        if not planner_range > 0:
+            raise ValueError(f"planner_range must be > 0, got {planner_range}")
+        planner.setRange(float(planner_range))
+    ss.setPlanner(planner)
     if max_checks is None:
         ss.solve(float(time_limit))
     else:
