@@ -341,14 +341,24 @@ def _controller(name: str, prob: MbmProblem) -> cm.CCBFController:
     raise ValueError(f"controller must be one of {sorted(MBM_CONTROLLERS)}, got {name!r}")
 
 
-def true_min_distance(prob: MbmProblem, q: np.ndarray) -> tuple[float, str]:
-    """Minimum true-geometry distance along ``q`` (K, nq) and its pair, every step measured.
+def true_min_distance(prob: MbmProblem, q: np.ndarray, filter_min: np.ndarray) -> tuple[float, str]:
+    """Minimum true-geometry distance along ``q`` (K, nq) and its pair.
 
-    :class:`TrueGeometryCheck` at every step (hull pairs, meshes below its threshold): the
-    filter's own geometry is not used as a bound (CoACD parts need not contain the mesh).
+    With ``collision="convex"`` a hull contains its mesh, so a step whose filter minimum (every
+    pair of the field, none dropped) is ≥ the check's threshold is bounded below by it; every
+    other step, every 10th step and the last one (pairs the field leaves out as invariant have a
+    constant distance) are measured by :class:`TrueGeometryCheck`. With other geometries
+    (CoACD parts need not contain the mesh) every step is measured.
     """
     best, label = math.inf, ""
+    thr = prob.check.threshold
+    bound = prob.spec.collision == "convex"
     for k in range(len(q)):
+        fm = float(filter_min[k]) if np.isfinite(filter_min[k]) else -math.inf
+        if bound and fm >= thr and k % 10 and k != len(q) - 1:
+            if fm < best:
+                best, label = fm, "(hull bound)"
+            continue
         _, true = prob.check.distances(q[k])
         j = int(np.argmin(true))
         if true[j] < best:
@@ -407,7 +417,7 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         stuck_time=1.0,
     )
     t_check = time.perf_counter()
-    md, closest = true_min_distance(prob, traj.q)
+    md, closest = true_min_distance(prob, traj.q, traj.min_distance)
     t_check = time.perf_counter() - t_check
     lo, hi = prob.robot.lower, prob.robot.upper
     jlv = bool(np.any(traj.q < lo - 1e-6) or np.any(traj.q > hi + 1e-6))
