@@ -78,6 +78,14 @@ DURATION = 30.0
 #: so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
 PLAN_TIME = 600.0
+#: PathFollower look-ahead (rad) for ``planned``. The plan's clearance holds on its polyline
+#: only; the default 0.25 rad cuts the corners of a shortcut path by centimetres in the
+#: workspace, into the shelf the plan went around (panda bookshelf_small 1: stuck 1.2 mm from
+#: shelf_bottom). The speed along the path is ≈ gain × look-ahead (0.2 rad/s with the default
+#: gain 4: a 5 rad plan timed out at 30 s), hence the gain: 20 × 0.05 = 1 rad/s, the cap
+#: (gain × dt = 0.2, a stable Euler step).
+FOLLOW_LOOKAHEAD = 0.05
+FOLLOW_GAIN = 20.0
 #: RRT-Connect's extension range (rad). OMPL's default (a fifth of the extent, ≈ 3 rad) spends
 #: most checks on long edges that fail in a shelf: measured at 0.5 rad, panda bookshelf_tall 1
 #: 13.8 k checks (default: not found in 50 k), bookshelf_thin 1 9.3 k (14.7 k), ur5
@@ -395,7 +403,9 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         if planned.get("path") is None:
             row.update(status="no plan", wall_s=time.perf_counter() - t0, success=False)
             return row
-        nominal: Any = cm.PathFollower(np.asarray(planned["path"]), prob.robot)
+        nominal: Any = cm.PathFollower(
+            np.asarray(planned["path"]), prob.robot, lookahead=FOLLOW_LOOKAHEAD, gain=FOLLOW_GAIN
+        )
     else:
         nominal = cm.GoalPotential(prob.goal, gain=0.5, power=2.0, saturation=1.0, robot=prob.robot)
     try:
