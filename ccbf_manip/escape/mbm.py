@@ -102,6 +102,11 @@ COLLISION = "convex"
 #: goal clearance of 95 % of the development split's panda goals (p5 9.4 mm on the hulls; grasps
 #: sit 3–10 mm from a shelf), so D(q_g) > 0. A goal closer than δ is refused, and counted.
 SMOOTHING = 1e-3
+#: Clearance (m) added to the margin: δ = h ln m + CLEARANCE. D ≥ 0 with δ = h ln m alone
+#: only bounds min F ≥ 0 (one close pair: softmin ≈ min F + h ln m), and the discrete steps
+#: touched (true distance −0.0, panda bookshelf_thin 1 ``auto``, box 1 ``auto``); with it
+#: D ≥ 0 ⇒ min F ≥ CLEARANCE.
+CLEARANCE = 1e-3
 
 _FILE_RE = re.compile(r"^scene(\d+)\.ya?ml$")
 
@@ -294,7 +299,9 @@ def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
     scene = cm.load_moveit_scene(spec.scene)
     req = cm.load_motion_request(spec.request, filt)
     check = TrueGeometryCheck(hull, mesh, scene)
-    probe = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing)
+    m = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing).m
+    margin = spec.smoothing * math.log(max(m, 2)) + CLEARANCE
+    probe = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing, margin=margin)
     phantoms = check.phantoms_of(probe, req.q_start, req.q_goal)
     robot, dfield = filt, probe
     phantom_pairs = tuple(sorted({p["pair"] for p in phantoms}))

@@ -116,7 +116,7 @@ def test_benchmark_wide_settings_give_a_reachable_goal():
     )
     p = mbm.build(specs[0])
     assert p.params.smoothing == mbm.SMOOTHING
-    assert math.isclose(p.params.margin, mbm.SMOOTHING * math.log(p.field.m))
+    assert math.isclose(p.params.margin, mbm.SMOOTHING * math.log(p.field.m) + mbm.CLEARANCE)
     assert p.params.D_goal > 0 and p.params.D_start > 0 and not p.params.phantom_pairs
     ctrl = mbm._controller("ccbf", p)
     ctrl.check_assumptions(goal=p.goal)  # β(D(q_g)) < 0 and β(0) < r with the defaults
