@@ -244,7 +244,9 @@ def _robots(
     """(filter robot, hull robot, triangle-mesh robot), loaded once per worker process."""
     kw: dict[str, Any] = {"srdf": srdf, "package_dirs": package_dirs}
     hull = cm.load_robot(urdf, **kw)
-    filt = hull if collision == "convex" else cm.load_robot(urdf, collision=collision, **kw)
+    if collision not in ("convex", "decomposed"):
+        raise ValueError(f"collision must be 'convex' or 'decomposed', got {collision!r}")
+    filt = hull if collision == "convex" else cm.load_robot(urdf, collision="decomposed", **kw)
     return filt, hull, cm.load_robot(urdf, collision="mesh", **kw)
 
 
