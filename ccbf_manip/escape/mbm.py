@@ -91,6 +91,11 @@ FOLLOW_GAIN = 20.0
 #: 13.8 k checks (default: not found in 50 k), bookshelf_thin 1 9.3 k (14.7 k), ur5
 #: bookshelf_tall 1 14.2 k (22.1 k).
 PLAN_RANGE = 0.5
+#: Extra planner clearance beyond δ (m; see :func:`plan_clearance`).
+PLAN_EXTRA = 0.01
+#: α(D) = −ALPHA_GAIN·D. The library's 0.5 lets the normalised barrier row approach at 0.5·D
+#: rad/s (1 cm/s at D = 2 cm): runs far from the goal slowed to a stop at D of a few mm.
+ALPHA_GAIN = 5.0
 #: The filter's collision geometry (``load_robot(collision=...)``). Convex hulls of concave links
 #: can overlap where the meshes do not ("phantom" contacts: 2 of 42 start/goal states on ur5
 #: problems 1–3, 0 of 700 on panda; "decomposed": 0 of 42) — such pairs stay in the field (the
@@ -316,13 +321,14 @@ def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
 
 
 def plan_clearance(prob: MbmProblem) -> float:
-    """The planner's clearance: the margin δ, or half the start/goal clearance when that is smaller.
+    """The planner's clearance: δ + :data:`PLAN_EXTRA`, capped at 0.9 × the start/goal clearance.
 
-    A plan δ from every obstacle keeps D > 0 along it, so the filter does not deflect it; a goal
-    3 mm from a shelf still needs a plan, hence the cap by the start and goal themselves.
+    A plan only δ from an obstacle has D ≈ 0 there and the barrier (approach speed η·D) stalls
+    the follower on it (panda bookshelf_small 2: stuck at D = 1.7 mm, 2.3 rad from the goal);
+    a goal 3 mm from a shelf still needs a plan, hence the cap by the start and goal themselves.
     """
     d = min(float(np.min(prob.field.pair_distances(q))) for q in (prob.start, prob.goal))
-    return float(max(0.0, min(prob.params.margin, 0.5 * d)))
+    return float(max(0.0, min(prob.params.margin + PLAN_EXTRA, 0.9 * d)))
 
 
 def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
@@ -346,8 +352,8 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def _controller(name: str, prob: MbmProblem) -> cm.CCBFController:
-    # the library's defaults: α(D) = −0.5 D, the goal-aware default β (docs/defaults.md)
-    opts: dict[str, Any] = {"velocity_limit": "urdf", "goal": prob.goal}
+    # benchmark-wide α gain; the library's goal-aware default β (docs/defaults.md)
+    opts: dict[str, Any] = {"velocity_limit": "urdf", "goal": prob.goal, "alpha": cm.LinearAlpha(ALPHA_GAIN)}
     n = prob.robot.nv
     if name in ("cbf", "planned"):
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=False, **opts)
