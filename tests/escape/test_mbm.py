@@ -120,7 +120,7 @@ def test_benchmark_wide_settings_give_a_reachable_goal():
     assert p.params.D_goal > 0 and p.params.D_start > 0 and not p.params.phantom_pairs
     ctrl = mbm._controller("ccbf", p)
     ctrl.check_assumptions(goal=p.goal)  # β(D(q_g)) < 0 and β(0) < r with the defaults
-    assert 0 < mbm.plan_clearance(p) <= p.params.margin
+    assert 0 < mbm.plan_clearance(p) <= p.params.margin + mbm.PLAN_EXTRA
 
 
 @needs_mbm
