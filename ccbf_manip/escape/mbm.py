@@ -14,8 +14,8 @@ Controllers (:data:`MBM_CONTROLLERS`): ``cbf`` (CBF-QP), ``ccbf`` (CCBF-QP, defa
 :class:`~ccbf_manip.PathFollower` through the CBF-QP (plan, then execute through the safety
 layer).
 
-Field and gains: one benchmark-wide setting (:data:`SMOOTHING`, margin δ = h ln m, the
-library's default α and goal-aware default β), never per problem; the filter's robot geometry
+Field and gains: one benchmark-wide setting (:data:`SMOOTHING`, margin δ = h ln m + 1 mm, α gain
+:data:`ALPHA_GAIN`, the library's goal-aware default β), never per problem; the filter's robot geometry
 is :data:`COLLISION` (convex parts of a CoACD decomposition: concave links' hulls invent
 contacts, docs/mbm.md).
 
