@@ -14,7 +14,10 @@ Controllers (:data:`MBM_CONTROLLERS`): ``cbf`` (CBF-QP), ``ccbf`` (CCBF-QP, defa
 :class:`~ccbf_manip.PathFollower` through the CBF-QP (plan, then execute through the safety
 layer).
 
-Field and gains per problem: :func:`problem_parameters` (the one place to change them).
+Field and gains: one benchmark-wide setting (:data:`SMOOTHING`, margin δ = h ln m + 1 mm, α gain
+:data:`ALPHA_GAIN`, the library's goal-aware default β), never per problem; the filter's robot geometry
+is :data:`COLLISION` (convex parts of a CoACD decomposition: concave links' hulls invent
+contacts, docs/mbm.md).
 
 Outcome of a run (MπNets / robometrics definition of success): ``reached`` — ‖q ⊖ q_g‖ <
 :data:`GOAL_TOLERANCE` within the horizon; ``collided`` — the minimum distance on the **true
@@ -26,7 +29,6 @@ violation.
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 import re
@@ -54,7 +56,6 @@ __all__ = [
     "discover",
     "parse_problems",
     "plan_task",
-    "problem_parameters",
     "rollout",
 ]
 
@@ -70,13 +71,47 @@ GOAL_TOLERANCE = 0.02
 DT = 0.01
 #: Default simulated horizon (s).
 DURATION = 30.0
-#: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core, so
-#: ≈ 15 s; a plan that RRT-Connect finds takes ~2–20 k on these scenes) and a wall-time cap (s,
-#: MBM's own ``allowed_planning_time``). Checks, not seconds, so a busy machine gets as many tries.
+#: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core; a
+#: plan that RRT-Connect finds takes ~2–30 k on these scenes) and a wall-time cap (s) that only
+#: guards against a hang: with MBM's own 60 s cap, a loaded machine (2 ms per check) stopped
+#: panda bookshelf_tall 1 at 29.8 k of its 50 k checks. Checks, not seconds, are the budget,
+#: so a busy machine gets as many tries.
 PLAN_CHECKS = 50_000
-PLAN_TIME = 60.0
-#: Hull-only self contacts closer than this at the start or goal are phantoms (m; see build()).
-PHANTOM_CLEARANCE = 0.005
+PLAN_TIME = 600.0
+#: PathFollower look-ahead (rad) for ``planned``. The plan's clearance holds on its polyline
+#: only; the default 0.25 rad cuts the corners of a shortcut path by centimetres in the
+#: workspace, into the shelf the plan went around (panda bookshelf_small 1: stuck 1.2 mm from
+#: shelf_bottom). The speed along the path is ≈ gain × look-ahead (0.2 rad/s with the default
+#: gain 4: a 5 rad plan timed out at 30 s), hence the gain: 20 × 0.05 = 1 rad/s, the cap
+#: (gain × dt = 0.2, a stable Euler step).
+FOLLOW_LOOKAHEAD = 0.05
+FOLLOW_GAIN = 20.0
+#: RRT-Connect's extension range (rad). OMPL's default (a fifth of the extent, ≈ 3 rad) spends
+#: most checks on long edges that fail in a shelf: measured at 0.5 rad, panda bookshelf_tall 1
+#: 13.8 k checks (default: not found in 50 k), bookshelf_thin 1 9.3 k (14.7 k), ur5
+#: bookshelf_tall 1 14.2 k (22.1 k).
+PLAN_RANGE = 0.5
+#: Extra planner clearance beyond δ (m; see :func:`plan_clearance`).
+PLAN_EXTRA = 0.01
+#: α(D) = −ALPHA_GAIN·D. The library's 0.5 lets the normalised barrier row approach at 0.5·D
+#: rad/s (1 cm/s at D = 2 cm): runs far from the goal slowed to a stop at D of a few mm.
+ALPHA_GAIN = 5.0
+#: The filter's collision geometry (``load_robot(collision=...)``). Convex hulls of concave links
+#: can overlap where the meshes do not ("phantom" contacts: 2 of 42 start/goal states on ur5
+#: problems 1–3, 0 of 700 on panda; "decomposed": 0 of 42) — such pairs stay in the field (the
+#: filter then pushes them apart) and are reported. "decomposed" (CoACD parts) removes them but
+#: costs 31x per step on the ur5 (m = 428 → 25 320 pairs; 1.45 → 44.9 ms per evaluation,
+#: docs/mbm.md), so it is an option (``--collision decomposed``), not the default.
+COLLISION = "convex"
+#: Softmin smoothing h (m) for every problem: δ = h ln m ≈ 5 mm at m ≈ 100–200 pairs, below the
+#: goal clearance of 95 % of the development split's panda goals (p5 9.4 mm on the hulls; grasps
+#: sit 3–10 mm from a shelf), so D(q_g) > 0. A goal closer than δ is refused, and counted.
+SMOOTHING = 1e-3
+#: Clearance (m) added to the margin: δ = h ln m + CLEARANCE. D ≥ 0 with δ = h ln m alone
+#: only bounds min F ≥ 0 (one close pair: softmin ≈ min F + h ln m), and the discrete steps
+#: touched (true distance −0.0, panda bookshelf_thin 1 ``auto``, box 1 ``auto``); with it
+#: D ≥ 0 ⇒ min F ≥ CLEARANCE.
+CLEARANCE = 1e-3
 
 _FILE_RE = re.compile(r"^scene(\d+)\.ya?ml$")
 
@@ -95,6 +130,8 @@ class MbmSpec:
     duration: float = DURATION
     plan_time: float = PLAN_TIME
     plan_checks: int = PLAN_CHECKS
+    collision: str = COLLISION
+    smoothing: float = SMOOTHING
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict (inverse: ``MbmSpec(**d)``)."""
@@ -145,6 +182,8 @@ def discover(
     duration: float = DURATION,
     plan_time: float = PLAN_TIME,
     plan_checks: int = PLAN_CHECKS,
+    collision: str = COLLISION,
+    smoothing: float = SMOOTHING,
 ) -> list[MbmSpec]:
     """The problems under ``directory`` (scenario folders of ``sceneNNNN.yaml``/``requestNNNN.yaml``).
 
@@ -194,6 +233,8 @@ def discover(
                     float(duration),
                     float(plan_time),
                     int(plan_checks),
+                    str(collision),
+                    float(smoothing),
                 )
             )
     if not out:
@@ -202,53 +243,37 @@ def discover(
 
 
 @functools.lru_cache(maxsize=4)
-def _robots(urdf: str, srdf: str | None, package_dirs: tuple[str, ...]) -> tuple[cm.Robot, cm.Robot]:
-    """(hull robot, triangle-mesh robot), loaded once per worker process."""
+def _robots(
+    urdf: str, srdf: str | None, package_dirs: tuple[str, ...], collision: str
+) -> tuple[cm.Robot, cm.Robot, cm.Robot]:
+    """(filter robot, hull robot, triangle-mesh robot), loaded once per worker process."""
     kw: dict[str, Any] = {"srdf": srdf, "package_dirs": package_dirs}
-    return cm.load_robot(urdf, **kw), cm.load_robot(urdf, collision="mesh", **kw)
+    hull = cm.load_robot(urdf, **kw)
+    if collision not in ("convex", "decomposed"):
+        raise ValueError(f"collision must be 'convex' or 'decomposed', got {collision!r}")
+    filt = hull if collision == "convex" else cm.load_robot(urdf, collision="decomposed", **kw)
+    return filt, hull, cm.load_robot(urdf, collision="mesh", **kw)
 
 
 @dataclass(frozen=True)
 class ProblemParameters:
-    """Field and gain choices for one problem (:func:`problem_parameters`)."""
+    """What the benchmark-wide settings give on one problem (reported with every run).
+
+    ``phantom_pairs``: pairs (by link or obstacle name) that the filter's geometry puts in
+    contact (< 0) at the start or goal while the triangle meshes do not. They are *kept* in the
+    field (no pair is dropped: the filter pushes them apart, which may cost success) and reported
+    with every run.
+    """
 
     smoothing: float
     margin: float
-    alpha: float
-    beta0: float
-    beta_slope: float
-    disabled_pairs: tuple[tuple[str, str], ...] = ()
+    D_start: float
+    D_goal: float
+    phantom_pairs: tuple[tuple[str, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as plain data (a Dask task argument)."""
+        """The record as plain data (a Dask task argument)."""
         return asdict(self)
-
-
-def problem_parameters(probe: cm.DistanceField, q_start: np.ndarray, q_goal: np.ndarray) -> ProblemParameters:
-    r"""The field and gains of a problem, derived from its start and goal — the one place to change them.
-
-    MBM goals sit 1–3 cm (grasps: 5–10 mm) from a shelf or a can, below the default margin
-    δ = h ln m (≈ 5 cm at h = 0.01 and m ≈ 200) and the default band β(D) = 0.5 − 10 D (zero
-    at D = 5 cm); with the defaults D(q_goal) < 0 or β(D(q_goal)) > 0 and the filter refuses
-    the goal. The rule (general: it reads only the clearances of this problem's start and goal,
-    nothing tuned per problem):
-
-    * d = min(min F(q_start), min F(q_goal)) on ``probe`` (every pair and joint-limit term);
-    * h = clip(d / (2 ln m), 1e-5, 0.01) and δ = h ln m: D ≥ min F − δ, so D(q_g), D(q_s) ≥ d/2;
-    * α(D) = −D; β(D) = a − b·D with a = min(0.5, r/2) (r: the smallest joint velocity limit,
-      Assumption 1-7 β(0) < r) and the zero of β at D(q_goal)/2 (β(D(q_g)) = −a < 0).
-
-    A robot/goal-aware default (the any-robot defaults) replaces this function when it lands.
-    """
-    ev_s, ev_g = probe(q_start), probe(q_goal)
-    m = max(int(probe.m), 2)
-    d = float(min(np.min(ev_s.values), np.min(ev_g.values)))
-    h = float(np.clip(d / (2.0 * math.log(m)), 1e-5, 0.01))
-    margin = h * math.log(m)
-    r = float(np.min(probe.robot.velocity_limit))
-    a = min(0.5, 0.5 * r)
-    d_goal = max(float(np.min(ev_g.values)) - margin, 1e-4)  # lower bound of D(q_g) with this margin
-    return ProblemParameters(h, margin, 1.0, a, a / (0.5 * d_goal))
 
 
 @dataclass
@@ -268,31 +293,42 @@ class MbmProblem:
 
 
 def build(spec: MbmSpec | dict[str, Any]) -> MbmProblem:
-    """Load robot (cached), scene and request; drop phantom self pairs; field by :func:`problem_parameters`.
+    """Load robot (cached), scene and request; the field of the benchmark-wide settings.
 
-    Phantom self pairs: pairs closer than :data:`PHANTOM_CLEARANCE` on the convex hulls but not
-    on the triangle meshes at the start or the goal (the ur5 forearm hull over wrist 2) are left
-    out of the *filter's* field (a concave link's hull would keep D < 0 for a contact that
-    does not exist); the true-geometry check keeps every pair. Measured on the subset run:
-    a stopgap that is unsafe — nothing then protects the real pair (ur5 bookshelf_thin,
-    ``planned``: the forearm hit wrist 2). A convex decomposition of the concave links that
-    keeps the pair in the field replaces it.
+    Pairs that the filter's geometry puts in contact (< 0) at the start or the goal while the
+    triangle meshes do not are *phantoms*: reported in ``params.phantom_pairs`` (and in every
+    run's record) and kept in the field.
     """
     t0 = time.perf_counter()
     if isinstance(spec, dict):
         spec = MbmSpec(**spec)
-    hull, mesh = _robots(spec.urdf, spec.srdf, tuple(spec.package_dirs))
+    filt, hull, mesh = _robots(spec.urdf, spec.srdf, tuple(spec.package_dirs), spec.collision)
     scene = cm.load_moveit_scene(spec.scene)
-    req = cm.load_motion_request(spec.request, hull)
+    req = cm.load_motion_request(spec.request, filt)
     check = TrueGeometryCheck(hull, mesh, scene)
-    phantom = check.phantom_self_pairs(req.q_start, req.q_goal, clearance=PHANTOM_CLEARANCE)
-    robot = copy.copy(hull)
-    robot.disabled_pairs = set(hull.disabled_pairs) | {frozenset(p) for p in phantom}
-    probe = cm.DistanceField(robot, scene, self_collision=True)
-    p = problem_parameters(probe, req.q_start, req.q_goal)
-    p = ProblemParameters(p.smoothing, p.margin, p.alpha, p.beta0, p.beta_slope, tuple(phantom))
-    dfield = cm.DistanceField(robot, scene, self_collision=True, smoothing=p.smoothing, margin=p.margin)
-    return MbmProblem(spec, robot, scene, dfield, req.q_start, req.q_goal, check, p, time.perf_counter() - t0)
+    m = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing).m
+    margin = spec.smoothing * math.log(max(m, 2)) + CLEARANCE
+    probe = cm.DistanceField(filt, scene, self_collision=True, smoothing=spec.smoothing, margin=margin)
+    phantoms = check.phantoms_of(probe, req.q_start, req.q_goal)
+    robot, dfield = filt, probe
+    phantom_pairs = tuple(sorted({p["pair"] for p in phantoms}))
+    p = ProblemParameters(
+        dfield.h, dfield.margin, float(dfield(req.q_start).D), float(dfield(req.q_goal).D), phantom_pairs
+    )
+    prob = MbmProblem(spec, robot, scene, dfield, req.q_start, req.q_goal, check, p, time.perf_counter() - t0)
+    prob.meta["phantoms"] = phantoms
+    return prob
+
+
+def plan_clearance(prob: MbmProblem) -> float:
+    """The planner's clearance: δ + :data:`PLAN_EXTRA`, capped at 0.9 × the start/goal clearance.
+
+    A plan only δ from an obstacle has D ≈ 0 there and the barrier (approach speed η·D) stalls
+    the follower on it (panda bookshelf_small 2: stuck at D = 1.7 mm, 2.3 rad from the goal);
+    a goal 3 mm from a shelf still needs a plan, hence the cap by the start and goal themselves.
+    """
+    d = min(float(np.min(prob.field.pair_distances(q))) for q in (prob.start, prob.goal))
+    return float(max(0.0, min(prob.params.margin + PLAN_EXTRA, 0.9 * d)))
 
 
 def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
@@ -301,7 +337,11 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
     prob = build(spec)
     res, path = plan_path(
-        prob, time_limit=prob.spec.plan_time, clearance=prob.params.margin, max_checks=prob.spec.plan_checks
+        prob,
+        time_limit=prob.spec.plan_time,
+        clearance=plan_clearance(prob),
+        max_checks=prob.spec.plan_checks,
+        planner_range=PLAN_RANGE,
     )
     return {
         "spec": prob.spec.to_dict(),
@@ -312,35 +352,33 @@ def plan_task(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def _controller(name: str, prob: MbmProblem) -> cm.CCBFController:
-    p = prob.params
-    opts: dict[str, Any] = {
-        "alpha": cm.LinearAlpha(p.alpha),
-        "beta": cm.LinearBeta(p.beta0, p.beta_slope),
-        "velocity_limit": "urdf",
-    }
+    # benchmark-wide α gain; the library's goal-aware default β (docs/defaults.md)
+    opts: dict[str, Any] = {"velocity_limit": "urdf", "goal": prob.goal, "alpha": cm.LinearAlpha(ALPHA_GAIN)}
     n = prob.robot.nv
     if name in ("cbf", "planned"):
         return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=False, **opts)
     if name == "ccbf":
-        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega=cm.default_omega(n), circulation=True, **opts)
     if name == "auto":
-        return cm.CCBFController(prob.field, omega="auto", circulation=True, goal=prob.goal, **opts)
+        return cm.CCBFController(prob.field, omega="auto", circulation=True, **opts)
     raise ValueError(f"controller must be one of {sorted(MBM_CONTROLLERS)}, got {name!r}")
 
 
 def true_min_distance(prob: MbmProblem, q: np.ndarray, filter_min: np.ndarray) -> tuple[float, str]:
     """Minimum true-geometry distance along ``q`` (K, nq) and its pair.
 
-    Steps where the filter's own (hull) minimum is ≥ the check threshold and no phantom pair is
-    left out are bounded below by that hull minimum (a hull contains its mesh); every other step
-    is measured by :class:`TrueGeometryCheck` (hull pairs, meshes below the threshold).
+    With ``collision="convex"`` a hull contains its mesh, so a step whose filter minimum (every
+    pair of the field, none dropped) is ≥ the check's threshold is bounded below by it; every
+    other step, every 10th step and the last one (pairs the field leaves out as invariant have a
+    constant distance) are measured by :class:`TrueGeometryCheck`. With other geometries
+    (CoACD parts need not contain the mesh) every step is measured.
     """
     best, label = math.inf, ""
     thr = prob.check.threshold
-    every = bool(prob.params.disabled_pairs)
+    bound = prob.spec.collision == "convex"
     for k in range(len(q)):
         fm = float(filter_min[k]) if np.isfinite(filter_min[k]) else -math.inf
-        if not every and fm >= thr:
+        if bound and fm >= thr and k % 10 and k != len(q) - 1:
             if fm < best:
                 best, label = fm, "(hull bound)"
             continue
@@ -373,14 +411,16 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         "path_length": math.nan,
         "status": "",
         "min_D": math.nan,
-        "D_start": float(prob.field(prob.start).D),
-        "D_goal": float(prob.field(prob.goal).D),
+        "D_start": prob.params.D_start,
+        "D_goal": prob.params.D_goal,
     }
     if controller == "planned":
         if planned.get("path") is None:
             row.update(status="no plan", wall_s=time.perf_counter() - t0, success=False)
             return row
-        nominal: Any = cm.PathFollower(np.asarray(planned["path"]), prob.robot)
+        nominal: Any = cm.PathFollower(
+            np.asarray(planned["path"]), prob.robot, lookahead=FOLLOW_LOOKAHEAD, gain=FOLLOW_GAIN
+        )
     else:
         nominal = cm.GoalPotential(prob.goal, gain=0.5, power=2.0, saturation=1.0, robot=prob.robot)
     try:
@@ -401,7 +441,9 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         stuck_speed=1e-3,
         stuck_time=1.0,
     )
+    t_check = time.perf_counter()
     md, closest = true_min_distance(prob, traj.q, traj.min_distance)
+    t_check = time.perf_counter() - t_check
     lo, hi = prob.robot.lower, prob.robot.upper
     jlv = bool(np.any(traj.q < lo - 1e-6) or np.any(traj.q > hi + 1e-6))
     reached = traj.status == "reached"
@@ -417,6 +459,9 @@ def rollout(planned: dict[str, Any], controller: str) -> dict[str, Any]:
         min_D=float(np.min(traj.D)),
         fallbacks=int(sum(s == "fallback" for s in traj.filter_status)),
         sim_wall_s=float(traj.wall_time),
+        check_wall_s=t_check,
+        steps=len(traj.q),
+        phantom_pairs=[list(p) for p in prob.params.phantom_pairs],
     )
     row["success"] = bool(reached and not row["collided"] and not jlv)
     row["wall_s"] = time.perf_counter() - t0
