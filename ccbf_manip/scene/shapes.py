@@ -299,10 +299,9 @@ class Box(Obstacle):
 
 
 @dataclass(eq=False)
-class Cylinder(Obstacle):
-    """Cylinder along the local ``z`` axis, centred; ``length`` = full height."""
+class _Axial(Obstacle):
+    """A shape of revolution about the local ``z`` axis, given by ``radius`` and ``length``."""
 
-    kind: ClassVar[str] = "cylinder"
     required_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
     key_types: ClassVar[Mapping[str, KeyType]] = {"radius": NUMBER, "length": NUMBER}
     radius: float
@@ -312,12 +311,19 @@ class Cylinder(Obstacle):
         self.radius = self._positive("radius", self.radius)
         self.length = self._positive("length", self.length)
 
+    def _shape_dict(self) -> dict[str, Any]:
+        return {"radius": self.radius, "length": self.length}
+
+
+@dataclass(eq=False)
+class Cylinder(_Axial):
+    """Cylinder along the local ``z`` axis, centred; ``length`` = full height."""
+
+    kind: ClassVar[str] = "cylinder"
+
     def geometry(self) -> coal.Cylinder:
         """New :class:`coal.Cylinder`."""
         return coal.Cylinder(self.radius, self.length)
-
-    def _shape_dict(self) -> dict[str, Any]:
-        return {"radius": self.radius, "length": self.length}
 
     def surface_points(self, samples: int = 48) -> np.ndarray:
         """The two rim circles."""
@@ -329,7 +335,7 @@ class Cylinder(Obstacle):
 
 
 @dataclass(eq=False)
-class Capsule(Obstacle):
+class Capsule(_Axial):
     """Capsule along the local ``z`` axis, centred.
 
     ``length`` is the length of the cylindrical part (coal convention); the
@@ -337,21 +343,10 @@ class Capsule(Obstacle):
     """
 
     kind: ClassVar[str] = "capsule"
-    required_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
-    key_types: ClassVar[Mapping[str, KeyType]] = {"radius": NUMBER, "length": NUMBER}
-    radius: float
-    length: float
-
-    def _validate(self) -> None:
-        self.radius = self._positive("radius", self.radius)
-        self.length = self._positive("length", self.length)
 
     def geometry(self) -> coal.Capsule:
         """New :class:`coal.Capsule`."""
         return coal.Capsule(self.radius, self.length)
-
-    def _shape_dict(self) -> dict[str, Any]:
-        return {"radius": self.radius, "length": self.length}
 
     def surface_points(self, samples: int = 48) -> np.ndarray:
         """The two rim circles and, at each cap centre, the xz and yz great circles."""
@@ -368,28 +363,17 @@ class Capsule(Obstacle):
 
 
 @dataclass(eq=False)
-class Cone(Obstacle):
+class Cone(_Axial):
     """Cone along the local ``z`` axis, centred (coal and MoveIt convention).
 
     The base circle of ``radius`` lies at z = −length/2, the apex at z = +length/2.
     """
 
     kind: ClassVar[str] = "cone"
-    required_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
-    key_types: ClassVar[Mapping[str, KeyType]] = {"radius": NUMBER, "length": NUMBER}
-    radius: float
-    length: float
-
-    def _validate(self) -> None:
-        self.radius = self._positive("radius", self.radius)
-        self.length = self._positive("length", self.length)
 
     def geometry(self) -> coal.Cone:
         """New :class:`coal.Cone`."""
         return coal.Cone(self.radius, self.length)
-
-    def _shape_dict(self) -> dict[str, Any]:
-        return {"radius": self.radius, "length": self.length}
 
     def surface_points(self, samples: int = 48) -> np.ndarray:
         """The base circle and the apex."""
