@@ -77,6 +77,7 @@ from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
+from .guard import GUARD_ROWS, barrier_bound, guard_rows
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega
 from .qp import (
@@ -157,6 +158,9 @@ class CCBFController:
             ``"gradient"`` (default): the barrier row bounds Ḋ by g_ref·α(D) where ‖∇D‖ < g_ref
             (:data:`GRADIENT_REFERENCE`);
             ``"normalized"``: the paper's Nᵀμ ≥ α(D) (module docstring).
+        guard:
+            While D < 0, add a barrier row on each of the smallest terms
+            (:mod:`~ccbf_manip.control.guard`); ``False``: the paper's QP.
     """
 
     def __init__(
@@ -177,6 +181,7 @@ class CCBFController:
         solver: str | QPSolver | None = None,
         obstacle_velocity: bool = True,
         barrier_rate: str = "gradient",
+        guard: bool = True,
     ) -> None:
         if barrier_rate not in _BARRIER_RATES:
             raise ConfigurationError(f"barrier_rate must be one of {_BARRIER_RATES}, got {barrier_rate!r}")
@@ -206,7 +211,8 @@ class CCBFController:
             if not reachable:  # no β can pass β(D(q_g)) < 0: _fit_beta warned (GoalWarning)
                 goal = None
         self.check_assumptions(goal=goal, _stacklevel=3)
-        self._rows = QPRows(n, self._count_user_rows())
+        self.guard = bool(guard)
+        self._rows = QPRows(n, self._count_user_rows(), GUARD_ROWS if self.guard else 0)
         self._eps_abs = eps_abs
         self.solver = make_solver(solver, eps_abs=eps_abs)
         self.solver.setup(n, self._rows.n_in, self.box)
@@ -235,6 +241,7 @@ class CCBFController:
             feasibility_tolerance=self.feasibility_tolerance,
             obstacle_velocity=self.obstacle_velocity,
             barrier_rate=self.barrier_rate,
+            guard=self.guard,
         )
 
     def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:
@@ -385,12 +392,7 @@ class CCBFController:
             use_T, status, message = False, Status.TANGENT_DEGENERATE, f"|T| = {tnorm:.2g}: N is in the kernel of Omega"
         # barrier bound b_N (module docstring): α(D), or α(D)·g_ref/‖∇D‖ outside the obstacle
         # region where ‖∇D‖ < g_ref (barrier_rate="gradient"); minus (∂D/∂t)/‖∇D‖ for moving obstacles
-        if alpha < 0.0 and gnorm < GRADIENT_REFERENCE and self.barrier_rate == "gradient":
-            bound = alpha * GRADIENT_REFERENCE / gnorm
-        else:
-            bound = alpha
-        if dD_dt != 0.0:
-            bound -= dD_dt / gnorm
+        bound = barrier_bound(alpha, gnorm, dD_dt, rate=self.barrier_rate, reference=GRADIENT_REFERENCE)
         if dD_dt != 0.0 and self._overwhelmed(N, bound):
             return self._max_ascent(grad, dD_dt, D, N, T, alpha, beta, bound, ev)
         rows = self._rows
@@ -399,14 +401,30 @@ class CCBFController:
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
+        # D < 0: a barrier on each of the smallest terms too (control/guard.py)
+        normals, bounds, guarded = guard_rows(ev, self.alpha, count=rows.n_guard, tolerance=self.gradient_tolerance,
+                                              rate=self.barrier_rate, reference=GRADIENT_REFERENCE,
+                                              obstacle_velocity=self.obstacle_velocity)  # fmt: skip
+        rows.set_guard(normals, bounds)
         C, lower = rows.C, rows.lower
         t0 = time.perf_counter()
         x, z, iters, solved = self._run_qp(ud, C, lower)
-        if dD_dt != 0.0 and use_T and not self._verified(x, z, solved, C, lower):
-            # a moving obstacle shifted the barrier row beyond Theorem 1's witness: keep the barrier
+        if (
+            (dD_dt != 0.0 or (guarded and x is not None and math.isfinite(beta)))
+            and use_T
+            and not self._verified(x, z, solved, C, lower)
+        ):
+            # a moving obstacle shifted the barrier row beyond Theorem 1's witness, or a guard row
+            # conflicts with the circulation row: keep the barrier (and the guards)
             use_T, status = False, Status.CIRCULATION_DROPPED
             message = "the barrier and circulation rows are not feasible together in the box; circulation dropped"
             rows.set_circulation(None, beta)
+            self.solver.reset()
+            x, z, iters, solved = self._run_qp(ud, C, lower)
+        if guarded and x is not None and not self._verified(x, z, solved, C, lower):
+            guarded = []
+            message = (message + "; " if message else "") + "guard rows infeasible with the barrier; dropped"
+            rows.set_guard(normals[:0], bounds[:0])
             self.solver.reset()
             x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
@@ -429,13 +447,16 @@ class CCBFController:
             "barrier": bool(active[0]),
             "circulation": bool(use_T and active[CIRCULATION]),
             "box": excess > -_ACTIVE_TOL,
-            "user": bool(rows.n_user and active[USER:].any()),
+            "user": bool(rows.n_user and active[USER : rows.guard].any()),
+            "guard": bool(guarded and active[rows.guard : rows.guard + len(guarded)].any()),
         }
         info = FilterInfo(
             status, D, N, T, alpha, beta,
             lambda_N=max(-float(z[0]), 0.0),
             lambda_T=max(-float(z[CIRCULATION]), 0.0) if use_T else 0.0,
             lambda_box=z[C.shape[0]:] if self.box is not None else None,
+            guarded=tuple(guarded),
+            lambda_guard=np.maximum(-z[rows.guard : rows.guard + len(guarded)], 0.0) if guarded else None,
             active=flags, solve_time=dt, iterations=iters, message=message, evaluation=ev,
             policy=self.policy.state, bound=bound,
         )  # fmt: skip

@@ -77,10 +77,15 @@ class FilterInfo:
         lambda_N, lambda_T:
             Dual variables of the barrier and circulation rows (≥ 0), as in the KKT
             conditions (paper eq. 10): u = u_d + N λ_N + T̂ λ_T + Aᵀλ_A − λ_box.
+        guarded, lambda_guard:
+            The terms given a guard row this step (indices into ``evaluation.values``; empty while
+            D ≥ 0, :mod:`~ccbf_manip.control.guard`) and their rows' duals (≥ 0): the KKT
+            conditions gain + Σ λ_g,i ∇F_i/‖∇F_i‖.
         lambda_box:
             Box duals (positive: upper bound active, negative: lower bound active).
         active:
-            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool}``.
+            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool, "guard": bool}``
+            (``"guard"``: a guard row of :mod:`~ccbf_manip.control.guard` is active).
         solve_time:
             Wall time of the QP solve (s); ``iterations``: solver iterations.
         message:
@@ -100,6 +105,8 @@ class FilterInfo:
     lambda_N: float = 0.0
     lambda_T: float = 0.0
     lambda_box: np.ndarray | None = None
+    guarded: tuple[int, ...] = ()
+    lambda_guard: np.ndarray | None = None
     active: dict[str, bool] = field(default_factory=dict)
     solve_time: float = 0.0
     iterations: int = 0
@@ -119,6 +126,8 @@ class FilterInfo:
         lambda_N: float = 0.0,
         lambda_T: float = 0.0,
         lambda_box: np.ndarray | None = None,
+        guarded: tuple[int, ...] = (),
+        lambda_guard: np.ndarray | None = None,
         active: dict[str, bool] | None = None,
         solve_time: float = 0.0,
         iterations: int = 0,
@@ -131,7 +140,7 @@ class FilterInfo:
         # ~1-2 µs instead of ~7 µs per step (timeit, python 3.11, on the shared 2-core machine).
         self.__dict__.update(
             status=status, D=D, N=N, T=T, alpha=alpha, beta=beta, lambda_N=lambda_N, lambda_T=lambda_T,
-            lambda_box=lambda_box, active={} if active is None else active, solve_time=solve_time,
+            lambda_box=lambda_box, guarded=guarded, lambda_guard=lambda_guard, active={} if active is None else active, solve_time=solve_time,
             iterations=iterations, message=message, evaluation=evaluation, policy=policy,
             bound=alpha if bound is None else bound,
         )  # fmt: skip

@@ -12,7 +12,9 @@ with g = −u_d (so the objective is ½‖μ − u_d‖² up to a constant) and 
   Nᵀμ ≥ α(D) − ∂D/∂t/‖∇D‖ (:mod:`ccbf_manip.control.filter`);
 * row 1, circulation: T̂ᵀμ ≥ β(D) (T̂ = T/‖T‖, or the paper's literal T), or the trivial
   row 0ᵀμ ≥ −∞ when the CBF-QP or a vanishing T drops it;
-* rows 2…, user rows Aμ ≥ b.
+* rows 2…, user rows Aμ ≥ b;
+* then the guard rows n_iᵀμ ≥ b_i of the smallest terms while D < 0
+  (:mod:`ccbf_manip.control.guard`; trivial rows otherwise).
 
 A row without a lower bound carries l = −``INF`` (a finite stand-in: proxsuite and daqp
 both treat ±1e20 as "no bound").
@@ -97,14 +99,19 @@ class QPRows:
             Number of variables (the robot's nv).
         n_user:
             Number of user rows Aμ ≥ b.
+        n_guard:
+            Number of guard rows (after the user rows, from :attr:`guard`).
     """
 
-    def __init__(self, n: int, n_user: int) -> None:
+    def __init__(self, n: int, n_user: int, n_guard: int = 0) -> None:
         self.n = n
         self.n_user = n_user
-        self.n_in = 2 + n_user
+        self.n_guard = n_guard
+        self.guard = USER + n_user
+        self.n_in = 2 + n_user + n_guard
         self.C = np.zeros((self.n_in, n))
         self.lower = np.full(self.n_in, -INF)
+        self._guards_set = 0
 
     def set_barrier(self, N: np.ndarray, alpha: float) -> None:
         """Row 0: Nᵀμ ≥ α(D)."""
@@ -122,8 +129,22 @@ class QPRows:
 
     def set_user(self, A: np.ndarray, b: np.ndarray) -> None:
         """Rows 2…: Aμ ≥ b (already checked by :func:`check_rows`)."""
-        self.C[USER:] = A
-        self.lower[USER:] = b
+        self.C[USER : self.guard] = A
+        self.lower[USER : self.guard] = b
+
+    def set_guard(self, normals: np.ndarray, bounds: np.ndarray) -> None:
+        """The guard rows: the first k rows n_iᵀμ ≥ b_i (k ≤ ``n_guard``), the others trivial."""
+        k = bounds.size
+        if k > self.n_guard:
+            raise ValueError(f"{k} guard rows, room for {self.n_guard}")
+        g = self.guard
+        if k:
+            self.C[g : g + k] = normals
+            self.lower[g : g + k] = bounds
+        if self._guards_set > k:  # clear the rows of an earlier step
+            self.C[g + k : g + self._guards_set] = 0.0
+            self.lower[g + k : g + self._guards_set] = -INF
+        self._guards_set = k
 
 
 def velocity_box(limit: VelocityLimit, *, n: int, urdf_limit: np.ndarray) -> np.ndarray | None:

@@ -168,6 +168,7 @@ def scenario(
         velocity_limit=None,
         normalize_tangent=normalize_tangent,
         barrier_rate="normalized",
+        guard=False,
     )
     ccbf = CCBFController(field, beta=LinearBeta(0.9, 6.0), circulation=True, goal=qg, **common)
     cbf = CCBFController(field, circulation=False, **common)

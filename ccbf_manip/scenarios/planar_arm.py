@@ -110,7 +110,9 @@ def scenario(
     )
     field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True, joint_limit_gain=JOINT_LIMIT_GAIN)
     W = arm_omega(omega)
-    common: dict[str, Any] = dict(omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0, barrier_rate="normalized")
+    common: dict[str, Any] = dict(
+        omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0, barrier_rate="normalized", guard=False
+    )
     ccbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=True, goal=Q_GOAL, **common)
     cbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=False, **common)
     nominal = GoalPotential(Q_GOAL, gain=0.4, power=1.5)

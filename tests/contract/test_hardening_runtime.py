@@ -542,16 +542,17 @@ def test_small_step_keeps_the_crease_scenario_safe(arm):
     assert traj.D.min() > 0 and traj.min_distance.min() > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="plain fixed-step Euler (max_halvings=0) at dt = 0.01: the CCBF "
-    "chatters across a softmin crease (N alternates between the link3-sphere and "
-    "joint2-limit normals each step) and D drifts below 0 (-0.05 in 3 s)",
-)
 def test_plain_euler_dt_001_crease_scenario(arm):
+    """Plain fixed-step Euler (max_halvings=0) at dt = 0.01: the CCBF chatters across a softmin
+    crease (N alternates between the link3–sphere and joint2-limit normals each step). Without the
+    guard rows D drifts below 0 and the link enters the sphere (measured: D −0.041, −37 mm in
+    3 s); once D < 0 the guard rows hold each term (measured: D ≥ −2e-4, +4.4 mm)."""
     c, nominal, q0 = _crease_scenario(arm)
     traj = cm.simulate(c, nominal, q0, dt=0.01, duration=3.0, stop_at_goal=False, max_halvings=0)
-    assert traj.D.min() >= -EPS
+    assert traj.D.min() >= -EPS and traj.min_distance.min() > 0
+    paper = cm.CCBFController(c.field, guard=False)
+    traj = cm.simulate(paper, nominal, q0, dt=0.01, duration=3.0, stop_at_goal=False, max_halvings=0)
+    assert traj.D.min() < -0.01 and traj.min_distance.min() < 0
 
 
 def test_guarded_euler_dt_001_crease_scenario(arm):

@@ -211,6 +211,9 @@ def test_filter_omega_properties(n, seed, data):
         # saturated components only)
         t = info.T / np.linalg.norm(info.T) if info.status in ("ok", "in_collision") else np.zeros(n)
         resid = u - u_d - info.lambda_N * info.N - info.lambda_T * t
+        for i, lam in zip(info.guarded, info.lambda_guard if info.guarded else (), strict=True):  # D < 0
+            g = info.evaluation.jacobian[i]
+            resid -= lam * g / np.linalg.norm(g)
         free = np.ones(n, bool) if c.box is None else np.abs(u) < c.box - 1e-6
         assert np.all(np.abs(resid[free]) < 1e-5), resid[free]
         assert info.lambda_N >= 0 and info.lambda_T >= 0
