@@ -40,6 +40,7 @@ __all__ = ["DistanceField", "Evaluation", "softmin"]
 
 _NO_ROWS = np.zeros(0, dtype=int)
 _NO_WITNESS = np.zeros((0, 2, 3))
+_EMPTY = TermValues(np.zeros(0))  # the record of a term without rows (never evaluated)
 
 
 def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
@@ -291,8 +292,14 @@ class DistanceField:
         self._offsets = [int(x) for x in np.cumsum([0, *sizes])]
         self._all_rows = [np.arange(k) for k in sizes]
         cull = [bool(getattr(t, "cullable", False)) for t in self._terms]
-        # cheap terms first: their smallest F bounds min F for the culled ones
-        self._order = [i for i, c in enumerate(cull) if not c] + [i for i, c in enumerate(cull) if c]
+        # cheap terms first: their smallest F bounds min F for the culled ones; a term without rows
+        # (no point clouds, no joint limits) is not called at all (a record of no rows stands in)
+        self._order = [i for i, c in enumerate(cull) if not c and sizes[i]] + [
+            i for i, c in enumerate(cull) if c and sizes[i]
+        ]
+        self._order_rows = [i for i, k in enumerate(sizes) if k]  # the terms with rows, in row order
+        self._no_culled = np.zeros(sum(sizes), dtype=bool)
+        self._no_culled.flags.writeable = False  # shared by the evaluations where nothing was culled
 
     def _margin(self, margin: float | None) -> float:
         bound = self.h * math.log(self.m)
@@ -360,55 +367,78 @@ class DistanceField:
     __call__ = evaluate
 
     def _evaluate(self, state: KinematicState, full_jacobian: bool, slack: float) -> Evaluation:
-        records = self._values(state, slack)
-        values = np.concatenate([r.values for r in records])
-        vmin = float(values.min())
+        # Scalar bookkeeping where the arrays are tiny and one NumPy call per term otherwise: no
+        # call for a term without rows, the smallest F from the terms' own minima, the culling mask
+        # and the time derivatives only when a term has them (measured in docs/performance.md).
+        records, vmin, n_queried = self._values(state, slack)
+        order = self._order
+        values = records[order[0]].values if len(order) == 1 else np.concatenate([r.values for r in records])
         smin, w = _softmin(values, self.h, vmin)
         threshold = vmin + self.cutoff * self.h
         exact_below = math.inf if full_jacobian else vmin + self.refine_cutoff * self.h
-        culled = np.zeros(self.m, dtype=bool)
+        culled: np.ndarray | None = None
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []
-        times: list[np.ndarray] = []
+        times: list[tuple[np.ndarray, np.ndarray]] = []
         witness_index: list[np.ndarray] = []
         witness_points: list[np.ndarray] = []
         revised = False
-        for i, term in enumerate(self._terms):
-            rec, start = records[i], self._offsets[i]
+        terms, offsets = self._terms, self._offsets
+        for i in self._order_rows:
+            term, rec, start = terms[i], records[i], offsets[i]
             vals = rec.values
-            if not vals.size:
-                continue
             if term.sparse and not full_jacobian:
                 active = vals <= threshold
-                if rec.culled is not None and rec.culled.any():
-                    culled[start : start + vals.size] = rec.culled
-                    active &= ~rec.culled  # (culled rows are above the threshold anyway)
-                idx = np.flatnonzero(active)
+                rc = rec.culled
+                if rc is not None and rc.any():
+                    if culled is None:
+                        culled = np.zeros(self.m, dtype=bool)
+                    culled[start : start + vals.size] = rc
+                    active &= ~rc  # (culled rows are above the threshold anyway)
+                idx = active.nonzero()[0]
+                at = idx if start == 0 else idx + start  # a fresh array: may be kept as is
             else:
                 idx = self._all_rows[i]
+                at = idx + start  # (never the shared _all_rows array itself)
             out = term.gradients(state, rec, idx, exact_below=exact_below)
-            index.append(start + idx)
+            index.append(at)
             rows.append(out.rows)
-            times.append(out.dF_dt if out.dF_dt is not None else np.zeros(idx.size))
+            if out.dF_dt is not None:
+                times.append((at, out.dF_dt))
             if out.witnesses is not None:
-                witness_index.append(start + idx)
+                witness_index.append(at)
                 witness_points.append(out.witnesses)
             if out.revised is not None:  # a re-queried row changed its F_i
                 records[i] = out.revised
                 revised = True
         if revised:
-            if culled.any():  # the culling used the old F_i: query every row
+            if culled is not None:  # the culling used the old F_i: query every row
                 return self._evaluate(state, full_jacobian, math.inf)
             values = np.concatenate([r.values for r in records])
             smin, w = softmin(values, self.h)
         row_index = np.concatenate(index) if len(index) > 1 else index[0]
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
-        grad = w[row_index] @ jac_rows
-        time_rows = np.concatenate(times) if len(times) > 1 else times[0]
+        w_rows = w[row_index]
+        grad = w_rows @ jac_rows
+        dD_dt, time_rows = 0.0, None
+        if times:
+            if len(times) == 1 and times[0][0] is row_index:
+                time_rows = times[0][1]
+            else:
+                time_rows = np.zeros(row_index.size)
+                pos = 0
+                for at in index:  # the rows of a term without ∂F/∂t stay 0
+                    for at_t, dt in times:
+                        if at_t is at:
+                            time_rows[pos : pos + at.size] = dt
+                    pos += at.size
+            dD_dt = float(w_rows @ time_rows)
+        else:
+            time_rows = np.zeros(row_index.size)
         computed = np.zeros(self.m, dtype=bool)
         computed[row_index] = True
         dmin, dlabel = self._min_distance(records)
-        self._n_queried = sum(r.n_queried for r in records)
+        self._n_queried = n_queried
         return Evaluation(
             smin - self.margin,
             grad,
@@ -416,7 +446,7 @@ class DistanceField:
             values,
             w,
             computed,
-            culled,
+            self._no_culled if culled is None else culled,
             row_index,
             jac_rows,
             self.labels,
@@ -424,28 +454,32 @@ class DistanceField:
             dlabel,
             _join(witness_index, _NO_ROWS),
             _join(witness_points, _NO_WITNESS),
-            float(w[row_index] @ time_rows),
+            dD_dt,
             time_rows,
         )
 
-    def _values(self, state: KinematicState, slack: float) -> list[TermValues]:
-        """The values record of every term (row order).
+    def _values(self, state: KinematicState, slack: float) -> tuple[list[TermValues], float, int]:
+        """The values record of every term (row order), the smallest F (NaN if any is) and the queries made.
 
         The cheap terms go first so that their smallest F bounds min F for the culling terms
         (``slack`` = cutoff·h, or ``inf``: no culling).
         """
-        records: list[TermValues] = [None] * len(self._terms)  # type: ignore[list-item]
-        bound = math.inf
+        records: list[TermValues] = [_EMPTY] * len(self._terms)
+        bound = vmin = math.inf
+        n_queried = 0
         terms = self._terms
         for i in self._order:
             rec = terms[i].evaluate(state, bound=bound, slack=slack)
             records[i] = rec
+            n_queried += rec.n_queried
             vals = rec.values
             if vals.size:
                 low = float(vals.min())
                 if low < bound:  # NaN never lowers the bound
                     bound = low
-        return records
+                if not low >= vmin:  # NaN (min propagates it) or lower
+                    vmin = low if not math.isnan(vmin) else vmin
+        return records, vmin, n_queried
 
     @property
     def n_computed(self) -> int:

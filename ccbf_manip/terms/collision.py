@@ -244,8 +244,11 @@ class CollisionPairs(StatefulMethods):
             for name in moved:
                 if name not in ids:  # a point cloud (its own term)
                     continue
-                gos[ids[name]].placement = pin.SE3(scene[name].pose)
-                self.bounds.place_obstacle(name)
+                pose = scene[name].pose
+                if not isinstance(pose, pin.SE3):
+                    pose = pin.SE3(pose)
+                gos[ids[name]].placement = pose  # (the C++ member is assigned: a copy)
+                self.bounds.place_obstacle(name, pose)
             self._scene_version = scene.version
         return False
 

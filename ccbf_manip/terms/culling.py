@@ -198,10 +198,14 @@ class CapsuleBounds:
         self._obs_reach = self._radius[:G, None] + self._obs_radius[None, :] + BOUND_SLACK
         self._obs_cache_stale = False
 
-    def place_obstacle(self, name: str) -> None:
-        """World bounding sphere of a (moved) obstacle: centre of its capsule, radius r + half-length."""
+    def place_obstacle(self, name: str, placement: pin.SE3 | None = None) -> None:
+        """World bounding sphere of a (moved) obstacle: centre of its capsule, radius r + half-length.
+
+        ``placement``: the obstacle's new world placement, if the caller has it at hand (else it is
+        read from the geometry model).
+        """
         k = self._obstacle_slot[name]
-        M = self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
+        M = placement if placement is not None else self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
         self._obs_centre[k] = M.act(self._obs_local_centre[k])
         self._obs_cache_stale = True
 
