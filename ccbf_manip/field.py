@@ -99,7 +99,6 @@ class Evaluation:
     softmin: float
     values: np.ndarray
     weights: np.ndarray
-    computed: np.ndarray
     culled: np.ndarray
     row_index: np.ndarray
     rows: np.ndarray
@@ -115,6 +114,13 @@ class Evaluation:
     def closest(self) -> str:
         """Label of the smallest F_i (always a computed row)."""
         return self.labels[int(np.argmin(self.values))]
+
+    @cached_property
+    def computed(self) -> np.ndarray:
+        """Rows whose gradient ∇F_i was computed (bool, size m), built on first access from ``row_index``."""
+        out = np.zeros(self.values.size, dtype=bool)
+        out[self.row_index] = True
+        return out
 
     @cached_property
     def jacobian(self) -> np.ndarray:
@@ -290,7 +296,8 @@ class DistanceField:
         self.labels = [lab for t in self._terms for lab in t.labels]
         sizes = [len(t.labels) for t in self._terms]
         self._offsets = [int(x) for x in np.cumsum([0, *sizes])]
-        self._all_rows = [np.arange(k) for k in sizes]
+        self._all_rows = [_frozen(np.arange(k)) for k in sizes]
+        self._all_at = [_frozen(np.arange(a, a + k)) for a, k in zip(self._offsets, sizes, strict=False)]
         cull = [bool(getattr(t, "cullable", False)) for t in self._terms]
         # cheap terms first: their smallest F bounds min F for the culled ones; a term without rows
         # (no point clouds, no joint limits) is not called at all (a record of no rows stands in)
@@ -398,8 +405,7 @@ class DistanceField:
                 idx = active.nonzero()[0]
                 at = idx if start == 0 else idx + start  # a fresh array: may be kept as is
             else:
-                idx = self._all_rows[i]
-                at = idx + start  # (never the shared _all_rows array itself)
+                idx, at = self._all_rows[i], self._all_at[i]  # read-only: the Evaluation may hold them
             out = term.gradients(state, rec, idx, exact_below=exact_below)
             index.append(at)
             rows.append(out.rows)
@@ -435,8 +441,6 @@ class DistanceField:
             dD_dt = float(w_rows @ time_rows)
         else:
             time_rows = np.zeros(row_index.size)
-        computed = np.zeros(self.m, dtype=bool)
-        computed[row_index] = True
         dmin, dlabel = self._min_distance(records)
         self._n_queried = n_queried
         return Evaluation(
@@ -445,7 +449,6 @@ class DistanceField:
             smin,
             values,
             w,
-            computed,
             self._no_culled if culled is None else culled,
             row_index,
             jac_rows,
@@ -501,6 +504,12 @@ class DistanceField:
     def pair_index(self, label: str) -> int:
         """Row index of a term label."""
         return self.labels.index(label)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a``, made read-only (shared by every evaluation)."""
+    a.flags.writeable = False
+    return a
 
 
 def _join(parts: list[np.ndarray], empty: np.ndarray) -> np.ndarray:

@@ -410,7 +410,8 @@ class CCBFController:
             self.solver.reset()
             x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
-        slack = C @ x - lower if solved and x is not None else None
+        # the checks on Python floats: the rows and the box are a handful of numbers (docs/performance.md)
+        slack = (C @ x - lower).tolist() if solved and x is not None else None
         excess = box_excess(x, self.box) if slack is not None and x is not None else math.nan
         if x is None or z is None or slack is None or not is_feasible(slack, excess, tol=self.feasibility_tolerance):
             message = (
@@ -424,17 +425,17 @@ class CCBFController:
             # a term is violated (a pair penetrates, a joint is past a limit), not only the margin δ
             status = Status.IN_COLLISION
             message = f"D = {D:.4g} < 0 and {ev.closest} = {ev.values.min():.4g} < 0: in collision, recovering"
-        active = slack < _ACTIVE_TOL
         flags = {
-            "barrier": bool(active[0]),
-            "circulation": bool(use_T and active[CIRCULATION]),
+            "barrier": slack[0] < _ACTIVE_TOL,
+            "circulation": bool(use_T and slack[CIRCULATION] < _ACTIVE_TOL),
             "box": excess > -_ACTIVE_TOL,
-            "user": bool(rows.n_user and active[USER:].any()),
+            "user": bool(rows.n_user and min(slack[USER:]) < _ACTIVE_TOL),
         }
+        z_rows = z[:2].tolist()
         info = FilterInfo(
             status, D, N, T, alpha, beta,
-            lambda_N=max(-float(z[0]), 0.0),
-            lambda_T=max(-float(z[CIRCULATION]), 0.0) if use_T else 0.0,
+            lambda_N=max(-z_rows[0], 0.0),
+            lambda_T=max(-z_rows[CIRCULATION], 0.0) if use_T else 0.0,
             lambda_box=z[C.shape[0]:] if self.box is not None else None,
             active=flags, solve_time=dt, iterations=iters, message=message, evaluation=ev,
             policy=self.policy.state, bound=bound,
@@ -447,7 +448,7 @@ class CCBFController:
         """Whether a backend result is a solution satisfying every row and the box."""
         if not solved or x is None or z is None:
             return False
-        return is_feasible(C @ x - lower, box_excess(x, self.box), tol=self.feasibility_tolerance)
+        return is_feasible((C @ x - lower).tolist(), box_excess(x, self.box), tol=self.feasibility_tolerance)
 
     def _overwhelmed(self, N: np.ndarray, bound: float) -> bool:
         """No μ in the box satisfies Nᵀμ ≥ bound: max over the box of Nᵀμ = Σ r_i|N_i| < bound.

@@ -186,17 +186,24 @@ def ball_radius(box: np.ndarray | None, static_rows: tuple[np.ndarray, np.ndarra
 
 
 def box_excess(x: np.ndarray, box: np.ndarray | None) -> float:
-    """max_i(|x_i| − r_i): > 0 outside the box, −∞ without a box (computed once per step)."""
-    return -math.inf if box is None else float((np.abs(x) - box).max())
+    """max_i(|x_i| − r_i): > 0 outside the box, −∞ without a box, NaN if x has a NaN (once per step)."""
+    if box is None:
+        return -math.inf
+    # on Python floats: n is a handful, and three NumPy calls cost ~7 µs against ~1 µs here
+    xs = x.tolist()
+    if not math.isfinite(sum(xs)):  # a NaN (or inf) in x: NumPy's max would propagate it
+        return float((np.abs(x) - box).max())
+    return max(abs(a) - b for a, b in zip(xs, box.tolist(), strict=True))
 
 
-def is_feasible(slack: np.ndarray, excess: float, *, tol: float) -> bool:
+def is_feasible(slack: np.ndarray | Sequence[float], excess: float, *, tol: float) -> bool:
     """Primal feasibility of a returned point: Cx − l ≥ −tol and |x_i| ≤ r_i + tol.
 
-    ``slack`` = Cx − l, ``excess`` = :func:`box_excess`. Rejects NaN (e.g. β(D) or b(q)
-    returned NaN, or a NaN x).
+    ``slack`` = Cx − l (an array or a list of floats), ``excess`` = :func:`box_excess`.
+    Rejects NaN (e.g. β(D) or b(q) returned NaN, or a NaN x).
     """
-    return bool(slack.min() >= -tol) and excess <= tol
+    values = slack.tolist() if isinstance(slack, np.ndarray) else slack
+    return all(s >= -tol for s in values) and excess <= tol
 
 
 @dataclass(frozen=True)

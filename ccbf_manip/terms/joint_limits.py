@@ -63,6 +63,7 @@ class JointLimits(StatefulMethods):
             raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
         #: dF/dq of each row: +g (lower) or −g (upper)
         self.coefficient = np.repeat(g, 2) * sign_arr
+        self._rows_cache: tuple[np.ndarray, TermRows] | None = None
         self.labels = labels
 
     def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
@@ -72,7 +73,18 @@ class JointLimits(StatefulMethods):
     def gradients(
         self, state: KinematicState, values: TermValues, idx: np.ndarray, *, exact_below: float = math.inf
     ) -> TermRows:
-        """Constant rows: ±g on the joint's velocity column; no witnesses, time-invariant."""
+        """Constant rows: ±g on the joint's velocity column; no witnesses, time-invariant.
+
+        The rows of the last ``idx`` object are kept (read-only): the field asks for all rows, with
+        the same index array, on every step.
+        """
+        cached = self._rows_cache
+        if cached is not None and cached[0] is idx:
+            return cached[1]
         out = np.zeros((idx.size, self.nv))
         out[np.arange(idx.size), self.v_index[idx]] = self.coefficient[idx]
-        return TermRows(out)
+        rows = TermRows(out)
+        if not idx.flags.writeable:  # an index array that cannot change: keep its rows
+            out.flags.writeable = False
+            self._rows_cache = (idx, rows)
+        return rows

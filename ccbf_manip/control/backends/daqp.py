@@ -56,6 +56,8 @@ class Daqp:
         self._upper = np.concatenate([upper_box, np.full(n_in, _DAQP_INF)])
         self._lower = np.concatenate([-upper_box, np.full(n_in, -_DAQP_INF)])
         self._sense = np.zeros(self.nb + n_in, dtype=np.int32)
+        # z = (λ_rows, λ_box) in one gather (a concatenate of two slices cost ~2.5 µs, this ~0.5 µs)
+        self._order = np.concatenate([np.arange(self.nb, self.nb + n_in), np.arange(self.nb)])
         self.model = None
 
     def reset(self) -> None:
@@ -82,6 +84,7 @@ class Daqp:
                 raise RuntimeError(f"daqp update failed (exitflag {flag})")
         x, _, flag, info = self.model.solve()
         lam = info["lam"]
-        z = np.concatenate((lam[self.nb :], lam[: self.nb]))
-        solved = flag == _SOLVED and math.isfinite(float(x.sum()))  # NaN/inf anywhere in x
+        z = lam[self._order]
+        # NaN/inf anywhere in x; the sum of a list of n floats, not x.sum() (~0.5 µs against ~2.8 µs)
+        solved = flag == _SOLVED and math.isfinite(sum(x.tolist()))
         return x, z, int(info["iterations"]), solved
