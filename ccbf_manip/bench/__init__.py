@@ -2,7 +2,8 @@
 
 * :mod:`.step` -- the per-step benchmark (panda, three obstacles, self-collision);
 * :mod:`.scale` -- the scaling benchmark (``--obstacles K1,K2,...``, ``--memory N``);
-* :mod:`.floor` -- the C++ floor and the reference path both use;
+* :mod:`.floor` -- the C++ floor, the reference path and the loop rates (``--hz``) both use;
+* :mod:`.against` -- this checkout's filter step against another checkout's, in one run;
 * :mod:`.cli` -- :func:`main`, the command line (``python -m ccbf_manip.bench``, ``ccbf-manip bench``).
 """
 

@@ -54,6 +54,11 @@ def main(argv=None) -> dict:
         metavar="B",
         help="with --obstacles: interleave the timings in blocks of B steps (default 50; 1: step by step)",
     )
+    ap.add_argument(
+        "--hz",
+        action="store_true",
+        help="also print the loop rates: mean Hz (1/mean step) and worst-case Hz (1/longest step)",
+    )
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")

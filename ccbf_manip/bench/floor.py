@@ -19,7 +19,7 @@ from ..control.qp import QPRows
 from ..field import DistanceField
 from ..robot import Robot
 
-__all__ = ["NS", "floor_geometry_data", "floor_qp", "floor_times", "reference_path", "stats"]
+__all__ = ["NS", "floor_geometry_data", "floor_qp", "floor_times", "rate_line", "rates", "reference_path", "stats"]
 
 NS = 1e-3  # ns → µs
 
@@ -96,3 +96,26 @@ def stats(x: np.ndarray) -> tuple[float, float, float]:
     """Median, p95 and p99 of per-step times in ns, in µs."""
     p = np.percentile(x, [50, 95, 99]) * NS
     return float(p[0]), float(p[1]), float(p[2])
+
+
+def rates(x: np.ndarray) -> dict[str, float]:
+    """Loop rates of per-step times in ns, the way OSCBF reports them (Hz).
+
+    ``mean_hz`` = 1 / mean step time, ``worst_hz`` = 1 / the longest step (the rate a loop could
+    hold without ever missing a tick), ``p99_hz`` = 1 / the 99th percentile.
+    """
+    x = np.asarray(x, dtype=float)
+    return {
+        "mean_hz": 1e9 / float(x.mean()),
+        "worst_hz": 1e9 / float(x.max()),
+        "p99_hz": 1e9 / float(np.percentile(x, 99)),
+    }
+
+
+def rate_line(label: str, x: np.ndarray) -> str:
+    """One printed line of :func:`rates` (and the longest step in µs)."""
+    r = rates(x)
+    return (
+        f"  {label}: mean {r['mean_hz']:8.0f} Hz, worst case {r['worst_hz']:8.0f} Hz "
+        f"(longest step {float(np.max(x)) * NS:.0f} µs), 1/p99 {r['p99_hz']:8.0f} Hz"
+    )

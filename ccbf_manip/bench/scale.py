@@ -36,7 +36,7 @@ from ..robot import Robot, load_robot
 from ..scene.scene import Scene
 from ..scene.shapes import Box, Capsule, Cylinder, Sphere
 from ..terms.coal_results import compiled_status
-from .floor import NS, floor_geometry_data, floor_qp, floor_times, reference_path
+from .floor import NS, floor_geometry_data, floor_qp, floor_times, rate_line, rates, reference_path
 
 __all__ = ["BLOCK", "ObstacleSetup", "make_obstacle_setup", "obstacles_main", "run_obstacles"]
 
@@ -217,6 +217,9 @@ def obstacles_main(args: argparse.Namespace, Ks: list[int]) -> dict:
             f"{med['baseline'] / med['floor']:10.2f}",
             flush=True,
         )
+        if getattr(args, "hz", False):
+            row.update(rates(res["filter"]))
+            print(rate_line(f"K = {K} filter", res["filter"]), flush=True)
     print(
         "  queried: pairs Coal was asked for by the filter; oracle: pairs with F_i < min F + cutoff·h; floor: "
         "kinematics + placements + computeDistances on all pairs + 1 warm QP; dist fl: the same without the QP; "

@@ -23,7 +23,8 @@ It prints median / p95 / p99 in µs and the ratios median(filter) / median(floor
 median(filter) / median(distance floor without the QP) (the target: ≤ 3). Timings use
 ``time.perf_counter_ns`` after a warm-up.
 
-``--obstacles K1,K2,...`` and ``--memory N``: the scaling benchmark of :mod:`ccbf_manip.bench.scale`.
+``--hz`` also prints the loop rates: mean Hz (1 / mean step) and worst-case Hz (1 / longest step),
+as OSCBF reports them. ``--obstacles K1,K2,...`` and ``--memory N``: the scaling benchmark of :mod:`ccbf_manip.bench.scale`.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from ..robot import Robot, load_robot
 from ..scene.scene import Scene
 from ..scene.shapes import Box, Cylinder, Sphere
 from ..terms.coal_results import compiled_status
-from .floor import NS, floor_geometry_data, floor_qp, floor_times, reference_path, stats
+from .floor import NS, floor_geometry_data, floor_qp, floor_times, rate_line, rates, reference_path, stats
 
 __all__ = ["BenchSetup", "make_setup", "run", "step_main"]
 
@@ -288,6 +289,11 @@ def step_main(args: argparse.Namespace) -> dict:
         f"(target ≤ 3: {'met' if ratio_d <= 3 else 'NOT met'}); pairs queried by the filter: "
         f"median {np.median(res['computed']):.0f} of {n_pairs}"
     )
+    if getattr(args, "hz", False):
+        print("  loop rates (1/mean and 1/max step, OSCBF's figures):")
+        print(rate_line("filter         ", res["filter"]))
+        print(rate_line("C++ floor      ", res["floor"]))
+        summary["hz"] = {"filter": rates(res["filter"]), "floor": rates(res["floor"])}
     summary.update(
         ratio_distance_floor=ratio_d,
         ratio=ratio,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 
 def test_bench_runs(capsys):
     """``python -m ccbf_manip.bench`` machinery on a small case (figures are not asserted)."""
@@ -23,3 +25,32 @@ def test_scaling_bench_runs(capsys):
     bench.main(["--obstacles", "2", "--steps", "30", "--warmup", "5"])
     out = capsys.readouterr().out
     assert "queried" in out and "f/floor" in out
+
+
+def test_bench_hz_prints_rates(capsys):
+    """``--hz`` adds the loop rates (mean and worst case) beside the percentiles."""
+    from ccbf_manip import bench
+
+    out = bench.main(["--robot", "planar_4dof", "--steps", "40", "--warmup", "5", "--hz"])
+    text = capsys.readouterr().out
+    assert "worst case" in text and "mean" in text
+    hz = out["hz"]["filter"]
+    assert hz["worst_hz"] <= hz["p99_hz"] and hz["worst_hz"] <= hz["mean_hz"]
+    bench.main(["--obstacles", "2", "--steps", "30", "--warmup", "5", "--hz"])
+    assert "K = 2 filter: mean" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_against_compares_two_checkouts(capsys):
+    """``bench.against`` times both checkouts in alternating processes (here: this one twice)."""
+    from pathlib import Path
+
+    from ccbf_manip.bench import against
+
+    root = Path(against.__file__).resolve().parents[2]
+    out = against.main([str(root), "--steps", "20", "--reps", "1", "--no-self-collision"])
+    text = capsys.readouterr().out
+    assert "ratio this/other" in text
+    for name in ("this", "other"):
+        f = out[0][name]
+        assert f["median"] <= f["p99"] <= f["max"] and f["worst_hz"] <= f["mean_hz"]
