@@ -108,8 +108,9 @@ def as_finite_vector(value, size: int, *, name: str, owner: str = "", robot: str
         raise ConfigurationError(f"{name} must be a numeric vector of size {size}: {exc}") from None
     if v.shape != (size,):
         raise ConfigurationError(f"{name} has shape {v.shape}, expected ({size},){owner.format(robot)}")
-    # the array method, not np.all(): no dispatch wrapper (~1.4 µs less per call, nq = 7)
-    if not np.isfinite(v).all():
+    # a finite sum of finite entries first (a list sum: ~0.5 µs against ~3 µs for np.isfinite(v).all(),
+    # nq = 9, three calls per filter step); a sum that overflows or a NaN/inf entry: the exact test
+    if not math.isfinite(sum(v.tolist())) and not np.isfinite(v).all():
         bad = np.flatnonzero(~np.isfinite(v)).tolist()
         raise ConfigurationError(f"{name} contains non-finite values at indices {bad}")
     return v
