@@ -113,7 +113,9 @@ def main(argv: list[str] | None = None) -> dict:
         f"filter step, this checkout against {other}; panda, self-collision {'on' if sc else 'off'}, "
         f"{args.steps} steps x {args.reps} processes each, alternating [µs]"
     )
-    print(f"{'case':>14s} {'checkout':>8s}{'median':>9s}{'p95':>9s}{'p99':>9s}{'max':>9s}{'mean Hz':>9s}{'worst Hz':>9s}")
+    print(
+        f"{'case':>14s} {'checkout':>8s}{'median':>9s}{'p95':>9s}{'p99':>9s}{'max':>9s}{'mean Hz':>9s}{'worst Hz':>9s}"
+    )
     out: dict = {}
     for K in Ks:
         res = compare(other, K, steps=args.steps, reps=args.reps, self_collision=sc)

@@ -193,7 +193,7 @@ def box_excess(x: np.ndarray, box: np.ndarray | None) -> float:
     xs = x.tolist()
     if not math.isfinite(sum(xs)):  # a NaN (or inf) in x: NumPy's max would propagate it
         return float((np.abs(x) - box).max())
-    return max(abs(a) - b for a, b in zip(xs, box.tolist(), strict=True))
+    return max(map(float.__sub__, map(abs, xs), box.tolist()))
 
 
 def is_feasible(slack: np.ndarray | Sequence[float], excess: float, *, tol: float) -> bool:
@@ -202,8 +202,8 @@ def is_feasible(slack: np.ndarray | Sequence[float], excess: float, *, tol: floa
     ``slack`` = Cx − l (an array or a list of floats), ``excess`` = :func:`box_excess`.
     Rejects NaN (e.g. β(D) or b(q) returned NaN, or a NaN x).
     """
-    values = slack.tolist() if isinstance(slack, np.ndarray) else slack
-    return all(s >= -tol for s in values) and excess <= tol
+    values = slack.tolist() if isinstance(slack, np.ndarray) else [float(s) for s in slack]
+    return all(map(float(-tol).__le__, values)) and excess <= tol  # -tol <= s is False for a NaN s
 
 
 @dataclass(frozen=True)

@@ -205,7 +205,11 @@ class CapsuleBounds:
         read from the geometry model).
         """
         k = self._obstacle_slot[name]
-        M = placement if placement is not None else self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
+        M = (
+            placement
+            if placement is not None
+            else self.geometry_model.geometryObjects[self.obstacle_ids[name]].placement
+        )
         self._obs_centre[k] = M.act(self._obs_local_centre[k])
         self._obs_cache_stale = True
 
