@@ -329,7 +329,7 @@ class CollisionPairs(StatefulMethods):
             return TermRows(np.zeros((0, state.model.nv)), np.zeros((0, 2, 3)))
         d = distances[idx]
         masks = self.pair_set.pair_masks
-        if (exact_below == -math.inf or not self.pair_set.any_refined) and masks.shape[1] == state.data.J.shape[1]:
+        if (exact_below == -math.inf or not self.pair_set.any_refined) and masks.shape[1] == state.model.nv:
             fast = self.kernel.pair_rows(state.data, idx, d, masks, self.coincident)
             if fast is not None:
                 rows, n, pts, err, gap = fast
