@@ -305,6 +305,7 @@ class DistanceField:
             i for i, c in enumerate(cull) if c and sizes[i]
         ]
         self._order_rows = [i for i, k in enumerate(sizes) if k]  # the terms with rows, in row order
+        self._geometric_rows = [i for i in self._order_rows if self._terms[i].geometric]
         self._no_culled = np.zeros(sum(sizes), dtype=bool)
         self._no_culled.flags.writeable = False  # shared by the evaluations where nothing was culled
 
@@ -492,13 +493,13 @@ class DistanceField:
     def _min_distance(self, records: list[TermValues]) -> tuple[float, str | None]:
         """The true minimum geometric distance and its label (in row order; ties keep the earlier row)."""
         best, label = math.inf, None
-        for term, rec in zip(self._terms, records, strict=True):
-            d = rec.distances if term.geometric else None
+        for i in self._geometric_rows:
+            d = records[i].distances
             if d is None or not d.size:
                 continue
             k = int(d.argmin())
             if label is None or d[k] < best:
-                best, label = float(d[k]), term.labels[k]
+                best, label = float(d[k]), self._terms[i].labels[k]
         return best, label
 
     def pair_index(self, label: str) -> int:
