@@ -28,6 +28,9 @@
 
 namespace bp = boost::python;
 
+// The point-cloud search (cloud_search.cpp): registers ccbf_manip_native.CloudSearch.
+void register_cloud_search();
+
 namespace {
 
 constexpr Py_ssize_t kColumns = 10;  // d, p1 (3), p2 (3), n (3)
@@ -399,4 +402,5 @@ BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::scope().attr("COAL_VERSION") = COAL_VERSION;
   bp::scope().attr("COLUMNS") = static_cast<int>(kColumns);
   bp::scope().attr("KERNEL_ABI") = kKernelAbi;
+  register_cloud_search();
 }

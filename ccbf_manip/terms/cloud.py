@@ -12,6 +12,7 @@ Derivation and measurements: docs/pointcloud.md.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -19,8 +20,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import PerformanceWarning
 from . import coal_results
 from ._common import EPA_MIN_TOLERANCE, ExcludedPair, ValueMap, _cross
+from .cloud_compiled import CompiledSearch
 from .culling import BOUND_SLACK, bounding_capsule, staged_query
 from .exclusion import relative_support
 from .pairset import _select_geometries, mimic_map, support_masks
@@ -41,6 +44,8 @@ TIE = 1e-9
 MAX_QUERIES = 48
 #: voxel spheres queried per compiled batch (one row's probes)
 PROBES = 8
+#: the compiled search's first results must equal the NumPy search's within this (metres)
+VERIFY_TOLERANCE = 1e-6
 
 
 _EYE = np.eye(3)
@@ -59,6 +64,8 @@ class CloudPairs(StatefulMethods):
         robot_geometries: Indices or names of the robot geometries to use (default: all).
         tolerance: Coal's GJK tolerance (EPA: at least 1e-6).
         culling: Skip the search of rows whose block bound proves them negligible.
+        compiled: Run the search in the compiled module when it has it
+            (:mod:`.cloud_compiled`); ``False``: the NumPy search, the reference.
 
     Attributes:
         excluded: Rows left out: robot geometries no joint moves (their distance to a cloud
@@ -81,10 +88,12 @@ class CloudPairs(StatefulMethods):
         robot_geometries: Sequence[int | str] | None = None,
         tolerance: float = 1e-10,
         culling: bool = True,
+        compiled: bool = True,
     ) -> None:
         self.robot = robot
         self.scene = scene
         self.culling = bool(culling)
+        self.compiled = bool(compiled)
         self.value_map = ValueMap(bool(squared), float(distance_scale), None)
         self.request = coal.DistanceRequest()
         self.request.gjk_tolerance = float(tolerance)
@@ -162,6 +171,13 @@ class CloudPairs(StatefulMethods):
             req.gjk_tolerance = self.request.gjk_tolerance
             req.epa_tolerance = self.request.epa_tolerance
         self._table = np.zeros((len(model.collisionPairs), coal_results.COLUMNS))
+        self._compiled: CompiledSearch | None = None
+        self._verified = False
+        if self.compiled and G and CompiledSearch.available():
+            self._compiled = CompiledSearch(
+                model, self._geometry, cap_a=self._cap_a, cap_b=self._cap_b, cap_r=self._cap_r,
+                support=self._support, slack=BOUND_SLACK, tie=TIE, max_queries=MAX_QUERIES, probes=PROBES,
+            )  # fmt: skip
 
     def sync(self) -> bool:
         """Rebuild when the scene's obstacles were replaced (new points need nothing: module doc)."""
@@ -279,8 +295,40 @@ class CloudPairs(StatefulMethods):
                 self._normal[rows] = (0.0, 0.0, 1.0)
                 out[sel] = EMPTY_DISTANCE
                 continue
-            out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
+            if self._compiled is not None:
+                out[sel] = self._search_compiled(rows, rows - c * G, cloud, L)
+            else:
+                out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
         return out
+
+    def _search_compiled(self, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
+        """:meth:`_search` in one compiled call; its first results are checked against :meth:`_search`."""
+        assert self._compiled is not None
+        table = np.empty((rows.size, coal_results.COLUMNS))
+        _, uncertified, _ = self._compiled.search(
+            self.geometry_model, self.geometry_data, geoms, cloud, L, self.request, table
+        )
+        d = table[:, 0]
+        if not self._verified:
+            before = self.uncertified
+            ref = self._search(rows, geoms, cloud, L[geoms])
+            exact = uncertified == 0 and self.uncertified == before  # a capped row reports a bound
+            self.uncertified = before
+            if exact and not np.allclose(d, ref, rtol=0.0, atol=VERIFY_TOLERANCE):
+                warnings.warn(
+                    "the compiled point-cloud search disagrees with the NumPy search "
+                    f"(max |difference| {float(np.abs(d - ref).max()):.3g} m): using the NumPy search",
+                    PerformanceWarning,
+                    stacklevel=2,
+                )
+                self._compiled = None
+                return ref
+            self._verified = True
+        self.uncertified += uncertified
+        self._w[rows, 0] = table[:, 1:4]
+        self._w[rows, 1] = table[:, 4:7]
+        self._normal[rows] = table[:, 7:10]
+        return d
 
     def _expand(self, cloud: Any, owner: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(owner of each voxel, voxel index) of the ``blocks`` (``owner``: their row positions)."""

@@ -25,6 +25,7 @@ __all__ = [
     "COLUMNS",
     "KERNEL_ABI",
     "bindings_table",
+    "compiled_class",
     "compiled_status",
     "culled_query",
     "has_kernel",
@@ -177,3 +178,8 @@ def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
     return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]).reshape(
         -1, COLUMNS
     )
+
+
+def compiled_class(name: str) -> Any:
+    """The class ``name`` of the compiled module, or None (module absent or unusable, or older)."""
+    return getattr(_COMPILED, name, None) if _COMPILED is not None else None

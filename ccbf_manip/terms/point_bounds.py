@@ -15,7 +15,7 @@ from typing import Any
 import coal
 import numpy as np
 
-__all__ = ["DIRECTIONS", "Bound", "kdop_support", "local_bound", "mul"]
+__all__ = ["DIRECTIONS", "Bound", "hull_planes", "kdop_support", "local_bound", "mul"]
 
 Bound = Callable[[np.ndarray], np.ndarray]
 
@@ -37,6 +37,16 @@ def _planes(points: np.ndarray) -> np.ndarray | None:
         return np.asarray(ConvexHull(points).equations, dtype=float)
     except (QhullError, ValueError):
         return None
+
+
+def hull_planes(geometry: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 4) face planes and (N, 3) points of a convex geometry (what :func:`local_bound` uses); empty for others."""
+    if isinstance(geometry, coal.ConvexBase):
+        vertices = np.asarray(geometry.points(), dtype=float).reshape(-1, 3)
+        planes = _planes(vertices)
+        if planes is not None:
+            return np.ascontiguousarray(planes), np.ascontiguousarray(vertices)
+    return np.zeros((0, 4)), np.zeros((0, 3))
 
 
 def local_bound(geometry: Any) -> Bound | None:

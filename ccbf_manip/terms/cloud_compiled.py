@@ -1,0 +1,97 @@
+"""The compiled search of the point-cloud rows (``ccbf_manip_native.CloudSearch``).
+
+The same exact search as :meth:`.cloud.CloudPairs._search` (block bounds, then the voxels through
+the capsule, k-DOP and the geometry's own bounds, Coal in order of bound), run in C++ for all
+rows of one cloud in one call (native/cloud_search.cpp; docs/pointcloud.md). The NumPy search
+stays the reference and the fallback: the class is used only when the compiled module has it at
+this module's :data:`CLOUD_SEARCH_ABI`, and a term checks its first results against the NumPy
+search (:meth:`.cloud.CloudPairs._query`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from . import coal_results
+from .point_bounds import DIRECTIONS, hull_planes
+
+__all__ = ["CLOUD_SEARCH_ABI", "CompiledSearch"]
+
+#: the interface of ``ccbf_manip_native.CloudSearch`` this module calls
+CLOUD_SEARCH_ABI = 1
+
+
+class CompiledSearch:
+    """The rows' search in one compiled call per cloud (module doc).
+
+    Args:
+        geometry_model: The term's geometry model; its first ``len(geometries)`` objects are the rows' geometries.
+        geometries: The Coal geometries of those objects.
+        cap_a, cap_b, cap_r: Their bounding capsules (geometry frame).
+        support: (G, len(DIRECTIONS)) k-DOP support values.
+        slack, tie, max_queries, probes: As in :mod:`.cloud`.
+    """
+
+    def __init__(
+        self,
+        geometry_model: pin.GeometryModel,
+        geometries: list[Any],
+        *,
+        cap_a: np.ndarray,
+        cap_b: np.ndarray,
+        cap_r: np.ndarray,
+        support: np.ndarray,
+        slack: float,
+        tie: float,
+        max_queries: int,
+        probes: int,
+    ) -> None:
+        if not self.available():
+            raise RuntimeError(f"ccbf_manip_native has no CloudSearch of interface {CLOUD_SEARCH_ABI}")
+        hulls = [hull_planes(g) for g in geometries]
+        spec = (
+            np.ascontiguousarray(np.hstack((cap_a, cap_b)).reshape(-1, 6), dtype=float),
+            np.ascontiguousarray(cap_r, dtype=float),
+            np.ascontiguousarray(support, dtype=float).reshape(len(geometries), len(DIRECTIONS)),
+            np.ascontiguousarray(DIRECTIONS, dtype=float),
+            [p for p, _ in hulls],
+            [v for _, v in hulls],
+            float(slack),
+            float(tie),
+            int(max_queries),
+            int(probes),
+        )
+        self._search = coal_results.compiled_class("CloudSearch")(spec)
+        self._search.bind(geometry_model)
+
+    @staticmethod
+    def available() -> bool:
+        """Whether the compiled module has the search at this interface."""
+        abi = coal_results.compiled_class("CLOUD_SEARCH_ABI")
+        return coal_results.compiled_class("CloudSearch") is not None and abi == CLOUD_SEARCH_ABI
+
+    def search(
+        self,
+        geometry_model: pin.GeometryModel,
+        geometry_data: pin.GeometryData,
+        geoms: np.ndarray,
+        cloud: Any,
+        bounds: np.ndarray,
+        request: Any,
+        out: np.ndarray,
+    ) -> tuple[int, int, int]:
+        """Rows [d, p₁, p₂, n] of the geometries ``geoms`` against ``cloud`` into ``out``; (queries, uncertified, failed).
+
+        ``bounds``: the (G, B) block bounds of every geometry; placements as in ``geometry_data``.
+        """
+        n, unc, failed = self._search.search(
+            geometry_model, geometry_data, np.ascontiguousarray(geoms, dtype=np.int64),
+            np.ascontiguousarray(cloud.world_centres()), np.ascontiguousarray(cloud.world_blocks()),
+            np.ascontiguousarray(cloud.block_radius, dtype=float), cloud.block_start, cloud.block_end,
+            float(cloud.radius), np.ascontiguousarray(bounds), float(request.gjk_tolerance),
+            float(request.epa_tolerance), out,
+        )  # fmt: skip
+        return int(n), int(unc), int(failed)

@@ -1,0 +1,370 @@
+// ccbf_manip_native.CloudSearch: the exact search of the point-cloud rows (robot geometry x voxel
+// spheres of a cloud) in one call per step, the compiled twin of the NumPy search of
+// ccbf_manip.terms.cloud (CloudPairs._search; the derivation is in docs/pointcloud.md).
+//
+// Per row (geometry G placed by geometry_data.oMg, cloud blocks b with bounding spheres
+// (C_b, R_b), voxel spheres (c_v, rho)), the same stages as the reference:
+//   1. the block bounds L[g, b] (capsule of G against the block spheres; given by the caller);
+//   2. the `probes` voxels of smallest 26-direction k-DOP bound in the block of smallest L are
+//      queried with Coal: an upper bound d0;
+//   3. blocks with L < d0 - tie, their 90-direction k-DOP bound, then their voxels through the
+//      capsule, 26- and 90-direction k-DOP bounds;
+//   4. the candidates in increasing order of bound (refined by G's own bound when the first
+//      candidate is still below the best distance) are queried one by one until the next bound
+//      reaches the best distance, at most `max_queries` of them (beyond: the certified bound).
+// Every bound is <= d(G, c_v) - rho, so the result is the minimum over all voxels up to Coal's
+// tolerance. The queries are coal::distance(G, sphere(rho)) at the placements, so witnesses and
+// normal are Coal's, in the order (point on G, point on the sphere).
+#include <Python.h>
+
+#include <coal/collision_object.h>
+#include <coal/distance.h>
+#include <coal/shape/geometric_shapes.h>
+#include <pinocchio/multibody/geometry.hpp>
+
+#include <boost/python.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace bp = boost::python;
+
+namespace {
+
+// The interface of CloudSearch (constructor tuple, search arguments, output layout). Bump it with
+// every change the Python side must know of; ccbf_manip.terms.cloud uses the class only when this
+// equals its own CLOUD_SEARCH_ABI.
+constexpr int kCloudSearchAbi = 1;
+constexpr int kCoarse = 26;  // the cube directions: the first 26 of the k-DOP directions
+
+// A C-contiguous buffer of a NumPy array, released on scope exit.
+class View {
+ public:
+  View(const bp::object& obj, bool writable, const char* name) : name_(name) {
+    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj.ptr(), &v_, flags) != 0) bp::throw_error_already_set();
+  }
+  ~View() { PyBuffer_Release(&v_); }
+  View(const View&) = delete;
+  View& operator=(const View&) = delete;
+
+  // float64 of shape (rows,) (cols = 0) or (rows, cols); rows < 0: any
+  double* f64(Py_ssize_t rows, Py_ssize_t cols) {
+    check('d', "float64", rows, cols);
+    return static_cast<double*>(v_.buf);
+  }
+  const long long* i64(Py_ssize_t rows) {
+    check('q', "int64", rows, 0);
+    return static_cast<const long long*>(v_.buf);
+  }
+  Py_ssize_t rows() const { return v_.ndim >= 1 ? v_.shape[0] : 0; }
+
+ private:
+  void check(char code, const char* type, Py_ssize_t rows, Py_ssize_t cols) const {
+    const char f = v_.format ? v_.format[0] : '\0';
+    const bool fmt = v_.itemsize == 8 && v_.format && v_.format[1] == '\0' &&
+                     (f == code || (code == 'q' && f == 'l'));
+    const bool shape = cols == 0 ? v_.ndim == 1 && (rows < 0 || v_.shape[0] == rows)
+                                 : v_.ndim == 2 && (rows < 0 || v_.shape[0] == rows) && v_.shape[1] == cols;
+    if (!fmt || !shape)
+      throw std::invalid_argument(std::string(name_) + " must be a C-contiguous " + type + " array of shape (" +
+                                  (rows < 0 ? std::string("n") : std::to_string(rows)) +
+                                  (cols ? ", " + std::to_string(cols) : std::string(",")) + ")");
+  }
+  Py_buffer v_;
+  const char* name_;
+};
+
+// A robot geometry's own lower bound of the signed distance of points (its frame): exact for
+// spheres, capsules, cylinders and boxes; for convex polytopes the larger of the face-plane
+// distance and u.x - h(u) with u from the nearest hull vertex (ccbf_manip.terms.point_bounds).
+struct Local {
+  enum Kind { kNone, kSphere, kCapsule, kCylinder, kBox, kConvex } kind = kNone;
+  double r = 0.0, h = 0.0, inflate = 0.0;
+  Eigen::Vector3d half = Eigen::Vector3d::Zero();
+  std::vector<double> planes;    // F x 4: n, offset (n.x + offset <= 0 inside)
+  std::vector<double> vertices;  // N x 3
+
+  double operator()(const Eigen::Vector3d& x) const {
+    switch (kind) {
+      case kSphere:
+        return x.norm() - r;
+      case kCapsule: {
+        const double z = std::clamp(x[2], -h, h);
+        return std::sqrt(x[0] * x[0] + x[1] * x[1] + (x[2] - z) * (x[2] - z)) - r;
+      }
+      case kCylinder: {
+        const double rad = std::sqrt(x[0] * x[0] + x[1] * x[1]) - r, ax = std::fabs(x[2]) - h;
+        const double a = std::max(rad, 0.0), b = std::max(ax, 0.0);
+        return std::sqrt(a * a + b * b) + std::min(std::max(rad, ax), 0.0) - inflate;
+      }
+      case kBox: {
+        const Eigen::Vector3d q = x.cwiseAbs() - half;
+        return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0) - inflate;
+      }
+      case kConvex: {
+        double best = -std::numeric_limits<double>::infinity();
+        for (std::size_t f = 0; f < planes.size(); f += 4)
+          best = std::max(best, planes[f] * x[0] + planes[f + 1] * x[1] + planes[f + 2] * x[2] + planes[f + 3]);
+        std::size_t near = 0;
+        double near_d = std::numeric_limits<double>::infinity();
+        for (std::size_t v = 0; v < vertices.size(); v += 3) {
+          const double dx = x[0] - vertices[v], dy = x[1] - vertices[v + 1], dz = x[2] - vertices[v + 2];
+          const double d2 = dx * dx + dy * dy + dz * dz;
+          if (d2 < near_d) near_d = d2, near = v;
+        }
+        if (near_d > 0.0 && !vertices.empty()) {
+          const Eigen::Vector3d u =
+              (x - Eigen::Vector3d(vertices[near], vertices[near + 1], vertices[near + 2])) / std::sqrt(near_d);
+          double support = -std::numeric_limits<double>::infinity();
+          for (std::size_t v = 0; v < vertices.size(); v += 3)
+            support = std::max(support, u[0] * vertices[v] + u[1] * vertices[v + 1] + u[2] * vertices[v + 2]);
+          best = std::max(best, u.dot(x) - support);
+        }
+        return best - inflate;
+      }
+      default:
+        return -std::numeric_limits<double>::infinity();
+    }
+  }
+};
+
+class CloudSearch {
+ public:
+  // spec = (cap_ends (G, 6) [a, b] in the geometry frame, cap_radius (G,), support (G, D),
+  // directions (D, 3), planes: G arrays (F, 4) (a convex hull's face planes, F = 0: none),
+  // vertices: G arrays (N, 3), slack, tie, max_queries, probes). The geometries are those of
+  // the geometry model passed to search(), indices 0..G-1.
+  explicit CloudSearch(const bp::tuple& spec) {
+    if (bp::len(spec) != 10) throw std::invalid_argument("CloudSearch spec must be a tuple of 10 items");
+    View ends(spec[0], false, "cap_ends");
+    n_geom_ = ends.rows();
+    const double* e = ends.f64(n_geom_, 6);
+    View rad(spec[1], false, "cap_radius"), sup(spec[2], false, "support"), dirs(spec[3], false, "directions");
+    const double* r = rad.f64(n_geom_, 0);
+    n_dirs_ = dirs.rows();
+    if (n_dirs_ < kCoarse) throw std::invalid_argument("directions must hold at least 26 directions");
+    const double* u = dirs.f64(n_dirs_, 3);
+    const double* s = sup.f64(n_geom_, n_dirs_);
+    cap_.assign(e, e + 6 * n_geom_);
+    cap_r_.assign(r, r + n_geom_);
+    support_.assign(s, s + n_geom_ * n_dirs_);
+    dirs_.assign(u, u + 3 * n_dirs_);
+    const bp::object planes = spec[4], vertices = spec[5];
+    if (bp::len(planes) != n_geom_ || bp::len(vertices) != n_geom_)
+      throw std::invalid_argument("planes and vertices must hold one array per geometry");
+    local_.resize(static_cast<std::size_t>(n_geom_));
+    for (Py_ssize_t g = 0; g < n_geom_; ++g) {
+      View p(planes[g], false, "planes[g]"), v(vertices[g], false, "vertices[g]");
+      const double* pp = p.f64(-1, 4);
+      const double* vv = v.f64(-1, 3);
+      local_[g].planes.assign(pp, pp + 4 * p.rows());
+      local_[g].vertices.assign(vv, vv + 3 * v.rows());
+    }
+    slack_ = bp::extract<double>(spec[6]);
+    tie_ = bp::extract<double>(spec[7]);
+    max_queries_ = bp::extract<long>(spec[8]);
+    probes_ = std::max<long>(1, bp::extract<long>(spec[9]));
+  }
+
+  // Search the rows geoms[i] (geometry indices) against one cloud: centres (V, 3) and blocks
+  // (B, 3) in the world frame, block_radius (B,), block_start / block_end (B,) voxel ranges,
+  // rho the voxel spheres' radius, L (G, B) the block bounds of every geometry. Writes
+  // [d, p1, p2, n] into out (n, 10). request = (gjk_tolerance, epa_tolerance). Returns (Coal
+  // queries, uncertified rows, failed rows); a failed row (every query failed) gets
+  // d = min_b L with zero witnesses.
+  bp::tuple search(const pinocchio::GeometryModel& gm, const pinocchio::GeometryData& gd, const bp::object& geoms,
+                   const bp::object& centres, const bp::object& blocks, const bp::object& block_radius,
+                   const bp::object& block_start, const bp::object& block_end, double rho, const bp::object& bounds,
+                   double gjk_tolerance, double epa_tolerance, const bp::object& out) {
+    if (static_cast<Py_ssize_t>(gm.geometryObjects.size()) < n_geom_ || gd.oMg.size() < gm.geometryObjects.size())
+      throw std::invalid_argument("geometry_model/geometry_data hold fewer geometries than the search was built for");
+    View vg(geoms, false, "geoms"), vc(centres, false, "centres"), vb(blocks, false, "blocks"),
+        vr(block_radius, false, "block_radius"), vs(block_start, false, "block_start"),
+        ve(block_end, false, "block_end"), vl(bounds, false, "bounds"), vo(out, true, "out");
+    const Py_ssize_t n = vg.rows(), V = vc.rows(), B = vb.rows();
+    const long long* rows = vg.i64(n);
+    const double* c = vc.f64(V, 3);
+    const double* cb = vb.f64(B, 3);
+    const double* rb = vr.f64(B, 0);
+    const long long* bs = vs.i64(B);
+    const long long* be = ve.i64(B);
+    const double* L = vl.f64(n_geom_, B);
+    double* o = vo.f64(n, 10);
+    for (Py_ssize_t i = 0; i < n; ++i)
+      if (rows[i] < 0 || rows[i] >= n_geom_) throw std::out_of_range("geoms holds a geometry index out of range");
+    for (Py_ssize_t b = 0; b < B; ++b)
+      if (bs[b] < 0 || be[b] < bs[b] || be[b] > V) throw std::out_of_range("block_start/block_end outside the voxels");
+    if (!sphere_ || sphere_->radius != rho) sphere_ = std::make_shared<coal::Sphere>(rho);
+    request_.gjk_tolerance = gjk_tolerance;
+    request_.epa_tolerance = epa_tolerance;
+    long queries = 0, uncertified = 0, failed = 0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+      const Py_ssize_t g = static_cast<Py_ssize_t>(rows[i]);
+      const int status = row(gm, gd, g, c, cb, rb, bs, be, B, rho, L + g * B, o + 10 * i, queries);
+      uncertified += status != 0;
+      failed += status == 2;
+    }
+    return bp::make_tuple(queries, uncertified, failed);
+  }
+
+  // every geometry's local bound kind, read from its Coal shape (the planes came from Python)
+  void bind(const pinocchio::GeometryModel& gm) {
+    if (static_cast<Py_ssize_t>(gm.geometryObjects.size()) < n_geom_)
+      throw std::invalid_argument("geometry_model holds fewer geometries than the search was built for");
+    for (Py_ssize_t g = 0; g < n_geom_; ++g) {
+      Local& l = local_[g];
+      const coal::CollisionGeometry* geo = gm.geometryObjects[static_cast<std::size_t>(g)].geometry.get();
+      const auto* shape = dynamic_cast<const coal::ShapeBase*>(geo);
+      l.inflate = shape ? shape->getSweptSphereRadius() : 0.0;
+      l.kind = Local::kNone;
+      if (const auto* s = dynamic_cast<const coal::Sphere*>(geo)) {
+        l.kind = Local::kSphere, l.r = s->radius + l.inflate;
+      } else if (const auto* s = dynamic_cast<const coal::Capsule*>(geo)) {
+        l.kind = Local::kCapsule, l.r = s->radius + l.inflate, l.h = s->halfLength;
+      } else if (const auto* s = dynamic_cast<const coal::Cylinder*>(geo)) {
+        l.kind = Local::kCylinder, l.r = s->radius, l.h = s->halfLength;
+      } else if (const auto* s = dynamic_cast<const coal::Box*>(geo)) {
+        l.kind = Local::kBox, l.half = s->halfSide;
+      } else if (dynamic_cast<const coal::ConvexBase*>(geo) && !l.planes.empty() && !l.vertices.empty()) {
+        l.kind = Local::kConvex;
+      }
+    }
+    bound_ = true;
+  }
+
+ private:
+  struct Candidate {
+    double bound;
+    long long voxel;
+    bool operator<(const Candidate& o) const { return bound < o.bound || (bound == o.bound && voxel < o.voxel); }
+  };
+
+  // max_u (u.x - h_g(u)) over the first m directions
+  double kdop(const double* h, const Eigen::Vector3d& x, Py_ssize_t m) const {
+    double best = -std::numeric_limits<double>::infinity();
+    const double* u = dirs_.data();
+    for (Py_ssize_t k = 0; k < m; ++k, u += 3) best = std::max(best, u[0] * x[0] + u[1] * x[1] + u[2] * x[2] - h[k]);
+    return best;
+  }
+
+  // 0: exact, 1: certified bound (query cap), 2: every query failed
+  int row(const pinocchio::GeometryModel& gm, const pinocchio::GeometryData& gd, Py_ssize_t g, const double* c,
+          const double* cb, const double* rb, const long long* bs, const long long* be, Py_ssize_t B, double rho,
+          const double* L, double* o, long& queries) {
+    if (!bound_) throw std::logic_error("CloudSearch.bind(geometry_model) was not called");
+    const pinocchio::SE3& M = gd.oMg[static_cast<std::size_t>(g)];
+    const Eigen::Matrix3d& R = M.rotation();
+    const Eigen::Vector3d& t = M.translation();
+    const coal::CollisionGeometry* geo = gm.geometryObjects[static_cast<std::size_t>(g)].geometry.get();
+    const coal::Transform3s tf(R, t);
+    const double* h = support_.data() + g * n_dirs_;
+    const Eigen::Map<const Eigen::Vector3d> a(cap_.data() + 6 * g), b(cap_.data() + 6 * g + 3);
+    const Eigen::Vector3d A = R * a + t, E = R * (b - a);
+    const double ee = E.squaredNorm(), inv = ee > 0.0 ? 1.0 / ee : 0.0, cap_r = cap_r_[g];
+    double best = std::numeric_limits<double>::infinity();
+    bool any = false;
+    auto local = [&](const double* p) -> Eigen::Vector3d {
+      return R.transpose() * (Eigen::Map<const Eigen::Vector3d>(p) - t);
+    };
+    auto query = [&](long long v) {
+      ++queries;
+      coal::DistanceResult res;
+      try {
+        coal::distance(geo, tf, sphere_.get(), coal::Transform3s(Eigen::Matrix3d::Identity(),
+                                                                 Eigen::Map<const Eigen::Vector3d>(c + 3 * v)),
+                       request_, res);
+      } catch (const std::exception&) {
+        return;  // a failed query: like a non-finite distance, ignored
+      }
+      const double d = res.min_distance;
+      if (!std::isfinite(d) || std::fabs(d) >= 1e300 || !(d < best)) return;
+      best = d, any = true;
+      o[0] = d;
+      for (int k = 0; k < 3; ++k) {
+        o[1 + k] = res.nearest_points[0][k];
+        o[4 + k] = res.nearest_points[1][k];
+        o[7 + k] = res.normal[k];
+      }
+    };
+    if (B == 0) return finish(o, 0.0, false, 2);
+    // 2. the first upper bound: the `probes` voxels of smallest 26-DOP bound in the block of smallest L
+    const Py_ssize_t b0 = std::min_element(L, L + B) - L;
+    first_.clear();
+    for (long long v = bs[b0]; v < be[b0]; ++v) first_.push_back({kdop(h, local(c + 3 * v), kCoarse), v});
+    const std::size_t n_first = std::min<std::size_t>(first_.size(), static_cast<std::size_t>(probes_));
+    std::partial_sort(first_.begin(), first_.begin() + n_first, first_.end());
+    first_.resize(n_first);
+    for (const Candidate& f : first_) query(f.voxel);
+    // 3. the candidates below the best distance: blocks (capsule, 90-DOP), then voxels
+    const double top = best - tie_;
+    cand_.clear();
+    for (Py_ssize_t k = 0; k < B; ++k) {
+      if (!(L[k] < top)) continue;
+      if (kdop(h, local(cb + 3 * k), n_dirs_) - (rb[k] + rho + slack_) >= top) continue;
+      for (long long v = bs[k]; v < be[k]; ++v) {
+        if (k == b0 && std::any_of(first_.begin(), first_.end(), [v](const Candidate& f) { return f.voxel == v; }))
+          continue;
+        const Eigen::Map<const Eigen::Vector3d> x(c + 3 * v);
+        const Eigen::Vector3d w = x - A;
+        const double s = std::clamp(w.dot(E) * inv, 0.0, 1.0);
+        if ((w - s * E).norm() - (cap_r + rho + slack_) >= top) continue;
+        const Eigen::Vector3d xl = local(c + 3 * v);
+        if (kdop(h, xl, kCoarse) - rho >= top) continue;
+        const double fine = kdop(h, xl, n_dirs_) - rho;
+        if (fine < top) cand_.push_back({fine, v});
+      }
+    }
+    std::sort(cand_.begin(), cand_.end());
+    // 4. G's own bound on the candidates once the first is still open, then Coal in order
+    if (!cand_.empty() && cand_.front().bound < best - tie_ && local_[g].kind != Local::kNone) {
+      for (Candidate& x : cand_) x.bound = std::max(x.bound, local_[g](local(c + 3 * x.voxel)) - rho);
+      std::sort(cand_.begin(), cand_.end());
+    }
+    long n_queried = 0;
+    for (const Candidate& x : cand_) {
+      if (!(x.bound < best - tie_)) break;
+      if (n_queried >= max_queries_) return finish(o, x.bound, any, 1);  // the certified bound
+      query(x.voxel);
+      ++n_queried;
+    }
+    if (!any) return finish(o, *std::min_element(L, L + B), false, 2);
+    return 0;
+  }
+
+  // a row reported at a certified bound d: the best query's witnesses, or none
+  static int finish(double* o, double d, bool keep_witnesses, int status) {
+    if (!keep_witnesses) std::fill(o + 1, o + 10, 0.0);
+    o[0] = d;
+    return status;
+  }
+
+  Py_ssize_t n_geom_ = 0, n_dirs_ = 0;
+  std::vector<double> cap_, cap_r_, support_, dirs_;
+  std::vector<Local> local_;
+  double slack_ = 0.0, tie_ = 0.0;
+  long max_queries_ = 0, probes_ = 1;
+  bool bound_ = false;
+  std::shared_ptr<coal::Sphere> sphere_;
+  coal::DistanceRequest request_;
+  std::vector<Candidate> first_, cand_;
+};
+
+}  // namespace
+
+// Called from the module init of coal_reader.cpp.
+void register_cloud_search() {
+  bp::class_<CloudSearch, boost::noncopyable>("CloudSearch", bp::init<bp::tuple>(bp::arg("spec")))
+      .def("bind", &CloudSearch::bind, bp::arg("geometry_model"))
+      .def("search", &CloudSearch::search,
+           (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("geoms"), bp::arg("centres"),
+            bp::arg("blocks"), bp::arg("block_radius"), bp::arg("block_start"), bp::arg("block_end"), bp::arg("rho"),
+            bp::arg("bounds"), bp::arg("gjk_tolerance"), bp::arg("epa_tolerance"), bp::arg("out")));
+  bp::scope().attr("CLOUD_SEARCH_ABI") = kCloudSearchAbi;
+}
