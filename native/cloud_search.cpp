@@ -214,6 +214,35 @@ class CloudSearch {
     return bp::make_tuple(queries, uncertified, failed);
   }
 
+  // The block bounds out[g, b] = |C_b - pi_[A_g, B_g](C_b)| - (r_g + R_b + rho + slack) of every
+  // geometry g (capsule [A_g, B_g] of radius r_g placed by geometry_data.oMg) and block b
+  // (bounding sphere (C_b, R_b), world frame): each is <= d(G, c_v) - rho for the voxels of b.
+  void block_bounds(const pinocchio::GeometryData& gd, const bp::object& blocks, const bp::object& block_radius,
+                    double rho, const bp::object& out) const {
+    if (static_cast<Py_ssize_t>(gd.oMg.size()) < n_geom_)
+      throw std::invalid_argument("geometry_data holds fewer geometries than the search was built for");
+    View vb(blocks, false, "blocks"), vr(block_radius, false, "block_radius"), vo(out, true, "out");
+    const Py_ssize_t B = vb.rows();
+    const double* cb = vb.f64(B, 3);
+    const double* rb = vr.f64(B, 0);
+    double* o = vo.f64(n_geom_, B);
+    for (Py_ssize_t g = 0; g < n_geom_; ++g) {
+      const pinocchio::SE3& M = gd.oMg[static_cast<std::size_t>(g)];
+      const Eigen::Map<const Eigen::Vector3d> a(cap_.data() + 6 * g), b(cap_.data() + 6 * g + 3);
+      const Eigen::Vector3d A = M.rotation() * a + M.translation(), E = M.rotation() * (b - a);
+      const double ee = E.squaredNorm(), inv = ee > 0.0 ? 1.0 / ee : 0.0, reach = cap_r_[g] + rho + slack_;
+      const double ax = A[0], ay = A[1], az = A[2], ex = E[0], ey = E[1], ez = E[2];
+      double* row = o + g * B;
+      for (Py_ssize_t k = 0; k < B; ++k) {
+        const double wx = cb[3 * k] - ax, wy = cb[3 * k + 1] - ay, wz = cb[3 * k + 2] - az;
+        double t = (wx * ex + wy * ey + wz * ez) * inv;
+        t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+        const double vx = wx - t * ex, vy = wy - t * ey, vz = wz - t * ez;
+        row[k] = std::sqrt(vx * vx + vy * vy + vz * vz) - (reach + rb[k]);
+      }
+    }
+  }
+
   // every geometry's local bound kind, read from its Coal shape (the planes came from Python)
   void bind(const pinocchio::GeometryModel& gm) {
     if (static_cast<Py_ssize_t>(gm.geometryObjects.size()) < n_geom_)
@@ -362,6 +391,8 @@ class CloudSearch {
 void register_cloud_search() {
   bp::class_<CloudSearch, boost::noncopyable>("CloudSearch", bp::init<bp::tuple>(bp::arg("spec")))
       .def("bind", &CloudSearch::bind, bp::arg("geometry_model"))
+      .def("block_bounds", &CloudSearch::block_bounds,
+           (bp::arg("geometry_data"), bp::arg("blocks"), bp::arg("block_radius"), bp::arg("rho"), bp::arg("out")))
       .def("search", &CloudSearch::search,
            (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("geoms"), bp::arg("centres"),
             bp::arg("blocks"), bp::arg("block_radius"), bp::arg("block_start"), bp::arg("block_end"), bp::arg("rho"),

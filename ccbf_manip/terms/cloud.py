@@ -44,8 +44,10 @@ TIE = 1e-9
 MAX_QUERIES = 48
 #: voxel spheres queried per compiled batch (one row's probes)
 PROBES = 8
-#: the compiled search's first results must equal the NumPy search's within this (metres)
-VERIFY_TOLERANCE = 1e-6
+#: the compiled search's first results must equal the NumPy search's within this (metres): the
+#: same Coal queries (through pinocchio there), which differ by up to 3e-7 m where a geometry
+#: penetrates a voxel sphere (EPA's tolerance is 1e-6)
+VERIFY_TOLERANCE = 1e-5
 
 
 _EYE = np.eye(3)
@@ -198,13 +200,25 @@ class CloudPairs(StatefulMethods):
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
         """d̲ ≤ d of every row (metres): the bounding capsule against the clouds' block spheres."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
-        self._place()
+        if self._compiled is None:  # the compiled search reads the placements itself
+            self._place()
         return self._lower_bounds()
 
     def _lower_bounds(self) -> np.ndarray:
         G = len(self.geoms)
         lower = np.full(len(self.pairs), EMPTY_DISTANCE)
         self._block_lb: list[np.ndarray | None] = []
+        if self._compiled is not None:
+            for c, cloud in enumerate(self.clouds):
+                blocks = cloud.world_blocks()
+                if not blocks.shape[0] or not G:
+                    self._block_lb.append(None)
+                    continue
+                L = np.empty((G, blocks.shape[0]))
+                self._compiled.block_bounds(self.geometry_data, cloud, L)
+                self._block_lb.append(L)
+                lower[c * G : (c + 1) * G] = L.min(axis=1)
+            return lower
         e = self._B - self._A
         ee = (e * e).sum(axis=1)
         inv = np.divide(1.0, ee, out=np.zeros_like(ee), where=ee > 0.0)
@@ -289,9 +303,10 @@ class CloudPairs(StatefulMethods):
             rows = idx[sel]
             L = self._block_lb[c]
             if L is None:  # no points: far, constant
-                k = rows - c * G
-                self._w[rows, 0] = self._t[k]
-                self._w[rows, 1] = self._t[k] + (0.0, 0.0, EMPTY_DISTANCE)
+                oMg = self.geometry_data.oMg
+                origin = np.array([oMg[k].translation for k in (rows - c * G).tolist()]).reshape(-1, 3)
+                self._w[rows, 0] = origin
+                self._w[rows, 1] = origin + (0.0, 0.0, EMPTY_DISTANCE)
                 self._normal[rows] = (0.0, 0.0, 1.0)
                 out[sel] = EMPTY_DISTANCE
                 continue
@@ -311,6 +326,7 @@ class CloudPairs(StatefulMethods):
         d = table[:, 0]
         if not self._verified:
             before = self.uncertified
+            self._place()
             ref = self._search(rows, geoms, cloud, L[geoms])
             exact = uncertified == 0 and self.uncertified == before  # a capped row reports a bound
             self.uncertified = before
@@ -446,7 +462,8 @@ class CloudPairs(StatefulMethods):
         n = len(self.pairs)
         if n == 0:
             return TermValues(np.zeros(0), np.zeros(0), None, 0, self._calls)
-        self._place()
+        if self._compiled is None:  # the compiled search reads the placements itself
+            self._place()
         lower = self._lower_bounds()
         if self.culling and math.isfinite(slack):
             d, computed = self._culled(lower, bound, slack)

@@ -73,6 +73,13 @@ class CompiledSearch:
         abi = coal_results.compiled_class("CLOUD_SEARCH_ABI")
         return coal_results.compiled_class("CloudSearch") is not None and abi == CLOUD_SEARCH_ABI
 
+    def block_bounds(self, geometry_data: pin.GeometryData, cloud: Any, out: np.ndarray) -> None:
+        """The (G, B) block bounds of every geometry against ``cloud``'s block spheres into ``out`` (:mod:`.cloud`)."""
+        self._search.block_bounds(
+            geometry_data, np.ascontiguousarray(cloud.world_blocks()),
+            np.ascontiguousarray(cloud.block_radius, dtype=float), float(cloud.radius), out,
+        )  # fmt: skip
+
     def search(
         self,
         geometry_model: pin.GeometryModel,
