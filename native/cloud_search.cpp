@@ -13,7 +13,9 @@
 //      candidate is still below the best distance) are queried one by one until the next bound
 //      reaches the best distance, at most `max_queries` of them (beyond: the certified bound).
 // Every bound is <= d(G, c_v) - rho, so the result is the minimum over all voxels up to Coal's
-// tolerance. The queries are coal::distance(G, sphere(rho)) at the placements, so witnesses and
+// tolerance. The search runs in the cloud's own frame (centres as set_points voxelised them; the
+// geometry placed by pose^-1 * oMg), so a cloud's points are never transformed per step; the
+// witnesses and normal are returned in the world frame. The queries are coal::distance(G, sphere(rho)) at the placements, so witnesses and
 // normal are Coal's, in the order (point on G, point on the sphere).
 #include <Python.h>
 
@@ -173,14 +175,14 @@ class CloudSearch {
     probes_ = std::max<long>(1, bp::extract<long>(spec[9]));
   }
 
-  // Search the rows geoms[i] (geometry indices) against one cloud: centres (V, 3) and blocks
-  // (B, 3) in the world frame, block_radius (B,), block_start / block_end (B,) voxel ranges,
+  // Search the rows geoms[i] (geometry indices) against one cloud: pose (4, 4) world <- cloud,
+  // centres (V, 3) and blocks (B, 3) in the cloud frame, block_radius (B,), block_start / block_end (B,) voxel ranges,
   // rho the voxel spheres' radius, L (G, B) the block bounds of every geometry. Writes
   // [d, p1, p2, n] into out (n, 10). request = (gjk_tolerance, epa_tolerance). Returns (Coal
   // queries, uncertified rows, failed rows); a failed row (every query failed) gets
   // d = min_b L with zero witnesses.
   bp::tuple search(const pinocchio::GeometryModel& gm, const pinocchio::GeometryData& gd, const bp::object& geoms,
-                   const bp::object& centres, const bp::object& blocks, const bp::object& block_radius,
+                   const bp::object& pose, const bp::object& centres, const bp::object& blocks, const bp::object& block_radius,
                    const bp::object& block_start, const bp::object& block_end, double rho, const bp::object& bounds,
                    double gjk_tolerance, double epa_tolerance, const bp::object& out) {
     if (static_cast<Py_ssize_t>(gm.geometryObjects.size()) < n_geom_ || gd.oMg.size() < gm.geometryObjects.size())
@@ -201,6 +203,7 @@ class CloudSearch {
       if (rows[i] < 0 || rows[i] >= n_geom_) throw std::out_of_range("geoms holds a geometry index out of range");
     for (Py_ssize_t b = 0; b < B; ++b)
       if (bs[b] < 0 || be[b] < bs[b] || be[b] > V) throw std::out_of_range("block_start/block_end outside the voxels");
+    set_pose(pose);
     if (!sphere_ || sphere_->radius != rho) sphere_ = std::make_shared<coal::Sphere>(rho);
     request_.gjk_tolerance = gjk_tolerance;
     request_.epa_tolerance = epa_tolerance;
@@ -216,9 +219,11 @@ class CloudSearch {
 
   // The block bounds out[g, b] = |C_b - pi_[A_g, B_g](C_b)| - (r_g + R_b + rho + slack) of every
   // geometry g (capsule [A_g, B_g] of radius r_g placed by geometry_data.oMg) and block b
-  // (bounding sphere (C_b, R_b), world frame): each is <= d(G, c_v) - rho for the voxels of b.
-  void block_bounds(const pinocchio::GeometryData& gd, const bp::object& blocks, const bp::object& block_radius,
-                    double rho, const bp::object& out) const {
+  // (bounding sphere (C_b, R_b), cloud frame; pose: (4, 4) world <- cloud): each is <= d(G, c_v) - rho
+  // for the voxels of b.
+  void block_bounds(const pinocchio::GeometryData& gd, const bp::object& pose, const bp::object& blocks,
+                    const bp::object& block_radius, double rho, const bp::object& out) {
+    set_pose(pose);
     if (static_cast<Py_ssize_t>(gd.oMg.size()) < n_geom_)
       throw std::invalid_argument("geometry_data holds fewer geometries than the search was built for");
     View vb(blocks, false, "blocks"), vr(block_radius, false, "block_radius"), vo(out, true, "out");
@@ -227,7 +232,7 @@ class CloudSearch {
     const double* rb = vr.f64(B, 0);
     double* o = vo.f64(n_geom_, B);
     for (Py_ssize_t g = 0; g < n_geom_; ++g) {
-      const pinocchio::SE3& M = gd.oMg[static_cast<std::size_t>(g)];
+      const pinocchio::SE3 M = cMw_ * gd.oMg[static_cast<std::size_t>(g)];
       const Eigen::Map<const Eigen::Vector3d> a(cap_.data() + 6 * g), b(cap_.data() + 6 * g + 3);
       const Eigen::Vector3d A = M.rotation() * a + M.translation(), E = M.rotation() * (b - a);
       const double ee = E.squaredNorm(), inv = ee > 0.0 ? 1.0 / ee : 0.0, reach = cap_r_[g] + rho + slack_;
@@ -275,6 +280,17 @@ class CloudSearch {
     bool operator<(const Candidate& o) const { return bound < o.bound || (bound == o.bound && voxel < o.voxel); }
   };
 
+  // the cloud's pose (4, 4) world <- cloud, and its inverse
+  void set_pose(const bp::object& pose) {
+    View vp(pose, false, "pose");
+    const Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>> H(vp.f64(4, 4));
+    const Eigen::Matrix3d R = H.topLeftCorner<3, 3>();
+    if (!H.allFinite() || !(R.transpose() * R).isIdentity(1e-6))
+      throw std::invalid_argument("pose must be a finite rigid transform");
+    wMc_ = pinocchio::SE3(R, H.topRightCorner<3, 1>());
+    cMw_ = wMc_.inverse();
+  }
+
   // max_u (u.x - h_g(u)) over the first m directions
   double kdop(const double* h, const Eigen::Vector3d& x, Py_ssize_t m) const {
     double best = -std::numeric_limits<double>::infinity();
@@ -288,7 +304,7 @@ class CloudSearch {
           const double* cb, const double* rb, const long long* bs, const long long* be, Py_ssize_t B, double rho,
           const double* L, double* o, long& queries) {
     if (!bound_) throw std::logic_error("CloudSearch.bind(geometry_model) was not called");
-    const pinocchio::SE3& M = gd.oMg[static_cast<std::size_t>(g)];
+    const pinocchio::SE3 M = cMw_ * gd.oMg[static_cast<std::size_t>(g)];
     const Eigen::Matrix3d& R = M.rotation();
     const Eigen::Vector3d& t = M.translation();
     const coal::CollisionGeometry* geo = gm.geometryObjects[static_cast<std::size_t>(g)].geometry.get();
@@ -316,11 +332,9 @@ class CloudSearch {
       if (!std::isfinite(d) || std::fabs(d) >= 1e300 || !(d < best)) return;
       best = d, any = true;
       o[0] = d;
-      for (int k = 0; k < 3; ++k) {
-        o[1 + k] = res.nearest_points[0][k];
-        o[4 + k] = res.nearest_points[1][k];
-        o[7 + k] = res.normal[k];
-      }
+      Eigen::Map<Eigen::Vector3d>(o + 1) = wMc_.act(res.nearest_points[0]);
+      Eigen::Map<Eigen::Vector3d>(o + 4) = wMc_.act(res.nearest_points[1]);
+      Eigen::Map<Eigen::Vector3d>(o + 7) = wMc_.rotation() * res.normal;
     };
     if (B == 0) return finish(o, 0.0, false, 2);
     // 2. the first upper bound: the `probes` voxels of smallest 26-DOP bound in the block of smallest L
@@ -380,6 +394,7 @@ class CloudSearch {
   double slack_ = 0.0, tie_ = 0.0;
   long max_queries_ = 0, probes_ = 1;
   bool bound_ = false;
+  pinocchio::SE3 wMc_ = pinocchio::SE3::Identity(), cMw_ = pinocchio::SE3::Identity();
   std::shared_ptr<coal::Sphere> sphere_;
   coal::DistanceRequest request_;
   std::vector<Candidate> first_, cand_;
@@ -392,9 +407,9 @@ void register_cloud_search() {
   bp::class_<CloudSearch, boost::noncopyable>("CloudSearch", bp::init<bp::tuple>(bp::arg("spec")))
       .def("bind", &CloudSearch::bind, bp::arg("geometry_model"))
       .def("block_bounds", &CloudSearch::block_bounds,
-           (bp::arg("geometry_data"), bp::arg("blocks"), bp::arg("block_radius"), bp::arg("rho"), bp::arg("out")))
+           (bp::arg("geometry_data"), bp::arg("pose"), bp::arg("blocks"), bp::arg("block_radius"), bp::arg("rho"), bp::arg("out")))
       .def("search", &CloudSearch::search,
-           (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("geoms"), bp::arg("centres"),
+           (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("geoms"), bp::arg("pose"), bp::arg("centres"),
             bp::arg("blocks"), bp::arg("block_radius"), bp::arg("block_start"), bp::arg("block_end"), bp::arg("rho"),
             bp::arg("bounds"), bp::arg("gjk_tolerance"), bp::arg("epa_tolerance"), bp::arg("out")));
   bp::scope().attr("CLOUD_SEARCH_ABI") = kCloudSearchAbi;

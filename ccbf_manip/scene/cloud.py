@@ -168,6 +168,11 @@ class PointCloud(Obstacle):
         self.stamp = stamp
         self.revision += 1
 
+    @property
+    def block_centres(self) -> np.ndarray:
+        """(B, 3) centres of the blocks' bounding spheres (obstacle frame; radii :attr:`block_radius`)."""
+        return self._block_centre
+
     def world_centres(self) -> np.ndarray:
         """(V, 3) voxel centres in the world frame (at the current pose), grouped by block."""
         self._ensure_world()

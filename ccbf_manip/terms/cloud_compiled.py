@@ -24,6 +24,11 @@ __all__ = ["CLOUD_SEARCH_ABI", "CompiledSearch"]
 CLOUD_SEARCH_ABI = 1
 
 
+def _pose(cloud: Any) -> np.ndarray:
+    """(4, 4) world ← cloud, C-contiguous."""
+    return np.ascontiguousarray(cloud.pose.homogeneous, dtype=float)
+
+
 class CompiledSearch:
     """The rows' search in one compiled call per cloud (module doc).
 
@@ -76,7 +81,7 @@ class CompiledSearch:
     def block_bounds(self, geometry_data: pin.GeometryData, cloud: Any, out: np.ndarray) -> None:
         """The (G, B) block bounds of every geometry against ``cloud``'s block spheres into ``out`` (:mod:`.cloud`)."""
         self._search.block_bounds(
-            geometry_data, np.ascontiguousarray(cloud.world_blocks()),
+            geometry_data, _pose(cloud), np.ascontiguousarray(cloud.block_centres),
             np.ascontiguousarray(cloud.block_radius, dtype=float), float(cloud.radius), out,
         )  # fmt: skip
 
@@ -93,10 +98,11 @@ class CompiledSearch:
         """Rows [d, p₁, p₂, n] of the geometries ``geoms`` against ``cloud`` into ``out``; (queries, uncertified, failed).
 
         ``bounds``: the (G, B) block bounds of every geometry; placements as in ``geometry_data``.
+        The search runs in the cloud's frame (its centres as voxelised, never transformed per step).
         """
         n, unc, failed = self._search.search(
-            geometry_model, geometry_data, np.ascontiguousarray(geoms, dtype=np.int64),
-            np.ascontiguousarray(cloud.world_centres()), np.ascontiguousarray(cloud.world_blocks()),
+            geometry_model, geometry_data, np.ascontiguousarray(geoms, dtype=np.int64), _pose(cloud),
+            np.ascontiguousarray(cloud.centres), np.ascontiguousarray(cloud.block_centres),
             np.ascontiguousarray(cloud.block_radius, dtype=float), cloud.block_start, cloud.block_end,
             float(cloud.radius), np.ascontiguousarray(bounds), float(request.gjk_tolerance),
             float(request.epa_tolerance), out,

@@ -61,8 +61,12 @@ def _clouds(rng):
     yield rng.uniform([0.0, -0.6, 0.0], [0.8, 0.6, 0.9], (20000, 3))
 
 
-def _pair(robot, points, **kw):
-    scene = Scene([PointCloud("cloud", points, resolution=RES)])
+def _pair(robot, points, pose=None, **kw):
+    """(compiled, NumPy) terms of one cloud of world ``points``, given in the frame of ``pose`` if any."""
+    if pose is not None:
+        points = (points - pose.translation) @ pose.rotation  # world -> cloud frame
+    placed = {} if pose is None else {"pose": pose}
+    scene = Scene([PointCloud("cloud", points, resolution=RES, **placed)])
     compiled, reference = CloudPairs(robot, scene, **kw), CloudPairs(robot, scene, compiled=False, **kw)
     assert compiled._compiled is not None and reference._compiled is None
     return compiled, reference
@@ -75,8 +79,10 @@ def test_compiled_rows_equal_the_numpy_search(robot_name, request):
     rng = np.random.default_rng(3)
     data = robot.model.createData()
     worst, rows_checked = 0.0, 0
-    for points in _clouds(rng):
-        compiled, reference = _pair(robot, points)
+    for j, points in enumerate(_clouds(rng)):
+        # odd clouds in a rotated, shifted frame (the compiled search works in the cloud's frame)
+        pose = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3)) if j % 2 else None
+        compiled, reference = _pair(robot, points, pose)
         for _ in range(6):
             state = KinematicState.compute(robot.model, data, pin.randomConfiguration(robot.model))
             with warnings.catch_warnings():
