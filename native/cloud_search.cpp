@@ -3,20 +3,23 @@
 // ccbf_manip.terms.cloud (CloudPairs._search; the derivation is in docs/pointcloud.md).
 //
 // Per row (geometry G placed by geometry_data.oMg, cloud blocks b with bounding spheres
-// (C_b, R_b), voxel spheres (c_v, rho)), the same stages as the reference:
-//   1. the block bounds L[g, b] (capsule of G against the block spheres; given by the caller);
-//   2. the `probes` voxels of smallest 26-direction k-DOP bound in the block of smallest L are
-//      queried with Coal: an upper bound d0;
-//   3. blocks with L < d0 - tie, their 90-direction k-DOP bound, then their voxels through the
-//      capsule, 26- and 90-direction k-DOP bounds;
-//   4. the candidates in increasing order of bound (refined by G's own bound when the first
-//      candidate is still below the best distance) are queried one by one until the next bound
-//      reaches the best distance, at most `max_queries` of them (beyond: the certified bound).
+// (C_b, R_b), voxel spheres (c_v, rho)), bounds from cheap to tight: the block bounds L[g, b]
+// (capsule of G against the block spheres), the blocks' k-DOP bound (the 26 cube directions,
+// then the 16 of the 90 k-DOP directions nearest the best of them), the voxels' capsule and
+// k-DOP bounds (those 16 directions of their block), G's own bound, then Coal. Where the NumPy
+// reference bounds every candidate stage by stage (NumPy wants whole arrays), this search is
+// best first: one min-heap of blocks and voxels keyed by their current bound, a node made
+// tighter by one stage when it reaches the top, so only the nodes whose bound falls below the
+// final distance are ever refined or queried. A first Coal query (the voxel of smallest
+// 26-direction bound in the block of smallest L) keeps everything above it out of the heap.
+// It stops when the top bound reaches the best distance (within `tie`), or reports that bound,
+// a certified lower bound, after `max_queries` + `probes` Coal queries (the reference's cap
+// after its first batch of `probes`).
 // Every bound is <= d(G, c_v) - rho, so the result is the minimum over all voxels up to Coal's
 // tolerance. The search runs in the cloud's own frame (centres as set_points voxelised them; the
-// geometry placed by pose^-1 * oMg), so a cloud's points are never transformed per step; the
-// witnesses and normal are returned in the world frame. The queries are coal::distance(G, sphere(rho)) at the placements, so witnesses and
-// normal are Coal's, in the order (point on G, point on the sphere).
+// geometry placed by pose^-1 * oMg), so a cloud's points are never transformed per step. The
+// queries are coal::distance(G, sphere(rho)): witnesses and normal are Coal's, in the order
+// (point on G, point on the sphere), returned in the world frame.
 #include <Python.h>
 
 #include <coal/collision_object.h>
@@ -44,6 +47,7 @@ namespace {
 // equals its own CLOUD_SEARCH_ABI.
 constexpr int kCloudSearchAbi = 1;
 constexpr int kCoarse = 26;  // the cube directions: the first 26 of the k-DOP directions
+constexpr int kNear = 16;    // fine directions tried around the best cube direction (even)
 
 // A C-contiguous buffer of a NumPy array, released on scope exit.
 class View {
@@ -156,8 +160,24 @@ class CloudSearch {
     const double* s = sup.f64(n_geom_, n_dirs_);
     cap_.assign(e, e + 6 * n_geom_);
     cap_r_.assign(r, r + n_geom_);
-    support_.assign(s, s + n_geom_ * n_dirs_);
-    dirs_.assign(u, u + 3 * n_dirs_);
+    // structure of arrays, padded to a multiple of 4 with a direction that never wins (h = +inf)
+    const Py_ssize_t padded = (n_dirs_ + 3) / 4 * 4;
+    ux_.assign(padded, 0.0), uy_.assign(padded, 0.0), uz_.assign(padded, 0.0);
+    for (Py_ssize_t k = 0; k < n_dirs_; ++k) ux_[k] = u[3 * k], uy_[k] = u[3 * k + 1], uz_[k] = u[3 * k + 2];
+    support_.assign(n_geom_ * padded, std::numeric_limits<double>::infinity());
+    for (Py_ssize_t g = 0; g < n_geom_; ++g) std::copy(s + g * n_dirs_, s + (g + 1) * n_dirs_, &support_[g * padded]);
+    stride_ = padded;
+    // for each cube direction, the kNear directions of largest dot product with it
+    near_.resize(static_cast<std::size_t>(kCoarse * kNear));
+    std::vector<int> order(static_cast<std::size_t>(n_dirs_));
+    for (int i = 0; i < kCoarse; ++i) {
+      for (Py_ssize_t k = 0; k < n_dirs_; ++k) order[k] = static_cast<int>(k);
+      auto dot = [&](int k) { return ux_[i] * ux_[k] + uy_[i] * uy_[k] + uz_[i] * uz_[k]; };
+      const int n_near = static_cast<int>(std::min<Py_ssize_t>(kNear, n_dirs_));
+      std::partial_sort(order.begin(), order.begin() + n_near, order.end(),
+                        [&](int a, int b) { return dot(a) > dot(b); });
+      for (int j = 0; j < kNear; ++j) near_[i * kNear + j] = order[j % n_near];
+    }
     const bp::object planes = spec[4], vertices = spec[5];
     if (bp::len(planes) != n_geom_ || bp::len(vertices) != n_geom_)
       throw std::invalid_argument("planes and vertices must hold one array per geometry");
@@ -274,11 +294,45 @@ class CloudSearch {
   }
 
  private:
-  struct Candidate {
-    double bound;
-    long long voxel;
-    bool operator<(const Candidate& o) const { return bound < o.bound || (bound == o.bound && voxel < o.voxel); }
+  // the stages of a heap node: a block (key L), a block with its k-DOP bound, a voxel with its
+  // capsule and k-DOP bounds, one with G's own bound (next: Coal)
+  enum Stage : unsigned char { kBlock, kBlockFine, kVoxelFine, kVoxelOwn };
+  struct Node {
+    double key;
+    long long index;
+    unsigned char stage;
+    unsigned char hint;  // after the coarse stage: the cube direction of largest bound
+    // std::*_heap build a max-heap: the smallest key (then the latest stage, then index) on top
+    bool operator<(const Node& o) const {
+      if (key != o.key) return key > o.key;
+      if (stage != o.stage) return stage < o.stage;
+      return index > o.index;
+    }
   };
+
+  // max over the 26 cube directions of u.x - h(u), and the direction attaining it
+  double kdop_arg(const double* h, const Eigen::Vector3d& x, int& arg) const {
+    double best = -std::numeric_limits<double>::infinity();
+    for (int k = 0; k < kCoarse; ++k) {
+      const double a = ux_[k] * x[0] + uy_[k] * x[1] + uz_[k] * x[2] - h[k];
+      if (a > best) best = a, arg = k;
+    }
+    return best;
+  }
+
+  // max of u.x - h(u) over the kNear directions closest to cube direction `arg` (a subset of the
+  // k-DOP: a valid bound, nearly the full one where the cube direction was the best)
+  double kdop_near(const double* h, const Eigen::Vector3d& x, int arg) const {
+    const int* idx = near_.data() + kNear * arg;
+    double m0 = -std::numeric_limits<double>::infinity(), m1 = m0;
+    for (int j = 0; j < kNear; j += 2) {
+      const int a = idx[j], b = idx[j + 1];
+      const double va = ux_[a] * x[0] + uy_[a] * x[1] + uz_[a] * x[2] - h[a];
+      const double vb = ux_[b] * x[0] + uy_[b] * x[1] + uz_[b] * x[2] - h[b];
+      m0 = va > m0 ? va : m0, m1 = vb > m1 ? vb : m1;
+    }
+    return std::max(m0, m1);
+  }
 
   // the cloud's pose (4, 4) world <- cloud, and its inverse
   void set_pose(const bp::object& pose) {
@@ -292,11 +346,19 @@ class CloudSearch {
   }
 
   // max_u (u.x - h_g(u)) over the first m directions
+  // (m rounded up to 4: four independent maxima, no dependency chain; the padding never wins)
   double kdop(const double* h, const Eigen::Vector3d& x, Py_ssize_t m) const {
-    double best = -std::numeric_limits<double>::infinity();
-    const double* u = dirs_.data();
-    for (Py_ssize_t k = 0; k < m; ++k, u += 3) best = std::max(best, u[0] * x[0] + u[1] * x[1] + u[2] * x[2] - h[k]);
-    return best;
+    const double x0 = x[0], x1 = x[1], x2 = x[2];
+    const double *ux = ux_.data(), *uy = uy_.data(), *uz = uz_.data();
+    double m0 = -std::numeric_limits<double>::infinity(), m1 = m0, m2 = m0, m3 = m0;
+    for (Py_ssize_t k = 0; k < m; k += 4) {
+      const double a0 = ux[k] * x0 + uy[k] * x1 + uz[k] * x2 - h[k];
+      const double a1 = ux[k + 1] * x0 + uy[k + 1] * x1 + uz[k + 1] * x2 - h[k + 1];
+      const double a2 = ux[k + 2] * x0 + uy[k + 2] * x1 + uz[k + 2] * x2 - h[k + 2];
+      const double a3 = ux[k + 3] * x0 + uy[k + 3] * x1 + uz[k + 3] * x2 - h[k + 3];
+      m0 = a0 > m0 ? a0 : m0, m1 = a1 > m1 ? a1 : m1, m2 = a2 > m2 ? a2 : m2, m3 = a3 > m3 ? a3 : m3;
+    }
+    return std::max(std::max(m0, m1), std::max(m2, m3));
   }
 
   // 0: exact, 1: certified bound (query cap), 2: every query failed
@@ -309,10 +371,8 @@ class CloudSearch {
     const Eigen::Vector3d& t = M.translation();
     const coal::CollisionGeometry* geo = gm.geometryObjects[static_cast<std::size_t>(g)].geometry.get();
     const coal::Transform3s tf(R, t);
-    const double* h = support_.data() + g * n_dirs_;
+    const double* h = support_.data() + g * stride_;
     const Eigen::Map<const Eigen::Vector3d> a(cap_.data() + 6 * g), b(cap_.data() + 6 * g + 3);
-    const Eigen::Vector3d A = R * a + t, E = R * (b - a);
-    const double ee = E.squaredNorm(), inv = ee > 0.0 ? 1.0 / ee : 0.0, cap_r = cap_r_[g];
     double best = std::numeric_limits<double>::infinity();
     bool any = false;
     auto local = [&](const double* p) -> Eigen::Vector3d {
@@ -337,45 +397,71 @@ class CloudSearch {
       Eigen::Map<Eigen::Vector3d>(o + 7) = wMc_.rotation() * res.normal;
     };
     if (B == 0) return finish(o, 0.0, false, 2);
-    // 2. the first upper bound: the `probes` voxels of smallest 26-DOP bound in the block of smallest L
+    // Best first: a min-heap of blocks and voxels keyed by their bound, each bound made tighter
+    // by stages when it reaches the top (a block: L, then its 90-DOP bound, then its voxels; a
+    // voxel: the larger of the capsule and 26-DOP bounds, then the 90-DOP bound, then G's own,
+    // then Coal). It stops when the top bound reaches the best distance: every voxel left is
+    // then at least that far (each key is <= d(G, c_v) - rho of the voxels it covers).
+    const Local& own = local_[g];
+    const bool own_bound = own.kind != Local::kNone && (own.kind != Local::kConvex || convex_own_);
+    const Eigen::Vector3d ca = a, ce = b - a;  // the capsule in G's frame
+    const double cee = ce.squaredNorm(), cinv = cee > 0.0 ? 1.0 / cee : 0.0, cap_r = cap_r_[g];
+    // a first upper bound: the voxel of smallest 26-DOP bound in the block of smallest L (the heap
+    // then holds only what is below it: measured, a full heap of every block was a third of the time)
     const Py_ssize_t b0 = std::min_element(L, L + B) - L;
-    first_.clear();
-    for (long long v = bs[b0]; v < be[b0]; ++v) first_.push_back({kdop(h, local(c + 3 * v), kCoarse), v});
-    const std::size_t n_first = std::min<std::size_t>(first_.size(), static_cast<std::size_t>(probes_));
-    std::partial_sort(first_.begin(), first_.begin() + n_first, first_.end());
-    first_.resize(n_first);
-    for (const Candidate& f : first_) query(f.voxel);
-    // 3. the candidates below the best distance: blocks (capsule, 90-DOP), then voxels
-    const double top = best - tie_;
-    cand_.clear();
-    for (Py_ssize_t k = 0; k < B; ++k) {
-      if (!(L[k] < top)) continue;
-      if (kdop(h, local(cb + 3 * k), n_dirs_) - (rb[k] + rho + slack_) >= top) continue;
-      for (long long v = bs[k]; v < be[k]; ++v) {
-        if (k == b0 && std::any_of(first_.begin(), first_.end(), [v](const Candidate& f) { return f.voxel == v; }))
-          continue;
-        const Eigen::Map<const Eigen::Vector3d> x(c + 3 * v);
-        const Eigen::Vector3d w = x - A;
-        const double s = std::clamp(w.dot(E) * inv, 0.0, 1.0);
-        if ((w - s * E).norm() - (cap_r + rho + slack_) >= top) continue;
-        const Eigen::Vector3d xl = local(c + 3 * v);
-        if (kdop(h, xl, kCoarse) - rho >= top) continue;
-        const double fine = kdop(h, xl, n_dirs_) - rho;
-        if (fine < top) cand_.push_back({fine, v});
-      }
+    long long v0 = -1;
+    double k0 = std::numeric_limits<double>::infinity();
+    for (long long v = bs[b0]; v < be[b0]; ++v) {
+      int arg = 0;
+      const double k = kdop_arg(h, local(c + 3 * v), arg);
+      if (k < k0) k0 = k, v0 = v;
     }
-    std::sort(cand_.begin(), cand_.end());
-    // 4. G's own bound on the candidates once the first is still open, then Coal in order
-    if (!cand_.empty() && cand_.front().bound < best - tie_ && local_[g].kind != Local::kNone) {
-      for (Candidate& x : cand_) x.bound = std::max(x.bound, local_[g](local(c + 3 * x.voxel)) - rho);
-      std::sort(cand_.begin(), cand_.end());
-    }
+    const long cap = max_queries_ + probes_;
     long n_queried = 0;
-    for (const Candidate& x : cand_) {
-      if (!(x.bound < best - tie_)) break;
-      if (n_queried >= max_queries_) return finish(o, x.bound, any, 1);  // the certified bound
-      query(x.voxel);
-      ++n_queried;
+    if (v0 >= 0) query(v0), ++n_queried;
+    heap_.clear();
+    for (Py_ssize_t k = 0; k < B; ++k)
+      if (L[k] < best - tie_) heap_.push_back({L[k], static_cast<long long>(k), kBlock, 0});
+    std::make_heap(heap_.begin(), heap_.end());
+    while (!heap_.empty()) {
+      std::pop_heap(heap_.begin(), heap_.end());
+      const Node top = heap_.back();
+      heap_.pop_back();
+      if (!(top.key < best - tie_)) break;
+      ++pops_[top.stage];
+      auto push = [&](double key, long long index, unsigned char stage, unsigned char hint = 0) {
+        key = std::max(key, top.key);  // a node's bound never loosens
+        if (key < best - tie_) {
+          heap_.push_back({key, index, stage, hint});
+          std::push_heap(heap_.begin(), heap_.end());
+        }
+      };
+      switch (top.stage) {
+        case kBlock: {  // the cube directions, then the fine ones around the best of them
+          const Eigen::Vector3d x = local(cb + 3 * top.index);
+          int arg = 0;
+          const double coarse = kdop_arg(h, x, arg);
+          push(std::max(coarse, kdop_near(h, x, arg)) - (rb[top.index] + rho + slack_), top.index, kBlockFine,
+               static_cast<unsigned char>(arg));
+          break;
+        }
+        case kBlockFine:  // its voxels: capsule and the fine directions around the block's best
+          for (long long v = bs[top.index]; v < be[top.index]; ++v) {
+            const Eigen::Vector3d x = local(c + 3 * v), w = x - ca;
+            const double s = std::clamp(w.dot(ce) * cinv, 0.0, 1.0);
+            const double capsule = (w - s * ce).norm() - (cap_r + slack_);
+            push(std::max(capsule, kdop_near(h, x, top.hint)) - rho, v, own_bound ? kVoxelFine : kVoxelOwn);
+          }
+          break;
+        case kVoxelFine:
+          push(own(local(c + 3 * top.index)) - rho, top.index, kVoxelOwn);
+          break;
+        default:  // kVoxelOwn: Coal
+          if (top.index == v0) break;  // the first upper bound's voxel
+          if (n_queried >= cap) return finish(o, top.key, any, 1);  // the certified bound
+          query(top.index);
+          ++n_queried;
+      }
     }
     if (!any) return finish(o, *std::min_element(L, L + B), false, 2);
     return 0;
@@ -389,7 +475,9 @@ class CloudSearch {
   }
 
   Py_ssize_t n_geom_ = 0, n_dirs_ = 0;
-  std::vector<double> cap_, cap_r_, support_, dirs_;
+  std::vector<double> cap_, cap_r_, support_, ux_, uy_, uz_;  // support_: G x stride_
+  Py_ssize_t stride_ = 0;
+  std::vector<int> near_;  // kCoarse x kNear direction indices
   std::vector<Local> local_;
   double slack_ = 0.0, tie_ = 0.0;
   long max_queries_ = 0, probes_ = 1;
@@ -397,7 +485,12 @@ class CloudSearch {
   pinocchio::SE3 wMc_ = pinocchio::SE3::Identity(), cMw_ = pinocchio::SE3::Identity();
   std::shared_ptr<coal::Sphere> sphere_;
   coal::DistanceRequest request_;
-  std::vector<Candidate> first_, cand_;
+  std::vector<Node> heap_;
+
+ public:
+  long pops_[4] = {0, 0, 0, 0};
+  bool convex_own_ = true;  // nodes refined per stage (all calls): the measurements of docs/pointcloud.md
+  bp::tuple pops() const { return bp::make_tuple(pops_[0], pops_[1], pops_[2], pops_[3]); }
 };
 
 }  // namespace
@@ -406,6 +499,8 @@ class CloudSearch {
 void register_cloud_search() {
   bp::class_<CloudSearch, boost::noncopyable>("CloudSearch", bp::init<bp::tuple>(bp::arg("spec")))
       .def("bind", &CloudSearch::bind, bp::arg("geometry_model"))
+      .def("pops", &CloudSearch::pops)
+      .def_readwrite("convex_own", &CloudSearch::convex_own_)
       .def("block_bounds", &CloudSearch::block_bounds,
            (bp::arg("geometry_data"), bp::arg("pose"), bp::arg("blocks"), bp::arg("block_radius"), bp::arg("rho"), bp::arg("out")))
       .def("search", &CloudSearch::search,

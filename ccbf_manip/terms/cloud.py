@@ -44,9 +44,8 @@ TIE = 1e-9
 MAX_QUERIES = 48
 #: voxel spheres queried per compiled batch (one row's probes)
 PROBES = 8
-#: the compiled search's first results must equal the NumPy search's within this (metres): the
-#: same Coal queries (through pinocchio there), which differ by up to 3e-7 m where a geometry
-#: penetrates a voxel sphere (EPA's tolerance is 1e-6)
+#: the compiled search's first results must equal the NumPy search's within this (metres) where a
+#: row is separated (the same GJK queries, through pinocchio there: 3e-7 m apart at most, measured)
 VERIFY_TOLERANCE = 1e-5
 
 
@@ -210,11 +209,11 @@ class CloudPairs(StatefulMethods):
         self._block_lb: list[np.ndarray | None] = []
         if self._compiled is not None:
             for c, cloud in enumerate(self.clouds):
-                blocks = cloud.world_blocks()
-                if not blocks.shape[0] or not G:
+                n_blocks = cloud.block_centres.shape[0]
+                if not n_blocks or not G:
                     self._block_lb.append(None)
                     continue
-                L = np.empty((G, blocks.shape[0]))
+                L = np.empty((G, n_blocks))
                 self._compiled.block_bounds(self.geometry_data, cloud, L)
                 self._block_lb.append(L)
                 lower[c * G : (c + 1) * G] = L.min(axis=1)
@@ -330,10 +329,13 @@ class CloudPairs(StatefulMethods):
             ref = self._search(rows, geoms, cloud, L[geoms])
             exact = uncertified == 0 and self.uncertified == before  # a capped row reports a bound
             self.uncertified = before
-            if exact and not np.allclose(d, ref, rtol=0.0, atol=VERIFY_TOLERANCE):
+            # rows where both penetrate are not compared: there Coal's EPA is not the exact depth (a
+            # sphere in a cylinder: up to 9 mm off), so each search's minimum is that of its queries
+            sep = np.maximum(d, ref) > 0.0
+            if exact and not np.allclose(d[sep], ref[sep], rtol=0.0, atol=VERIFY_TOLERANCE):
                 warnings.warn(
                     "the compiled point-cloud search disagrees with the NumPy search "
-                    f"(max |difference| {float(np.abs(d - ref).max()):.3g} m): using the NumPy search",
+                    f"(max |difference| {float(np.abs(d - ref)[sep].max()):.3g} m): using the NumPy search",
                     PerformanceWarning,
                     stacklevel=2,
                 )
@@ -510,7 +512,8 @@ class CloudPairs(StatefulMethods):
         n = self._normal[idx].copy()
         far = np.abs(d) >= self.coincident
         n[far] = (w[far, 1] - p1[far]) / d[far, None]
-        rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        # einsum, not @: OpenBLAS threads small products (module point_bounds.mul)
+        rows = np.einsum("ki,ij->kj", np.concatenate((n, _cross(p1, n)), axis=1), state.data.J) * self.pair_masks[idx]
         rows[d >= EMPTY_DISTANCE] = 0.0
         if self.mimic is not None:
             rows = rows @ self.mimic

@@ -1,11 +1,13 @@
 """The compiled search of the point-cloud rows (``ccbf_manip_native.CloudSearch``).
 
-The same exact search as :meth:`.cloud.CloudPairs._search` (block bounds, then the voxels through
-the capsule, k-DOP and the geometry's own bounds, Coal in order of bound), run in C++ for all
-rows of one cloud in one call (native/cloud_search.cpp; docs/pointcloud.md). The NumPy search
-stays the reference and the fallback: the class is used only when the compiled module has it at
-this module's :data:`CLOUD_SEARCH_ABI`, and a term checks its first results against the NumPy
-search (:meth:`.cloud.CloudPairs._query`).
+The bounds of :meth:`.cloud.CloudPairs._search` (block bounds; the blocks' k-DOP; the voxels'
+capsule, k-DOP and the geometry's own bounds; Coal), for all rows of one cloud in one C++ call
+(native/cloud_search.cpp; docs/pointcloud.md), best first: one heap of blocks and voxels keyed by
+their bound, each refined by one stage when it reaches the top, so only what lies below the
+final distance is ever refined or queried. It runs in the cloud's frame: the voxel centres are
+never transformed per step. The NumPy search stays the reference and the fallback: the class is
+used only when the compiled module has it at this module's :data:`CLOUD_SEARCH_ABI`, and a term
+checks its first results against the NumPy search (:meth:`.cloud.CloudPairs._search_compiled`).
 """
 
 from __future__ import annotations

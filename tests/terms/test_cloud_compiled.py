@@ -90,8 +90,12 @@ def test_compiled_rows_equal_the_numpy_search(robot_name, request):
                 a = compiled.evaluate(state)
             b = reference.evaluate(state)
             assert a.distances is not None and b.distances is not None
-            worst = max(worst, float(np.abs(a.distances - b.distances).max()))
-            rows_checked += a.distances.size
+            # separated rows: the same minimum up to GJK's tolerance; where both penetrate, Coal's
+            # EPA is not the exact depth (a sphere in a cylinder: mm off), and each search reports
+            # the minimum of the voxels it queried
+            sep = np.maximum(a.distances, b.distances) > 0.0
+            worst = max(worst, float(np.abs(a.distances - b.distances)[sep].max(initial=0.0)))
+            rows_checked += int(sep.sum())
             # Coal's witnesses: |p2 - p1| = d for the separated rows, the gradient rows finite
             idx = np.arange(a.distances.size)
             w = compiled.gradients(state, a, idx)
