@@ -345,22 +345,6 @@ class CloudSearch {
     cMw_ = wMc_.inverse();
   }
 
-  // max_u (u.x - h_g(u)) over the first m directions
-  // (m rounded up to 4: four independent maxima, no dependency chain; the padding never wins)
-  double kdop(const double* h, const Eigen::Vector3d& x, Py_ssize_t m) const {
-    const double x0 = x[0], x1 = x[1], x2 = x[2];
-    const double *ux = ux_.data(), *uy = uy_.data(), *uz = uz_.data();
-    double m0 = -std::numeric_limits<double>::infinity(), m1 = m0, m2 = m0, m3 = m0;
-    for (Py_ssize_t k = 0; k < m; k += 4) {
-      const double a0 = ux[k] * x0 + uy[k] * x1 + uz[k] * x2 - h[k];
-      const double a1 = ux[k + 1] * x0 + uy[k + 1] * x1 + uz[k + 1] * x2 - h[k + 1];
-      const double a2 = ux[k + 2] * x0 + uy[k + 2] * x1 + uz[k + 2] * x2 - h[k + 2];
-      const double a3 = ux[k + 3] * x0 + uy[k + 3] * x1 + uz[k + 3] * x2 - h[k + 3];
-      m0 = a0 > m0 ? a0 : m0, m1 = a1 > m1 ? a1 : m1, m2 = a2 > m2 ? a2 : m2, m3 = a3 > m3 ? a3 : m3;
-    }
-    return std::max(std::max(m0, m1), std::max(m2, m3));
-  }
-
   // 0: exact, 1: certified bound (query cap), 2: every query failed
   int row(const pinocchio::GeometryModel& gm, const pinocchio::GeometryData& gd, Py_ssize_t g, const double* c,
           const double* cb, const double* rb, const long long* bs, const long long* be, Py_ssize_t B, double rho,
@@ -403,7 +387,9 @@ class CloudSearch {
     // then Coal). It stops when the top bound reaches the best distance: every voxel left is
     // then at least that far (each key is <= d(G, c_v) - rho of the voxels it covers).
     const Local& own = local_[g];
-    const bool own_bound = own.kind != Local::kNone && (own.kind != Local::kConvex || convex_own_);
+    // G's own bound for convex meshes too: search 0.35 ms with it against 0.51 ms without it
+    // (panda, benchmark path, same run): it costs less than the Coal queries it saves
+    const bool own_bound = own.kind != Local::kNone;
     const Eigen::Vector3d ca = a, ce = b - a;  // the capsule in G's frame
     const double cee = ce.squaredNorm(), cinv = cee > 0.0 ? 1.0 / cee : 0.0, cap_r = cap_r_[g];
     // a first upper bound: the voxel of smallest 26-DOP bound in the block of smallest L (the heap
@@ -488,8 +474,7 @@ class CloudSearch {
   std::vector<Node> heap_;
 
  public:
-  long pops_[4] = {0, 0, 0, 0};
-  bool convex_own_ = true;  // nodes refined per stage (all calls): the measurements of docs/pointcloud.md
+  long pops_[4] = {0, 0, 0, 0};  // nodes refined per stage (all calls): the measurements of docs/pointcloud.md
   bp::tuple pops() const { return bp::make_tuple(pops_[0], pops_[1], pops_[2], pops_[3]); }
 };
 
@@ -500,7 +485,6 @@ void register_cloud_search() {
   bp::class_<CloudSearch, boost::noncopyable>("CloudSearch", bp::init<bp::tuple>(bp::arg("spec")))
       .def("bind", &CloudSearch::bind, bp::arg("geometry_model"))
       .def("pops", &CloudSearch::pops)
-      .def_readwrite("convex_own", &CloudSearch::convex_own_)
       .def("block_bounds", &CloudSearch::block_bounds,
            (bp::arg("geometry_data"), bp::arg("pose"), bp::arg("blocks"), bp::arg("block_radius"), bp::arg("rho"), bp::arg("out")))
       .def("search", &CloudSearch::search,

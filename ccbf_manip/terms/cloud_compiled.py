@@ -74,6 +74,10 @@ class CompiledSearch:
         self._search = coal_results.compiled_class("CloudSearch")(spec)
         self._search.bind(geometry_model)
 
+    def pops(self) -> tuple[int, ...]:
+        """Heap nodes refined so far, per stage: blocks, blocks expanded, voxels' own bounds, Coal queries."""
+        return tuple(int(n) for n in self._search.pops())
+
     @staticmethod
     def available() -> bool:
         """Whether the compiled module has the search at this interface."""
