@@ -315,13 +315,26 @@ class CloudPairs(StatefulMethods):
                 out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
         return out
 
+    def _warn(self, problem: str) -> None:
+        warnings.warn(f"{problem}: using the NumPy search", PerformanceWarning, stacklevel=4)
+
+    def _fallback(self, problem: str, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
+        """Stop using the compiled search (warned once) and search ``rows`` with NumPy."""
+        self._compiled = None
+        self._warn(problem)
+        self._place()
+        return self._search(rows, geoms, cloud, L[geoms])
+
     def _search_compiled(self, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
         """:meth:`_search` in one compiled call; its first results are checked against :meth:`_search`."""
         assert self._compiled is not None
         table = np.empty((rows.size, coal_results.COLUMNS))
-        _, uncertified, _ = self._compiled.search(
-            self.geometry_model, self.geometry_data, geoms, cloud, L, self.request, table
-        )
+        try:
+            _, uncertified, _ = self._compiled.search(
+                self.geometry_model, self.geometry_data, geoms, cloud, L, self.request, table
+            )
+        except (RuntimeError, ValueError, IndexError) as exc:  # the kernel's own checks
+            return self._fallback(f"the compiled point-cloud search failed ({exc})", rows, geoms, cloud, L)
         d = table[:, 0]
         if not self._verified:
             before = self.uncertified
@@ -333,13 +346,11 @@ class CloudPairs(StatefulMethods):
             # sphere in a cylinder: up to 9 mm off), so each search's minimum is that of its queries
             sep = np.maximum(d, ref) > 0.0
             if exact and not np.allclose(d[sep], ref[sep], rtol=0.0, atol=VERIFY_TOLERANCE):
-                warnings.warn(
-                    "the compiled point-cloud search disagrees with the NumPy search "
-                    f"(max |difference| {float(np.abs(d - ref)[sep].max()):.3g} m): using the NumPy search",
-                    PerformanceWarning,
-                    stacklevel=2,
-                )
+                gap = float(np.abs(d - ref)[sep].max())
                 self._compiled = None
+                self._warn(
+                    f"the compiled point-cloud search disagrees with the NumPy search (max |difference| {gap:.3g} m)"
+                )
                 return ref
             self._verified = True
         self.uncertified += uncertified

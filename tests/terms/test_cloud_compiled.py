@@ -177,3 +177,23 @@ def test_a_disagreeing_compiled_search_warns_and_falls_back(panda, monkeypatch):
         d = compiled.evaluate(state).distances
     assert compiled._compiled is None
     np.testing.assert_allclose(d, reference.evaluate(state).distances, atol=VERIFY_TOLERANCE)
+
+
+def test_a_failing_compiled_search_warns_and_falls_back(panda, monkeypatch):
+    """An error of the kernel never reaches the caller: the NumPy search answers, with a warning."""
+    rng = np.random.default_rng(7)
+    compiled, reference = _pair(panda, rng.normal([0.4, 0.0, 0.4], 0.2, (2000, 3)))
+
+    def broken(self, *args):
+        raise RuntimeError("pose must be a finite rigid transform")
+
+    monkeypatch.setattr(CompiledSearch, "search", broken)
+    state = KinematicState.compute(panda.model, panda.model.createData(), panda.q0)
+    with pytest.warns(PerformanceWarning, match="compiled point-cloud search failed"):
+        d = compiled.evaluate(state).distances
+    assert compiled._compiled is None
+    np.testing.assert_allclose(d, reference.evaluate(state).distances, atol=VERIFY_TOLERANCE)
+    # and afterwards it stays on the NumPy search, quietly
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PerformanceWarning)
+        compiled.evaluate(KinematicState.compute(panda.model, panda.model.createData(), panda.q0))
