@@ -71,7 +71,7 @@ class CompiledSearch:
             int(max_queries),
             int(probes),
         )
-        self._search = coal_results.compiled_class("CloudSearch")(spec)
+        self._search = coal_results.compiled_attribute("CloudSearch")(spec)
         self._search.bind(geometry_model)
 
     def pops(self) -> tuple[int, ...]:
@@ -81,8 +81,8 @@ class CompiledSearch:
     @staticmethod
     def available() -> bool:
         """Whether the compiled module has the search at this interface."""
-        abi = coal_results.compiled_class("CLOUD_SEARCH_ABI")
-        return coal_results.compiled_class("CloudSearch") is not None and abi == CLOUD_SEARCH_ABI
+        abi = coal_results.compiled_attribute("CLOUD_SEARCH_ABI")
+        return coal_results.compiled_attribute("CloudSearch") is not None and abi == CLOUD_SEARCH_ABI
 
     def block_bounds(self, geometry_data: pin.GeometryData, cloud: Any, out: np.ndarray) -> None:
         """The (G, B) block bounds of every geometry against ``cloud``'s block spheres into ``out`` (:mod:`.cloud`)."""

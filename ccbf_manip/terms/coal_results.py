@@ -25,7 +25,7 @@ __all__ = [
     "COLUMNS",
     "KERNEL_ABI",
     "bindings_table",
-    "compiled_class",
+    "compiled_attribute",
     "compiled_status",
     "culled_query",
     "has_kernel",
@@ -180,6 +180,6 @@ def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
     )
 
 
-def compiled_class(name: str) -> Any:
-    """The class ``name`` of the compiled module, or None (module absent or unusable, or older)."""
+def compiled_attribute(name: str) -> Any:
+    """The attribute ``name`` of the compiled module (a class, a constant), or None (absent, unusable or older)."""
     return getattr(_COMPILED, name, None) if _COMPILED is not None else None
