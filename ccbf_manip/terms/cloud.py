@@ -174,6 +174,7 @@ class CloudPairs(StatefulMethods):
         self._table = np.zeros((len(model.collisionPairs), coal_results.COLUMNS))
         self._compiled: CompiledSearch | None = None
         self._verified = False
+        self._checks = 0
         if self.compiled and G and CompiledSearch.available():
             self._compiled = CompiledSearch(
                 model, self._geometry, cap_a=self._cap_a, cap_b=self._cap_b, cap_r=self._cap_r,
@@ -352,7 +353,9 @@ class CloudPairs(StatefulMethods):
                     f"the compiled point-cloud search disagrees with the NumPy search (max |difference| {gap:.3g} m)"
                 )
                 return ref
-            self._verified = True
+            # checked when a separated row was compared; else again next call (10 calls at most)
+            self._checks += 1
+            self._verified = (exact and bool(sep.any())) or self._checks >= 10
         self.uncertified += uncertified
         self._w[rows, 0] = table[:, 1:4]
         self._w[rows, 1] = table[:, 4:7]

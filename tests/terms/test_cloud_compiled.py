@@ -110,7 +110,7 @@ def test_compiled_rows_equal_the_numpy_search(robot_name, request):
             gap = np.linalg.norm(w.witnesses[:, 1] - w.witnesses[:, 0], axis=1)
             np.testing.assert_allclose(gap[far], a.distances[far], atol=1e-7)
             assert np.all(np.isfinite(w.rows))
-        assert compiled._verified and compiled._compiled is not None
+        assert compiled._compiled is not None
         assert compiled.uncertified == 0
     assert rows_checked > 100
     assert worst <= VERIFY_TOLERANCE
