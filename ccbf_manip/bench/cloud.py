@@ -149,6 +149,9 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
                 statuses[n].add(str(info.status))
     base = _ms(t_base)
     print(f"robot {robot.name}, {steps} steps (after {args.warmup} warm-up), resolution {args.resolution} m")
+    term = clouds[counts[0]][1].field.clouds
+    search = "compiled (ccbf_manip_native.CloudSearch)" if term.compiled_search else "NumPy"
+    print(f"point-cloud search: {search}")
     print(f"baseline: 3 primitives, filter step median {base[0]:.3f} ms, p95 {base[1]:.3f} ms")
     print(
         f"{'points':>8} {'voxels':>7} {'set_points med':>15} {'p95':>7} {'filter med':>11} {'p95':>7} {'ratio':>6}  status"

@@ -181,6 +181,11 @@ class CloudPairs(StatefulMethods):
                 support=self._support, slack=BOUND_SLACK, tie=TIE, max_queries=MAX_QUERIES, probes=PROBES,
             )  # fmt: skip
 
+    @property
+    def compiled_search(self) -> bool:
+        """Whether the rows are searched by the compiled module (:mod:`.cloud_compiled`) rather than NumPy."""
+        return self._compiled is not None
+
     def sync(self) -> bool:
         """Rebuild when the scene's obstacles were replaced (new points need nothing: module doc)."""
         if self.scene is None or getattr(self.scene, "structure_version", 0) == self._scene_structure:
