@@ -12,6 +12,7 @@ Derivation and measurements: docs/pointcloud.md.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -19,8 +20,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import PerformanceWarning
 from . import coal_results
 from ._common import EPA_MIN_TOLERANCE, ExcludedPair, ValueMap, _cross
+from .cloud_compiled import CompiledSearch
 from .culling import BOUND_SLACK, bounding_capsule, staged_query
 from .exclusion import relative_support
 from .pairset import _select_geometries, mimic_map, support_masks
@@ -41,6 +44,9 @@ TIE = 1e-9
 MAX_QUERIES = 48
 #: voxel spheres queried per compiled batch (one row's probes)
 PROBES = 8
+#: the compiled search's first results must equal the NumPy search's within this (metres) where a
+#: row is separated (the same GJK queries, through pinocchio there: 3e-7 m apart at most, measured)
+VERIFY_TOLERANCE = 1e-5
 
 
 _EYE = np.eye(3)
@@ -59,6 +65,8 @@ class CloudPairs(StatefulMethods):
         robot_geometries: Indices or names of the robot geometries to use (default: all).
         tolerance: Coal's GJK tolerance (EPA: at least 1e-6).
         culling: Skip the search of rows whose block bound proves them negligible.
+        compiled: Run the search in the compiled module when it has it
+            (:mod:`.cloud_compiled`); ``False``: the NumPy search, the reference.
 
     Attributes:
         excluded: Rows left out: robot geometries no joint moves (their distance to a cloud
@@ -81,10 +89,12 @@ class CloudPairs(StatefulMethods):
         robot_geometries: Sequence[int | str] | None = None,
         tolerance: float = 1e-10,
         culling: bool = True,
+        compiled: bool = True,
     ) -> None:
         self.robot = robot
         self.scene = scene
         self.culling = bool(culling)
+        self.compiled = bool(compiled)
         self.value_map = ValueMap(bool(squared), float(distance_scale), None)
         self.request = coal.DistanceRequest()
         self.request.gjk_tolerance = float(tolerance)
@@ -162,6 +172,19 @@ class CloudPairs(StatefulMethods):
             req.gjk_tolerance = self.request.gjk_tolerance
             req.epa_tolerance = self.request.epa_tolerance
         self._table = np.zeros((len(model.collisionPairs), coal_results.COLUMNS))
+        self._compiled: CompiledSearch | None = None
+        self._verified = False
+        self._checks = 0
+        if self.compiled and G and CompiledSearch.available():
+            self._compiled = CompiledSearch(
+                model, self._geometry, cap_a=self._cap_a, cap_b=self._cap_b, cap_r=self._cap_r,
+                support=self._support, slack=BOUND_SLACK, tie=TIE, max_queries=MAX_QUERIES, probes=PROBES,
+            )  # fmt: skip
+
+    @property
+    def compiled_search(self) -> bool:
+        """Whether the rows are searched by the compiled module (:mod:`.cloud_compiled`) rather than NumPy."""
+        return self._compiled is not None
 
     def sync(self) -> bool:
         """Rebuild when the scene's obstacles were replaced (new points need nothing: module doc)."""
@@ -182,13 +205,25 @@ class CloudPairs(StatefulMethods):
     def lower_bounds(self, state: KinematicState) -> np.ndarray:
         """d̲ ≤ d of every row (metres): the bounding capsule against the clouds' block spheres."""
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
-        self._place()
+        if self._compiled is None:  # the compiled search reads the placements itself
+            self._place()
         return self._lower_bounds()
 
     def _lower_bounds(self) -> np.ndarray:
         G = len(self.geoms)
         lower = np.full(len(self.pairs), EMPTY_DISTANCE)
         self._block_lb: list[np.ndarray | None] = []
+        if self._compiled is not None:
+            for c, cloud in enumerate(self.clouds):
+                n_blocks = cloud.block_centres.shape[0]
+                if not n_blocks or not G:
+                    self._block_lb.append(None)
+                    continue
+                L = np.empty((G, n_blocks))
+                self._compiled.block_bounds(self.geometry_data, cloud, L)
+                self._block_lb.append(L)
+                lower[c * G : (c + 1) * G] = L.min(axis=1)
+            return lower
         e = self._B - self._A
         ee = (e * e).sum(axis=1)
         inv = np.divide(1.0, ee, out=np.zeros_like(ee), where=ee > 0.0)
@@ -273,14 +308,64 @@ class CloudPairs(StatefulMethods):
             rows = idx[sel]
             L = self._block_lb[c]
             if L is None:  # no points: far, constant
-                k = rows - c * G
-                self._w[rows, 0] = self._t[k]
-                self._w[rows, 1] = self._t[k] + (0.0, 0.0, EMPTY_DISTANCE)
+                oMg = self.geometry_data.oMg
+                origin = np.array([oMg[k].translation for k in (rows - c * G).tolist()]).reshape(-1, 3)
+                self._w[rows, 0] = origin
+                self._w[rows, 1] = origin + (0.0, 0.0, EMPTY_DISTANCE)
                 self._normal[rows] = (0.0, 0.0, 1.0)
                 out[sel] = EMPTY_DISTANCE
                 continue
-            out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
+            if self._compiled is not None:
+                out[sel] = self._search_compiled(rows, rows - c * G, cloud, L)
+            else:
+                out[sel] = self._search(rows, rows - c * G, cloud, L[rows - c * G])
         return out
+
+    def _warn(self, problem: str) -> None:
+        warnings.warn(f"{problem}: using the NumPy search", PerformanceWarning, stacklevel=4)
+
+    def _fallback(self, problem: str, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
+        """Stop using the compiled search (warned once) and search ``rows`` with NumPy."""
+        self._compiled = None
+        self._warn(problem)
+        self._place()
+        return self._search(rows, geoms, cloud, L[geoms])
+
+    def _search_compiled(self, rows: np.ndarray, geoms: np.ndarray, cloud: Any, L: np.ndarray) -> np.ndarray:
+        """:meth:`_search` in one compiled call; its first results are checked against :meth:`_search`."""
+        assert self._compiled is not None
+        table = np.empty((rows.size, coal_results.COLUMNS))
+        try:
+            _, uncertified, _ = self._compiled.search(
+                self.geometry_model, self.geometry_data, geoms, cloud, L, self.request, table
+            )
+        except (RuntimeError, ValueError, IndexError) as exc:  # the kernel's own checks
+            return self._fallback(f"the compiled point-cloud search failed ({exc})", rows, geoms, cloud, L)
+        d = table[:, 0]
+        if not self._verified:
+            before = self.uncertified
+            self._place()
+            ref = self._search(rows, geoms, cloud, L[geoms])
+            exact = uncertified == 0 and self.uncertified == before  # a capped row reports a bound
+            self.uncertified = before
+            # rows where both penetrate are not compared: there Coal's EPA is not the exact depth (a
+            # sphere in a cylinder: up to 9 mm off), so each search's minimum is that of its queries
+            sep = np.maximum(d, ref) > 0.0
+            if exact and not np.allclose(d[sep], ref[sep], rtol=0.0, atol=VERIFY_TOLERANCE):
+                gap = float(np.abs(d - ref)[sep].max())
+                self._compiled = None
+                self._warn(
+                    f"the compiled point-cloud search disagrees with the NumPy search (max |difference| {gap:.3g} m)"
+                )
+                return ref
+            # checked when a separated row was compared; else again next call (10 calls at most)
+            self._checks += 1
+            self._verified = (exact and bool(sep.any())) or self._checks >= 10
+        self.uncertified += uncertified
+        self._w[rows, 0] = table[:, 1:4]
+        self._w[rows, 1] = table[:, 4:7]
+        self._normal[rows] = table[:, 7:10]
+        return d
 
     def _expand(self, cloud: Any, owner: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(owner of each voxel, voxel index) of the ``blocks`` (``owner``: their row positions)."""
@@ -398,7 +483,8 @@ class CloudPairs(StatefulMethods):
         n = len(self.pairs)
         if n == 0:
             return TermValues(np.zeros(0), np.zeros(0), None, 0, self._calls)
-        self._place()
+        if self._compiled is None:  # the compiled search reads the placements itself
+            self._place()
         lower = self._lower_bounds()
         if self.culling and math.isfinite(slack):
             d, computed = self._culled(lower, bound, slack)
@@ -445,7 +531,8 @@ class CloudPairs(StatefulMethods):
         n = self._normal[idx].copy()
         far = np.abs(d) >= self.coincident
         n[far] = (w[far, 1] - p1[far]) / d[far, None]
-        rows = (np.concatenate((n, _cross(p1, n)), axis=1) @ state.data.J) * self.pair_masks[idx]
+        # einsum, not @: OpenBLAS threads small products (module point_bounds.mul)
+        rows = np.einsum("ki,ij->kj", np.concatenate((n, _cross(p1, n)), axis=1), state.data.J) * self.pair_masks[idx]
         rows[d >= EMPTY_DISTANCE] = 0.0
         if self.mimic is not None:
             rows = rows @ self.mimic
