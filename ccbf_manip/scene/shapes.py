@@ -61,8 +61,8 @@ class Obstacle:
         name:
             Unique (within a :class:`~ccbf_manip.scene.Scene`) non-empty name.
         pose:
-            Placement world <- obstacle frame; anything :func:`~ccbf_manip.scene.as_se3` accepts.
-            Stored as a :class:`pinocchio.SE3`.
+            Placement world <- obstacle frame; anything :func:`~ccbf_manip.scene.as_se3` accepts,
+            or ``None`` (the default: the world frame). Stored as a :class:`pinocchio.SE3`.
         color:
             Optional RGBA (or RGB, alpha = 1) color with components in ``[0, 1]``.
         velocity:
@@ -116,7 +116,10 @@ class Obstacle:
                 field="name",
             )
         try:
-            self.pose = as_se3(self.pose, what=f"obstacle '{self.name}' pose")
+            # None: the world frame (the default), as ``velocity=None`` is at rest
+            self.pose = (
+                pin.SE3.Identity() if self.pose is None else as_se3(self.pose, what=f"obstacle '{self.name}' pose")
+            )
         except ValueError as exc:
             raise ObstacleError(str(exc), obstacle=self.name, field="pose") from None
         if self.color is not None:

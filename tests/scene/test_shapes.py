@@ -40,6 +40,22 @@ def test_obstacle_pose_error_names_obstacle():
         Box("wall", (1.0, 1.0, 1.0), pose=(np.zeros(3), R))
 
 
+def test_pose_none_is_the_world_frame_for_every_obstacle_type():
+    """``pose=None`` (the issue's ``PointCloud(name, points, *, resolution=…, pose=None)``) is identity."""
+    from ccbf_manip import PointCloud
+
+    made = [
+        Sphere("s", 0.1, pose=None),
+        Box("b", (0.1, 0.2, 0.3), pose=None),
+        Cylinder("c", 0.1, 0.2, pose=None),
+        Capsule("k", 0.1, 0.2, pose=None),
+        PointCloud("p", np.zeros((3, 3)), resolution=0.02, pose=None),
+    ]
+    for ob in made:
+        assert np.array_equal(ob.pose.homogeneous, np.eye(4)), ob.name
+    assert {type(ob).kind for ob in made} == {"sphere", "box", "cylinder", "capsule", "points"}
+
+
 # --------------------------------------------------------------------------
 # Obstacle geometry: distances to a probe sphere
 # --------------------------------------------------------------------------
