@@ -147,10 +147,10 @@ def test_cli_end_to_end(tmp_path, capsys):
     for r in data["records"]:
         assert set(mbm_report.RECORD_KEYS) <= set(r)
         assert r["joint_limit_violation"] is False
-    # Known open failure (docs/mbm.md, "Collisions"): on box 1 `auto` the filter's own D goes
-    # below 0 while circulating. Any other collision, or this one fixed, fails the test.
+    # box 1 `auto` collided before the guard rows (docs/mbm.md, "Collisions": the filter's own D
+    # went below 0 while circulating, and one pair with it); with them no run collides
     collided = {(r["scenario"], r["controller"]) for r in data["records"] if r["collided"]}
-    assert collided == {("box", "auto")}
+    assert collided == set()
     assert png.stat().st_size > 0
     assert main(["mbm", str(root), "--robot", str(d / "panda.urdf"), "--controllers", "nope"]) == 2
 
