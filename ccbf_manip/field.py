@@ -387,7 +387,7 @@ class DistanceField:
         culled: np.ndarray | None = None
         index: list[np.ndarray] = []
         rows: list[np.ndarray] = []
-        times: list[tuple[np.ndarray, np.ndarray]] = []
+        times: list[np.ndarray | None] = []  # ∂F/∂t of each term's rows (None: the term has none)
         witness_index: list[np.ndarray] = []
         witness_points: list[np.ndarray] = []
         revised = False
@@ -410,8 +410,7 @@ class DistanceField:
             out = term.gradients(state, rec, idx, exact_below=exact_below)
             index.append(at)
             rows.append(out.rows)
-            if out.dF_dt is not None:
-                times.append((at, out.dF_dt))
+            times.append(out.dF_dt)
             if out.witnesses is not None:
                 witness_index.append(at)
                 witness_points.append(out.witnesses)
@@ -427,21 +426,12 @@ class DistanceField:
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
         w_rows = w[row_index]
         grad = w_rows @ jac_rows
-        dD_dt, time_rows = 0.0, None
-        if times:
-            if len(times) == 1 and times[0][0] is row_index:
-                time_rows = times[0][1]
-            else:
-                time_rows = np.zeros(row_index.size)
-                pos = 0
-                for at in index:  # the rows of a term without ∂F/∂t stay 0
-                    for at_t, dt in times:
-                        if at_t is at:
-                            time_rows[pos : pos + at.size] = dt
-                    pos += at.size
+        if any(t is not None for t in times):  # the rows of a term without ∂F/∂t are 0
+            parts = [np.zeros(a.size) if t is None else t for t, a in zip(times, index, strict=True)]
+            time_rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
             dD_dt = float(w_rows @ time_rows)
         else:
-            time_rows = np.zeros(row_index.size)
+            time_rows, dD_dt = np.zeros(row_index.size), 0.0
         dmin, dlabel = self._min_distance(records)
         self._n_queried = n_queried
         return Evaluation(
@@ -481,8 +471,8 @@ class DistanceField:
                 low = float(vals.min())
                 if low < bound:  # NaN never lowers the bound
                     bound = low
-                if not low >= vmin:  # NaN (min propagates it) or lower
-                    vmin = low if not math.isnan(vmin) else vmin
+                if not math.isnan(vmin) and not low >= vmin:  # lower, or NaN (kept from then on)
+                    vmin = low
         return records, vmin, n_queried
 
     @property

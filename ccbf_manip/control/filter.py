@@ -409,11 +409,9 @@ class CCBFController:
         C, lower = rows.C, rows.lower
         t0 = time.perf_counter()
         x, z, iters, solved = self._run_qp(ud, C, lower)
-        if (
-            (dD_dt != 0.0 or (guarded and x is not None and math.isfinite(beta)))
-            and use_T
-            and not self._verified(x, z, solved, C, lower)
-        ):
+        # checked here only where a row may be dropped below (moving obstacles, guard rows)
+        ok = not (dD_dt != 0.0 or guarded) or self._verified(x, z, solved, C, lower)
+        if not ok and use_T and (dD_dt != 0.0 or (x is not None and math.isfinite(beta))):
             # a moving obstacle shifted the barrier row beyond Theorem 1's witness, or a guard row
             # conflicts with the circulation row: keep the barrier (and the guards)
             use_T, status = False, Status.CIRCULATION_DROPPED
@@ -421,10 +419,11 @@ class CCBFController:
             rows.set_circulation(None, beta)
             self.solver.reset()
             x, z, iters, solved = self._run_qp(ud, C, lower)
-        if guarded and x is not None and not self._verified(x, z, solved, C, lower):
+            ok = not guarded or self._verified(x, z, solved, C, lower)
+        if not ok and guarded and x is not None:
             guarded = []
             message = (message + "; " if message else "") + "guard rows infeasible with the barrier; dropped"
-            rows.set_guard(normals[:0], bounds[:0])
+            rows.clear_guard()
             self.solver.reset()
             x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0

@@ -140,8 +140,9 @@ class FilterInfo:
         # ~1-2 µs instead of ~7 µs per step (timeit, python 3.11, on the shared 2-core machine).
         self.__dict__.update(
             status=status, D=D, N=N, T=T, alpha=alpha, beta=beta, lambda_N=lambda_N, lambda_T=lambda_T,
-            lambda_box=lambda_box, guarded=guarded, lambda_guard=lambda_guard, active={} if active is None else active, solve_time=solve_time,
-            iterations=iterations, message=message, evaluation=evaluation, policy=policy,
+            lambda_box=lambda_box, guarded=guarded, lambda_guard=lambda_guard,
+            active={} if active is None else active, solve_time=solve_time, iterations=iterations,
+            message=message, evaluation=evaluation, policy=policy,
             bound=alpha if bound is None else bound,
         )  # fmt: skip
 

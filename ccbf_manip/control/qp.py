@@ -146,6 +146,13 @@ class QPRows:
             self.lower[g + k : g + self._guards_set] = -INF
         self._guards_set = k
 
+    def clear_guard(self) -> None:
+        """Every guard row trivial (no guard this step)."""
+        g = self.guard
+        self.C[g : g + self._guards_set] = 0.0
+        self.lower[g : g + self._guards_set] = -INF
+        self._guards_set = 0
+
 
 def velocity_box(limit: VelocityLimit, *, n: int, urdf_limit: np.ndarray) -> np.ndarray | None:
     """The box |μ_i| ≤ r_i from the ``velocity_limit`` option (None: no box).

@@ -531,8 +531,8 @@ class CloudPairs(StatefulMethods):
         n = self._normal[idx].copy()
         far = np.abs(d) >= self.coincident
         n[far] = (w[far, 1] - p1[far]) / d[far, None]
-        # einsum, not @: OpenBLAS threads small products (module point_bounds.mul)
-        rows = np.einsum("ki,ij->kj", np.concatenate((n, _cross(p1, n)), axis=1), state.data.J) * self.pair_masks[idx]
+        # mul, not @: OpenBLAS threads small products (point_bounds.mul)
+        rows = mul(np.concatenate((n, _cross(p1, n)), axis=1), state.data.J) * self.pair_masks[idx]
         rows[d >= EMPTY_DISTANCE] = 0.0
         if self.mimic is not None:
             rows = rows @ self.mimic

@@ -21,7 +21,7 @@ Bound = Callable[[np.ndarray], np.ndarray]
 
 
 def mul(x: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``x @ m`` for a (k, 3) ``x`` without BLAS.
+    """``x @ m`` for a small (k, j) ``x`` (j = 3 or 6 here) without BLAS.
 
     OpenBLAS threads small products: (40, 3) @ (3, 300) took 840 µs on the loaded 2-core machine
     against 37 µs for this einsum (which does not call BLAS).
