@@ -49,8 +49,9 @@ can always absorb are in ``docs/filter.md``.
   barrier row: the command is μ = r ⊙ sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over
   the box (user rows are not enforced then: D comes first). In a static scene an
   infeasible barrier row (deep penetration with a steep α) keeps the ``"fallback"`` below;
-* ``"circulation_dropped"`` — (moving obstacles) the QP with both rows failed but the
-  barrier row is feasible within the box: solved without the circulation row;
+* ``"circulation_dropped"`` — (moving obstacles, or guard rows while D < 0) the QP with both
+  rows failed but the barrier row (and the guard rows) is feasible within the box: solved
+  without the circulation row;
 * ``"fallback"`` — the solver failed, did not converge, or returned a point violating a
   constraint: the command is the minimum-norm one satisfying the barrier row alone,
   μ = max(b_N, 0)·N (b_N the barrier bound above; α(D) in a static scene), scaled into

@@ -33,7 +33,8 @@ class Status(str, Enum):
       Ḋ = ∇Dᵀμ + ∂D/∂t within the box (moving obstacles);
     * ``CIRCULATION_DROPPED`` (``"circulation_dropped"``): the barrier row is feasible within
       the box but not together with the circulation row (a moving obstacle shifts the barrier
-      row, Theorem 1 no longer applies); solved without the circulation row;
+      row, Theorem 1 no longer applies; or, while D < 0, a guard row conflicts with it);
+      solved without the circulation row;
     * ``IN_COLLISION`` (``"in_collision"``): D < 0 and some F_i < 0 — a pair penetrates or a
       joint is past its limit (starting or recovering in collision; D < 0 inside the margin δ
       alone stays ``ok``): the verified QP command, which drives D back up (α(D) > 0 there);

@@ -35,6 +35,8 @@ from strategies import (
 )
 
 import ccbf_manip as cm
+from ccbf_manip.control.filter import GRADIENT_REFERENCE
+from ccbf_manip.control.guard import GUARD_ROWS, guard_rows
 from ccbf_manip.omega import omega_kernel, random_omega
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -176,6 +178,12 @@ def _check_constraints(c: cm.CCBFController, u: np.ndarray, info, *, rows=None, 
     if rows is not None:
         A, b = rows
         assert np.all(A @ u >= b - tol), ("user rows", A @ u - b)
+    if info.guarded:  # D < 0: each guarded term's row n_iᵀu ≥ b_i (control/guard.py)
+        normals, bounds, terms = guard_rows(info.evaluation, c.alpha, count=GUARD_ROWS, tolerance=c.gradient_tolerance,
+                                            rate=c.barrier_rate, reference=GRADIENT_REFERENCE,
+                                            obstacle_velocity=c.obstacle_velocity)  # fmt: skip
+        assert tuple(terms) == info.guarded
+        assert np.all(normals @ u >= bounds - tol), ("guard rows", normals @ u - bounds)
 
 
 @_settings("omega_filter")
@@ -235,7 +243,11 @@ def test_filter_output_satisfies_constraints_or_says_so(chain, obstacles, seed, 
     rng = np.random.default_rng(seed)
     robot = load_urdf_text(serial_chain_urdf(chain))
     n = robot.nv
-    field = cm.DistanceField(robot, make_obstacles(obstacles), self_collision=True)
+    try:
+        field = cm.DistanceField(robot, make_obstacles(obstacles), self_collision=True)
+    except ValueError as exc:  # e.g. continuous joints and a sphere on their axis: every pair motion-invariant
+        assert "the distance field has no terms" in str(exc)
+        assume(False)
     circulation = data.draw(st.booleans(), "circulation")
     rows = None
     if data.draw(st.booleans(), "user rows"):
@@ -247,7 +259,8 @@ def test_filter_output_satisfies_constraints_or_says_so(chain, obstacles, seed, 
         u_d = rng.uniform(-3, 3, n)
         u, info = c.filter(q, u_d)
         assert np.all(np.isfinite(u)) and np.all(np.isfinite(info.N)) and np.all(np.isfinite(info.T))
-        if info.status in ("ok", "tangent_degenerate", "in_collision"):
+        # circulation_dropped: D < 0 and a guard row conflicts with the circulation row (static scene)
+        if info.status in ("ok", "tangent_degenerate", "in_collision", "circulation_dropped"):
             _check_constraints(c, u, info, rows=rows)
         elif info.status == "constant_overlap":  # an obstacle through a link no joint can clear
             assert field.constant_overlaps and np.all(u == 0)
