@@ -8,6 +8,7 @@ Data flows one way: robot + scene → distance field → controller → simulati
 
 from .combine import combine, load_cell
 from .control import (
+    ApproachSpeed,
     AutoCirculation,
     CCBFController,
     CirculationPolicy,
@@ -44,6 +45,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
+    "ApproachSpeed",
     "AutoCirculation",
     "Box",
     "CCBFController",

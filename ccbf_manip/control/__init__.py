@@ -17,9 +17,11 @@ from .gains import LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega, PolicyState, candidate_omegas
 from .qp import QPSolver
+from .speed import ApproachSpeed
 
 __all__ = [
     "BACKENDS",
+    "ApproachSpeed",
     "AutoCirculation",
     "CCBFController",
     "CirculationPolicy",

@@ -78,7 +78,7 @@ from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
-from .guard import GUARD_ROWS, barrier_bound, guard_rows
+from .guard import GUARD_ROWS, SWITCH_ROWS, GuardMemory, barrier_bound, guard_rows
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega
 from .qp import (
@@ -93,6 +93,7 @@ from .qp import (
     is_feasible,
     velocity_box,
 )
+from .speed import ApproachSpeed
 
 __all__ = ["GRADIENT_REFERENCE", "CCBFController", "GoalWarning"]
 
@@ -162,6 +163,10 @@ class CCBFController:
         guard:
             While D < 0, add a barrier row on each of the smallest terms
             (:mod:`~ccbf_manip.control.guard`); ``False``: the paper's QP.
+        approach_speed:
+            Scale the nominal near contact so that its largest joint speed is at most
+            floor + slope·max(D, 0) (:mod:`~ccbf_manip.control.speed`, reported as
+            ``FilterInfo.nominal_scale``); ``None``: the paper's QP.
     """
 
     def __init__(
@@ -183,6 +188,7 @@ class CCBFController:
         obstacle_velocity: bool = True,
         barrier_rate: str = "gradient",
         guard: bool = True,
+        approach_speed: ApproachSpeed | None = ApproachSpeed(),  # noqa: B008 (frozen, immutable)
     ) -> None:
         if barrier_rate not in _BARRIER_RATES:
             raise ConfigurationError(f"barrier_rate must be one of {_BARRIER_RATES}, got {barrier_rate!r}")
@@ -213,7 +219,11 @@ class CCBFController:
                 goal = None
         self.check_assumptions(goal=goal, _stacklevel=3)
         self.guard = bool(guard)
-        self._rows = QPRows(n, self._count_user_rows(), GUARD_ROWS if self.guard else 0)
+        if approach_speed is not None and not isinstance(approach_speed, ApproachSpeed):
+            raise ConfigurationError(f"approach_speed must be an ApproachSpeed or None, got {approach_speed!r}")
+        self.approach_speed = approach_speed
+        self._rows = QPRows(n, self._count_user_rows(), GUARD_ROWS + SWITCH_ROWS if self.guard else 0)
+        self._guard_memory = GuardMemory()
         self._eps_abs = eps_abs
         self.solver = make_solver(solver, eps_abs=eps_abs)
         self.solver.setup(n, self._rows.n_in, self.box)
@@ -243,6 +253,7 @@ class CCBFController:
             obstacle_velocity=self.obstacle_velocity,
             barrier_rate=self.barrier_rate,
             guard=self.guard,
+            approach_speed=self.approach_speed,
         )
 
     def _as_policy(self, omega: OmegaOption, *, goal: np.ndarray | None = None) -> CirculationPolicy:
@@ -324,8 +335,9 @@ class CCBFController:
             check_beta_at_goal(self.beta, ev.D, closest=ev.closest)
 
     def reset(self) -> None:
-        """Start a new run: cold-start the QP backend and reset the circulation policy."""
+        """Start a new run: cold-start the QP backend, reset the circulation policy, forget the guard rows."""
         self.solver.reset()
+        self._guard_memory.clear()
         self.policy.reset()
 
     # ------------------------------------------------------------------ filter
@@ -365,6 +377,11 @@ class CCBFController:
 
     def _solve(self, q: np.ndarray, ud: np.ndarray, ev: Evaluation) -> tuple[np.ndarray, FilterInfo]:
         D = ev.D
+        scale = 1.0
+        if self.approach_speed is not None and math.isfinite(D):  # near contact (control/speed.py)
+            scale = self.approach_speed.scale(ud, D)
+            if scale < 1.0:
+                ud = ud * scale
         alpha = float(self.alpha(D))
         # β is defined on R+ (Assumption 1-7); in penetration it is evaluated at 0, where
         # β(0) < r keeps the circulation row compatible with the velocity box.
@@ -380,7 +397,8 @@ class CCBFController:
             zero = np.zeros(self.n)
             u = self._clip(ud) if D > 0 else zero
             msg = f"|grad D| = {gnorm:.3g} < {self.gradient_tolerance:g}: q is outside W"
-            info = FilterInfo(Status.DEGENERATE_GRADIENT, D, zero, zero, alpha, beta, evaluation=ev, message=msg)
+            info = FilterInfo(Status.DEGENERATE_GRADIENT, D, zero, zero, alpha, beta, evaluation=ev, message=msg,
+                              nominal_scale=scale)  # fmt: skip
             return u, info
         N = grad / gnorm
         omega = self.policy.omega(q, ev, ud, beta=beta)
@@ -403,9 +421,14 @@ class CCBFController:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
         # D < 0: a barrier on each of the smallest terms too (control/guard.py)
-        normals, bounds, guarded = guard_rows(ev, self.alpha, count=rows.n_guard, tolerance=self.gradient_tolerance,
-                                              rate=self.barrier_rate, reference=GRADIENT_REFERENCE,
-                                              obstacle_velocity=self.obstacle_velocity)  # fmt: skip
+        memory = self._guard_memory
+        normals, bounds, guarded = guard_rows(ev, self.alpha, count=GUARD_ROWS if rows.n_guard else 0,
+                                              tolerance=self.gradient_tolerance, rate=self.barrier_rate,
+                                              reference=GRADIENT_REFERENCE, obstacle_velocity=self.obstacle_velocity,
+                                              previous=memory.near(q) if memory.normals else None,
+                                              switch_rows=rows.n_guard - GUARD_ROWS)  # fmt: skip
+        if guarded or memory.normals:
+            memory.store(q, normals, guarded)
         rows.set_guard(normals, bounds)
         C, lower = rows.C, rows.lower
         t0 = time.perf_counter()
@@ -422,7 +445,7 @@ class CCBFController:
             x, z, iters, solved = self._run_qp(ud, C, lower)
             ok = not guarded or self._verified(x, z, solved, C, lower)
         if not ok and guarded and x is not None:
-            guarded = []
+            guarded, normals = [], normals[:0]
             message = (message + "; " if message else "") + "guard rows infeasible with the barrier; dropped"
             rows.clear_guard()
             self.solver.reset()
@@ -458,8 +481,9 @@ class CCBFController:
             lambda_box=z[C.shape[0]:] if self.box is not None else None,
             guarded=tuple(guarded),
             lambda_guard=np.maximum(-z[rows.guard : rows.guard + len(guarded)], 0.0) if guarded else None,
+            guard_normals=normals if guarded else None,
             active=flags, solve_time=dt, iterations=iters, message=message, evaluation=ev,
-            policy=self.policy.state, bound=bound,
+            policy=self.policy.state, bound=bound, nominal_scale=scale,
         )  # fmt: skip
         return x, info
 

@@ -15,6 +15,16 @@ i.e. Ḟ_i ≥ α(F_i): a term clear of contact stays clear, one in contact reco
 part of the QP at every step (the unused ones are trivial, ``−INF`` lower bound), so the QP
 keeps its size and the solver its warm start; with D ≥ 0 they are all trivial and the filter is
 the paper's. docs/filter.md has the measurements.
+
+Feature switches: the distance between two convex hulls is the minimum over their features, so
+it has concave kinks where two witness features are equally close, and Coal reports one of them.
+A row on that one alone lets the command cut into the other: on the dev corpus (bolt, base and
+upper leg) the witness alternated every step between two features 6 cm apart whose gradients
+had cosine −0.15, and F fell 10⁻⁵ per 0.6 ms step against a guarded rate of 10⁻⁷. So a guarded
+term whose normal switched (cosine below :data:`SWITCH_COS`) keeps its previous feature's
+normal as a second row with the same bound (:class:`GuardMemory`; up to :data:`SWITCH_ROWS`
+such rows) until q has moved :data:`SWITCH_RADIUS` away: both features are then held to first
+order, whichever one Coal reports.
 """
 
 from __future__ import annotations
@@ -26,10 +36,16 @@ import numpy as np
 from ..field import Evaluation
 from .gains import Gain
 
-__all__ = ["GUARD_ROWS", "barrier_bound", "guard_rows"]
+__all__ = ["GUARD_ROWS", "SWITCH_COS", "SWITCH_RADIUS", "SWITCH_ROWS", "GuardMemory", "barrier_bound", "guard_rows"]
 
 #: Rows per step; the smallest terms first.
 GUARD_ROWS = 4
+#: Extra rows for the previous normals of terms whose witness feature switched.
+SWITCH_ROWS = 2
+#: A normal that turned below this cosine since the previous step is a feature switch.
+SWITCH_COS = 0.9
+#: The previous step's normals are used only while every coordinate of q moved less than this.
+SWITCH_RADIUS = 0.05
 
 
 def barrier_bound(alpha: float, gnorm: float, dF_dt: float, *, rate: str, reference: float) -> float:
@@ -44,6 +60,46 @@ def barrier_bound(alpha: float, gnorm: float, dF_dt: float, *, rate: str, refere
     return bound
 
 
+class GuardMemory:
+    """Per guarded term, its normal and the last *different* one (a feature switch).
+
+    Each is kept with the q where it was the term's reported normal. A feature is forgotten once
+    q has moved :data:`SWITCH_RADIUS` (any coordinate) from there, or when the term is no longer
+    guarded.
+    """
+
+    __slots__ = ("normals",)
+
+    def __init__(self) -> None:
+        self.normals: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+
+    def clear(self) -> None:
+        """Forget every term (a reset)."""
+        self.normals = {}
+
+    def near(self, q: np.ndarray) -> dict[int, list[np.ndarray]] | None:
+        """The remembered normals of each term recorded within :data:`SWITCH_RADIUS` of q."""
+        out: dict[int, list[np.ndarray]] = {}
+        for i, entries in self.normals.items():
+            kept = [n for n, at in entries if at.shape == q.shape and float(np.max(np.abs(q - at))) < SWITCH_RADIUS]
+            if kept:
+                out[i] = kept
+        return out or None
+
+    def store(self, q: np.ndarray, normals: np.ndarray, terms: list[int]) -> None:
+        """Remember this step: each term's reported normal (its first row), and its previous one if it switched."""
+        old, self.normals = self.normals, {}
+        for i, n in zip(terms, normals, strict=True):
+            if i in self.normals:
+                continue
+            entries = [(n, q.copy())]
+            for m, at in old.get(i, ()):
+                if float(m @ n) < SWITCH_COS and at.shape == q.shape and float(np.max(np.abs(q - at))) < SWITCH_RADIUS:
+                    entries.append((m, at))
+                    break
+            self.normals[i] = entries
+
+
 def guard_rows(
     ev: Evaluation,
     alpha: Gain,
@@ -53,11 +109,16 @@ def guard_rows(
     rate: str,
     reference: float,
     obstacle_velocity: bool,
+    previous: dict[int, list[np.ndarray]] | None = None,
+    switch_rows: int = SWITCH_ROWS,
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """The guard rows of one step: (n_i as rows (k × nv), b_i (k,), term indices), k ≤ ``count``.
+    """The guard rows of one step: (n_i as rows (k × nv), b_i (k,), the term of each row).
 
     Terms: computed rows with F_i < δ (δ = softmin − D) and ‖∇F_i‖ ≥ ``tolerance``, the
-    smallest F_i first. Nothing when D ≥ 0 or ``count`` is 0.
+    smallest F_i first, at most ``count``. Then, for each of them, every normal in ``previous``
+    (:meth:`GuardMemory.near`, by term) that differs from its normal now (cosine below
+    :data:`SWITCH_COS`), with the same bound, at most ``switch_rows`` (a term then appears twice).
+    Nothing when D ≥ 0 or ``count`` is 0.
     """
     n = ev.gradient.size
     if not ev.D < 0.0 or count <= 0:
@@ -83,4 +144,12 @@ def guard_rows(
         terms.append(int(ev.row_index[k]))
     if not terms:
         return np.zeros((0, n)), np.zeros(0), []
+    if previous:
+        for j in range(len(terms)):
+            for old in previous.get(terms[j], ()):
+                if switch_rows > 0 and float(old @ normals[j]) < SWITCH_COS:
+                    normals.append(old)
+                    bounds.append(bounds[j])
+                    terms.append(terms[j])
+                    switch_rows -= 1
     return np.array(normals), np.array(bounds), terms

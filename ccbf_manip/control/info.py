@@ -81,12 +81,20 @@ class FilterInfo:
         guarded, lambda_guard:
             The terms given a guard row this step (indices into ``evaluation.values``; empty while
             D ≥ 0, :mod:`~ccbf_manip.control.guard`) and their rows' duals (≥ 0): the KKT
-            conditions gain + Σ λ_g,i ∇F_i/‖∇F_i‖.
+            conditions gain + Σ λ_g,i n_i. A term appears twice when its witness feature switched
+            (its previous normal is kept as a second row).
+        guard_normals:
+            The guard rows' normals n_i (one per entry of ``guarded``): ∇F_i/‖∇F_i‖, or a term's
+            previous normal for its second row.
         lambda_box:
             Box duals (positive: upper bound active, negative: lower bound active).
         active:
             ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool, "guard": bool}``
             (``"guard"``: a guard row of :mod:`~ccbf_manip.control.guard` is active).
+        nominal_scale:
+            The factor s ≤ 1 the nominal was scaled by before the QP (near contact,
+            :mod:`~ccbf_manip.control.speed`; 1: unscaled). The QP's target, and u_d in the KKT
+            conditions above, is s·u_d.
         solve_time:
             Wall time of the QP solve (s); ``iterations``: solver iterations.
         message:
@@ -108,6 +116,7 @@ class FilterInfo:
     lambda_box: np.ndarray | None = None
     guarded: tuple[int, ...] = ()
     lambda_guard: np.ndarray | None = None
+    guard_normals: np.ndarray | None = None
     active: dict[str, bool] = field(default_factory=dict)
     solve_time: float = 0.0
     iterations: int = 0
@@ -115,6 +124,7 @@ class FilterInfo:
     evaluation: Evaluation | None = None
     policy: Mapping[str, Any] = field(default_factory=lambda: EMPTY_STATE)
     bound: float = math.nan
+    nominal_scale: float = 1.0
 
     def __init__(
         self,
@@ -129,6 +139,7 @@ class FilterInfo:
         lambda_box: np.ndarray | None = None,
         guarded: tuple[int, ...] = (),
         lambda_guard: np.ndarray | None = None,
+        guard_normals: np.ndarray | None = None,
         active: dict[str, bool] | None = None,
         solve_time: float = 0.0,
         iterations: int = 0,
@@ -136,15 +147,16 @@ class FilterInfo:
         evaluation: Evaluation | None = None,
         policy: Mapping[str, Any] = EMPTY_STATE,
         bound: float | None = None,
+        nominal_scale: float = 1.0,
     ) -> None:
         # One dict update instead of the frozen dataclass's per-field object.__setattr__:
         # ~1-2 µs instead of ~7 µs per step (timeit, python 3.11, on the shared 2-core machine).
         self.__dict__.update(
             status=status, D=D, N=N, T=T, alpha=alpha, beta=beta, lambda_N=lambda_N, lambda_T=lambda_T,
-            lambda_box=lambda_box, guarded=guarded, lambda_guard=lambda_guard,
+            lambda_box=lambda_box, guarded=guarded, lambda_guard=lambda_guard, guard_normals=guard_normals,
             active={} if active is None else active, solve_time=solve_time, iterations=iterations,
             message=message, evaluation=evaluation, policy=policy,
-            bound=alpha if bound is None else bound,
+            bound=alpha if bound is None else bound, nominal_scale=nominal_scale,
         )  # fmt: skip
 
     @property

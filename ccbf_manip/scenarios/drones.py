@@ -169,6 +169,7 @@ def scenario(
         normalize_tangent=normalize_tangent,
         barrier_rate="normalized",
         guard=False,
+        approach_speed=None,
     )
     ccbf = CCBFController(field, beta=LinearBeta(0.9, 6.0), circulation=True, goal=qg, **common)
     cbf = CCBFController(field, circulation=False, **common)

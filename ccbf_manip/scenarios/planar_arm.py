@@ -111,7 +111,7 @@ def scenario(
     field = DistanceField(robot, scene, smoothing=0.04, margin=0.15, squared=True, joint_limit_gain=JOINT_LIMIT_GAIN)
     W = arm_omega(omega)
     common: dict[str, Any] = dict(
-        omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0, barrier_rate="normalized", guard=False
+        omega=W, alpha=LinearAlpha(0.5), velocity_limit=1.0, barrier_rate="normalized", guard=False, approach_speed=None
     )
     ccbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=True, goal=Q_GOAL, **common)
     cbf = CCBFController(field, beta=LinearBeta(0.6, 2.25), circulation=False, **common)

@@ -88,7 +88,12 @@ def scenario(
     field = DistanceField(robot, scene, smoothing=0.01, joint_limits=False)
     W = default_omega(2) if omega is None else omega
     common: dict[str, Any] = dict(
-        omega=W, alpha=LinearAlpha(alpha), velocity_limit=None, barrier_rate="normalized", guard=False
+        omega=W,
+        alpha=LinearAlpha(alpha),
+        velocity_limit=None,
+        barrier_rate="normalized",
+        guard=False,
+        approach_speed=None,
     )
     ccbf = CCBFController(field, beta=LinearBeta(*beta), circulation=True, goal=GOAL, **common)
     cbf = CCBFController(field, circulation=False, **common)

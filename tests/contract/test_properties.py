@@ -182,8 +182,13 @@ def _check_constraints(c: cm.CCBFController, u: np.ndarray, info, *, rows=None, 
         normals, bounds, terms = guard_rows(info.evaluation, c.alpha, count=GUARD_ROWS, tolerance=c.gradient_tolerance,
                                             rate=c.barrier_rate, reference=GRADIENT_REFERENCE,
                                             obstacle_velocity=c.obstacle_velocity)  # fmt: skip
-        assert tuple(terms) == info.guarded
+        # the rows of this step's terms first; then previous normals of terms whose feature switched
+        assert tuple(terms) == info.guarded[: len(terms)]
+        np.testing.assert_array_equal(info.guard_normals[: len(terms)], normals)
         assert np.all(normals @ u >= bounds - tol), ("guard rows", normals @ u - bounds)
+        by_term = dict(zip(terms, bounds.tolist(), strict=True))  # a switch row has its term's bound
+        rows_b = np.array([by_term[i] for i in info.guarded])
+        assert np.all(info.guard_normals @ u >= rows_b - tol), ("switch rows", info.guard_normals @ u - rows_b)
 
 
 @_settings("omega_filter")
@@ -218,10 +223,10 @@ def test_filter_omega_properties(n, seed, data):
         # KKT stationarity (paper eq. 10): u − u_d = λ_N N + λ_T T̂ (+ box multipliers on
         # saturated components only)
         t = info.T / np.linalg.norm(info.T) if info.status in ("ok", "in_collision") else np.zeros(n)
-        resid = u - u_d - info.lambda_N * info.N - info.lambda_T * t
-        for i, lam in zip(info.guarded, info.lambda_guard if info.guarded else (), strict=True):  # D < 0
-            g = info.evaluation.jacobian[i]
-            resid -= lam * g / np.linalg.norm(g)
+        # the QP's target is the nominal scaled near contact (FilterInfo.nominal_scale)
+        resid = u - info.nominal_scale * u_d - info.lambda_N * info.N - info.lambda_T * t
+        if info.guarded:  # D < 0: + Σ λ_g,i n_i over the guard rows
+            resid -= info.lambda_guard @ info.guard_normals
         free = np.ones(n, bool) if c.box is None else np.abs(u) < c.box - 1e-6
         assert np.all(np.abs(resid[free]) < 1e-5), resid[free]
         assert info.lambda_N >= 0 and info.lambda_T >= 0

@@ -132,7 +132,7 @@ def test_kkt_conditions(get_robot, sample_free, name):
             assert info.status == "ok"
             N, That = _rows(ctrl, info)
             lam_box = info.lambda_box
-            recon = ud + N * info.lambda_N + That * info.lambda_T - lam_box
+            recon = info.nominal_scale * ud + N * info.lambda_N + That * info.lambda_T - lam_box  # QP target s·u_d
             np.testing.assert_allclose(u, recon, rtol=0, atol=1e-6)
             assert info.lambda_N >= 0 and info.lambda_T >= 0
             assert info.lambda_N * (N @ u - info.bound) == pytest.approx(0, abs=1e-6)
@@ -157,6 +157,7 @@ def test_cbf_only_matches_analytic_solution(get_robot, sample_free, name):
             ud = rng.normal(size=robot.nv) * rng.choice([0.1, 1.0, 10.0])
             u, info = ctrl.filter(q, ud)
             N = info.N
+            ud = info.nominal_scale * ud  # the QP's target: the nominal scaled near contact
             lam = max(0.0, -(N @ ud) + info.bound)
             np.testing.assert_allclose(u, ud + N * lam, rtol=0, atol=1e-7 * max(1.0, np.abs(ud).max()))
             assert info.lambda_N == pytest.approx(lam, abs=1e-6 * max(1.0, lam))
@@ -408,8 +409,11 @@ def test_gradient_barrier_rate_bounds_the_rate_of_D(get_robot, sample_free, name
     rng = np.random.default_rng(5)
     small = 0
     for q, field in _samples(robot, sample_free, rng, 10):
-        fast = CCBFController(field, circulation=False, velocity_limit=None)
-        paper = CCBFController(field, circulation=False, velocity_limit=None, barrier_rate="normalized")
+        # the rows alone: the nominal, straight at the obstacle, must not be slowed near contact
+        fast = CCBFController(field, circulation=False, velocity_limit=None, approach_speed=None)
+        paper = CCBFController(
+            field, circulation=False, velocity_limit=None, barrier_rate="normalized", approach_speed=None
+        )
         grad = field.evaluate(q, full_jacobian=False).gradient
         g = float(np.linalg.norm(grad))
         D = field.evaluate(q, full_jacobian=False).D
