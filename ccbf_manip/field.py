@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .fold import NumpyFold, choose_fold, softmin_at
 from .robot import Robot
 from .terms import scaling
 from .terms.callable import CallableTerm, CustomTerm
@@ -59,14 +60,22 @@ def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
 
 
 def _softmin(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
-    """:func:`softmin` of a float array whose minimum ``gmin`` is known."""
-    # in place: one temporary instead of four (m = 4858 rows: 39 → 27 µs)
-    e = np.subtract(g, gmin)
-    e *= -1.0 / h
-    np.exp(e, out=e)
-    s = float(e.sum())
-    e /= s
-    return gmin - h * math.log(s / g.size), e
+    """:func:`softmin` of a float array whose minimum ``gmin`` is known (the NumPy reference)."""
+    return softmin_at(g, h, gmin)
+
+
+def _zeros(k: int) -> np.ndarray:
+    """A shared read-only array of k zeros (∂F/∂t of a static scene's rows, every step)."""
+    z = _ZEROS.get(k)
+    if z is None:
+        z = np.zeros(k)
+        z.flags.writeable = False
+        if len(_ZEROS) < 4096:
+            _ZEROS[k] = z
+    return z
+
+
+_ZEROS: dict[int, np.ndarray] = {}
 
 
 @dataclass
@@ -184,6 +193,8 @@ class DistanceField:
         refine_cutoff: In the controller's path (``full_jacobian=False``), refine the cylinder rows within
             weight e^-refine_cutoff of the largest (:data:`REFINE_CUTOFF` = 7 is the measured choice); the
             default −∞ keeps Coal's witnesses there (cost and accuracy: see :data:`REFINE_CUTOFF`).
+        compiled_fold: The softmin and ∇D assembly (:mod:`~ccbf_manip.fold`): ``None`` (default) compiled when
+            available, ``True`` compiled (raises when it is not available), ``False`` NumPy.
     """
 
     def __init__(
@@ -205,6 +216,7 @@ class DistanceField:
         culling: bool = True,
         refine_cutoff: float = -math.inf,
         self_pair_scale: bool = True,
+        compiled_fold: bool | None = None,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise ValueError(f"smoothing h must be a finite number > 0, got {smoothing}")
@@ -222,6 +234,8 @@ class DistanceField:
         #: see the ``refine_cutoff`` parameter; may be changed between evaluations
         self.refine_cutoff = float(refine_cutoff)
         self.culling = bool(culling)
+        #: the fold strategy (compiled when available; a compiled one that fails a check hands over to NumPy)
+        self.fold: NumpyFold = choose_fold(compiled=compiled_fold)
         self.data = robot.model.createData()
         self.pairs = CollisionPairs(
             robot,
@@ -353,7 +367,7 @@ class DistanceField:
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self.pairs.pair_distances(state)
 
-    def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True) -> Evaluation:
+    def evaluate(self, q: np.ndarray, *, full_jacobian: bool = True, checked: bool = False) -> Evaluation:
         """Evaluate D, ∇D and every F_i at q (the math, and the bound on what culling changes: docs/terms.md).
 
         Args:
@@ -363,11 +377,13 @@ class DistanceField:
                 cutoff·h, and, with ``culling`` on, queries Coal only for pairs whose lower bound does not
                 prove F_i ≥ min F + cutoff·h: those *culled* rows enter the softmin at their lower bound
                 F_i(d̲) ≤ F_i (``Evaluation.culled``); D then moves by at most h·n_c·e^(−cutoff), downwards.
+            checked: ``q`` is already what ``robot.check_configuration`` returns (a finite float vector of size
+                ``robot.nq``): skip that test (the controller checks q once per step). The manifold test stays.
 
         Raises:
             ConfigurationError: (a ValueError) when q is not a finite vector of size ``robot.nq``.
         """
-        q = self.robot.check_manifold(self.robot.check_configuration(q))
+        q = self.robot.check_manifold(q if checked else self.robot.check_configuration(q))
         self._sync_scene()
         state = KinematicState.compute(self.robot.model, self.data, q)
         return self._evaluate(state, full_jacobian, math.inf if full_jacobian else self.cutoff * self.h)
@@ -381,7 +397,8 @@ class DistanceField:
         records, vmin, n_queried = self._values(state, slack)
         order = self._order
         values = records[order[0]].values if len(order) == 1 else np.concatenate([r.values for r in records])
-        smin, w = _softmin(values, self.h, vmin)
+        fold = self.fold
+        smin, w = fold.softmin(values, self.h, vmin)
         threshold = vmin + self.cutoff * self.h
         exact_below = math.inf if full_jacobian else vmin + self.refine_cutoff * self.h
         culled: np.ndarray | None = None
@@ -424,14 +441,13 @@ class DistanceField:
             smin, w = softmin(values, self.h)
         row_index = np.concatenate(index) if len(index) > 1 else index[0]
         jac_rows = np.concatenate(rows) if len(rows) > 1 else rows[0]
-        w_rows = w[row_index]
-        grad = w_rows @ jac_rows
         if any(t is not None for t in times):  # the rows of a term without ∂F/∂t are 0
-            parts = [np.zeros(a.size) if t is None else t for t, a in zip(times, index, strict=True)]
+            parts = [_zeros(a.size) if t is None else t for t, a in zip(times, index, strict=True)]
             time_rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
-            dD_dt = float(w_rows @ time_rows)
+            grad, dD_dt = fold.gradient(w, row_index, jac_rows, time_rows)
         else:
-            time_rows, dD_dt = np.zeros(row_index.size), 0.0
+            time_rows = _zeros(row_index.size)
+            grad, dD_dt = fold.gradient(w, row_index, jac_rows, None)
         dmin, dlabel = self._min_distance(records)
         self._n_queried = n_queried
         return Evaluation(

@@ -30,6 +30,8 @@ namespace bp = boost::python;
 
 // The point-cloud search (cloud_search.cpp): registers ccbf_manip_native.CloudSearch.
 void register_cloud_search();
+// The fold of D(q) (fold.cpp): registers ccbf_manip_native.softmin and .weighted_rows.
+void register_fold();
 
 namespace {
 
@@ -403,4 +405,5 @@ BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::scope().attr("COLUMNS") = static_cast<int>(kColumns);
   bp::scope().attr("KERNEL_ABI") = kKernelAbi;
   register_cloud_search();
+  register_fold();
 }

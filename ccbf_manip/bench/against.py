@@ -9,7 +9,9 @@ the slow drifts of a shared machine hit both alike. A process builds the case wi
 set-up functions both checkouts have, runs 200 untimed warm-up steps and times ``filter`` on N
 consecutive steps (``time.perf_counter_ns``). Printed per checkout: median / p95 / p99 / longest
 step (µs, the median over the R processes of each figure), mean Hz (1 / mean step) and worst-case
-Hz (1 / longest step), and the ratio of the medians, this checkout / the other.
+Hz (1 / longest step), and the ratio of the medians, this checkout / the other. A checkout's
+private build of the compiled module (``.native_build/`` at its root, an unzipped wheel) comes
+first on its ``PYTHONPATH``; which reader each side used is printed at the end.
 """
 
 from __future__ import annotations
@@ -51,18 +53,22 @@ for timed, ks in ((False, range(min(200, steps))), (True, range(steps))):
         if timed:
             out[k] = t
 import ccbf_manip
-print(json.dumps({"ns": out.tolist(), "package": ccbf_manip.__file__}))
+from ccbf_manip.terms.coal_results import compiled_status
+print(json.dumps({"ns": out.tolist(), "package": ccbf_manip.__file__, "native": compiled_status()}))
 """
 
 
-def _run(tree: Path, K: int, steps: int, self_collision: bool) -> tuple[np.ndarray, str]:
-    env = dict(os.environ, PYTHONPATH=str(tree))
+def _run(tree: Path, K: int, steps: int, self_collision: bool) -> tuple[np.ndarray, str, str]:
+    # a checkout's private build of the compiled module (tree/.native_build, unzipped wheel) first
+    private = tree / ".native_build"
+    path = [str(private)] if private.is_dir() else []
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([*path, str(tree)]))
     cmd = [sys.executable, "-c", _PROGRAM, str(K), str(steps), "1" if self_collision else "0"]
     done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"the benchmark process of {tree} failed:\n{done.stderr[-2000:]}")
     res = json.loads(done.stdout.strip().splitlines()[-1])
-    return np.asarray(res["ns"], dtype=float), res["package"]
+    return np.asarray(res["ns"], dtype=float), res["package"], res.get("native", "?")
 
 
 def _figures(ns: np.ndarray) -> dict[str, float]:
@@ -83,11 +89,15 @@ def compare(other: Path, K: int, *, steps: int, reps: int, self_collision: bool)
     runs: dict[str, list[dict[str, float]]] = {"other": [], "this": []}
     for _ in range(reps):
         for name, tree in (("other", other), ("this", here)):
-            ns, package = _run(tree, K, steps, self_collision)
+            ns, package, native = _run(tree, K, steps, self_collision)
             if not package.startswith(str(tree)):
                 raise RuntimeError(f"{tree}: the process imported ccbf_manip from {package}")
+            _NATIVE[name] = native
             runs[name].append(_figures(ns))
     return {name: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for name, rs in runs.items()}
+
+
+_NATIVE: dict[str, str] = {}  # which Coal reader each checkout's processes used (printed once)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -131,6 +141,8 @@ def main(argv: list[str] | None = None) -> dict:
         p99 = res["this"]["p99"] / res["other"]["p99"]
         print(f"{case:>14s} ratio this/other: median {ratio:.2f}, p99 {p99:.2f}", flush=True)
         out[K] = dict(res, ratio_median=ratio, ratio_p99=p99)
+    for name in ("other", "this"):
+        print(f"  {name}: {_NATIVE.get(name, '?')}")
     return out
 
 

@@ -342,8 +342,8 @@ class CCBFController:
         """
         q = self.robot.check_configuration(q)
         ud = as_finite_vector(u_nominal, self.n, name="u_nominal")
-        try:
-            ev = self.field.evaluate(q, full_jacobian=False)
+        try:  # q checked above: the field does not check it again
+            ev = self.field.evaluate(q, full_jacobian=False, checked=True)
         except Exception as exc:  # Coal/Pinocchio trouble: stop
             zero = np.zeros(self.n)
             msg = f"distance evaluation failed: {exc}"

@@ -61,7 +61,7 @@ def guard_rows(
     """
     n = ev.gradient.size
     if not ev.D < 0.0 or count <= 0:
-        return np.zeros((0, n)), np.zeros(0), []
+        return _no_rows(n)
     margin = ev.softmin - ev.D
     values = ev.values[ev.row_index]
     order = np.argsort(values, kind="stable")
@@ -82,5 +82,18 @@ def guard_rows(
         bounds.append(barrier_bound(float(alpha(F)), gnorm, dF_dt, rate=rate, reference=reference))
         terms.append(int(ev.row_index[k]))
     if not terms:
-        return np.zeros((0, n)), np.zeros(0), []
+        return _no_rows(n)
     return np.array(normals), np.array(bounds), terms
+
+
+_NO_ROWS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _no_rows(n: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """No guard rows (the usual step, D ≥ 0): shared read-only empty arrays, not two new ones per step."""
+    empty = _NO_ROWS.get(n)
+    if empty is None:
+        normals, bounds = np.zeros((0, n)), np.zeros(0)
+        normals.flags.writeable = bounds.flags.writeable = False
+        empty = _NO_ROWS[n] = (normals, bounds)
+    return empty[0], empty[1], []

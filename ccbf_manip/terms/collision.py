@@ -141,6 +141,10 @@ class CollisionPairs(StatefulMethods):
             tolerance=self.tolerance, epa_tolerance=self.epa_tolerance,
         )  # fmt: skip
         self.motion = ObstacleMotion(self.scene, ps.obstacle_names, ps.pair_obstacle)
+        # the obstacles' GeometryObject handles, fetched once: ``geometryObjects[i]`` through the
+        # bindings costs more than the placement it sets (sync() moves obstacles every step)
+        gos = ps.geometry_model.geometryObjects
+        self._obstacle_objects = {name: gos[i] for name, i in ps.obstacle_ids.items()}
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
         self._robot_geometry = getattr(self.robot, "geometry_version", 0)  # attach/detach
@@ -235,19 +239,19 @@ class CollisionPairs(StatefulMethods):
             self.build()
             return True
         if scene.version != self._scene_version:
-            gos = self.geometry_model.geometryObjects
-            ids = self.pair_set.obstacle_ids
+            objects = self._obstacle_objects
             moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
             if self.pair_set.invariant_obstacles.intersection(moved):  # a constant distance may vary at the new pose
                 self.build()
                 return True
             for name in moved:
-                if name not in ids:  # a point cloud (its own term)
+                obj = objects.get(name)
+                if obj is None:  # a point cloud (its own term)
                     continue
                 pose = scene[name].pose
                 if not isinstance(pose, pin.SE3):
                     pose = pin.SE3(pose)
-                gos[ids[name]].placement = pose  # (the C++ member is assigned: a copy)
+                obj.placement = pose  # (the C++ member is assigned: a copy)
                 self.bounds.place_obstacle(name, pose)
             self._scene_version = scene.version
         return False

@@ -1,0 +1,154 @@
+"""The fold of the terms into D(q): the softmin of the F_i, and ∇D, ∂D/∂t from the computed rows.
+
+Two strategies with one interface, as the collision kernels have (:mod:`.terms.kernels`):
+:class:`NumpyFold` (the reference) and :class:`CompiledFold`, ``ccbf_manip_native.softmin`` and
+``ccbf_manip_native.weighted_rows`` (native/fold.cpp): two calls writing into arrays allocated
+here instead of ~9 NumPy calls per step. The first result of each compiled function is compared
+with the reference (1e-12 relative); a mismatch or an exception warns once
+(:class:`~ccbf_manip.exceptions.PerformanceWarning`) and the reference answers from then on.
+A module without the two functions (an older build), or ``CCBF_MANIP_COMPILED=0``, gives the
+reference. The math is in docs/terms.md; the measurement in docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from .exceptions import PerformanceWarning
+from .terms.coal_results import compiled_attribute
+
+__all__ = ["FOLD_ABI", "CompiledFold", "NumpyFold", "choose_fold", "softmin_at"]
+
+#: the interface of the compiled fold this module calls; ``ccbf_manip_native.FOLD_ABI`` must equal it
+FOLD_ABI = 1
+
+
+def softmin_at(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
+    """Averaged softmin of a float array whose minimum ``gmin`` is known, and its weights (NumPy).
+
+    softmin_h(g) = g_min − h ln( (1/m) Σₖ exp(−(gₖ − g_min)/h) ); the weights are
+    ∂softmin/∂g_k (the softmax, summing to 1).
+    """
+    # in place: one temporary instead of four (m = 4858 rows: 39 → 27 µs)
+    e = np.subtract(g, gmin)
+    e *= -1.0 / h
+    np.exp(e, out=e)
+    s = float(e.sum())
+    e /= s
+    return gmin - h * math.log(s / g.size), e
+
+
+class NumpyFold:
+    """The reference fold (NumPy)."""
+
+    compiled = False
+
+    def softmin(self, g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
+        """(softmin_h(g), weights) of a float array whose minimum is ``gmin``."""
+        return softmin_at(g, h, gmin)
+
+    def gradient(
+        self, w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
+    ) -> tuple[np.ndarray, float]:
+        """(∇D, ∂D/∂t) = (Σ_j w[row_index_j] rows_j, Σ_j w[row_index_j] times_j); ``times`` None: 0."""
+        w_rows = w[row_index]
+        return w_rows @ rows, (0.0 if times is None else float(w_rows @ times))
+
+
+class CompiledFold(NumpyFold):
+    """The compiled fold; each function is checked against :class:`NumpyFold` on first use."""
+
+    compiled = True
+
+    def __init__(self, softmin: Any, weighted_rows: Any) -> None:
+        self._softmin = softmin
+        self._weighted_rows = weighted_rows
+        #: compiled functions not compared with the reference yet
+        self.unchecked = {"softmin", "weighted_rows"}
+        #: why the reference answers instead (None while the compiled functions do)
+        self.swapped: str | None = None
+
+    def _swap(self, what: str, why: str) -> None:
+        if self.swapped is None:
+            self.swapped = f"{what}: {why}"
+            warnings.warn(
+                f"ccbf_manip_native.{what} {why}: the distance field folds its terms with NumPy from now on "
+                "(same results, slower)",
+                PerformanceWarning,
+                stacklevel=4,
+            )
+
+    def softmin(self, g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
+        """:meth:`NumpyFold.softmin` in one compiled call."""
+        if self.swapped:
+            return softmin_at(g, h, gmin)
+        g = np.ascontiguousarray(g, dtype=float)
+        w = np.empty(g.size)
+        try:
+            s = float(self._softmin(g, float(h), float(gmin), w))
+        except Exception as exc:
+            self._swap("softmin", f"raised {type(exc).__name__}: {exc}")
+            return softmin_at(g, h, gmin)
+        if "softmin" in self.unchecked:
+            self.unchecked.discard("softmin")
+            ref_s, ref_w = softmin_at(g, h, gmin)
+            same = (abs(s - ref_s) <= 1e-12 * max(1.0, abs(ref_s)) or (math.isnan(s) and math.isnan(ref_s))) and bool(
+                np.allclose(w, ref_w, rtol=1e-12, atol=1e-300, equal_nan=True)
+            )
+            if not same:
+                self._swap("softmin", "returned other results than its NumPy reference")
+                return ref_s, ref_w
+        return s, w
+
+    def gradient(
+        self, w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
+    ) -> tuple[np.ndarray, float]:
+        """:meth:`NumpyFold.gradient` in one compiled call."""
+        if self.swapped:
+            return super().gradient(w, row_index, rows, times)
+        rows = np.ascontiguousarray(rows, dtype=float)
+        index = np.ascontiguousarray(row_index, dtype=np.int64)
+        if times is not None:
+            times = np.ascontiguousarray(times, dtype=float)
+        grad = np.empty(rows.shape[1])
+        try:
+            rate = float(self._weighted_rows(w, index, rows, times, grad))
+        except Exception as exc:
+            self._swap("weighted_rows", f"raised {type(exc).__name__}: {exc}")
+            return super().gradient(w, row_index, rows, times)
+        if "weighted_rows" in self.unchecked:
+            self.unchecked.discard("weighted_rows")
+            ref_grad, ref_rate = super().gradient(w, row_index, rows, times)
+            scale = float(np.abs(rows).max(initial=0.0))
+            rate_scale = 0.0 if times is None else float(np.abs(times).max(initial=0.0))
+            same = bool(np.allclose(grad, ref_grad, rtol=1e-12, atol=1e-12 * scale, equal_nan=True)) and (
+                abs(rate - ref_rate) <= 1e-12 * max(rate_scale, abs(ref_rate))
+                or (math.isnan(rate) and math.isnan(ref_rate))
+            )
+            if not same:
+                self._swap("weighted_rows", "returned other results than its NumPy reference")
+                return ref_grad, ref_rate
+        return grad, rate
+
+
+def choose_fold(*, compiled: bool | None = None) -> NumpyFold:
+    """The fold strategy: compiled when available (``compiled=None``) or as asked.
+
+    ``compiled=True`` raises :class:`RuntimeError` when the compiled fold is not available.
+    """
+    functions = (compiled_attribute("softmin"), compiled_attribute("weighted_rows"))
+    abi = compiled_attribute("FOLD_ABI")
+    available = abi == FOLD_ABI and all(callable(f) for f in functions)
+    if compiled is None:
+        compiled = available
+    if compiled and not available:
+        raise RuntimeError(
+            f"the compiled fold is not available (ccbf_manip_native FOLD_ABI {abi}, this ccbf_manip needs {FOLD_ABI})"
+        )
+    if compiled:
+        return CompiledFold(*functions)
+    return NumpyFold()
