@@ -484,7 +484,9 @@ class DistanceField:
             n_queried += rec.n_queried
             vals = rec.values
             if vals.size:
-                low = float(vals.min())
+                low = rec.minimum  # a term that has its minimum at hand saves the reduction (~4 µs)
+                if low is None:
+                    low = float(vals.min())
                 if low < bound:  # NaN never lowers the bound
                     bound = low
                 if not math.isnan(vmin) and not low >= vmin:  # lower, or NaN (kept from then on)

@@ -21,7 +21,7 @@ import numpy as np
 from .exceptions import PerformanceWarning
 from .terms.coal_results import compiled_attribute
 
-__all__ = ["FOLD_ABI", "CompiledFold", "NumpyFold", "choose_fold", "softmin_at"]
+__all__ = ["FOLD_ABI", "CompiledFold", "FirstUseChecks", "NumpyFold", "choose_fold", "compiled_functions", "softmin_at"]
 
 #: the interface of the compiled fold this module calls; ``ccbf_manip_native.FOLD_ABI`` must equal it
 FOLD_ABI = 1
@@ -59,16 +59,19 @@ class NumpyFold:
         return w_rows @ rows, (0.0 if times is None else float(w_rows @ times))
 
 
-class CompiledFold(NumpyFold):
-    """The compiled fold; each function is checked against :class:`NumpyFold` on first use."""
+class FirstUseChecks:
+    """The bookkeeping of compiled functions checked against their reference on first use.
 
-    compiled = True
+    ``unchecked`` holds the names not compared yet; after a mismatch or an exception
+    :meth:`_swap` warns once and sets ``swapped`` (the reason), and the reference answers.
+    """
 
-    def __init__(self, softmin: Any, weighted_rows: Any) -> None:
-        self._softmin = softmin
-        self._weighted_rows = weighted_rows
+    #: who falls back, for the warning (e.g. "the distance field folds its terms")
+    user = "ccbf_manip"
+
+    def __init__(self, names: tuple[str, ...]) -> None:
         #: compiled functions not compared with the reference yet
-        self.unchecked = {"softmin", "weighted_rows"}
+        self.unchecked = set(names)
         #: why the reference answers instead (None while the compiled functions do)
         self.swapped: str | None = None
 
@@ -76,11 +79,22 @@ class CompiledFold(NumpyFold):
         if self.swapped is None:
             self.swapped = f"{what}: {why}"
             warnings.warn(
-                f"ccbf_manip_native.{what} {why}: the distance field folds its terms with NumPy from now on "
-                "(same results, slower)",
+                f"ccbf_manip_native.{what} {why}: {self.user} with NumPy from now on (same results, slower)",
                 PerformanceWarning,
                 stacklevel=4,
             )
+
+
+class CompiledFold(FirstUseChecks, NumpyFold):
+    """The compiled fold; each function is checked against :class:`NumpyFold` on first use."""
+
+    compiled = True
+    user = "the distance field folds its terms"
+
+    def __init__(self, softmin: Any, weighted_rows: Any) -> None:
+        super().__init__(("softmin", "weighted_rows"))
+        self._softmin = softmin
+        self._weighted_rows = weighted_rows
 
     def softmin(self, g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
         """:meth:`NumpyFold.softmin` in one compiled call."""
@@ -109,7 +123,7 @@ class CompiledFold(NumpyFold):
     ) -> tuple[np.ndarray, float]:
         """:meth:`NumpyFold.gradient` in one compiled call."""
         if self.swapped:
-            return super().gradient(w, row_index, rows, times)
+            return NumpyFold.gradient(self, w, row_index, rows, times)
         rows = np.ascontiguousarray(rows, dtype=float)
         index = np.ascontiguousarray(row_index, dtype=np.int64)
         if times is not None:
@@ -119,10 +133,10 @@ class CompiledFold(NumpyFold):
             rate = float(self._weighted_rows(w, index, rows, times, grad))
         except Exception as exc:
             self._swap("weighted_rows", f"raised {type(exc).__name__}: {exc}")
-            return super().gradient(w, row_index, rows, times)
+            return NumpyFold.gradient(self, w, row_index, rows, times)
         if "weighted_rows" in self.unchecked:
             self.unchecked.discard("weighted_rows")
-            ref_grad, ref_rate = super().gradient(w, row_index, rows, times)
+            ref_grad, ref_rate = NumpyFold.gradient(self, w, row_index, rows, times)
             scale = float(np.abs(rows).max(initial=0.0))
             rate_scale = 0.0 if times is None else float(np.abs(times).max(initial=0.0))
             same = bool(np.allclose(grad, ref_grad, rtol=1e-12, atol=1e-12 * scale, equal_nan=True)) and (
@@ -135,20 +149,28 @@ class CompiledFold(NumpyFold):
         return grad, rate
 
 
+def compiled_functions(names: tuple[str, ...], *, compiled: bool | None, what: str) -> tuple[Any, ...] | None:
+    """The compiled functions ``names`` of native/fold.cpp, or None for the NumPy reference.
+
+    ``compiled=None``: the compiled ones when available (``FOLD_ABI`` equal, every name present);
+    ``True``: them, raising :class:`RuntimeError` naming ``what`` when they are not available;
+    ``False``: None.
+    """
+    functions = tuple(compiled_attribute(name) for name in names)
+    abi = compiled_attribute("FOLD_ABI")
+    available = abi == FOLD_ABI and all(callable(f) for f in functions)
+    if compiled and not available:
+        raise RuntimeError(
+            f"the compiled {what} is not available (ccbf_manip_native FOLD_ABI {abi}, this ccbf_manip needs "
+            f"{FOLD_ABI} and {', '.join(names)})"
+        )
+    return functions if (available if compiled is None else compiled) else None
+
+
 def choose_fold(*, compiled: bool | None = None) -> NumpyFold:
     """The fold strategy: compiled when available (``compiled=None``) or as asked.
 
     ``compiled=True`` raises :class:`RuntimeError` when the compiled fold is not available.
     """
-    functions = (compiled_attribute("softmin"), compiled_attribute("weighted_rows"))
-    abi = compiled_attribute("FOLD_ABI")
-    available = abi == FOLD_ABI and all(callable(f) for f in functions)
-    if compiled is None:
-        compiled = available
-    if compiled and not available:
-        raise RuntimeError(
-            f"the compiled fold is not available (ccbf_manip_native FOLD_ABI {abi}, this ccbf_manip needs {FOLD_ABI})"
-        )
-    if compiled:
-        return CompiledFold(*functions)
-    return NumpyFold()
+    functions = compiled_functions(("softmin", "weighted_rows"), compiled=compiled, what="fold")
+    return NumpyFold() if functions is None else CompiledFold(*functions)

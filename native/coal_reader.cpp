@@ -118,6 +118,39 @@ void query_pairs(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd
   }
 }
 
+// query_pairs, and the distances also into d_out (in the order of idx), returning (min d, max |d|)
+// with NumPy's NaN semantics (a NaN distance makes both NaN): what the caller's failure test and
+// smallest-F bound need, without three more NumPy calls (column copy, |d|, max; ~3 us each on the
+// shared machine against the ~0.3 us of this call's extra work).
+bp::tuple query_distances(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd, const bp::object& idx,
+                          const bp::object& table, const bp::object& d_out) {
+  const std::size_t n_pairs = gm.collisionPairs.size();
+  if (gd.distanceResults.size() != n_pairs)
+    throw std::invalid_argument("geometry_data does not belong to geometry_model (pair counts differ)");
+  Buffer bi(idx, false), bt(table, true), bd(d_out, true);
+  Py_ssize_t count = 0;
+  const long long* ix = pair_indices(bi, n_pairs, count);
+  double* t = table_rows(bt, n_pairs);
+  const Py_buffer& dv = bd.view();
+  if (dv.ndim != 1 || dv.itemsize != 8 || !is_format(dv, "d") || dv.shape[0] != count)
+    throw std::invalid_argument("d_out must be a C-contiguous float64 array of the size of idx");
+  double* d = static_cast<double*>(dv.buf);
+  double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
+  bool nan = false;
+  for (Py_ssize_t k = 0; k < count; ++k) {
+    const auto pair = static_cast<pinocchio::PairIndex>(ix[k]);
+    const coal::DistanceResult& r = pinocchio::computeDistance(gm, gd, pair);
+    write_row(r, t + kColumns * ix[k]);
+    const double x = r.min_distance;
+    d[k] = x;
+    if (std::isnan(x)) nan = true;
+    lo = std::min(lo, x);
+    hi = std::max(hi, std::fabs(x));
+  }
+  if (nan) lo = hi = std::numeric_limits<double>::quiet_NaN();
+  return bp::make_tuple(lo, hi);
+}
+
 // Copy the stored results of the pairs idx into table[idx] (no query).
 void read_pairs(const pinocchio::GeometryData& gd, const bp::object& idx, const bp::object& table) {
   const std::size_t n_pairs = gd.distanceResults.size();
@@ -391,6 +424,8 @@ bp::tuple pair_rows(const pinocchio::Data& data, const bp::object& table, const 
 
 BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::def("query", &query_pairs, (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
+  bp::def("query_distances", &query_distances,
+          (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table"), bp::arg("d_out")));
   bp::def("read", &read_pairs, (bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
   bp::def("lower_bounds", &lower_bounds, (bp::arg("data"), bp::arg("bounds"), bp::arg("out")));
   bp::def("culled_query", &culled_query,

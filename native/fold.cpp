@@ -1,6 +1,7 @@
 // ccbf_manip_native.softmin and ccbf_manip_native.weighted_rows: the fold of the terms' F_i into
 // D(q) = softmin_h(F) - delta and its gradient, the compiled twins of ccbf_manip.fold's NumPy
-// reference (which checks their first results).
+// reference (which checks their first results); .unit_rows and .row_slack: the filter's per-step
+// rows N, T, T_hat and its feasibility slack, the twins of ccbf_manip.control.arith's.
 //
 // Through NumPy the fold is ~9 calls per step (subtract, scale, exp, sum, divide; gather the
 // weights of the computed rows, the product with their gradient rows, the time-derivative dot
@@ -139,17 +140,93 @@ PyObject* weighted_rows(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   }
 }
 
+// unit_rows(grad, gnorm, omega, n_out, t_out, t_hat_out) -> float: the filter's rows of one step,
+// n = grad / gnorm, t = omega @ n and t_hat = t / |t|; returns |t| (omega: n x n).
+PyObject* unit_rows(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 6) {
+    PyErr_SetString(PyExc_TypeError, "unit_rows(grad, gnorm, omega, n_out, t_out, t_hat_out) takes 6 arguments");
+    return nullptr;
+  }
+  try {
+    const Array grad(args[0], false, "grad", 'd', 1);
+    const double gnorm = as_double(args[1], "gnorm");
+    const Array omega(args[2], false, "omega", 'd', 2), n_out(args[3], true, "n_out", 'd', 1),
+        t_out(args[4], true, "t_out", 'd', 1), th_out(args[5], true, "t_hat_out", 'd', 1);
+    const Py_ssize_t n = grad.shape(0);
+    if (omega.shape(0) != n || omega.shape(1) != n || n_out.shape(0) != n || t_out.shape(0) != n ||
+        th_out.shape(0) != n)
+      throw std::invalid_argument("omega must be (n, n) and n_out, t_out, t_hat_out of the size n of grad");
+    const double* g = grad.data<double>();
+    const double* om = omega.data<double>();
+    double* N = n_out.data<double>();
+    double* T = t_out.data<double>();
+    double* Th = th_out.data<double>();
+    for (Py_ssize_t i = 0; i < n; ++i) N[i] = g[i] / gnorm;
+    double tt = 0.0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+      double acc = 0.0;
+      const double* row = om + n * i;
+      for (Py_ssize_t j = 0; j < n; ++j) acc += row[j] * N[j];
+      T[i] = acc;
+      tt += acc * acc;
+    }
+    const double tnorm = std::sqrt(tt);
+    for (Py_ssize_t i = 0; i < n; ++i) Th[i] = T[i] / tnorm;
+    return PyFloat_FromDouble(tnorm);
+  } catch (const std::exception& e) {
+    return raise(e);
+  }
+}
+
+// row_slack(C, x, lower) -> list: [C[i] . x - lower[i] for each row i] as Python floats (the
+// filter's feasibility test reads them one by one).
+PyObject* row_slack(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 3) {
+    PyErr_SetString(PyExc_TypeError, "row_slack(C, x, lower) takes 3 arguments");
+    return nullptr;
+  }
+  try {
+    const Array C(args[0], false, "C", 'd', 2), x(args[1], false, "x", 'd', 1), lower(args[2], false, "lower", 'd', 1);
+    const Py_ssize_t rows = C.shape(0), n = C.shape(1);
+    if (x.shape(0) != n || lower.shape(0) != rows)
+      throw std::invalid_argument("C must be (len(lower), len(x))");
+    const double* c = C.data<double>();
+    const double* xv = x.data<double>();
+    const double* lo = lower.data<double>();
+    PyObject* out = PyList_New(rows);
+    if (out == nullptr) return nullptr;
+    for (Py_ssize_t i = 0; i < rows; ++i) {
+      double acc = 0.0;
+      for (Py_ssize_t j = 0; j < n; ++j) acc += c[n * i + j] * xv[j];
+      PyObject* v = PyFloat_FromDouble(acc - lo[i]);
+      if (v == nullptr) {
+        Py_DECREF(out);
+        return nullptr;
+      }
+      PyList_SET_ITEM(out, i, v);
+    }
+    return out;
+  } catch (const std::exception& e) {
+    return raise(e);
+  }
+}
+
 PyMethodDef kMethods[] = {
     {"softmin", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(softmin)), METH_FASTCALL,
      "softmin(values, h, gmin, w_out) -> float: the averaged softmin, its weights written into w_out"},
     {"weighted_rows", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(weighted_rows)), METH_FASTCALL,
      "weighted_rows(w, row_index, rows, times, grad_out) -> float: grad_out = w[row_index] @ rows; returns "
      "w[row_index] @ times (0 for None)"},
+    {"unit_rows", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(unit_rows)), METH_FASTCALL,
+     "unit_rows(grad, gnorm, omega, n_out, t_out, t_hat_out) -> float: n = grad/gnorm, t = omega @ n, "
+     "t_hat = t/|t| written out; returns |t|"},
+    {"row_slack", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(row_slack)), METH_FASTCALL,
+     "row_slack(C, x, lower) -> list: C @ x - lower as Python floats"},
     {nullptr, nullptr, 0, nullptr}};
 
 }  // namespace
 
-// Called from the module init of coal_reader.cpp.
+// Called from the module init of coal_reader.cpp (ccbf_manip.fold checks FOLD_ABI for all four).
 void register_fold() {
   if (PyModule_AddFunctions(bp::scope().ptr(), kMethods) != 0) bp::throw_error_already_set();
   bp::scope().attr("FOLD_ABI") = kFoldAbi;

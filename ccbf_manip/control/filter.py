@@ -76,6 +76,7 @@ from ..configuration import as_finite_vector
 from ..exceptions import ConfigurationError
 from ..field import DistanceField, Evaluation
 from ..omega import default_omega
+from .arith import NumpyArith, choose_arith
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
 from .guard import GUARD_ROWS, barrier_bound, guard_rows
@@ -218,6 +219,8 @@ class CCBFController:
         self.solver = make_solver(solver, eps_abs=eps_abs)
         self.solver.setup(n, self._rows.n_in, self.box)
         self._g = np.zeros(n)  # g = −u_d, written in place every step (backends copy it)
+        #: N, T, T̂ and the slack of a step (control/arith.py: compiled when available)
+        self._arith: NumpyArith = choose_arith()
         self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
         bind = getattr(self.policy, "bind", None)
         if callable(bind):  # e.g. AutoCirculation's look-ahead copies the field, gains and box
@@ -382,11 +385,9 @@ class CCBFController:
             msg = f"|grad D| = {gnorm:.3g} < {self.gradient_tolerance:g}: q is outside W"
             info = FilterInfo(Status.DEGENERATE_GRADIENT, D, zero, zero, alpha, beta, evaluation=ev, message=msg)
             return u, info
-        N = grad / gnorm
         omega = self.policy.omega(q, ev, ud, beta=beta)
         self._last_omega = omega
-        T = omega @ N
-        tnorm = math.sqrt(float(T @ T))
+        N, T, T_hat, tnorm = self._arith.unit_rows(grad, gnorm, omega)  # N = ∇D/‖∇D‖, T = ΩN, T̂ = T/‖T‖
         status, message = Status.OK, ""
         use_T = self.circulation
         if use_T and tnorm < _TANGENT_TOL:
@@ -398,7 +399,7 @@ class CCBFController:
             return self._max_ascent(grad, dD_dt, D, N, T, alpha, beta, bound, ev)
         rows = self._rows
         rows.set_barrier(N, bound)
-        rows.set_circulation((T / tnorm if self.normalize_tangent else T) if use_T else None, beta)
+        rows.set_circulation((T_hat if self.normalize_tangent else T) if use_T else None, beta)
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
@@ -429,7 +430,7 @@ class CCBFController:
             x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
         # the checks on Python floats: the rows and the box are a handful of numbers (docs/performance.md)
-        slack = (C @ x - lower).tolist() if solved and x is not None else None
+        slack = self._arith.slack(C, x, lower) if solved and x is not None else None
         excess = box_excess(x, self.box) if slack is not None and x is not None else math.nan
         if x is None or z is None or slack is None or not is_feasible(slack, excess, tol=self.feasibility_tolerance):
             message = (
@@ -469,7 +470,7 @@ class CCBFController:
         """Whether a backend result is a solution satisfying every row and the box."""
         if not solved or x is None or z is None:
             return False
-        return is_feasible((C @ x - lower).tolist(), box_excess(x, self.box), tol=self.feasibility_tolerance)
+        return is_feasible(self._arith.slack(C, x, lower), box_excess(x, self.box), tol=self.feasibility_tolerance)
 
     def _overwhelmed(self, N: np.ndarray, bound: float) -> bool:
         """No μ in the box satisfies Nᵀμ ≥ bound: max over the box of Nᵀμ = Σ r_i|N_i| < bound.

@@ -82,6 +82,13 @@ class ValueMap:
             f = f * (self.factor if idx is None else self.factor[idx])
         return self.scale * f if self.scale != 1.0 else f
 
+    def of_scalar(self, d: float) -> float | None:
+        """F of one distance when every c_i is 1 (the same float operations as :meth:`__call__`), else None."""
+        if self.factor is not None:
+            return None
+        f = d * abs(d) if self.squared else d
+        return self.scale * f if self.scale != 1.0 else f
+
     def scale_rows(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s·c_i or ×2s·c_i|d|."""
         if self.factor is not None:

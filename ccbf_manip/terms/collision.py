@@ -269,6 +269,10 @@ class CollisionPairs(StatefulMethods):
         d = self.kernel.query(idx)
         if not d.size or float(np.abs(d).max()) < COAL_FAILED:  # NaN fails the test too
             return d
+        return self._repaired(d, idx)
+
+    def _repaired(self, d: np.ndarray, idx: np.ndarray | None) -> np.ndarray:
+        """The distances ``d`` of the pairs ``idx`` (``None``: all) with their failed queries re-run (ladder rung 1)."""
         idx = self.kernel.all_pairs if idx is None else idx
         bad = np.flatnonzero(~(np.abs(d) < COAL_FAILED))
         d = self.ladder.failed_distances(d, idx)
@@ -300,14 +304,18 @@ class CollisionPairs(StatefulMethods):
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
         culled = None
         if not (self.culling and math.isfinite(slack)) or self.kernel.n_pairs < self.cull_min_pairs:
-            d = self._checked_query(None)
+            d, low, high = self.kernel.query_all()
+            self._calls += 1
+            if high < COAL_FAILED:  # no failed query (NaN fails the test too): F's minimum is F(min d)
+                return TermValues(self.value_map(d), d, None, d.size, self._calls, self.value_map.of_scalar(low))
+            d = self._repaired(d, None)
             n = d.size
         else:
             d, computed, n = self.kernel.culled_query(
                 state, self.bounds, self.value_map, bound, slack, self._checked_query
             )
             culled = ~computed
-        self._calls += 1
+            self._calls += 1
         return TermValues(self.value_map(d), d, culled, n, self._calls)
 
     def gradients(

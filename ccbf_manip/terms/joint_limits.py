@@ -68,7 +68,12 @@ class JointLimits(StatefulMethods):
 
     def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
         """g·(q − q_min) and g·(q_max − q) per row (never culled)."""
-        return TermValues(self.coefficient * (state.q[self.q_index] - self.reference))
+        values = self.coefficient * (state.q[self.q_index] - self.reference)
+        # the minimum on Python floats (a few rows: ~1 µs against ~4 µs for NumPy's reduction);
+        # a non-finite row (a NaN q) leaves it to the field's NumPy reduction
+        vs = values.tolist()
+        low = min(vs) if vs and math.isfinite(sum(vs)) else None
+        return TermValues(values, minimum=low)
 
     def gradients(
         self, state: KinematicState, values: TermValues, idx: np.ndarray, *, exact_below: float = math.inf

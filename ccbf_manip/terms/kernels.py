@@ -9,6 +9,7 @@ for good. :func:`choose_kernel` is the one place that picks. Design and measurem
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -92,6 +93,13 @@ class PythonKernel:
         res = self.results
         return np.fromiter((res[k].min_distance for k in sel), float, len(sel))
 
+    def query_all(self) -> tuple[np.ndarray, float, float]:
+        """(d, min d, max |d|) of every pair: :meth:`query` and the two reductions (NaN if a d is NaN)."""
+        d = self.query(None)
+        if not d.size:
+            return d, math.inf, 0.0
+        return d, float(d.min()), float(np.abs(d).max())
+
     def witnesses(self, idx: np.ndarray, *, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Witness points [p₁; p₂] (2k × 3) and, if ``normals``, Coal's normals (k × 3) of ``idx``."""
         sel = [self.results[k] for k in idx.tolist()]
@@ -145,6 +153,8 @@ class CompiledKernel(PythonKernel):
         self.swapped: str | None = None
         self._on_swap = on_swap
         self._python: PythonKernel | None = None
+        #: the query that also returns min d and max |d| (absent from older builds)
+        self._query_distances = native.compiled_attribute("query_distances")
 
     # ------------------------------------------------------------------ checks and the swap
     @property
@@ -192,6 +202,22 @@ class CompiledKernel(PythonKernel):
             if not np.array_equal(self.table[sel], native.bindings_table(self.results, sel), equal_nan=True):
                 return self._mismatch("query").query(idx)  # this table cannot be trusted either
         return self.table[:, 0].copy() if idx is None else self.table[sel, 0]
+
+    def query_all(self) -> tuple[np.ndarray, float, float]:
+        """:meth:`PythonKernel.query_all` in one compiled call (``query_distances``).
+
+        Until the compiled query has passed its first-use check, and with a module without
+        ``query_distances`` (an older build), :meth:`query` and NumPy answer.
+        """
+        query_distances = self._query_distances
+        if self.swapped or query_distances is None or "query" in self.unchecked or not self.n_pairs:
+            return super().query_all()
+        d = np.empty(self.n_pairs)
+        try:
+            low, high = query_distances(self.geometry_model, self.geometry_data, self.all_pairs, self.table, d)
+        except Exception as exc:
+            return self._raised("query_distances", exc).query_all()
+        return d, float(low), float(high)
 
     def witnesses(self, idx: np.ndarray, *, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Witness points and normals: a gather from the table of the last queries."""

@@ -62,6 +62,8 @@ class TermValues:
         culled: Rows reported at a lower bound (bool, size k), or ``None`` when none is.
         n_queried: Distance queries this call made (0 for terms that make none).
         token: Opaque data the term needs in :meth:`Term.gradients` (e.g. a call counter).
+        minimum: ``values.min()`` when the term has it at hand without a NumPy call (the field
+            then skips that reduction), else ``None``.
     """
 
     values: np.ndarray
@@ -69,6 +71,7 @@ class TermValues:
     culled: np.ndarray | None = None
     n_queried: int = 0
     token: Any = None
+    minimum: float | None = None
 
 
 @dataclass(frozen=True)
