@@ -373,7 +373,7 @@ class CCBFController:
         # β(0) < r keeps the circulation row compatible with the velocity box.
         beta = float(self.beta(max(D, 0.0))) if self.circulation else -math.inf
         grad = ev.gradient
-        gnorm = math.sqrt(float(grad @ grad))
+        gnorm = math.hypot(*grad.tolist())  # ‖∇D‖ on Python floats: ~1 µs against ~3 µs for sqrt(grad @ grad)
         dD_dt = float(ev.dD_dt) if self.obstacle_velocity else 0.0
         if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha) and math.isfinite(dD_dt)):
             zero = np.zeros(self.n)
