@@ -51,7 +51,7 @@ class KinematicState:
         return cls(q, model, data)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class TermValues:
     """What one :meth:`Term.evaluate` call found.
 
@@ -73,8 +73,23 @@ class TermValues:
     token: Any = None
     minimum: float | None = None
 
+    def __init__(
+        self,
+        values: np.ndarray,
+        distances: np.ndarray | None = None,
+        culled: np.ndarray | None = None,
+        n_queried: int = 0,
+        token: Any = None,
+        minimum: float | None = None,
+    ) -> None:
+        # one dict update instead of the frozen dataclass's per-field object.__setattr__ (built
+        # for every term at every step: ~1 µs against ~3.8 µs, timeit on the shared machine)
+        self.__dict__.update(
+            values=values, distances=distances, culled=culled, n_queried=n_queried, token=token, minimum=minimum
+        )
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, init=False)
 class TermRows:
     """What one :meth:`Term.gradients` call computed for the rows ``idx`` it was given.
 
@@ -90,6 +105,16 @@ class TermRows:
     witnesses: np.ndarray | None = None
     dF_dt: np.ndarray | None = None
     revised: TermValues | None = None
+
+    def __init__(
+        self,
+        rows: np.ndarray,
+        witnesses: np.ndarray | None = None,
+        dF_dt: np.ndarray | None = None,
+        revised: TermValues | None = None,
+    ) -> None:
+        # as TermValues: ~1 µs against ~2.7 µs per record
+        self.__dict__.update(rows=rows, witnesses=witnesses, dF_dt=dF_dt, revised=revised)
 
 
 @runtime_checkable
