@@ -446,3 +446,28 @@ def test_a_reader_that_disagrees_after_a_retry_swaps_too(field, monkeypatch):
     assert kernel.swapped
     pts, _ = kernel.witnesses(np.array([0]), normals=False)  # now read through the bindings
     assert np.array_equal(pts[0], np.asarray(kernel.results[0].getNearestPoint1()))
+
+
+def test_query_all_gives_the_distances_and_their_range():
+    """query_all: the compiled query_distances (after the first query's check) against the Python
+    reader and NumPy's min / max |d|, bitwise, penetrating pairs included."""
+    _need_compiled()
+    if coal_results.compiled_attribute("query_distances") is None:
+        pytest.skip("ccbf_manip_native without query_distances (an older build)")
+    robot = load_robot("panda")
+    scene = _scene(np.random.default_rng(5), 12)
+    fields = [DistanceField(robot, scene, self_collision=True) for _ in range(2)]
+    compiled, python = (
+        choose_kernel(f.pairs.geometry_model, f.pairs.geometry_data, compiled=c)
+        for f, c in zip(fields, (True, False), strict=True)
+    )
+    for _ in range(12):
+        q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
+        for f in fields:
+            KinematicState.compute(robot.model, f.data, q)
+            pin.updateGeometryPlacements(robot.model, f.data, f.pairs.geometry_model, f.pairs.geometry_data)
+        d, low, high = compiled.query_all()
+        ref = python.query(None)
+        assert np.array_equal(d, ref) and low == float(ref.min()) and high == float(np.abs(ref).max())
+        assert np.array_equal(compiled.table, bindings_table(compiled.results, compiled.all_pairs), equal_nan=True)
+    assert "query" not in compiled.unchecked and compiled.swapped is None
