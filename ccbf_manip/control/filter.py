@@ -76,6 +76,7 @@ from ..configuration import as_finite_vector
 from ..exceptions import ConfigurationError
 from ..field import DistanceField, Evaluation
 from ..omega import default_omega
+from .arith import NumpyArith, choose_arith
 from .backends import make_solver
 from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
 from .guard import GUARD_ROWS, SWITCH_ROWS, GuardMemory, barrier_bound, guard_rows
@@ -228,6 +229,8 @@ class CCBFController:
         self.solver = make_solver(solver, eps_abs=eps_abs)
         self.solver.setup(n, self._rows.n_in, self.box)
         self._g = np.zeros(n)  # g = −u_d, written in place every step (backends copy it)
+        #: N, T, T̂ and the slack of a step (control/arith.py: compiled when available)
+        self._arith: NumpyArith = choose_arith()
         self._last_omega: np.ndarray | None = self.policy.matrix if isinstance(self.policy, FixedOmega) else None
         bind = getattr(self.policy, "bind", None)
         if callable(bind):  # e.g. AutoCirculation's look-ahead copies the field, gains and box
@@ -354,8 +357,8 @@ class CCBFController:
         """
         q = self.robot.check_configuration(q)
         ud = as_finite_vector(u_nominal, self.n, name="u_nominal")
-        try:
-            ev = self.field.evaluate(q, full_jacobian=False)
+        try:  # q checked above: the field does not check it again
+            ev = self.field.evaluate(q, full_jacobian=False, checked=True)
         except Exception as exc:  # Coal/Pinocchio trouble: stop
             zero = np.zeros(self.n)
             msg = f"distance evaluation failed: {exc}"
@@ -387,7 +390,7 @@ class CCBFController:
         # β(0) < r keeps the circulation row compatible with the velocity box.
         beta = float(self.beta(max(D, 0.0))) if self.circulation else -math.inf
         grad = ev.gradient
-        gnorm = math.sqrt(float(grad @ grad))
+        gnorm = math.hypot(*grad.tolist())  # ‖∇D‖ on Python floats: ~1 µs against ~3 µs for sqrt(grad @ grad)
         dD_dt = float(ev.dD_dt) if self.obstacle_velocity else 0.0
         if not (math.isfinite(D) and math.isfinite(gnorm) and math.isfinite(alpha) and math.isfinite(dD_dt)):
             zero = np.zeros(self.n)
@@ -400,11 +403,9 @@ class CCBFController:
             info = FilterInfo(Status.DEGENERATE_GRADIENT, D, zero, zero, alpha, beta, evaluation=ev, message=msg,
                               nominal_scale=scale)  # fmt: skip
             return u, info
-        N = grad / gnorm
         omega = self.policy.omega(q, ev, ud, beta=beta)
         self._last_omega = omega
-        T = omega @ N
-        tnorm = math.sqrt(float(T @ T))
+        N, T, T_hat, tnorm = self._arith.unit_rows(grad, gnorm, omega)  # N = ∇D/‖∇D‖, T = ΩN, T̂ = T/‖T‖
         status, message = Status.OK, ""
         use_T = self.circulation
         if use_T and tnorm < _TANGENT_TOL:
@@ -416,7 +417,7 @@ class CCBFController:
             return self._max_ascent(grad, dD_dt, D, N, T, alpha, beta, bound, ev)
         rows = self._rows
         rows.set_barrier(N, bound)
-        rows.set_circulation((T / tnorm if self.normalize_tangent else T) if use_T else None, beta)
+        rows.set_circulation((T_hat if self.normalize_tangent else T) if use_T else None, beta)
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
@@ -452,7 +453,7 @@ class CCBFController:
             x, z, iters, solved = self._run_qp(ud, C, lower)
         dt = time.perf_counter() - t0
         # the checks on Python floats: the rows and the box are a handful of numbers (docs/performance.md)
-        slack = (C @ x - lower).tolist() if solved and x is not None else None
+        slack = self._arith.slack(C, x, lower) if solved and x is not None else None
         excess = box_excess(x, self.box) if slack is not None and x is not None else math.nan
         if x is None or z is None or slack is None or not is_feasible(slack, excess, tol=self.feasibility_tolerance):
             message = (
@@ -493,7 +494,7 @@ class CCBFController:
         """Whether a backend result is a solution satisfying every row and the box."""
         if not solved or x is None or z is None:
             return False
-        return is_feasible((C @ x - lower).tolist(), box_excess(x, self.box), tol=self.feasibility_tolerance)
+        return is_feasible(self._arith.slack(C, x, lower), box_excess(x, self.box), tol=self.feasibility_tolerance)
 
     def _overwhelmed(self, N: np.ndarray, bound: float) -> bool:
         """No μ in the box satisfies Nᵀμ ≥ bound: max over the box of Nᵀμ = Σ r_i|N_i| < bound.

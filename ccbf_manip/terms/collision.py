@@ -141,6 +141,10 @@ class CollisionPairs(StatefulMethods):
             tolerance=self.tolerance, epa_tolerance=self.epa_tolerance,
         )  # fmt: skip
         self.motion = ObstacleMotion(self.scene, ps.obstacle_names, ps.pair_obstacle)
+        # the obstacles' GeometryObject handles, fetched once: ``geometryObjects[i]`` through the
+        # bindings costs more than the placement it sets (sync() moves obstacles every step)
+        gos = ps.geometry_model.geometryObjects
+        self._obstacle_objects = {name: gos[i] for name, i in ps.obstacle_ids.items()}
         self._scene_version = getattr(self.scene, "version", 0)
         self._scene_structure = getattr(self.scene, "structure_version", 0)
         self._robot_geometry = getattr(self.robot, "geometry_version", 0)  # attach/detach
@@ -235,19 +239,19 @@ class CollisionPairs(StatefulMethods):
             self.build()
             return True
         if scene.version != self._scene_version:
-            gos = self.geometry_model.geometryObjects
-            ids = self.pair_set.obstacle_ids
+            objects = self._obstacle_objects
             moved = scene.changed_since(self._scene_version) if hasattr(scene, "changed_since") else scene.names
             if self.pair_set.invariant_obstacles.intersection(moved):  # a constant distance may vary at the new pose
                 self.build()
                 return True
             for name in moved:
-                if name not in ids:  # a point cloud (its own term)
+                obj = objects.get(name)
+                if obj is None:  # a point cloud (its own term)
                     continue
                 pose = scene[name].pose
                 if not isinstance(pose, pin.SE3):
                     pose = pin.SE3(pose)
-                gos[ids[name]].placement = pose  # (the C++ member is assigned: a copy)
+                obj.placement = pose  # (the C++ member is assigned: a copy)
                 self.bounds.place_obstacle(name, pose)
             self._scene_version = scene.version
         return False
@@ -265,6 +269,10 @@ class CollisionPairs(StatefulMethods):
         d = self.kernel.query(idx)
         if not d.size or float(np.abs(d).max()) < COAL_FAILED:  # NaN fails the test too
             return d
+        return self._repaired(d, idx)
+
+    def _repaired(self, d: np.ndarray, idx: np.ndarray | None) -> np.ndarray:
+        """The distances ``d`` of the pairs ``idx`` (``None``: all) with their failed queries re-run (ladder rung 1)."""
         idx = self.kernel.all_pairs if idx is None else idx
         bad = np.flatnonzero(~(np.abs(d) < COAL_FAILED))
         d = self.ladder.failed_distances(d, idx)
@@ -296,14 +304,18 @@ class CollisionPairs(StatefulMethods):
         pin.updateGeometryPlacements(state.model, state.data, self.geometry_model, self.geometry_data)
         culled = None
         if not (self.culling and math.isfinite(slack)) or self.kernel.n_pairs < self.cull_min_pairs:
-            d = self._checked_query(None)
+            d, low, high = self.kernel.query_all()
+            self._calls += 1
+            if high < COAL_FAILED:  # no failed query (NaN fails the test too): F's minimum is F(min d)
+                return TermValues(self.value_map(d), d, None, d.size, self._calls, self.value_map.of_scalar(low))
+            d = self._repaired(d, None)
             n = d.size
         else:
             d, computed, n = self.kernel.culled_query(
                 state, self.bounds, self.value_map, bound, slack, self._checked_query
             )
             culled = ~computed
-        self._calls += 1
+            self._calls += 1
         return TermValues(self.value_map(d), d, culled, n, self._calls)
 
     def gradients(

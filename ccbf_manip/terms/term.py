@@ -51,7 +51,7 @@ class KinematicState:
         return cls(q, model, data)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class TermValues:
     """What one :meth:`Term.evaluate` call found.
 
@@ -62,6 +62,8 @@ class TermValues:
         culled: Rows reported at a lower bound (bool, size k), or ``None`` when none is.
         n_queried: Distance queries this call made (0 for terms that make none).
         token: Opaque data the term needs in :meth:`Term.gradients` (e.g. a call counter).
+        minimum: ``values.min()`` when the term has it at hand without a NumPy call (the field
+            then skips that reduction), else ``None``.
     """
 
     values: np.ndarray
@@ -69,9 +71,25 @@ class TermValues:
     culled: np.ndarray | None = None
     n_queried: int = 0
     token: Any = None
+    minimum: float | None = None
+
+    def __init__(
+        self,
+        values: np.ndarray,
+        distances: np.ndarray | None = None,
+        culled: np.ndarray | None = None,
+        n_queried: int = 0,
+        token: Any = None,
+        minimum: float | None = None,
+    ) -> None:
+        # one dict update instead of the frozen dataclass's per-field object.__setattr__ (built
+        # for every term at every step: ~1 µs against ~3.8 µs, timeit on the shared machine)
+        self.__dict__.update(
+            values=values, distances=distances, culled=culled, n_queried=n_queried, token=token, minimum=minimum
+        )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class TermRows:
     """What one :meth:`Term.gradients` call computed for the rows ``idx`` it was given.
 
@@ -87,6 +105,16 @@ class TermRows:
     witnesses: np.ndarray | None = None
     dF_dt: np.ndarray | None = None
     revised: TermValues | None = None
+
+    def __init__(
+        self,
+        rows: np.ndarray,
+        witnesses: np.ndarray | None = None,
+        dF_dt: np.ndarray | None = None,
+        revised: TermValues | None = None,
+    ) -> None:
+        # as TermValues: ~1 µs against ~2.7 µs per record
+        self.__dict__.update(rows=rows, witnesses=witnesses, dF_dt=dF_dt, revised=revised)
 
 
 @runtime_checkable
