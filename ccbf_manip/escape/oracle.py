@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._optional import require
+from .motion_check import advance_check, joint_reach, pair_rates
 from .suites import CLEARANCE, Problem, SceneSpec, build_problem
 
 __all__ = ["RESOLUTION", "OracleResult", "plan", "plan_path", "solvable"]
@@ -91,8 +92,30 @@ class _Validity:
             return bool(d.size == 0 or float(np.min(d)) > self.clearance)
         return bool(self.field.evaluate(q, full_jacobian=False).min_distance > self.clearance)
 
+    def slack(self, v: np.ndarray) -> np.ndarray | None:
+        """Pair distances − clearance at q_neutral ⊕ v (``None`` outside the joint limits); one check."""
+        q = self.to_q(v)
+        self.checks += 1
+        if not (np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9)):
+            return None
+        if self._distances is not None:
+            return np.asarray(self._distances(q), dtype=float) - self.clearance
+        return np.array([float(self.field.evaluate(q, full_jacobian=False).min_distance) - self.clearance])
+
     def __call__(self, state) -> bool:
         return self.q_valid(self.to_q(np.array([state[i] for i in range(self.n)])))
+
+
+def _certified_validator(ob: Any, si: Any, check: _Validity, rates: np.ndarray, n: int) -> Any:
+    """An OMPL motion validator that walks edges by :func:`~.motion_check.advance_check`."""
+
+    class _Certified(ob.MotionValidator):
+        def checkMotion(self, s1, s2) -> bool:
+            a = np.array([s1[i] for i in range(n)])
+            b = np.array([s2[i] for i in range(n)])
+            return advance_check(check.slack, a, b, rates, RESOLUTION)
+
+    return _Certified(si)
 
 
 def _bounds(prob: Any, to_v) -> tuple[np.ndarray, np.ndarray]:
@@ -123,6 +146,7 @@ def plan_path(
     seed: int | None = 0,
     max_checks: int | None = None,
     planner_range: float | None = None,
+    certified_edges: bool = True,
 ) -> tuple[OracleResult, np.ndarray | None]:
     """RRT-Connect from ``prob.start`` to ``prob.goal``: the result and the shortcut path (K, nq) or None.
 
@@ -140,6 +164,11 @@ def plan_path(
         planner_range:
             RRT-Connect's maximum extension (rad, joint-space norm); ``None``: OMPL's default
             (a fifth of the space's extent, ≈ 3 rad for a 7-joint arm).
+        certified_edges:
+            Check edges by conservative advancement (:mod:`~ccbf_manip.escape.motion_check`:
+            steps of max(certified by the clearance, :data:`RESOLUTION`)) instead of OMPL's
+            fixed :data:`RESOLUTION` steps; off (or a robot with joints other than revolute
+            and prismatic): OMPL's discrete check.
         seed:
             OMPL's random seed (set for the process before the first query only; OMPL ignores
             later calls), ``None`` to leave it.
@@ -173,6 +202,13 @@ def plan_path(
     ss.setStateValidityChecker(check)
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(RESOLUTION / space.getMaximumExtent())
+    # held objects are robot geometry outside collision_model: no certificate for them
+    certify = certified_edges and not getattr(prob.robot, "attached", None)
+    reach = joint_reach(model, prob.robot.collision_model) if certify else None
+    if reach is not None:
+        rates = pair_rates(prob.field, reach) if check._distances is not None else None
+        validator = _certified_validator(ob, si, check, reach if rates is None else rates, n)
+        si.setMotionValidator(validator)
     start, goal = space.allocState(), space.allocState()
     for i in range(n):
         start[i] = float(v_start[i])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from ccbf_manip.escape import oracle, suites
@@ -42,3 +43,82 @@ def test_open_box_is_solvable():
     spec = _boxed_goal_spec()
     spec.obstacles = [w for w in spec.obstacles if w["name"] != "west"]  # open the side facing the start
     assert oracle.solvable(spec, time_limit=2.0).found
+
+
+def test_pair_rates_bound_every_pair_distance_change():
+    """|Δd_p| ≤ rates_p·|Δq| for every pair (robot–obstacle and self) on random moves (panda)."""
+    import numpy as np
+
+    import ccbf_manip as cm
+    from ccbf_manip.escape.motion_check import joint_reach, pair_rates
+
+    robot = cm.load_robot("panda")
+    box = {"type": "box", "name": "b", "size": [0.3, 0.3, 0.3], "position": [0.5, 0.0, 0.4]}
+    field = cm.DistanceField(robot, cm.Scene.from_dict({"obstacle": [box]}), self_collision=True)
+    r = joint_reach(robot.model, robot.collision_model)
+    assert r is not None and r.shape == (robot.nv,) and np.all(r > 0)
+    assert r[0] > 0.8  # the base joint carries the whole arm (≈ 1.1 m reach with the hand)
+    rates = pair_rates(field, r)
+    assert rates is not None and rates.shape == (len(field.pairs.pair_set.pairs), robot.nv)
+    own = field.pairs.pair_set.pair_obstacle < 0
+    assert np.any(own) and np.any(~own)
+    assert np.allclose(rates[~own, 0], r[0])  # the base joint moves every link against the box
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(60):
+        q = robot.random_configuration(rng)
+        dq = rng.normal(size=robot.nv) * 0.05
+        d0, d1 = field.pair_distances(q), field.pair_distances(robot.integrate(q, dq))
+        bound = rates @ np.abs(dq)
+        both = (d0 > 0) & (d1 > 0) & (bound > 0)  # the bound is on separation distances
+        assert np.all(np.abs(d1 - d0)[(d0 > 0) & (d1 > 0) & (bound == 0)] < 1e-6)
+        worst = max(worst, float(np.max(np.abs(d1 - d0)[both] / bound[both])))
+    assert 0.05 < worst <= 1.0 + 1e-6
+
+
+def test_joint_reach_refuses_other_joint_types():
+    import pinocchio as pin
+
+    from ccbf_manip.escape.motion_check import joint_reach
+
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    assert joint_reach(model, pin.GeometryModel()) is None
+
+
+def test_advance_check_is_exact_on_a_ball_and_skips_far_from_it():
+    """A 1-Lipschitz slack (distance to a ball): misses no crossing, certifies long steps far away."""
+    import numpy as np
+
+    from ccbf_manip.escape.motion_check import advance_check
+
+    centre, radius = np.array([0.0, 0.0]), 0.02  # two resolution steps wide: the discrete check sees it too
+    calls = []
+
+    def slack(v):
+        calls.append(v)
+        return np.array([np.linalg.norm(v - centre) - radius])
+
+    reach = np.ones(2)
+    assert not advance_check(slack, np.array([-1.0, 0.0]), np.array([1.0, 0.0]), reach, 0.01)
+    calls.clear()
+    assert advance_check(slack, np.array([-1.0, 0.5]), np.array([1.0, 0.5]), reach, 0.01)
+    assert len(calls) < 20  # the discrete check at 0.01 takes 200
+    assert not advance_check(slack, np.array([-1.0, 0.0]), np.array([-0.01, 0.0]), reach, 0.01)  # ends inside
+    assert not advance_check(lambda v: None, np.zeros(2), np.zeros(2), reach, 0.01)
+
+
+def test_certified_edges_find_a_path_that_a_dense_check_confirms():
+    import numpy as np
+    import pinocchio as pin
+
+    prob = suites.build_problem(suites.generate_scene("point_2d", "single", seed=0, index=0))
+    res, path = oracle.plan_path(prob, time_limit=2.0, certified_edges=True)
+    assert res.found and path is not None
+    res_d, _ = oracle.plan_path(prob, time_limit=2.0, certified_edges=False)
+    assert res_d.found
+    model = prob.robot.model
+    for a, b in itertools.pairwise(path):
+        for s in np.linspace(0.0, 1.0, 200):
+            q = pin.interpolate(model, a, b, float(s))
+            assert np.min(prob.field.pair_distances(q)) > suites.CLEARANCE - 1e-9
