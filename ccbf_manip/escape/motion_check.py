@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["advance_check", "joint_reach", "pair_rates"]
+__all__ = ["advance_check", "geometry_reach", "joint_reach", "pair_rates"]
 
 
 def _geometry_radius(geom: pin.GeometryObject) -> float:
@@ -37,53 +37,98 @@ def _geometry_radius(geom: pin.GeometryObject) -> float:
     return float(np.linalg.norm(centre) + g.aabb_radius)
 
 
-def joint_reach(model: pin.Model, geometry: pin.GeometryModel) -> np.ndarray | None:
-    """Per joint (nv,), a bound on how far any geometry point moves per unit of its velocity coordinate.
-
-    For a revolute (or continuous) joint, the largest distance from the joint's origin to a
-    geometry point of its subtree (an upper bound of the distance to its axis, for every
-    configuration: the chain's joint-to-joint offsets plus the geometry's bounding sphere); for a
-    prismatic joint, 1. ``None`` when the model has another joint type (free-flyer, planar,
-    spherical, mimic): no certificate, the caller falls back to the discrete check.
-    """
-    nv = model.nv
+def _joint_kinds(model: pin.Model) -> list[str] | None:
+    """ "R" / "P" per joint 1..njoints−1, ``None`` if another type (or an unbounded prismatic joint) is present."""
     kinds = []
     for j in range(1, model.njoints):
         short = model.joints[j].shortname()
         if short.startswith("JointModelR") and model.nvs[j] == 1:
             kinds.append("R")
         elif short.startswith("JointModelP") and model.nvs[j] == 1:
+            iq = model.idx_qs[j]
+            if not (np.isfinite(model.lowerPositionLimit[iq]) and np.isfinite(model.upperPositionLimit[iq])):
+                return None
             kinds.append("P")
         else:
             return None
-    # reach[j]: radius about joint j's origin of everything carried by joint j
-    reach = np.zeros(model.njoints)
-    for geom in geometry.geometryObjects:
-        reach[geom.parentJoint] = max(reach[geom.parentJoint], _geometry_radius(geom))
-    for j in range(model.njoints - 1, 0, -1):  # children have larger indices than parents
-        p = model.parents[j]
-        if p > 0:
-            offset = float(np.linalg.norm(model.jointPlacements[j].translation))
-            reach[p] = max(reach[p], offset + reach[j])
-    r = np.zeros(nv)
-    for j in range(1, model.njoints):
-        r[model.idx_vs[j]] = 1.0 if kinds[j - 1] == "P" else reach[j]
+    return kinds
+
+
+def _offset(model: pin.Model, kinds: list[str], j: int) -> float:
+    """Largest distance of joint j's origin from its parent's origin (a prismatic joint adds its travel)."""
+    d = float(np.linalg.norm(model.jointPlacements[j].translation))
+    if kinds[j - 1] == "P":
+        iq = model.idx_qs[j]
+        d += float(max(abs(model.lowerPositionLimit[iq]), abs(model.upperPositionLimit[iq])))
+    return d
+
+
+def geometry_reach(model: pin.Model, geometry: pin.GeometryModel, index: int) -> np.ndarray | None:
+    """(nv,): for each joint, a bound on how fast geometry object ``index`` moves per unit of that joint.
+
+    For a revolute (or continuous) ancestor joint, the largest distance from its origin to the
+    object (an upper bound of the distance to its axis, for every configuration: the
+    joint-to-joint offsets down the chain, prismatic travel included, plus the object's bounding
+    sphere); for a prismatic ancestor, 1; 0 for the other joints. ``None`` when the model has
+    another joint type (free-flyer, planar, spherical, mimic) or an unbounded prismatic joint:
+    no certificate, the caller falls back to the discrete check.
+    """
+    kinds = _joint_kinds(model)
+    if kinds is None:
+        return None
+    geom = geometry.geometryObjects[index]
+    r = np.zeros(model.nv)
+    j = int(geom.parentJoint)
+    dist = _geometry_radius(geom) if j > 0 else 0.0
+    while j > 0:  # up the chain: dist is the bound about joint j's origin
+        r[model.idx_vs[j]] = 1.0 if kinds[j - 1] == "P" else dist
+        dist += _offset(model, kinds, j)
+        j = int(model.parents[j])
     return r
 
 
-def pair_rates(field: Any, reach: np.ndarray) -> np.ndarray | None:
-    """(P, nv): per collision pair of ``field``, r_i for the joints that move one body but not the other.
-
-    A joint that moves both bodies of a self pair leaves their distance unchanged; a joint that
-    moves neither does not change it either. The field's pair support masks (s_b − s_a per
-    pair) name the others. ``None`` when the field has no such masks (the caller then uses
-    ``reach`` for every pair).
-    """
-    pairs = getattr(field, "pairs", None)
-    masks = getattr(getattr(pairs, "pair_set", None), "pair_masks", None)
-    if masks is None or masks.ndim != 2 or masks.shape[1] != reach.size:
+def joint_reach(model: pin.Model, geometry: pin.GeometryModel) -> np.ndarray | None:
+    """Per joint (nv,), the largest :func:`geometry_reach` over all geometry objects (``None``: see there)."""
+    if _joint_kinds(model) is None:
         return None
-    return np.abs(masks) * reach[None, :]
+    r = np.zeros(model.nv)
+    for k in range(len(geometry.geometryObjects)):
+        rk = geometry_reach(model, geometry, k)
+        if rk is not None:
+            r = np.maximum(r, rk)
+    return r
+
+
+def pair_rates(field: Any, model: pin.Model) -> np.ndarray | None:
+    """(P, nv): per collision pair of ``field``, the rate bound of each joint on the pair's distance.
+
+    A joint that moves both bodies of a self pair leaves their distance unchanged, one that
+    moves neither does not change it either; one that moves only body a (or b) changes it by at
+    most a's (b's) :func:`geometry_reach` for that joint. Obstacles do not move with the joints.
+    ``None`` when the field has no pair geometry to read or the joints have no bound.
+    """
+    pair_set = getattr(getattr(field, "pairs", None), "pair_set", None)
+    geoms = getattr(pair_set, "pair_geoms", None)
+    gm = getattr(pair_set, "geometry_model", None)
+    if geoms is None or gm is None or _joint_kinds(model) is None:
+        return None
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def reach(g: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rate bound, moved-by mask) of geometry g."""
+        if g not in cache:
+            moved = np.zeros(model.nv, dtype=bool)
+            for j in model.supports[int(gm.geometryObjects[g].parentJoint)]:
+                if j > 0:
+                    moved[model.idx_vs[j]] = True
+            cache[g] = (geometry_reach(model, gm, g), moved)  # type: ignore[assignment]
+        return cache[g]
+
+    rates = np.zeros((len(geoms), model.nv))
+    for p, (ga, gb) in enumerate(np.asarray(geoms, dtype=int)):
+        (ra, ma), (rb, mb) = reach(int(ga)), reach(int(gb))
+        rates[p] = np.where(ma & mb, 0.0, np.where(ma, ra, 0.0) + np.where(mb, rb, 0.0))
+    return rates
 
 
 def advance_check(

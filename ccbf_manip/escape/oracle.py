@@ -206,7 +206,7 @@ def plan_path(
     certify = certified_edges and not getattr(prob.robot, "attached", None)
     reach = joint_reach(model, prob.robot.collision_model) if certify else None
     if reach is not None:
-        rates = pair_rates(prob.field, reach) if check._distances is not None else None
+        rates = pair_rates(prob.field, model) if check._distances is not None else None
         validator = _certified_validator(ob, si, check, reach if rates is None else rates, n)
         si.setMotionValidator(validator)
     start, goal = space.allocState(), space.allocState()

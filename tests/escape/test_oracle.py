@@ -58,11 +58,16 @@ def test_pair_rates_bound_every_pair_distance_change():
     r = joint_reach(robot.model, robot.collision_model)
     assert r is not None and r.shape == (robot.nv,) and np.all(r > 0)
     assert r[0] > 0.8  # the base joint carries the whole arm (≈ 1.1 m reach with the hand)
-    rates = pair_rates(field, r)
+    rates = pair_rates(field, robot.model)
     assert rates is not None and rates.shape == (len(field.pairs.pair_set.pairs), robot.nv)
     own = field.pairs.pair_set.pair_obstacle < 0
     assert np.any(own) and np.any(~own)
-    assert np.allclose(rates[~own, 0], r[0])  # the base joint moves every link against the box
+    assert np.all(rates[~own, 0] > 0) and np.all(rates <= r[None, :] + 1e-12)  # joint 1 moves every link
+    gos = field.pairs.pair_set.geometry_model.geometryObjects
+    on_arm = np.array(
+        [min(gos[int(a)].parentJoint, gos[int(b)].parentJoint) >= 1 for a, b in field.pairs.pair_set.pair_geoms]
+    )
+    assert np.any(own & on_arm) and np.all(rates[own & on_arm, 0] == 0)  # it moves both links of these rigidly
     rng = np.random.default_rng(0)
     worst = 0.0
     for _ in range(60):
