@@ -72,7 +72,8 @@ DT = 0.01
 #: Default simulated horizon (s).
 DURATION = 30.0
 #: Default OMPL budget per problem: state-validity checks (≈ 0.3 ms each on one idle core; a
-#: plan that RRT-Connect finds takes ~2–30 k on these scenes) and a wall-time cap (s) that only
+#: plan that RRT-Connect finds takes ~3–50 k on these scenes with the certified edge checks of
+#: :mod:`~ccbf_manip.escape.motion_check`, median 6 k on panda problems 1–3) and a wall-time cap (s) that only
 #: guards against a hang: with MBM's own 60 s cap, a loaded machine (2 ms per check) stopped
 #: panda bookshelf_tall 1 at 29.8 k of its 50 k checks. Checks, not seconds, are the budget,
 #: so a busy machine gets as many tries.

@@ -38,7 +38,7 @@ def _geometry_radius(geom: pin.GeometryObject) -> float:
 
 
 def _joint_kinds(model: pin.Model) -> list[str] | None:
-    """ "R" / "P" per joint 1..njoints−1, ``None`` if another type (or an unbounded prismatic joint) is present."""
+    """Joint kinds ("R" / "P") of joints 1..njoints−1; ``None`` if another type or an unbounded prismatic joint."""
     kinds = []
     for j in range(1, model.njoints):
         short = model.joints[j].shortname()
