@@ -127,3 +127,27 @@ def test_certified_edges_find_a_path_that_a_dense_check_confirms():
         for s in np.linspace(0.0, 1.0, 200):
             q = pin.interpolate(model, a, b, float(s))
             assert np.min(prob.field.pair_distances(q)) > suites.CLEARANCE - 1e-9
+
+
+def test_geometry_reach_counts_prismatic_travel():
+    """A revolute joint carrying a prismatic one: the bound about its axis includes the slide's travel."""
+    import coal
+    import numpy as np
+    import pinocchio as pin
+
+    from ccbf_manip.escape.motion_check import geometry_reach
+
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "turn")
+    j2 = model.addJoint(j1, pin.JointModelPX(), pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])), "slide")
+    model.lowerPositionLimit = np.array([-np.pi, 0.0])
+    model.upperPositionLimit = np.array([np.pi, 0.5])
+    gm = pin.GeometryModel()
+    gm.addGeometryObject(
+        pin.GeometryObject("ball", j2, 0, pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])), coal.Sphere(0.05))
+    )
+    r = geometry_reach(model, gm, 0)
+    assert r is not None and r[1] == 1.0
+    assert r[0] >= 0.2 + 0.5 + 0.1 + 0.05 - 1e-9  # at full travel the ball's far side is 0.85 m from the axis
+    model.upperPositionLimit = np.array([np.pi, np.inf])
+    assert geometry_reach(model, gm, 0) is None  # an unbounded slide has no bound
