@@ -22,42 +22,25 @@ the paper for even n, feasible for odd n whenever T ≠ 0) and is dropped, statu
 ``"tangent_degenerate"``, when T vanishes; ``normalize_tangent=False`` is the paper's literal
 row Tᵀμ ≥ β(D).
 
-Barrier rate (``barrier_rate``): the paper's row Nᵀμ ≥ α(D) bounds the joint speed along −N,
-so where ‖∇D‖ is small (a pair the joints barely move, e.g. a finger beside its own wrist) it
-bounds Ḋ = ‖∇D‖Nᵀμ far below α(D) and stalls every motion with a component along −N. The
-default ``"gradient"`` bounds Ḋ itself where ‖∇D‖ < g_ref = :data:`GRADIENT_REFERENCE`:
-b_N = α(D)·g_ref/min(‖∇D‖, g_ref) while α(D) < 0 (outside the obstacle region; Ḋ ≥ g_ref·α(D),
-a class-K CBF condition), and α(D) inside it (the recovery rate stays a joint speed the box
-can give). ``"normalized"`` is the paper's row
-(the paper scenarios use it). ``docs/filter.md`` has the measurements.
-
-Moving obstacles (the paper treats static obstacles only): the barrier row becomes
-Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ (∂D/∂t from :attr:`~ccbf_manip.field.Evaluation.dD_dt`) and the
-circulation row is kept unchanged. ``obstacle_velocity=False`` drops ∂D/∂t: the quasi-static
-filter of the paper (static scenes: identical either way). The derivation, what still holds
-(invariance, feasibility, continuity), what does not, and the obstacle speed the velocity box
-can always absorb are in ``docs/filter.md``.
+Barrier rate (``barrier_rate``): the default ``"gradient"`` bounds Ḋ itself where
+‖∇D‖ < g_ref = :data:`GRADIENT_REFERENCE` (b_N = α(D)·g_ref/‖∇D‖ while α(D) < 0), so a pair the
+joints barely move does not stall every motion; ``"normalized"`` is the paper's row Nᵀμ ≥ α(D)
+(the paper scenarios use it). Moving obstacles (the paper treats static ones only): the barrier
+row becomes Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ and the circulation row is unchanged;
+``obstacle_velocity=False`` drops ∂D/∂t (the paper's quasi-static filter). Near contact the
+nominal is slowed (:mod:`~ccbf_manip.control.speed`) and, while D < 0, guard rows hold the
+smallest terms (:mod:`~ccbf_manip.control.guard`). Derivations, what still holds and the
+measurements: ``docs/filter.md``.
 
 ``filter`` never raises on numerical trouble; it returns a safe command and a
-:class:`~ccbf_manip.control.info.Status`:
-
-* ``"ok"`` — the QP solution, verified against every constraint;
-* ``"tangent_degenerate"`` — T ≈ 0 (odd n); solved without the circulation row;
-* ``"degenerate_gradient"`` — ∇D ≈ 0 (q outside the paper's set W): N is undefined;
-  the command is u_d clipped into the box if D > 0, else zero;
-* ``"overwhelmed"`` — (moving obstacles, ∂D/∂t ≠ 0) no μ in the box satisfies the
-  barrier row: the command is μ = r ⊙ sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over
-  the box (user rows are not enforced then: D comes first). In a static scene an
-  infeasible barrier row (deep penetration with a steep α) keeps the ``"fallback"`` below;
-* ``"circulation_dropped"`` — (moving obstacles, or guard rows while D < 0) the QP with both
-  rows failed but the barrier row (and the guard rows) is feasible within the box: solved
-  without the circulation row;
-* ``"fallback"`` — the solver failed, did not converge, or returned a point violating a
-  constraint: the command is the minimum-norm one satisfying the barrier row alone,
-  μ = max(b_N, 0)·N (b_N the barrier bound above; α(D) in a static scene), scaled into
-  the velocity box (zero when b_N ≤ 0). Also when a user
-  callback (α, β, ``constraints``, a policy) raises or returns NaN mid-loop; zero velocity
-  when D, ∇D or α(D) is unknown (distance evaluation failed, NaN from a custom term).
+:class:`~ccbf_manip.control.info.Status` (each one described there). The two commands that are
+not a verified QP solution: ``"overwhelmed"`` (moving obstacles, no μ in the box satisfies the
+barrier row) returns μ = r ⊙ sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over the box (user
+rows are not enforced then: D comes first); ``"fallback"`` (the solver failed, did not converge
+or returned a point violating a constraint; or a user callback raised or returned NaN) returns
+the minimum-norm command satisfying the barrier row alone, μ = max(b_N, 0)·N scaled into the
+box, or zero velocity when D, ∇D or α(D) is unknown. In a static scene an infeasible barrier
+row (deep penetration with a steep α) is a ``"fallback"``.
 
 u, N and T are always finite; ``FilterInfo.D``/``alpha``/``beta`` are NaN only when they
 could not be computed (status ``"fallback"``, the message says why).
