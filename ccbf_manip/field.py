@@ -56,12 +56,7 @@ def softmin(values: np.ndarray, h: float) -> tuple[float, np.ndarray]:
         (value, weights) The softmin and ∂softmin/∂g_k (non-negative, summing to 1).
     """
     g = np.asarray(values, dtype=float)
-    return _softmin(g, h, float(g.min()))
-
-
-def _softmin(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
-    """:func:`softmin` of a float array whose minimum ``gmin`` is known (the NumPy reference)."""
-    return softmin_at(g, h, gmin)
+    return softmin_at(g, h, float(g.min()))
 
 
 def _zeros(k: int) -> np.ndarray:

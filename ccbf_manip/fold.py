@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,16 @@ import numpy as np
 from .exceptions import PerformanceWarning
 from .terms.coal_results import compiled_attribute
 
-__all__ = ["FOLD_ABI", "CompiledFold", "FirstUseChecks", "NumpyFold", "choose_fold", "compiled_functions", "softmin_at"]
+__all__ = [
+    "FOLD_ABI",
+    "CompiledFold",
+    "FirstUseChecks",
+    "NumpyFold",
+    "choose_fold",
+    "compiled_functions",
+    "softmin_at",
+    "weighted_rows_at",
+]
 
 #: the interface of the compiled fold this module calls; ``ccbf_manip_native.FOLD_ABI`` must equal it
 FOLD_ABI = 1
@@ -42,6 +52,14 @@ def softmin_at(g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]
     return gmin - h * math.log(s / g.size), e
 
 
+def weighted_rows_at(
+    w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
+) -> tuple[np.ndarray, float]:
+    """(Σ_j w[row_index_j] rows_j, Σ_j w[row_index_j] times_j) (NumPy); ``times`` None: 0."""
+    w_rows = w[row_index]
+    return w_rows @ rows, (0.0 if times is None else float(w_rows @ times))
+
+
 class NumpyFold:
     """The reference fold (NumPy)."""
 
@@ -55,8 +73,7 @@ class NumpyFold:
         self, w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
     ) -> tuple[np.ndarray, float]:
         """(∇D, ∂D/∂t) = (Σ_j w[row_index_j] rows_j, Σ_j w[row_index_j] times_j); ``times`` None: 0."""
-        w_rows = w[row_index]
-        return w_rows @ rows, (0.0 if times is None else float(w_rows @ times))
+        return weighted_rows_at(w, row_index, rows, times)
 
 
 class FirstUseChecks:
@@ -81,8 +98,36 @@ class FirstUseChecks:
             warnings.warn(
                 f"ccbf_manip_native.{what} {why}: {self.user} with NumPy from now on (same results, slower)",
                 PerformanceWarning,
-                stacklevel=4,
+                stacklevel=5,
             )
+
+    def _checked(
+        self,
+        name: str,
+        compiled: Callable[..., Any],
+        reference: Callable[..., Any],
+        agree: Callable[..., bool],
+        *args: Any,
+    ) -> Any:
+        """``compiled(*args)``, compared with ``reference(*args)`` on its first use.
+
+        ``agree(out, ref, *args)`` decides the comparison. After a mismatch, an exception, or an
+        earlier swap of any function, the reference answers.
+        """
+        if self.swapped:
+            return reference(*args)
+        try:
+            out = compiled(*args)
+        except Exception as exc:
+            self._swap(name, f"raised {type(exc).__name__}: {exc}")
+            return reference(*args)
+        if name in self.unchecked:
+            self.unchecked.discard(name)
+            ref = reference(*args)
+            if not agree(out, ref, *args):
+                self._swap(name, "returned other results than its NumPy reference")
+                return ref
+        return out
 
 
 class CompiledFold(FirstUseChecks, NumpyFold):
@@ -98,55 +143,53 @@ class CompiledFold(FirstUseChecks, NumpyFold):
 
     def softmin(self, g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
         """:meth:`NumpyFold.softmin` in one compiled call."""
-        if self.swapped:
-            return softmin_at(g, h, gmin)
-        g = np.ascontiguousarray(g, dtype=float)
-        w = np.empty(g.size)
-        try:
-            s = float(self._softmin(g, float(h), float(gmin), w))
-        except Exception as exc:
-            self._swap("softmin", f"raised {type(exc).__name__}: {exc}")
-            return softmin_at(g, h, gmin)
-        if "softmin" in self.unchecked:
-            self.unchecked.discard("softmin")
-            ref_s, ref_w = softmin_at(g, h, gmin)
-            same = (abs(s - ref_s) <= 1e-12 * max(1.0, abs(ref_s)) or (math.isnan(s) and math.isnan(ref_s))) and bool(
-                np.allclose(w, ref_w, rtol=1e-12, atol=1e-300, equal_nan=True)
-            )
-            if not same:
-                self._swap("softmin", "returned other results than its NumPy reference")
-                return ref_s, ref_w
-        return s, w
+        return self._checked("softmin", self._compiled_softmin, softmin_at, _same_softmin, g, h, gmin)
 
     def gradient(
         self, w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
     ) -> tuple[np.ndarray, float]:
         """:meth:`NumpyFold.gradient` in one compiled call."""
-        if self.swapped:
-            return NumpyFold.gradient(self, w, row_index, rows, times)
+        return self._checked(
+            "weighted_rows", self._compiled_gradient, weighted_rows_at, _same_gradient, w, row_index, rows, times
+        )
+
+    def _compiled_softmin(self, g: np.ndarray, h: float, gmin: float) -> tuple[float, np.ndarray]:
+        g = np.ascontiguousarray(g, dtype=float)
+        w = np.empty(g.size)
+        return float(self._softmin(g, float(h), float(gmin), w)), w
+
+    def _compiled_gradient(
+        self, w: np.ndarray, row_index: np.ndarray, rows: np.ndarray, times: np.ndarray | None
+    ) -> tuple[np.ndarray, float]:
         rows = np.ascontiguousarray(rows, dtype=float)
         index = np.ascontiguousarray(row_index, dtype=np.int64)
         if times is not None:
             times = np.ascontiguousarray(times, dtype=float)
         grad = np.empty(rows.shape[1])
-        try:
-            rate = float(self._weighted_rows(w, index, rows, times, grad))
-        except Exception as exc:
-            self._swap("weighted_rows", f"raised {type(exc).__name__}: {exc}")
-            return NumpyFold.gradient(self, w, row_index, rows, times)
-        if "weighted_rows" in self.unchecked:
-            self.unchecked.discard("weighted_rows")
-            ref_grad, ref_rate = NumpyFold.gradient(self, w, row_index, rows, times)
-            scale = float(np.abs(rows).max(initial=0.0))
-            rate_scale = 0.0 if times is None else float(np.abs(times).max(initial=0.0))
-            same = bool(np.allclose(grad, ref_grad, rtol=1e-12, atol=1e-12 * scale, equal_nan=True)) and (
-                abs(rate - ref_rate) <= 1e-12 * max(rate_scale, abs(ref_rate))
-                or (math.isnan(rate) and math.isnan(ref_rate))
-            )
-            if not same:
-                self._swap("weighted_rows", "returned other results than its NumPy reference")
-                return ref_grad, ref_rate
-        return grad, rate
+        return grad, float(self._weighted_rows(w, index, rows, times, grad))
+
+
+def _same_softmin(out: tuple[float, np.ndarray], ref: tuple[float, np.ndarray], *_: Any) -> bool:
+    (s, w), (ref_s, ref_w) = out, ref
+    return (abs(s - ref_s) <= 1e-12 * max(1.0, abs(ref_s)) or (math.isnan(s) and math.isnan(ref_s))) and bool(
+        np.allclose(w, ref_w, rtol=1e-12, atol=1e-300, equal_nan=True)
+    )
+
+
+def _same_gradient(
+    out: tuple[np.ndarray, float],
+    ref: tuple[np.ndarray, float],
+    w: np.ndarray,
+    row_index: np.ndarray,
+    rows: np.ndarray,
+    times: np.ndarray | None,
+) -> bool:
+    (grad, rate), (ref_grad, ref_rate) = out, ref
+    scale = float(np.abs(rows).max(initial=0.0))
+    rate_scale = 0.0 if times is None else float(np.abs(times).max(initial=0.0))
+    return bool(np.allclose(grad, ref_grad, rtol=1e-12, atol=1e-12 * scale, equal_nan=True)) and (
+        abs(rate - ref_rate) <= 1e-12 * max(rate_scale, abs(ref_rate)) or (math.isnan(rate) and math.isnan(ref_rate))
+    )
 
 
 def compiled_functions(names: tuple[str, ...], *, compiled: bool | None, what: str) -> tuple[Any, ...] | None:

@@ -17,7 +17,21 @@ import numpy as np
 
 from ..fold import FirstUseChecks, compiled_functions
 
-__all__ = ["CompiledArith", "NumpyArith", "choose_arith"]
+__all__ = ["CompiledArith", "NumpyArith", "choose_arith", "slack_at", "unit_rows_at"]
+
+
+def unit_rows_at(grad: np.ndarray, gnorm: float, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(N, T, T̂, ‖T‖) with N = ∇D/‖∇D‖ (``gnorm`` = ‖∇D‖), T = ΩN and T̂ = T/‖T‖ (NumPy)."""
+    N = grad / gnorm
+    T = omega @ N
+    tnorm = math.sqrt(float(T @ T))
+    with np.errstate(divide="ignore", invalid="ignore"):  # T = 0 (odd n): T̂ is not used
+        return N, T, T / tnorm, tnorm
+
+
+def slack_at(C: np.ndarray, x: np.ndarray, lower: np.ndarray) -> list[float]:
+    """Cx − l as Python floats (NumPy)."""
+    return (C @ x - lower).tolist()
 
 
 class NumpyArith:
@@ -29,15 +43,11 @@ class NumpyArith:
         self, grad: np.ndarray, gnorm: float, omega: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """(N, T, T̂, ‖T‖) with N = ∇D/‖∇D‖ (``gnorm`` = ‖∇D‖), T = ΩN and T̂ = T/‖T‖."""
-        N = grad / gnorm
-        T = omega @ N
-        tnorm = math.sqrt(float(T @ T))
-        with np.errstate(divide="ignore", invalid="ignore"):  # T = 0 (odd n): T̂ is not used
-            return N, T, T / tnorm, tnorm
+        return unit_rows_at(grad, gnorm, omega)
 
     def slack(self, C: np.ndarray, x: np.ndarray, lower: np.ndarray) -> list[float]:
         """Cx − l as Python floats."""
-        return (C @ x - lower).tolist()
+        return slack_at(C, x, lower)
 
 
 class CompiledArith(FirstUseChecks, NumpyArith):
@@ -55,43 +65,33 @@ class CompiledArith(FirstUseChecks, NumpyArith):
         self, grad: np.ndarray, gnorm: float, omega: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """:meth:`NumpyArith.unit_rows` in one compiled call."""
-        if self.swapped:
-            return NumpyArith.unit_rows(self, grad, gnorm, omega)
-        n = grad.size
-        N, T, T_hat = np.empty(n), np.empty(n), np.empty(n)
-        try:
-            tnorm = float(self._unit_rows(grad, float(gnorm), np.ascontiguousarray(omega, dtype=float), N, T, T_hat))
-        except Exception as exc:
-            self._swap("unit_rows", f"raised {type(exc).__name__}: {exc}")
-            return NumpyArith.unit_rows(self, grad, gnorm, omega)
-        if "unit_rows" in self.unchecked:
-            self.unchecked.discard("unit_rows")
-            ref = NumpyArith.unit_rows(self, grad, gnorm, omega)
-            same = all(
-                np.allclose(a, b, rtol=1e-12, atol=1e-15, equal_nan=True) for a, b in zip((N, T, T_hat), ref[:3])
-            ) and abs(tnorm - ref[3]) <= 1e-12 * max(1.0, ref[3])
-            if not same:
-                self._swap("unit_rows", "returned other results than its NumPy reference")
-                return ref
-        return N, T, T_hat, tnorm
+        return self._checked("unit_rows", self._compiled_unit_rows, unit_rows_at, _same_unit_rows, grad, gnorm, omega)
 
     def slack(self, C: np.ndarray, x: np.ndarray, lower: np.ndarray) -> list[float]:
         """:meth:`NumpyArith.slack` in one compiled call."""
-        if self.swapped:
-            return NumpyArith.slack(self, C, x, lower)
-        try:
-            out = self._row_slack(C, np.ascontiguousarray(x, dtype=float), lower)
-        except Exception as exc:
-            self._swap("row_slack", f"raised {type(exc).__name__}: {exc}")
-            return NumpyArith.slack(self, C, x, lower)
-        if "row_slack" in self.unchecked:
-            self.unchecked.discard("row_slack")
-            ref = NumpyArith.slack(self, C, x, lower)
-            scale = float(np.abs(C).max(initial=0.0)) * float(np.abs(x).max(initial=0.0))
-            if not np.allclose(out, ref, rtol=1e-12, atol=1e-12 * scale, equal_nan=True):
-                self._swap("row_slack", "returned other results than its NumPy reference")
-                return ref
-        return out
+        return self._checked("row_slack", self._compiled_slack, slack_at, _same_slack, C, x, lower)
+
+    def _compiled_unit_rows(
+        self, grad: np.ndarray, gnorm: float, omega: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        n = grad.size
+        N, T, T_hat = np.empty(n), np.empty(n), np.empty(n)
+        tnorm = float(self._unit_rows(grad, float(gnorm), np.ascontiguousarray(omega, dtype=float), N, T, T_hat))
+        return N, T, T_hat, tnorm
+
+    def _compiled_slack(self, C: np.ndarray, x: np.ndarray, lower: np.ndarray) -> list[float]:
+        return self._row_slack(C, np.ascontiguousarray(x, dtype=float), lower)
+
+
+def _same_unit_rows(out: tuple[Any, ...], ref: tuple[Any, ...], *_: Any) -> bool:
+    return all(np.allclose(a, b, rtol=1e-12, atol=1e-15, equal_nan=True) for a, b in zip(out[:3], ref[:3])) and abs(
+        out[3] - ref[3]
+    ) <= 1e-12 * max(1.0, ref[3])
+
+
+def _same_slack(out: list[float], ref: list[float], C: np.ndarray, x: np.ndarray, lower: np.ndarray) -> bool:
+    scale = float(np.abs(C).max(initial=0.0)) * float(np.abs(x).max(initial=0.0))
+    return bool(np.allclose(out, ref, rtol=1e-12, atol=1e-12 * scale, equal_nan=True))
 
 
 def choose_arith(*, compiled: bool | None = None) -> NumpyArith:

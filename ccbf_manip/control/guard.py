@@ -81,7 +81,7 @@ class GuardMemory:
         """The remembered normals of each term recorded within :data:`SWITCH_RADIUS` of q."""
         out: dict[int, list[np.ndarray]] = {}
         for i, entries in self.normals.items():
-            kept = [n for n, at in entries if at.shape == q.shape and float(np.max(np.abs(q - at))) < SWITCH_RADIUS]
+            kept = [n for n, at in entries if _within(q, at)]
             if kept:
                 out[i] = kept
         return out or None
@@ -94,10 +94,15 @@ class GuardMemory:
                 continue
             entries = [(n, q.copy())]
             for m, at in old.get(i, ()):
-                if float(m @ n) < SWITCH_COS and at.shape == q.shape and float(np.max(np.abs(q - at))) < SWITCH_RADIUS:
+                if float(m @ n) < SWITCH_COS and _within(q, at):
                     entries.append((m, at))
                     break
             self.normals[i] = entries
+
+
+def _within(q: np.ndarray, at: np.ndarray) -> bool:
+    """Whether every coordinate of q is within :data:`SWITCH_RADIUS` of ``at``."""
+    return at.shape == q.shape and float(np.max(np.abs(q - at))) < SWITCH_RADIUS
 
 
 def guard_rows(
