@@ -86,12 +86,16 @@ class Probe:
             self._pubs[topic] = self.node.create_publisher(kind, topic, 10)
         return self._pubs[topic]
 
-    def publish(self, topic: str, msg: object, *, wait: float = 10.0) -> None:
-        pub = self.publisher(topic, type(msg))
+    def matched(self, topic: str, kind: type, *, wait: float = 10.0):
+        """The topic's publisher once a subscriber is discovered (or ``wait`` s have passed)."""
+        pub = self.publisher(topic, kind)
         end = time.monotonic() + wait
-        while pub.get_subscription_count() == 0 and time.monotonic() < end:  # discovery first
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
             time.sleep(0.02)
-        pub.publish(msg)
+        return pub
+
+    def publish(self, topic: str, msg: object, *, wait: float = 10.0) -> None:
+        self.matched(topic, type(msg), wait=wait).publish(msg)  # discovery first
 
     def now_msg(self, offset: float = 0.0):
         t = self.node.get_clock().now().nanoseconds * 1e-9 + offset
@@ -321,6 +325,11 @@ def throw_ball(probe: Probe, robot):
     q, _ = current_q(probe, robot)
     direction = np.array([0.0, 0.0, -1.0])
     start, speed, rate = hand_position(robot, q) - 0.3 * direction, 0.2, 10.0  # 10 Hz: steady on a loaded machine
+    # discovery before the clock starts: a first publish that waits for it inside the loop sent the
+    # first two markers 3-50 ms apart (then 0.1 s), so the node's twist estimate (two steady
+    # intervals) came one update late and the ball, effectively starting 2 cm closer, reached
+    # 1.5-5 cm into the robot in 7 of 7 runs on the throttled machine (in 0 of 5 with this wait)
+    probe.matched("/ccbf_filter/obstacles", MarkerArray)
     t0 = time.monotonic()
     sent = []  # (system time, ball centre): what the node knew from then on
     k = 0
