@@ -13,14 +13,12 @@ reference. The math is in docs/terms.md; the measurement in docs/performance.md.
 from __future__ import annotations
 
 import math
-import warnings
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from .exceptions import PerformanceWarning
-from .terms.coal_results import compiled_attribute
+from .first_use import FirstUseChecks
+from .compiled import compiled_attribute
 
 __all__ = [
     "FOLD_ABI",
@@ -74,60 +72,6 @@ class NumpyFold:
     ) -> tuple[np.ndarray, float]:
         """(∇D, ∂D/∂t) = (Σ_j w[row_index_j] rows_j, Σ_j w[row_index_j] times_j); ``times`` None: 0."""
         return weighted_rows_at(w, row_index, rows, times)
-
-
-class FirstUseChecks:
-    """The bookkeeping of compiled functions checked against their reference on first use.
-
-    ``unchecked`` holds the names not compared yet; after a mismatch or an exception
-    :meth:`_swap` warns once and sets ``swapped`` (the reason), and the reference answers.
-    """
-
-    #: who falls back, for the warning (e.g. "the distance field folds its terms")
-    user = "ccbf_manip"
-
-    def __init__(self, names: tuple[str, ...]) -> None:
-        #: compiled functions not compared with the reference yet
-        self.unchecked = set(names)
-        #: why the reference answers instead (None while the compiled functions do)
-        self.swapped: str | None = None
-
-    def _swap(self, what: str, why: str) -> None:
-        if self.swapped is None:
-            self.swapped = f"{what}: {why}"
-            warnings.warn(
-                f"ccbf_manip_native.{what} {why}: {self.user} with NumPy from now on (same results, slower)",
-                PerformanceWarning,
-                stacklevel=5,
-            )
-
-    def _checked(
-        self,
-        name: str,
-        compiled: Callable[..., Any],
-        reference: Callable[..., Any],
-        agree: Callable[..., bool],
-        *args: Any,
-    ) -> Any:
-        """``compiled(*args)``, compared with ``reference(*args)`` on its first use.
-
-        ``agree(out, ref, *args)`` decides the comparison. After a mismatch, an exception, or an
-        earlier swap of any function, the reference answers.
-        """
-        if self.swapped:
-            return reference(*args)
-        try:
-            out = compiled(*args)
-        except Exception as exc:
-            self._swap(name, f"raised {type(exc).__name__}: {exc}")
-            return reference(*args)
-        if name in self.unchecked:
-            self.unchecked.discard(name)
-            ref = reference(*args)
-            if not agree(out, ref, *args):
-                self._swap(name, "returned other results than its NumPy reference")
-                return ref
-        return out
 
 
 class CompiledFold(FirstUseChecks, NumpyFold):

@@ -35,7 +35,7 @@ find_package(pinocchio CONFIG REQUIRED)
 find_package(coal CONFIG REQUIRED)
 message(STATUS "building against pinocchio ${pinocchio_VERSION}, coal ${coal_VERSION}, boost ${Boost_VERSION}")
 
-python_add_library(ccbf_manip_native MODULE WITH_SOABI coal_reader.cpp cloud_search.cpp fold.cpp)
+python_add_library(ccbf_manip_native MODULE WITH_SOABI coal_reader.cpp cloud_search.cpp fold.cpp voxels.cpp)
 target_compile_features(ccbf_manip_native PRIVATE cxx_std_17)
 target_link_libraries(ccbf_manip_native PRIVATE pinocchio::pinocchio_collision coal::coal
                                                 Boost::${BOOST_PYTHON_COMPONENT})

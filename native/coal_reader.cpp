@@ -32,6 +32,8 @@ namespace bp = boost::python;
 void register_cloud_search();
 // The fold of D(q) (fold.cpp): registers ccbf_manip_native.softmin and .weighted_rows.
 void register_fold();
+// The voxels of a point cloud (voxels.cpp): registers ccbf_manip_native.voxelize.
+void register_voxels();
 
 namespace {
 
@@ -441,4 +443,5 @@ BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::scope().attr("KERNEL_ABI") = kKernelAbi;
   register_cloud_search();
   register_fold();
+  register_voxels();
 }

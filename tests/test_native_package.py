@@ -49,6 +49,12 @@ def test_the_module_reports_what_the_metadata_pins():
     assert reqs["libpinocchio"].specifier.contains(module.PINOCCHIO_VERSION)
     assert reqs["libcoal"].specifier.contains(module.COAL_VERSION)
     assert isinstance(module.KERNEL_ABI, int)
+    # every compiled twin at the interface this ccbf_manip calls (else the NumPy references answer)
+    from ccbf_manip.fold import FOLD_ABI
+    from ccbf_manip.scene.cloud import VOXEL_ABI
+    from ccbf_manip.terms.cloud_compiled import CLOUD_SEARCH_ABI
+
+    assert (module.FOLD_ABI, module.VOXEL_ABI, module.CLOUD_SEARCH_ABI) == (FOLD_ABI, VOXEL_ABI, CLOUD_SEARCH_ABI)
 
 
 def _stand_in_wheel(directory, name: str, version: str):

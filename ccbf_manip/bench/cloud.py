@@ -8,15 +8,18 @@ point count N, one :class:`~ccbf_manip.scene.PointCloud` of N points sampled on 
 same primitives (1 mm noise) as the only obstacle. The configuration follows a smooth sinusoid
 around ``robot.q0`` (:func:`~.floor.reference_path`) with u_d its velocity. At every step, at the
 same q, the benchmark times, interleaved: ``filter(q, u_d)`` with the primitives (the baseline)
-and with each cloud, and ``scene.set_points`` of a fresh N-point frame (voxelising and the
-voxel blocks). It prints median and p95 of each and the ratio of the cloud's filter median to the
-baseline's. ``--memory N``: N more ``set_points`` + ``filter`` cycles at the largest cloud and the
+and with each cloud, ``scene.set_points`` of a fresh N-point frame (voxelising and the
+voxel blocks), and the NumPy reference voxelisation of the same frame
+(:func:`~ccbf_manip.scene.cloud.voxels_at`, what ``set_points`` runs without the compiled
+``voxelize``). It prints median and p95 of each, the ratio of the cloud's filter median to the
+baseline's, and how each median grows from one point count to the next. ``--memory N``: N more ``set_points`` + ``filter`` cycles at the largest cloud and the
 resident-memory growth between the first and the last tenth.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 from typing import Any
 
@@ -25,7 +28,7 @@ import numpy as np
 from ..control.filter import CCBFController
 from ..field import DistanceField
 from ..robot import load_robot
-from ..scene.cloud import PointCloud
+from ..scene.cloud import CompiledVoxels, PointCloud, choose_voxels, voxels_at
 from ..scene.scene import Scene
 from ..scene.shapes import Box, Capsule, Cylinder, Sphere
 from .floor import reference_path
@@ -126,6 +129,7 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
     t_base = np.zeros(steps, dtype=np.int64)
     t_filter = {n: np.zeros(steps, dtype=np.int64) for n in counts}
     t_set = {n: np.zeros(steps, dtype=np.int64) for n in counts}
+    t_ref = {n: np.zeros(steps, dtype=np.int64) for n in counts}
     statuses: dict[int, set[str]] = {n: set() for n in counts}
     clock = time.perf_counter_ns
     for k in range(steps + args.warmup):
@@ -144,28 +148,40 @@ def cloud_main(args: argparse.Namespace, counts: list[int]) -> dict:
             t1 = clock()
             _, info = ctrl.filter(q, ud)
             t2 = clock()
+            voxels_at(frame, clouds[n][2].voxel_size)
+            t3 = clock()
             if j >= 0:
-                t_set[n][j], t_filter[n][j] = t1 - t0, t2 - t1
+                t_set[n][j], t_filter[n][j], t_ref[n][j] = t1 - t0, t2 - t1, t3 - t2
                 statuses[n].add(str(info.status))
     base = _ms(t_base)
     print(f"robot {robot.name}, {steps} steps (after {args.warmup} warm-up), resolution {args.resolution} m")
     term = clouds[counts[0]][1].field.clouds
     search = "compiled (ccbf_manip_native.CloudSearch)" if term.compiled_search else "NumPy"
     print(f"point-cloud search: {search}")
+    compiled = isinstance(choose_voxels(), CompiledVoxels)
+    print(f"voxelisation in set_points: {'compiled (ccbf_manip_native.voxelize)' if compiled else 'NumPy'}")
     print(f"baseline: 3 primitives, filter step median {base[0]:.3f} ms, p95 {base[1]:.3f} ms")
     print(
-        f"{'points':>8} {'voxels':>7} {'set_points med':>15} {'p95':>7} {'filter med':>11} {'p95':>7} {'ratio':>6}  status"
+        f"{'points':>8} {'voxels':>7} {'set_points med':>15} {'p95':>7} {'NumPy ref med':>14} {'filter med':>11} "
+        f"{'p95':>7} {'ratio':>6}  status"
     )
     out: dict[str, Any] = {"baseline_filter_ms": base}
     for n in counts:
-        s, f = _ms(t_set[n]), _ms(t_filter[n])
+        s, f, r = _ms(t_set[n]), _ms(t_filter[n]), _ms(t_ref[n])
         voxels = int(clouds[n][2].centres.shape[0])
         ratio = f[0] / base[0]
         print(
-            f"{n:>8} {voxels:>7} {s[0]:>12.3f} ms {s[1]:>7.3f} {f[0]:>8.3f} ms {f[1]:>7.3f} {ratio:>6.2f}  "
-            f"{','.join(sorted(statuses[n]))}"
+            f"{n:>8} {voxels:>7} {s[0]:>12.3f} ms {s[1]:>7.3f} {r[0]:>11.3f} ms {f[0]:>8.3f} ms {f[1]:>7.3f} "
+            f"{ratio:>6.2f}  {','.join(sorted(statuses[n]))}"
         )
-        out[str(n)] = {"set_points_ms": s, "filter_ms": f, "ratio": ratio, "voxels": voxels}
+        out[str(n)] = {"set_points_ms": s, "filter_ms": f, "reference_voxels_ms": r, "ratio": ratio, "voxels": voxels}
+    for a, b in itertools.pairwise(counts):
+        sa, sb = out[str(a)], out[str(b)]
+        print(
+            f"{a} -> {b} points (x{b / a:g}): set_points x{sb['set_points_ms'][0] / sa['set_points_ms'][0]:.2f}, "
+            f"NumPy reference x{sb['reference_voxels_ms'][0] / sa['reference_voxels_ms'][0]:.2f}, "
+            f"filter step x{sb['filter_ms'][0] / sa['filter_ms'][0]:.2f}"
+        )
     if args.memory:
         n = max(counts)
         scene, ctrl, _ = clouds[n]

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..fold import FirstUseChecks, compiled_functions
+from ..first_use import FirstUseChecks
+from ..fold import compiled_functions
 
 __all__ = ["CompiledArith", "NumpyArith", "choose_arith", "slack_at", "unit_rows_at"]
 

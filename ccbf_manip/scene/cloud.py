@@ -24,22 +24,24 @@ import coal
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..compiled import compiled_attribute
+from ..first_use import FirstUseChecks
 from .geometry import DrawingSpec
 from .schema import NUMBER, PATH, POINTS, KeyType
 from .shapes import OBSTACLE_TYPES, Obstacle
 
-__all__ = ["DEFAULT_RESOLUTION", "PointCloud", "as_points"]
+__all__ = ["DEFAULT_RESOLUTION", "VOXEL_ABI", "CompiledVoxels", "PointCloud", "as_points", "choose_voxels", "voxels_at"]
+
+#: the interface of ``ccbf_manip_native.voxelize`` this module calls (``VOXEL_ABI`` must equal it)
+VOXEL_ABI = 1
 
 #: Width (metres) of the certified band of the distance to a cloud: the voxel spheres' distance
 #: lies in [d − resolution, d] for d the distance to the sensed points.
 DEFAULT_RESOLUTION = 0.02
 
 
-def as_points(points: Any, *, what: str = "points") -> np.ndarray:
-    """``points`` as a finite float (N, 3) array (N may be 0); ``ValueError`` naming ``what`` otherwise.
-
-    Rows with a NaN (a depth camera's dropouts) are dropped; an infinite coordinate is an error.
-    """
+def _as_table(points: Any, *, what: str) -> np.ndarray:
+    """``points`` as a C-contiguous float (N, 3) array (NaN and infinite values kept)."""
     try:
         arr = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -48,10 +50,113 @@ def as_points(points: Any, *, what: str = "points") -> np.ndarray:
         return np.zeros((0, 3))
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{what} must have shape (N, 3), got {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def as_points(points: Any, *, what: str = "points") -> np.ndarray:
+    """``points`` as a finite float (N, 3) array (N may be 0); ``ValueError`` naming ``what`` otherwise.
+
+    Rows with a NaN (a depth camera's dropouts) are dropped; an infinite coordinate is an error.
+    """
+    arr = _as_table(points, what=what)
     if np.isinf(arr).any():
         raise ValueError(f"{what} contain infinite coordinates (row {int(np.flatnonzero(np.isinf(arr).any(1))[0])})")
     nan = np.isnan(arr).any(axis=1)
-    return np.ascontiguousarray(arr[~nan] if nan.any() else arr)
+    return arr[~nan] if nan.any() else arr
+
+
+Voxels = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def voxels_at(points: np.ndarray, h: float) -> Voxels:
+    """(points, centres, block_start, block_centre, block_radius) of a float (N, 3) table (NumPy).
+
+    The reference of ``ccbf_manip_native.voxelize``: ``points`` without its NaN rows (an infinite
+    coordinate raises ``ValueError``), one centre per occupied voxel of edge ``h`` in block-major
+    order, and each block of 4³ voxels as its first voxel and bounding sphere (obstacle frame).
+    """
+    pts = as_points(points, what="points")
+    if not pts.shape[0]:
+        return pts, np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0)
+    keys = np.floor(pts / h).astype(np.int64)
+    lo = keys.min(axis=0)
+    k = keys - lo
+    if int(k.max()) < (1 << 21):
+        # one centre per occupied voxel, in block-major order: a block is 4³ voxels, the
+        # packed key is (block x, y, z: 19 bits each, offsets in the block: 2 bits each),
+        # deduplicated by a sort (20 k points: 1.2 ms against 4.8 ms for numpy 2.4's
+        # np.unique, which hashes)
+        b, o = k >> 2, k & 3
+        u = np.sort((b[:, 0] << 44) | (b[:, 1] << 25) | (b[:, 2] << 6) | (o[:, 0] << 4) | (o[:, 1] << 2) | o[:, 2])
+        u = u[np.concatenate(([True], u[1:] != u[:-1]))]
+        m = 0x7FFFF
+        k = np.stack(
+            (
+                ((u >> 44) << 2) | ((u >> 4) & 3),
+                (((u >> 25) & m) << 2) | ((u >> 2) & 3),
+                (((u >> 6) & m) << 2) | (u & 3),
+            ),
+            axis=1,
+        )
+        blocks = u >> 6
+    else:  # a cloud wider than 2²¹ voxels: one block per voxel
+        k = np.unique(k, axis=0)
+        blocks = np.arange(k.shape[0])
+    c = (k + lo + 0.5) * h
+    start = np.flatnonzero(np.concatenate(([True], blocks[1:] != blocks[:-1])))
+    # each block's bounding sphere (obstacle frame): its voxel centres' box centre, and the
+    # largest distance of a centre to it
+    mid = 0.5 * (np.minimum.reduceat(c, start) + np.maximum.reduceat(c, start))
+    sizes = np.diff(np.append(start, c.shape[0]))
+    off = c - np.repeat(mid, sizes, axis=0)
+    return pts, c, start.astype(np.int64), mid, np.sqrt(np.maximum.reduceat((off * off).sum(axis=1), start))
+
+
+class CompiledVoxels(FirstUseChecks):
+    """``ccbf_manip_native.voxelize`` (native/voxels.cpp), checked against :func:`voxels_at` on first use.
+
+    The reference sorts a key per point; the compiled one hashes them and sorts the voxels only
+    (docs/pointcloud.md has the figures).
+    """
+
+    user = "point clouds are voxelised"
+
+    def __init__(self, voxelize: Any) -> None:
+        super().__init__(("voxelize",))
+        self._voxelize = voxelize
+
+    def __call__(self, points: np.ndarray, h: float) -> Voxels:
+        """:func:`voxels_at` in one compiled call (the reference for the inputs it declines)."""
+        return self._checked("voxelize", self._compiled, voxels_at, _same_voxels, points, h)
+
+    def _compiled(self, points: np.ndarray, h: float) -> Voxels | None:
+        n = points.shape[0]
+        centres, block_centre = np.empty((n, 3)), np.empty((n, 3))
+        block_start, block_radius = np.empty(n, dtype=np.int64), np.empty(n)
+        out = self._voxelize(points, float(h), centres, block_start, block_centre, block_radius)
+        if out is None:  # infinite values, a cloud too wide for the packed key, no finite row
+            return None
+        v, b, dropped = out
+        pts = points[~np.isnan(points).any(axis=1)] if dropped else points
+        return pts, centres[:v].copy(), block_start[:b].copy(), block_centre[:b].copy(), block_radius[:b].copy()
+
+
+def _same_voxels(out: Voxels, ref: Voxels, *_: Any) -> bool:
+    return all(a.shape == r.shape for a, r in zip(out, ref)) and all(
+        bool(np.allclose(a, r, rtol=1e-12, atol=1e-12)) for a, r in zip(out, ref)
+    )
+
+
+def choose_voxels() -> Any:
+    """The voxelisation strategy: :class:`CompiledVoxels` when ``VOXEL_ABI`` matches, else :func:`voxels_at`."""
+    global _VOXELIZER
+    if _VOXELIZER is None:
+        fn = compiled_attribute("voxelize")
+        _VOXELIZER = CompiledVoxels(fn) if compiled_attribute("VOXEL_ABI") == VOXEL_ABI and callable(fn) else voxels_at
+    return _VOXELIZER
+
+
+_VOXELIZER: Any = None
 
 
 @dataclass(eq=False)
@@ -116,53 +221,11 @@ class PointCloud(Obstacle):
     def _replace(self, points: Any, stamp: Any = None) -> None:
         """Validate, voxelise and keep ``points`` (obstacle frame)."""
         try:
-            pts = as_points(points, what=f"{self._label()}: points")
+            arr = _as_table(points, what=f"{self._label()}: points")
+            voxels = choose_voxels()(arr, self.voxel_size)
         except ValueError as exc:
             raise self._fail("points", str(exc).split(": ", 1)[-1]) from None
-        self.points = pts
-        h = self.voxel_size
-        if pts.shape[0]:
-            keys = np.floor(pts / h).astype(np.int64)
-            lo = keys.min(axis=0)
-            k = keys - lo
-            if int(k.max()) < (1 << 21):
-                # one centre per occupied voxel, in block-major order: a block is 4³ voxels, the
-                # packed key is (block x, y, z: 19 bits each, offsets in the block: 2 bits each),
-                # deduplicated by a sort (20 k points: 1.2 ms against 4.8 ms for numpy 2.4's
-                # np.unique, which hashes)
-                b, o = k >> 2, k & 3
-                u = np.sort(
-                    (b[:, 0] << 44) | (b[:, 1] << 25) | (b[:, 2] << 6) | (o[:, 0] << 4) | (o[:, 1] << 2) | o[:, 2]
-                )
-                u = u[np.concatenate(([True], u[1:] != u[:-1]))]
-                m = 0x7FFFF
-                k = np.stack(
-                    (
-                        ((u >> 44) << 2) | ((u >> 4) & 3),
-                        (((u >> 25) & m) << 2) | ((u >> 2) & 3),
-                        (((u >> 6) & m) << 2) | (u & 3),
-                    ),
-                    axis=1,
-                )
-                blocks = u >> 6
-            else:  # a cloud wider than 2²¹ voxels: one block per voxel
-                k = np.unique(k, axis=0)
-                blocks = np.arange(k.shape[0])
-            self.centres = (k + lo + 0.5) * h
-            self._block_start = np.flatnonzero(np.concatenate(([True], blocks[1:] != blocks[:-1])))
-            # each block's bounding sphere (obstacle frame): its voxel centres' box centre, and the
-            # largest distance of a centre to it
-            c = self.centres
-            mid = 0.5 * (np.minimum.reduceat(c, self._block_start) + np.maximum.reduceat(c, self._block_start))
-            sizes = np.diff(np.append(self._block_start, c.shape[0]))
-            off = c - np.repeat(mid, sizes, axis=0)
-            self._block_centre = mid
-            self.block_radius = np.sqrt(np.maximum.reduceat((off * off).sum(axis=1), self._block_start))
-        else:
-            self.centres = np.zeros((0, 3))
-            self._block_start = np.zeros(0, dtype=np.int64)
-            self._block_centre = np.zeros((0, 3))
-            self.block_radius = np.zeros(0)
+        self.points, self.centres, self._block_start, self._block_centre, self.block_radius = voxels
         self.block_end = np.append(self._block_start[1:], self.centres.shape[0]).astype(np.int64)
         self.block_start = self._block_start.astype(np.int64)
         self.stamp = stamp

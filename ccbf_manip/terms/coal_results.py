@@ -1,24 +1,19 @@
-"""The compiled Coal kernels (``ccbf_manip_native``): loading, and thin typed wrappers.
+"""The compiled Coal kernels (``ccbf_manip_native``): thin typed wrappers.
 
 Which kernel strategy a pairs term uses, and the first-use checks against the Python
-references, live in :mod:`.kernels`. The module is used only when its ``KERNEL_ABI`` is this
-module's and it was built for the running Pinocchio and Coal versions (else the import warns
-once and says why). The measurements behind the design are in docs/terms.md.
-``CCBF_MANIP_COMPILED=0`` in the environment forces the Python path.
+references, live in :mod:`.kernels`; loading the module (and when it is not used) in
+:mod:`ccbf_manip.compiled`, whose names are re-exported here. The measurements behind the
+design are in docs/terms.md.
 """
 
 from __future__ import annotations
 
-import importlib
-import os
-import warnings
 from typing import Any
 
-import coal
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import PerformanceWarning
+from ..compiled import _COMPILED, KERNEL_ABI, compiled_attribute, compiled_status, has_kernel
 from ._common import COAL_FAILED
 
 __all__ = [
@@ -37,56 +32,6 @@ __all__ = [
 
 #: table columns: d, p₁ (3), p₂ (3), n (3)
 COLUMNS = 10
-
-
-#: the kernel interface this module calls; ``ccbf_manip_native.KERNEL_ABI`` must equal it
-KERNEL_ABI = 1
-
-
-def _load_compiled() -> tuple[Any, str]:
-    """(module or None, a sentence saying which reader is used and why).
-
-    An absent ``ccbf_manip_native`` (not installed) is quiet; one that is installed but cannot
-    be used (it fails to import, or was built for another kernel interface or other library
-    versions) warns once with a :class:`PerformanceWarning` that says why.
-    """
-    if os.environ.get("CCBF_MANIP_COMPILED", "1").strip() == "0":
-        return None, "Python reader (CCBF_MANIP_COMPILED=0)"
-    try:
-        module = importlib.import_module("ccbf_manip_native")  # pip install ./native (optional)
-    except ModuleNotFoundError as exc:
-        if exc.name == "ccbf_manip_native":
-            return None, "Python reader (ccbf_manip_native is not installed: pip install ./native)"
-        problem = f"ccbf_manip_native is installed but does not import: {exc}"
-    except ImportError as exc:  # e.g. a library of another version: undefined symbol
-        problem = f"ccbf_manip_native is installed but does not import: {exc}"
-    else:
-        built = (getattr(module, "PINOCCHIO_VERSION", "?"), getattr(module, "COAL_VERSION", "?"))
-        running = (pin.__version__, coal.__version__)
-        abi = getattr(module, "KERNEL_ABI", None)
-        if abi != KERNEL_ABI:
-            problem = f"ccbf_manip_native has kernel interface {abi}, this ccbf_manip needs {KERNEL_ABI}"
-        elif built != running:
-            problem = (
-                f"ccbf_manip_native was built for pinocchio {built[0]} / coal {built[1]}, "
-                f"running {running[0]} / {running[1]}"
-            )
-        else:
-            return module, f"compiled reader (pinocchio {built[0]}, coal {built[1]})"
-    warnings.warn(
-        f"{problem}: using the Python reader (same results, slower); reinstall it with `pip install ./native`",
-        PerformanceWarning,
-        stacklevel=2,
-    )
-    return None, f"Python reader ({problem})"
-
-
-_COMPILED, _STATUS = _load_compiled()
-
-
-def has_kernel() -> bool:
-    """Whether the compiled kernels (:func:`lower_bounds`) can be used."""
-    return _COMPILED is not None
 
 
 def query(
@@ -164,11 +109,6 @@ def culled_query(
     return int(n), bool(failed)
 
 
-def compiled_status() -> str:
-    """Which kernels :func:`.kernels.choose_kernel` gives by default, and why (``inspect``, benchmarks)."""
-    return _STATUS
-
-
 def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
     """Rows [d, p₁, p₂, n] of the pairs ``idx``, read from ``coal.DistanceResult`` objects.
 
@@ -178,8 +118,3 @@ def bindings_table(results: list[Any], idx: np.ndarray) -> np.ndarray:
     return np.array([[r.min_distance, *r.getNearestPoint1(), *r.getNearestPoint2(), *r.normal] for r in res]).reshape(
         -1, COLUMNS
     )
-
-
-def compiled_attribute(name: str) -> Any:
-    """The attribute ``name`` of the compiled module (a class, a constant), or None (absent, unusable or older)."""
-    return getattr(_COMPILED, name, None) if _COMPILED is not None else None

@@ -70,3 +70,63 @@ def test_geometry_is_an_octree_and_drawing_points():
     assert type(cloud.geometry()).__name__ == "OcTree"
     spec = cloud.drawing()
     assert spec.primitive == "points" and spec.params["points"].shape == (2, 3)
+
+
+# ---- the compiled voxelisation (ccbf_manip_native.voxelize) against its NumPy reference ----------
+from ccbf_manip.scene import cloud as cloud_module  # noqa: E402
+
+needs_compiled_voxels = pytest.mark.skipif(
+    not isinstance(cloud_module.choose_voxels(), cloud_module.CompiledVoxels),
+    reason="ccbf_manip_native without voxelize",
+)
+
+
+@needs_compiled_voxels
+def test_compiled_voxels_equal_the_reference_bitwise():
+    rng = np.random.default_rng(7)
+    voxelize = cloud_module.choose_voxels()
+    h = 0.02 / math.sqrt(3.0)
+    for trial in range(12):
+        n = int(rng.integers(1, 30000))
+        pts = rng.normal(size=(n, 3)) * rng.uniform(0.01, 2.0) + rng.uniform(-3, 3, 3)
+        if trial % 3 == 0:  # dropouts
+            pts[rng.integers(0, n, 1 + n // 50)] = np.nan
+        if trial % 4 == 1:  # points exactly on voxel faces, and negative coordinates
+            pts[: n // 2] = np.round(pts[: n // 2] / h) * h
+        got, ref = voxelize._compiled(pts, h), cloud_module.voxels_at(pts, h)
+        assert got is not None
+        for a, b in zip(got, ref, strict=True):
+            assert a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b), trial
+    assert voxelize.swapped is None
+
+
+@needs_compiled_voxels
+def test_compiled_voxels_decline_what_the_reference_handles():
+    voxelize = cloud_module.choose_voxels()
+    h = 0.01
+    assert voxelize._compiled(np.array([[0.0, 0.0, np.inf]]), h) is None  # the reference names the row
+    assert voxelize._compiled(np.array([[np.nan, 0.0, 0.0]]), h) is None  # no finite row
+    wide = np.array([[0.0, 0.0, 0.0], [1e5, 0.0, 0.0]])  # 10⁷ voxels apart: one block per voxel
+    assert voxelize._compiled(wide, h) is None
+    cloud = PointCloud("w", wide, resolution=0.01)
+    assert cloud.centres.shape == (2, 3) and cloud.block_start.tolist() == [0, 1]
+    with pytest.raises(ObstacleError, match=r"infinite coordinates \(row 1\)"):
+        PointCloud("c", [[0.0, 0.0, 1.0], [np.nan, np.inf, 0.0]])
+
+
+def test_a_wrong_compiled_voxelisation_hands_over_to_the_reference():
+    from ccbf_manip.exceptions import PerformanceWarning
+
+    def wrong(points, h, centres, block_start, block_centre, block_radius):
+        centres[:] = 0.0
+        block_start[:] = 0
+        block_centre[:] = 0.0
+        block_radius[:] = 0.0
+        return 1, 1, 0
+
+    pts = np.random.default_rng(3).uniform(0.0, 0.3, (400, 3))
+    checked = cloud_module.CompiledVoxels(wrong)
+    with pytest.warns(PerformanceWarning, match="other results than its NumPy reference"):
+        got = checked(pts, 0.01)
+    ref = cloud_module.voxels_at(pts, 0.01)
+    assert all(np.array_equal(a, b) for a, b in zip(got, ref, strict=True)) and checked.swapped

@@ -8,6 +8,7 @@ skip into a failure, so CI proves the install built it.
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -17,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from ccbf_manip import compiled
 from ccbf_manip.exceptions import PerformanceWarning
 from ccbf_manip.field import DistanceField
 from ccbf_manip.robot import load_robot
@@ -147,7 +149,7 @@ def test_bad_input_is_rejected_with_a_clear_error(field):
 
 def _reload_with(monkeypatch, module=None, error=None):
     """``_load_compiled()`` with ``import ccbf_manip_native`` giving ``module`` or raising ``error``."""
-    real = coal_results.importlib.import_module
+    real = importlib.import_module
 
     def import_module(name, *args):
         if name != "ccbf_manip_native":
@@ -156,10 +158,10 @@ def _reload_with(monkeypatch, module=None, error=None):
             raise error
         return module
 
-    monkeypatch.setattr(coal_results.importlib, "import_module", import_module)
+    monkeypatch.setattr(importlib, "import_module", import_module)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        loaded, status = coal_results._load_compiled()
+        loaded, status = compiled._load_compiled()
     return loaded, status, [w for w in caught if issubclass(w.category, PerformanceWarning)]
 
 
