@@ -391,13 +391,14 @@ class SafetyLoop:
         robot at the last joint state are removed (all of them until one arrived: unfiltered
         points would make the arm avoid its own image). Returns False when dropped.
         """
-        from .scene.cloud import PointCloud
+        from .scene.cloud import PointCloud, as_points
         from .sensors.self_filter import SelfFilter
 
         if name in self._fixed:
             return self._drop(f"points dropped: a fixed obstacle is named '{name}'")
-        try:
-            pts = PointCloud(name, points, resolution=resolution).points
+        try:  # validated here (an empty cloud checks the resolution), voxelised once after the self filter
+            pts = as_points(points)
+            PointCloud(name, [], resolution=resolution)
         except Exception as exc:
             return self._drop(f"points dropped: {exc}")
         q = self._positions
