@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .first_use import FirstUseChecks
 from .compiled import compiled_attribute
+from .first_use import FirstUseChecks
 
 __all__ = [
     "FOLD_ABI",
