@@ -11,6 +11,8 @@
 
 #include <boost/python.hpp>
 
+#include "array.hpp"
+
 #include <algorithm>
 #include <climits>
 #include <cmath>
@@ -27,36 +29,7 @@ namespace {
 // know of; ccbf_manip.scene.cloud uses it only when this equals its own VOXEL_ABI.
 constexpr int kVoxelAbi = 1;
 
-// A C-contiguous float64 / int64 buffer of a NumPy array, released on scope exit.
-class Buffer {
- public:
-  Buffer(PyObject* obj, bool writable, const char* name, bool int64, int ndim) {
-    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, &v_, flags) != 0) {
-      PyErr_Clear();
-      throw std::invalid_argument(std::string(name) + " is not a C-contiguous" + (writable ? " writable" : "") +
-                                  " array");
-    }
-    const char f = v_.format != nullptr ? v_.format[0] : '\0';
-    const bool format_ok = f != '\0' && v_.format[1] == '\0' && (int64 ? (f == 'q' || f == 'l') : f == 'd');
-    if (v_.ndim != ndim || v_.itemsize != 8 || !format_ok) {
-      PyBuffer_Release(&v_);
-      throw std::invalid_argument(std::string(name) + " must be a C-contiguous " + (int64 ? "int64" : "float64") +
-                                  " array of " + std::to_string(ndim) + " dimension(s)");
-    }
-  }
-  ~Buffer() { PyBuffer_Release(&v_); }
-  Buffer(const Buffer&) = delete;
-  Buffer& operator=(const Buffer&) = delete;
-  Py_ssize_t shape(int k) const { return v_.shape[k]; }
-  template <class T>
-  T* data() const {
-    return static_cast<T*>(v_.buf);
-  }
-
- private:
-  Py_buffer v_{};
-};
+using ccbf_native::Array;
 
 // floor(x / h) as an integer, |x / h| < 2^62: truncation and a correction, not std::floor (a libm call
 // without SSE4.1, which dominated the pass; same value as the reference's np.floor(points / h)).
@@ -128,16 +101,15 @@ PyObject* voxelize(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
     return nullptr;
   }
   try {
-    const Buffer points(args[0], false, "points", false, 2);
+    const Array points(args[0], false, "points", 'd', 2);
     const double h = PyFloat_AsDouble(args[1]);
     if (h == -1.0 && PyErr_Occurred()) {
       PyErr_Clear();
       throw std::invalid_argument("h must be a float");
     }
     if (!(h > 0.0) || !std::isfinite(h)) throw std::invalid_argument("h must be a finite number > 0");
-    const Buffer centres(args[2], true, "centres_out", false, 2), block_start(args[3], true, "block_start_out", true, 1),
-        block_centre(args[4], true, "block_centre_out", false, 2),
-        block_radius(args[5], true, "block_radius_out", false, 1);
+    const Array centres(args[2], true, "centres_out", 'd', 2), block_start(args[3], true, "block_start_out", 'q', 1),
+        block_centre(args[4], true, "block_centre_out", 'd', 2), block_radius(args[5], true, "block_radius_out", 'd', 1);
     const Py_ssize_t n = points.shape(0);
     if (points.shape(1) != 3) throw std::invalid_argument("points must be (N, 3)");
     if (centres.shape(0) < n || centres.shape(1) != 3 || block_start.shape(0) < n || block_centre.shape(0) < n ||
