@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -61,7 +60,8 @@ from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from .arith import NumpyArith, choose_arith
 from .backends import make_solver
-from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_beta
+from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
+from .goal_fit import GoalWarning, fit_to_goal
 from .guard import GUARD_ROWS, SWITCH_ROWS, GuardMemory, barrier_bound, guard_rows
 from .info import FilterInfo, Status
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega
@@ -80,10 +80,6 @@ from .qp import (
 from .speed import ApproachSpeed
 
 __all__ = ["GRADIENT_REFERENCE", "CCBFController", "GoalWarning"]
-
-
-class GoalWarning(UserWarning):
-    """The goal given to :class:`CCBFController` has D(q_g) <= 0: the filter cannot reach it."""
 
 
 _ACTIVE_TOL = 1e-7  # a row with slack below this is reported active
@@ -125,7 +121,9 @@ class CCBFController:
         constraints:
             Extra rows A μ ≥ b: a pair ``(A, b)`` or a callable ``q -> (A, b)``.
         goal:
-            If given, checks β(D(q_g)) < 0 (Assumption 1-7).
+            If given, checks β(D(q_g)) < 0 (Assumption 1-7). With the default β, a goal clear of
+            every term but inside the margin (D(q_g) ≤ 0) lowers the field's smoothing h (the
+            margin follows, clearance kept) until D(q_g) > 0; ``smoothing_fit`` says so.
         normalize_tangent:
             See the module docstring (odd n).
         gradient_tolerance:
@@ -186,6 +184,8 @@ class CCBFController:
         # the default β is fitted to the velocity box and the goal once r is known (gains.default_beta)
         self.beta: Gain = beta if beta is not None else LinearBeta()
         self._default_beta = beta is None
+        #: (h before, h after) when a goal inside the margin lowered the field's smoothing, else None
+        self.smoothing_fit: tuple[float, float] | None = None
         self.circulation = bool(circulation)
         self.normalize_tangent = bool(normalize_tangent)
         self.gradient_tolerance = float(gradient_tolerance)
@@ -198,8 +198,8 @@ class CCBFController:
             self._user_static = check_rows(*constraints, n=n)
         self.radius = ball_radius(self.box, self._user_static)
         if self._default_beta:
-            self.beta, reachable = self._fit_beta(goal)
-            if not reachable:  # no β can pass β(D(q_g)) < 0: _fit_beta warned (GoalWarning)
+            self.beta, reachable, self.smoothing_fit = fit_to_goal(self.field, self.robot, goal, radius=self.radius)
+            if not reachable:  # no β can pass β(D(q_g)) < 0: fit_to_goal warned (GoalWarning)
                 goal = None
         self.check_assumptions(goal=goal, _stacklevel=3)
         self.guard = bool(guard)
@@ -258,29 +258,6 @@ class CCBFController:
         if isinstance(omega, CirculationPolicy):
             return omega
         return FixedOmega(omega, n=self.n)
-
-    def _fit_beta(self, goal: np.ndarray | None) -> tuple[LinearBeta, bool]:
-        """The default β for this box and goal, and whether D(q_g) > 0.
-
-        See :func:`~ccbf_manip.control.gains.default_beta`: the band ends below D(q_g)/2, or
-        D(q0)/2 without a goal.
-        """
-        if goal is None:
-            try:  # a term that fails at q0 is the filter's business (a fallback), not construction's
-                D0 = float(self.field(self.robot.q0).D)
-            except Exception:
-                D0 = math.nan
-            return default_beta(radius=self.radius, D_ref=D0), True
-        ev = self.field(self.robot.check_configuration(goal, name="goal"))
-        if not ev.D > 0:
-            warnings.warn(
-                f"D(q_goal) = {ev.D:.4g} <= 0 (smallest term '{ev.closest}', {ev.values.min():.4g}): the goal is "
-                "inside the safety margin and the barrier will stop the robot before it. Move the goal, disable "
-                "that pair (SRDF) if it cannot collide, or lower smoothing",
-                GoalWarning,
-                stacklevel=4,
-            )
-        return default_beta(radius=self.radius, D_ref=ev.D), ev.D > 0
 
     def _count_user_rows(self) -> int:
         if self._user is None:

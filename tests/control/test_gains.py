@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -128,3 +129,52 @@ def test_a_goal_inside_the_margin_warns_and_builds(get_robot):
         cm.CCBFController(field, goal=goal)
     with pytest.raises(ValueError, match="No beta can work"):
         cm.CCBFController(field, goal=goal, beta=LinearBeta())
+
+
+def test_a_clear_goal_inside_the_margin_lowers_the_smoothing(get_robot):
+    """A goal 1 cm from two walls at once (D = 1 cm − h ln 2 < 0 with h = 2 cm): the default controller
+    lowers h until D(q_g) > 0 (δ follows; D ≥ 0 still gives every F_i ≥ 0); a goal 4 mm from both,
+    a user's clearance that covers the goal, or an explicit β keep today's warning and field."""
+    import ccbf_manip as cm
+    from ccbf_manip.control import GoalWarning
+    from ccbf_manip.control.goal_fit import MIN_SMOOTHING_MARGIN
+
+    robot = get_robot("point_2d")
+    goal = np.array([0.0, 0.3])
+
+    def corridor(gap: float) -> cm.DistanceField:
+        def walls(w: float) -> cm.Scene:
+            return cm.Scene([cm.Box(f"wall{s}", (0.1, 1.6, 1.0), pose=[s * w, 0.0, 0.0]) for s in (-1, 1)])
+
+        probe = cm.DistanceField(robot, walls(0.3), smoothing=0.02)
+        w = 0.3 + gap - float(probe.pair_distances(goal).min())  # both faces ``gap`` from the goal
+        return cm.DistanceField(robot, walls(w), smoothing=0.02)
+
+    field = corridor(0.01)
+    log_m = math.log(field.m)
+    ev = field.evaluate(goal)
+    assert ev.D < 0 and float(ev.values.min()) == pytest.approx(0.01, abs=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GoalWarning)
+        ctl = cm.CCBFController(field, goal=goal)
+    h_before, h_after = ctl.smoothing_fit
+    assert h_before == 0.02 and field.h == h_after < 0.02
+    assert field.margin == pytest.approx(h_after * log_m) and field.margin >= MIN_SMOOTHING_MARGIN - 1e-12
+    D_goal = field.evaluate(goal).D
+    assert D_goal >= 0.01 - field.margin - 1e-12 > 0 and ctl.beta(D_goal) < 0
+
+    field = corridor(0.004)  # within MIN_SMOOTHING_MARGIN of the walls
+    with pytest.warns(GoalWarning, match="inside the safety margin"):
+        ctl = cm.CCBFController(field, goal=goal)
+    assert ctl.smoothing_fit is None and field.h == 0.02
+
+    field = corridor(0.01)
+    field.margin = field.h * math.log(field.m) + 0.008  # a clearance of 8 mm: the goal is 2 mm beyond it
+    with pytest.warns(GoalWarning):
+        cm.CCBFController(field, goal=goal)
+    assert field.h == 0.02
+
+    field = corridor(0.01)
+    with pytest.raises(ValueError):  # an explicit β is the user's: no fit, and Assumption 1-7 fails
+        cm.CCBFController(field, goal=goal, beta=LinearBeta())
+    assert field.h == 0.02
