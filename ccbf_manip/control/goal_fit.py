@@ -1,16 +1,13 @@
 """The default β and smoothing fitted to the robot's velocity box and the goal.
 
 :func:`fit_to_goal` is what :class:`~ccbf_manip.control.filter.CCBFController` runs at
-construction when β is left to its default: β's circulation band ends below D(q_g)/2 (or D(q0)/2
+construction when β is left to its default: β's circulation band ends below D(q_g)/2 (D(q0)/2
 without a goal; :func:`~ccbf_manip.control.gains.default_beta`), and a goal clear of every term
-but inside the margin (D(q_g) ≤ 0, e.g. a grasp 1–3 cm from a shelf) first lowers the field's
-smoothing h so that D(q_g) > 0. With c = δ − h ln m the clearance and F_min the smallest term at
-the goal, h' = (F_min − c)/(2 ln m) gives D(q_g) ≥ F_min − h' ln m − c = (F_min − c)/2 > 0
-(the averaged softmin is ≥ its minimum), h' no smaller than :data:`MIN_SMOOTHING_MARGIN` / ln m;
-δ becomes h' ln m + c, so D ≥ 0 still implies every F_i ≥ c. Nothing changes when the goal needs
-less (in contact, at a joint limit, within 5 mm of a term or inside the user's clearance) or
-h' ≥ h: then :class:`GoalWarning` names the smallest term and the fixes.
-docs/defaults.md has the measurements.
+but inside the margin (D(q_g) ≤ 0: several terms a few millimetres away at once) first lowers the
+field's smoothing h, δ following, until D(q_g) > 0 (:func:`fit_smoothing`). A goal it cannot fit
+(in contact, at a joint limit, within :data:`MIN_SMOOTHING_MARGIN` of a term or inside the user's
+clearance) gets a :class:`GoalWarning` naming the smallest term and the fixes. The derivation and
+the measurements: docs/defaults.md.
 """
 
 from __future__ import annotations
@@ -42,9 +39,11 @@ MIN_SMOOTHING_MARGIN = 0.005
 
 
 def fit_smoothing(field: DistanceField, ev: Evaluation) -> tuple[float, float] | None:
-    """Lower ``field``'s smoothing (module doc) for the goal evaluated as ``ev``; (h before, h after) or None.
+    """Lower ``field``'s smoothing for the goal evaluated as ``ev``; (h before, h after) or None.
 
-    h' is at least :data:`MIN_SMOOTHING_MARGIN` / ln m; a goal that needs less keeps its warning.
+    h' = max((F_min − c)/(2 ln m), :data:`MIN_SMOOTHING_MARGIN` / ln m) with c = δ − h ln m the
+    clearance, applied when h' < h and F_min − c > h' ln m (then D(q_g) ≥ F_min − δ' > 0);
+    δ' = h' ln m + c.
     """
     log_m = math.log(field.m) if field.m > 1 else 0.0
     clearance = field.margin - field.h * log_m
