@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -300,6 +300,33 @@ class DistanceField:
             self._overlaps = [e for e in excluded if e.constant_overlap]
             self._overlaps_of = excluded
         return self._overlaps
+
+    @property
+    def released_joint_limits(self) -> frozenset[str]:
+        """Joints whose limit terms are left out of D (:meth:`release_joint_limits`)."""
+        return self.limits.excluded
+
+    def release_joint_limits(self, joints: Iterable[str]) -> None:
+        """Leave the limit terms of ``joints`` out of D, for a controller that bounds them by rows.
+
+        The margin follows m (h·ln m plus the same clearance). Raises ``ValueError`` for a name
+        that is not a 1-DoF joint with finite limits.
+        """
+        excluded = self.limits.excluded | set(joints)
+        if excluded == self.limits.excluded:
+            return
+        gains = list(self.limits.gains.values())
+        limits = JointLimits(self.robot.model, gain=gains or 1.0, exclude=excluded)
+        if self.m - len(self.limits.labels) + len(limits.labels) == 0:
+            raise ValueError("the distance field would have no terms left after releasing these joint limits")
+        k = self.term_list.index(self.limits)
+        self.limits = limits
+        self.term_list[k] = limits
+        self._terms[k] = as_term(limits)
+        clearance = self.margin - self.h * math.log(self.m)
+        self._relabel()
+        self.m = len(self.labels)
+        self.margin = self.h * math.log(self.m) + clearance
 
     def _relabel(self) -> None:
         self.labels = [lab for t in self._terms for lab in t.labels]

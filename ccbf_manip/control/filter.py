@@ -64,6 +64,7 @@ from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check
 from .goal_fit import GoalWarning, fit_to_goal
 from .guard import GUARD_ROWS, SWITCH_ROWS, GuardMemory, barrier_bound, guard_rows
 from .info import FilterInfo, Status
+from .limit_rows import LimitRows, release_limits_at_goal
 from .policies import AutoCirculation, CirculationPolicy, FixedOmega
 from .qp import (
     CIRCULATION,
@@ -149,6 +150,11 @@ class CCBFController:
             Scale the nominal near contact so that its largest joint speed is at most
             floor + slope·max(D, 0) (:mod:`~ccbf_manip.control.speed`, reported as
             ``FilterInfo.nominal_scale``); ``None``: the paper's QP.
+        goal_limits:
+            ``"rows"`` (default): a goal that D(q_g) ≤ 0 puts within the margin of a joint limit
+            moves that joint's limits from D to QP rows (:mod:`~ccbf_manip.control.limit_rows`;
+            ``limit_rows`` names the joints); ``"terms"``: they stay in D. Every joint the field
+            has released is bounded by rows either way.
     """
 
     def __init__(
@@ -171,9 +177,12 @@ class CCBFController:
         barrier_rate: str = "gradient",
         guard: bool = True,
         approach_speed: ApproachSpeed | None = ApproachSpeed(),  # noqa: B008 (frozen, immutable)
+        goal_limits: str = "rows",
     ) -> None:
         if barrier_rate not in _BARRIER_RATES:
             raise ConfigurationError(f"barrier_rate must be one of {_BARRIER_RATES}, got {barrier_rate!r}")
+        if goal_limits not in ("rows", "terms"):
+            raise ConfigurationError(f"goal_limits must be 'rows' or 'terms', got {goal_limits!r}")
         self.barrier_rate = barrier_rate
         self.field = field
         self.robot = field.robot
@@ -197,6 +206,8 @@ class CCBFController:
         if constraints is not None and not callable(constraints):
             self._user_static = check_rows(*constraints, n=n)
         self.radius = ball_radius(self.box, self._user_static)
+        if goal is not None and goal_limits == "rows":  # a goal on a joint limit: that limit as rows
+            release_limits_at_goal(self.field, self.robot.check_configuration(goal, name="goal"))
         if self._default_beta:
             self.beta, reachable, self.smoothing_fit = fit_to_goal(self.field, self.robot, goal, radius=self.radius)
             if not reachable:  # no β can pass β(D(q_g)) < 0: fit_to_goal warned (GoalWarning)
@@ -206,11 +217,10 @@ class CCBFController:
         if approach_speed is not None and not isinstance(approach_speed, ApproachSpeed):
             raise ConfigurationError(f"approach_speed must be an ApproachSpeed or None, got {approach_speed!r}")
         self.approach_speed = approach_speed
-        self._rows = QPRows(n, self._count_user_rows(), GUARD_ROWS + SWITCH_ROWS if self.guard else 0)
         self._guard_memory = GuardMemory()
         self._eps_abs = eps_abs
         self.solver = make_solver(solver, eps_abs=eps_abs)
-        self.solver.setup(n, self._rows.n_in, self.box)
+        self._set_up_rows()
         self._g = np.zeros(n)  # g = −u_d, written in place every step (backends copy it)
         #: N, T, T̂ and the slack of a step (control/arith.py: compiled when available)
         self._arith: NumpyArith = choose_arith()
@@ -258,6 +268,19 @@ class CCBFController:
         if isinstance(omega, CirculationPolicy):
             return omega
         return FixedOmega(omega, n=self.n)
+
+    def _set_up_rows(self) -> None:
+        """The QP's rows (user, limit rows of the field's released joints, guard) and the backend."""
+        free = self.field.released_joint_limits
+        lim = self._limit_rows = LimitRows(self.robot.model, free, self.field.limits.gains, self.box) if free else None
+        guard = GUARD_ROWS + SWITCH_ROWS if self.guard else 0
+        self._rows = QPRows(self.n, self._count_user_rows(), guard, lim.n_rows if lim is not None else 0)
+        self.solver.setup(self.n, self._rows.n_in, self.box)
+
+    @property
+    def limit_rows(self) -> tuple[str, ...]:
+        """Joints whose limits are QP rows instead of terms of D (``goal_limits``), sorted."""
+        return tuple(sorted(self._limit_rows.joints)) if self._limit_rows is not None else ()
 
     def _count_user_rows(self) -> int:
         if self._user is None:
@@ -331,10 +354,15 @@ class CCBFController:
             )
             return zero, FilterInfo(Status.CONSTANT_OVERLAP, ev.D, zero, zero, math.nan, math.nan,
                                     message=msg, evaluation=ev)  # fmt: skip
+        lim = self._limit_rows
+        if (lim.joints if lim is not None else frozenset()) != self.field.released_joint_limits:
+            self._set_up_rows()  # the field released more joints (another controller's goal)
+            lim = self._limit_rows
         try:
-            return self._solve(q, ud, ev)
+            u, info = self._solve(q, ud, ev)
         except Exception as exc:  # a user callback (alpha, beta, constraints, policy) failed mid-loop
-            return self._guarded_fallback(ev, exc)
+            u, info = self._guarded_fallback(ev, exc)
+        return (u, info) if lim is None else (lim.clip(u, q, self.alpha), info)
 
     __call__ = filter
 
@@ -381,6 +409,8 @@ class CCBFController:
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
+        if rows.n_limit:
+            rows.set_limits(self._limit_rows.A, self._limit_rows.bounds(q, self.alpha))  # type: ignore[union-attr]
         # D < 0: a barrier on each of the smallest terms too (control/guard.py)
         memory = self._guard_memory
         normals, bounds, guarded = guard_rows(ev, self.alpha, count=GUARD_ROWS if rows.n_guard else 0,
@@ -431,7 +461,8 @@ class CCBFController:
             "barrier": slack[0] < _ACTIVE_TOL,
             "circulation": bool(use_T and slack[CIRCULATION] < _ACTIVE_TOL),
             "box": excess > -_ACTIVE_TOL,
-            "user": bool(rows.n_user and min(slack[USER : rows.guard]) < _ACTIVE_TOL),
+            "user": bool(rows.n_user and min(slack[USER : rows.limit]) < _ACTIVE_TOL),
+            "limits": bool(rows.n_limit and min(slack[rows.limit : rows.guard]) < _ACTIVE_TOL),
             "guard": bool(guarded and min(slack[rows.guard : rows.guard + len(guarded)]) < _ACTIVE_TOL),
         }
         z_rows = z[:2].tolist()

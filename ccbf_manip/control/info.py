@@ -89,8 +89,9 @@ class FilterInfo:
         lambda_box:
             Box duals (positive: upper bound active, negative: lower bound active).
         active:
-            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool, "guard": bool}``
-            (``"guard"``: a guard row of :mod:`~ccbf_manip.control.guard` is active).
+            ``{"barrier": bool, "circulation": bool, "box": bool, "user": bool, "limits": bool,
+            "guard": bool}`` (``"limits"``: a joint-limit row of :mod:`~ccbf_manip.control.limit_rows`,
+            ``"guard"``: a guard row of :mod:`~ccbf_manip.control.guard` is active).
         nominal_scale:
             The factor s ≤ 1 the nominal was scaled by before the QP (near contact,
             :mod:`~ccbf_manip.control.speed`; 1: unscaled). The QP's target, and u_d in the KKT

@@ -13,6 +13,7 @@ with g = −u_d (so the objective is ½‖μ − u_d‖² up to a constant) and 
 * row 1, circulation: T̂ᵀμ ≥ β(D) (T̂ = T/‖T‖, or the paper's literal T), or the trivial
   row 0ᵀμ ≥ −∞ when the CBF-QP or a vanishing T drops it;
 * rows 2…, user rows Aμ ≥ b;
+* then the joint-limit rows of joints released from D (:mod:`ccbf_manip.control.limit_rows`);
 * then the guard rows n_iᵀμ ≥ b_i of the smallest terms while D < 0
   (:mod:`ccbf_manip.control.guard`; trivial rows otherwise).
 
@@ -100,15 +101,19 @@ class QPRows:
         n_user:
             Number of user rows Aμ ≥ b.
         n_guard:
-            Number of guard rows (after the user rows, from :attr:`guard`).
+            Number of guard rows (after the limit rows, from :attr:`guard`).
+        n_limit:
+            Number of joint-limit rows (after the user rows, from :attr:`limit`).
     """
 
-    def __init__(self, n: int, n_user: int, n_guard: int = 0) -> None:
+    def __init__(self, n: int, n_user: int, n_guard: int = 0, n_limit: int = 0) -> None:
         self.n = n
         self.n_user = n_user
         self.n_guard = n_guard
-        self.guard = USER + n_user
-        self.n_in = 2 + n_user + n_guard
+        self.n_limit = n_limit
+        self.limit = USER + n_user
+        self.guard = self.limit + n_limit
+        self.n_in = 2 + n_user + n_limit + n_guard
         self.C = np.zeros((self.n_in, n))
         self.lower = np.full(self.n_in, -INF)
         self._guards_set = 0
@@ -129,8 +134,13 @@ class QPRows:
 
     def set_user(self, A: np.ndarray, b: np.ndarray) -> None:
         """Rows 2…: Aμ ≥ b (already checked by :func:`check_rows`)."""
-        self.C[USER : self.guard] = A
-        self.lower[USER : self.guard] = b
+        self.C[USER : self.limit] = A
+        self.lower[USER : self.limit] = b
+
+    def set_limits(self, A: np.ndarray, b: np.ndarray) -> None:
+        """The joint-limit rows Aμ ≥ b (``n_limit`` of them)."""
+        self.C[self.limit : self.guard] = A
+        self.lower[self.limit : self.guard] = b
 
     def set_guard(self, normals: np.ndarray, bounds: np.ndarray) -> None:
         """The guard rows: the first k rows n_iᵀμ ≥ b_i (k ≤ ``n_guard``), the others trivial."""

@@ -7,7 +7,7 @@ velocity column), so every row is always computed.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -15,6 +15,14 @@ import pinocchio as pin
 from .term import KinematicState, StatefulMethods, TermRows, TermValues
 
 __all__ = ["JointLimits"]
+
+
+def _limited(model: pin.Model, j: int) -> bool:
+    """Whether joint ``j`` is 1-DoF with finite limits (a limit term pair)."""
+    if model.nqs[j] != 1 or model.nvs[j] != 1:
+        return False
+    lo, hi = model.lowerPositionLimit[model.idx_qs[j]], model.upperPositionLimit[model.idx_qs[j]]
+    return bool(np.isfinite(lo) and np.isfinite(hi) and hi - lo <= 1e9)
 
 
 class JointLimits(StatefulMethods):
@@ -28,41 +36,55 @@ class JointLimits(StatefulMethods):
         g in g·(q − q_min); a scalar or one value per limited joint (> 0, finite).
     enabled:
         ``False`` gives an empty term.
+    exclude:
+        Names of joints whose limits are left out (``DistanceField.release_joint_limits``).
     """
 
     geometric = False
     sparse = False
 
-    def __init__(self, model: pin.Model, *, gain: float | Sequence[float] = 1.0, enabled: bool = True) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        gain: float | Sequence[float] = 1.0,
+        enabled: bool = True,
+        exclude: Collection[str] = (),
+    ) -> None:
         self.nv = model.nv
+        limited = [j for j in range(1, model.njoints) if _limited(model, j)] if enabled else []
+        g_all = np.broadcast_to(np.asarray(gain, dtype=float), (len(limited),)) if limited else np.zeros(0)
+        if np.any(~np.isfinite(g_all)) or np.any(g_all <= 0):
+            raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
+        unknown = sorted(set(exclude) - {model.names[j] for j in limited})
+        if unknown:
+            raise ValueError(f"exclude: {unknown} are not 1-DoF joints with finite limits of this model")
+        #: joints whose limits are left out (bounded elsewhere, e.g. by the controller's limit rows)
+        self.excluded = frozenset(exclude)
         rows_q: list[int] = []
         rows_v: list[int] = []
         signs: list[float] = []
         labels: list[str] = []
-        if enabled:
-            for j in range(1, model.njoints):
-                if model.nqs[j] != 1 or model.nvs[j] != 1:
-                    continue
-                iq, iv = model.idx_qs[j], model.idx_vs[j]
-                lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-                if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > 1e9:
-                    continue
-                for sign, which in ((1.0, "lower"), (-1.0, "upper")):
-                    rows_q.append(iq)
-                    rows_v.append(iv)
-                    signs.append(sign)
-                    labels.append(f"{model.names[j]} {which}")
+        gains: list[float] = []
+        for j, g_j in zip(limited, g_all.tolist(), strict=True):
+            if model.names[j] in self.excluded:
+                continue
+            for sign, which in ((1.0, "lower"), (-1.0, "upper")):
+                rows_q.append(model.idx_qs[j])
+                rows_v.append(model.idx_vs[j])
+                signs.append(sign)
+                labels.append(f"{model.names[j]} {which}")
+                gains.append(g_j)
+        #: the gain of every limited joint (model order), excluded ones included
+        self.gains = {model.names[j]: g_j for j, g_j in zip(limited, g_all.tolist(), strict=True)}
         self.q_index = np.array(rows_q, dtype=int)
         self.v_index = np.array(rows_v, dtype=int)
         sign_arr = np.array(signs)
         lo = np.asarray(model.lowerPositionLimit)[self.q_index]
         hi = np.asarray(model.upperPositionLimit)[self.q_index]
         self.reference = np.where(sign_arr > 0, lo, hi)
-        g = np.broadcast_to(np.asarray(gain, dtype=float), (len(rows_q) // 2,)) if rows_q else np.zeros(0)
-        if np.any(~np.isfinite(g)) or np.any(g <= 0):
-            raise ValueError(f"joint_limit_gain must be > 0 and finite, got {gain}")
         #: dF/dq of each row: +g (lower) or −g (upper)
-        self.coefficient = np.repeat(g, 2) * sign_arr
+        self.coefficient = np.array(gains) * sign_arr
         self._rows_cache: tuple[np.ndarray, TermRows] | None = None
         self.labels = labels
 

@@ -279,7 +279,7 @@ def test_filter_info_is_frozen_and_typed(get_robot):
     _, info = CCBFController(field).filter(np.zeros(2), np.array([1.0, 0.0]))
     assert isinstance(info, FilterInfo) and isinstance(info.status, Status)
     assert info.status is Status.OK and info.status == "ok" and info.ok
-    assert set(info.active) == {"barrier", "circulation", "box", "user", "guard"}
+    assert set(info.active) == {"barrier", "circulation", "box", "user", "limits", "guard"}
     assert dict(info.policy) == {}  # a fixed Ω has no state
     with pytest.raises(dataclasses.FrozenInstanceError):
         info.status = Status.FALLBACK  # type: ignore[misc]
