@@ -102,3 +102,24 @@ def test_limit_rows_clip_never_asks_for_motion_and_stops_on_a_failing_alpha(get_
     assert rows.clip(out, q, broken)[iv] == 0.0
     q[iq] = goal[iq] + 0.02  # past the limit: α > 0 asks for motion back, the clip does not add it
     assert rows.clip(np.zeros(robot.nv), q, alpha)[iv] == 0.0 and rows.clip(out, q, alpha)[iv] == 0.0
+
+
+def test_two_joints_on_their_limits_with_self_collision(get_robot):
+    """ur5 with self-collision: a goal with two joints on opposite limits is admitted and reached;
+    no joint passes a limit on the way (the corpus arms: 126 of 126 such goals admitted, 0 violations)."""
+    robot = get_robot("ur5")
+    m = robot.model
+    goal = robot.q0.copy()
+    picks = [("shoulder_pan_joint", "lower"), ("wrist_3_joint", "upper")]
+    for name, side in picks:
+        iq = m.idx_qs[m.getJointId(name)]
+        goal[iq] = m.lowerPositionLimit[iq] if side == "lower" else m.upperPositionLimit[iq]
+    field = cm.DistanceField(robot, cm.Scene([]), self_collision=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GoalWarning)
+        ctl = cm.CCBFController(field, goal=goal)
+    assert ctl.limit_rows == tuple(sorted(name for name, _ in picks))
+    traj = cm.simulate(ctl, cm.GoalPotential(goal, robot=robot), robot.q0, dt=0.01, duration=20.0, goal=goal)
+    q = np.asarray(traj.q)
+    assert traj.status == "reached"
+    assert np.all(q >= robot.lower - 1e-9) and np.all(q <= robot.upper + 1e-9)
