@@ -151,10 +151,9 @@ class CCBFController:
             floor + slope·max(D, 0) (:mod:`~ccbf_manip.control.speed`, reported as
             ``FilterInfo.nominal_scale``); ``None``: the paper's QP.
         goal_limits:
-            ``"rows"`` (default): a goal that D(q_g) ≤ 0 puts within the margin of a joint limit
-            moves that joint's limits from D to QP rows (:mod:`~ccbf_manip.control.limit_rows`;
-            ``limit_rows`` names the joints); ``"terms"``: they stay in D. Every joint the field
-            has released is bounded by rows either way.
+            ``"rows"`` (default): a goal with D(q_g) ≤ 0 within the margin of a joint limit moves
+            that joint's limits from D to QP rows (:mod:`~ccbf_manip.control.limit_rows`, named by
+            ``limit_rows``); ``"terms"``: they stay in D. Joints the field released are rows either way.
     """
 
     def __init__(
@@ -275,6 +274,8 @@ class CCBFController:
         lim = self._limit_rows = LimitRows(self.robot.model, free, self.field.limits.gains, self.box) if free else None
         guard = GUARD_ROWS + SWITCH_ROWS if self.guard else 0
         self._rows = QPRows(self.n, self._count_user_rows(), guard, lim.n_rows if lim is not None else 0)
+        if lim is not None:  # constant rows: only their bounds change per step
+            self._rows.set_limits(lim.A)
         self.solver.setup(self.n, self._rows.n_in, self.box)
 
     @property
@@ -354,10 +355,9 @@ class CCBFController:
             )
             return zero, FilterInfo(Status.CONSTANT_OVERLAP, ev.D, zero, zero, math.nan, math.nan,
                                     message=msg, evaluation=ev)  # fmt: skip
-        lim = self._limit_rows
-        if (lim.joints if lim is not None else frozenset()) != self.field.released_joint_limits:
+        if (self._limit_rows.joints if self._limit_rows else frozenset()) != self.field.released_joint_limits:
             self._set_up_rows()  # the field released more joints (another controller's goal)
-            lim = self._limit_rows
+        lim = self._limit_rows
         try:
             u, info = self._solve(q, ud, ev)
         except Exception as exc:  # a user callback (alpha, beta, constraints, policy) failed mid-loop
@@ -409,8 +409,8 @@ class CCBFController:
         if rows.n_user:
             A, b = self._user_static if self._user_static is not None else self._user_rows(q)
             rows.set_user(A, b)
-        if rows.n_limit:
-            rows.set_limits(self._limit_rows.A, self._limit_rows.bounds(q, self.alpha))  # type: ignore[union-attr]
+        if self._limit_rows is not None:
+            rows.set_limit_bounds(self._limit_rows.bounds(q, self.alpha))
         # D < 0: a barrier on each of the smallest terms too (control/guard.py)
         memory = self._guard_memory
         normals, bounds, guarded = guard_rows(ev, self.alpha, count=GUARD_ROWS if rows.n_guard else 0,

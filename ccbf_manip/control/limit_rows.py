@@ -30,10 +30,8 @@ def release_limits_at_goal(field: DistanceField, goal: np.ndarray) -> tuple[str,
     ev = field(goal)
     if ev.D > 0 or not field.limits.labels:
         return ()
-    values = field.limits.coefficient * (goal[field.limits.q_index] - field.limits.reference)
-    joints = [label.rsplit(" ", 1)[0] for label, f in zip(field.limits.labels, values.tolist(), strict=True)
-              if f < field.margin]  # fmt: skip
-    names = tuple(dict.fromkeys(joints))
+    values = field.limits.values_at(goal).tolist()
+    names = tuple(dict.fromkeys(j for j, f in zip(field.limits.joints, values, strict=True) if f < field.margin))
     if names:
         field.release_joint_limits(names)
     return names

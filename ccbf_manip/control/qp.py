@@ -137,9 +137,13 @@ class QPRows:
         self.C[USER : self.limit] = A
         self.lower[USER : self.limit] = b
 
-    def set_limits(self, A: np.ndarray, b: np.ndarray) -> None:
-        """The joint-limit rows Aμ ≥ b (``n_limit`` of them)."""
+    def set_limits(self, A: np.ndarray) -> None:
+        """The joint-limit rows' A (``n_limit`` rows, constant), trivial until :meth:`set_limit_bounds`."""
         self.C[self.limit : self.guard] = A
+        self.lower[self.limit : self.guard] = -INF
+
+    def set_limit_bounds(self, b: np.ndarray) -> None:
+        """New right-hand sides b of the joint-limit rows (their A is constant)."""
         self.lower[self.limit : self.guard] = b
 
     def set_guard(self, normals: np.ndarray, bounds: np.ndarray) -> None:

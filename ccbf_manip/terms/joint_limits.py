@@ -65,6 +65,7 @@ class JointLimits(StatefulMethods):
         rows_v: list[int] = []
         signs: list[float] = []
         labels: list[str] = []
+        joints: list[str] = []
         gains: list[float] = []
         for j, g_j in zip(limited, g_all.tolist(), strict=True):
             if model.names[j] in self.excluded:
@@ -74,6 +75,7 @@ class JointLimits(StatefulMethods):
                 rows_v.append(model.idx_vs[j])
                 signs.append(sign)
                 labels.append(f"{model.names[j]} {which}")
+                joints.append(model.names[j])
                 gains.append(g_j)
         #: the gain of every limited joint (model order), excluded ones included
         self.gains = {model.names[j]: g_j for j, g_j in zip(limited, g_all.tolist(), strict=True)}
@@ -87,10 +89,16 @@ class JointLimits(StatefulMethods):
         self.coefficient = np.array(gains) * sign_arr
         self._rows_cache: tuple[np.ndarray, TermRows] | None = None
         self.labels = labels
+        #: the joint of each row
+        self.joints = joints
+
+    def values_at(self, q: np.ndarray) -> np.ndarray:
+        """g·(q − q_min) and g·(q_max − q) per row at configuration ``q``."""
+        return self.coefficient * (q[self.q_index] - self.reference)
 
     def evaluate(self, state: KinematicState, *, bound: float = math.inf, slack: float = math.inf) -> TermValues:
         """g·(q − q_min) and g·(q_max − q) per row (never culled)."""
-        values = self.coefficient * (state.q[self.q_index] - self.reference)
+        values = self.values_at(state.q)
         # the minimum on Python floats (a few rows: ~1 µs against ~4 µs for NumPy's reduction);
         # a non-finite row (a NaN q) leaves it to the field's NumPy reduction
         vs = values.tolist()
