@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--duration", type=float, default=60.0, metavar="S", help="measured seconds (default 60)")
     ap.add_argument("--warmup", type=float, default=2.0, metavar="S", help="unmeasured seconds first (default 2)")
     ap.add_argument("--executor", choices=("events", "single"), default="events")
+    ap.add_argument(
+        "--realtime-priority", type=int, default=0, metavar="P",
+        help="the node and the stand-in under SCHED_FIFO at P (ccbf-manip ros --realtime-priority; default 0: off)",
+    )  # fmt: skip
     ap.add_argument("--json", default="", metavar="FILE", help="write the figures as JSON")
     ap.add_argument("--nominal-publisher", default="", help=argparse.SUPPRESS)  # the helper process
     return ap
@@ -95,6 +99,10 @@ def _nominal_publisher(topic: str, n: int) -> int:
     node.destroy_node()
     context.try_shutdown()
     return 0
+
+
+def _default_scheduling() -> None:
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 def _stats(x: np.ndarray) -> dict[str, float]:
@@ -143,6 +151,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             "100",
             "--status-rate",
             "10",
+            "--realtime-priority",
+            str(args.realtime_priority),
         ]
     )
     n_max = int(args.rate * (args.duration + args.warmup + 30.0))
@@ -190,11 +200,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[2]), *sys.path])}
     sim = subprocess.Popen(
         [sys.executable, "-m", "ccbf_manip", "ros-sim", args.robot, "--rate", str(args.rate), "--report", str(report),
-         "--wait-for-subscribers", "--command-topic", adapter.command_pub.topic_name],
+         "--wait-for-subscribers", "--command-topic", adapter.command_pub.topic_name,
+         "--realtime-priority", str(args.realtime_priority)],
         env=env,
     )  # fmt: skip
-    nominal = subprocess.Popen(
-        [sys.executable, "-m", "ccbf_manip.ros.bench", "--nominal-publisher", "/ccbf_filter/nominal"], env=env
+    nominal = subprocess.Popen(  # SCHED_OTHER, not this process's inherited policy: only node and stand-in are RT
+        [sys.executable, "-m", "ccbf_manip.ros.bench", "--nominal-publisher", "/ccbf_filter/nominal"],
+        env=env,
+        preexec_fn=_default_scheduling if args.realtime_priority else None,
     )
     print(f"ccbf-manip ros-bench: {args.robot} at {args.rate:g} Hz; waiting for the stand-in...", file=sys.stderr)
     try:
@@ -215,7 +228,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 k_measure = count[0]
         k_end = count[0]
     finally:
+        # keep answering until the stand-in has stopped: a joint state it publishes while this
+        # process waits unspun would be counted as dropped (measured: ~25 at every stop)
         sim.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 20.0
+        while sim.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
         nominal.send_signal(signal.SIGINT)
         for p in (sim, nominal):
             try:
@@ -239,6 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "rate_hz": args.rate,
         "duration_s": args.duration,
         "executor": args.executor,
+        "scheduling": adapter.scheduling,
         "cycles": int(lat.size),
         "receive_to_publish_s": _stats(lat),
         "filter_step_s": _stats(filter_time[sl]),
@@ -265,7 +284,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _print(out: dict) -> None:
     print(f"\nros-bench: {out['robot']}, {out['rate_hz']:g} Hz joint states, {out['duration_s']:g} s measured, "
-          f"{out['cycles']} cycles, {out['executor']} executor")  # fmt: skip
+          f"{out['cycles']} cycles, {out['executor']} executor, node {out['scheduling']}, "
+          f"stand-in {out['sim'].get('scheduling', '?')}")  # fmt: skip
     print(f"{'':28s} {'median':>9s} {'p95':>9s} {'p99':>9s} {'max':>9s}   (µs)")
     rows = [
         ("receive → publish", "receive_to_publish_s"),

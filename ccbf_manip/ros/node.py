@@ -43,6 +43,7 @@ from ..loop import Level, LoopStep, SafetyLoop, default_controller
 from . import require_rclpy
 from .markers import marker_batch, stamp_seconds, world_frames
 from .points import cloud_points
+from .realtime import RealtimeUnavailableError, scheduling, set_realtime_priority
 
 __all__ = ["FilterNode", "build_parser", "main"]
 
@@ -62,6 +63,7 @@ PARAMETERS: tuple[tuple[str, type], ...] = (
     ("clearance", float),
     ("joint_states_topic", str),
     ("executor", str),
+    ("realtime_priority", int),
 )
 
 
@@ -100,7 +102,25 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--joint-states-topic", default="/joint_states")
     ap.add_argument("--executor", choices=("events", "single"), default="events",
                     help="rclpy executor: the C++ EventsExecutor (default) or SingleThreadedExecutor")  # fmt: skip
+    add_realtime_option(ap)
     return ap
+
+
+def add_realtime_option(ap: argparse.ArgumentParser) -> None:
+    """--realtime-priority: SCHED_FIFO for the process (ccbf_manip.ros.realtime)."""
+    ap.add_argument(
+        "--realtime-priority", type=int, default=0, metavar="P",
+        help="run under SCHED_FIFO at priority P (1-99; as ros2_control's control thread); "
+        "if not permitted: a warning, and the default scheduling (default 0: off)",
+    )  # fmt: skip
+
+
+def apply_realtime(priority: int) -> tuple[str, str]:
+    """``(scheduling, problem)``: SCHED_FIFO at ``priority`` if permitted, else why not (ValueError passes)."""
+    try:
+        return set_realtime_priority(priority), ""
+    except RealtimeUnavailableError as exc:
+        return scheduling(), str(exc)
 
 
 def wants_help(argv: Sequence[str]) -> bool:
@@ -142,6 +162,7 @@ class FilterNode:
             JointTrajectoryPoint,
         )
         self.on_cycle: Callable[[float, float, LoopStep], None] | None = None
+        self.scheduling = scheduling()  # the executor thread's policy (create() sets it with the reason)
         self.trajectory = options.command_type == "trajectory"
         self.dt = 1.0 / options.rate
         n = len(loop.joint_names)
@@ -294,6 +315,7 @@ class FilterNode:
             "state_age": f"{s.state_age:.4g}",
             "dropped": str(s.dropped),
             "obstacles": str(len(self.loop.scene)),
+            "scheduling": self.scheduling,
             "velocity": " ".join(f"{v:.6g}" for v in step.velocity),
         }
         status = DiagnosticStatus(
@@ -365,14 +387,22 @@ def create(argv: Sequence[str]) -> tuple[Any, Any, FilterNode]:
     from rclpy.utilities import remove_ros_args
 
     args = build_parser().parse_args(remove_ros_args(list(argv))[0:])
+    # before rclpy.init: the middleware's threads, started there, inherit the policy
+    sched, problem = apply_realtime(args.realtime_priority)
     context = rclpy.Context()
     rclpy.init(args=["ccbf-manip", *argv], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(args.node_name, context=context)
     try:
         options = _declared(node, args)
+        if options.realtime_priority != args.realtime_priority:  # a ROS parameter: this thread only
+            sched, problem = apply_realtime(options.realtime_priority)
+        if problem:
+            node.get_logger().warning(f"{problem}; running {sched}")
+            sched = f"{sched} ({problem})"
         clock = node.get_clock()
         loop = make_loop(options, clock=lambda: float(clock.now().nanoseconds) * 1e-9)
         adapter = FilterNode(node, loop, options)
+        adapter.scheduling = sched
     except Exception:
         node.destroy_node()
         context.try_shutdown()

@@ -30,7 +30,7 @@ import numpy as np
 from ..loop import JointMap
 from . import require_rclpy
 from .markers import marker_batch, world_frames
-from .node import add_robot_options, wants_help
+from .node import add_realtime_option, add_robot_options, apply_realtime, wants_help
 
 __all__ = ["StandInRobot", "build_parser", "main"]
 
@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--wait-for-subscribers", action="store_true",
         help="start publishing once /joint_states has a subscriber and the command a publisher",
     )  # fmt: skip
+    ap.add_argument("--executor", choices=("events", "single"), default="events",
+                    help="rclpy executor: the C++ EventsExecutor (default) or SingleThreadedExecutor")  # fmt: skip
+    add_realtime_option(ap)
     return ap
 
 
@@ -241,6 +244,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"ccbf-manip ros-sim: error: {exc}", file=sys.stderr)
         return 2
+    try:  # before rclpy.init and the publishing thread: both inherit it
+        sched, problem = apply_realtime(options.realtime_priority)
+    except ValueError as exc:
+        print(f"ccbf-manip ros-sim: error: {exc}", file=sys.stderr)
+        return 2
+    if problem:
+        print(f"ccbf-manip ros-sim: warning: {problem}; running {sched}", file=sys.stderr)
     context = rclpy.Context()
     rclpy.init(args=["ccbf-manip", *argv], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(options.node_name, context=context)
@@ -254,7 +264,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.destroy_node()
         context.try_shutdown()
         return 2
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    if options.executor == "events":  # the C++ executor: ~1/3 of SingleThreadedExecutor's CPU at 500 Hz
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=context)
+    else:
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: sim.stopped.set())
@@ -274,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         context.try_shutdown()
         if viewer is not None:
             viewer.close()
-    report = {**sim.counts, "max_lateness_s": sim.max_lateness, "rate": options.rate}
+    report = {**sim.counts, "max_lateness_s": sim.max_lateness, "rate": options.rate, "scheduling": sched}
     if options.report:
         with open(options.report, "w") as f:
             json.dump(report, f)

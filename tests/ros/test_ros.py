@@ -151,6 +151,17 @@ def ros(tmp_path_factory):
             "--rate",
             "50",
         ],
+        # never fed: only its status (the scheduling it asked for) is read
+        "rt": [
+            "ros",
+            "panda",
+            "--node-name",
+            "ccbf_rt",
+            "--joint-states-topic",
+            "/rt/joint_states",
+            "--realtime-priority",
+            "10",
+        ],
         "sim": [
             "ros-sim",
             "panda",
@@ -173,7 +184,7 @@ def ros(tmp_path_factory):
         for name, args in commands.items()
     }
     probe = Probe(domain)
-    for node in ("ccbf_filter", "ccbf_probe"):
+    for node in ("ccbf_filter", "ccbf_probe", "ccbf_rt"):
         probe.listen(f"/{node}/status", DiagnosticArray)
     probe.listen("/ccbf_filter/command", Float64MultiArray)
     probe.listen("/ccbf_probe/command", JointTrajectory)
@@ -181,9 +192,12 @@ def ros(tmp_path_factory):
     env_out = {"probe": probe, "procs": procs, "logs": logs}
     try:
         wait_for(
-            lambda: statuses(probe, "ccbf_filter") and statuses(probe, "ccbf_probe") and probe.since("/joint_states"),
+            lambda: (
+                all(statuses(probe, n) for n in ("ccbf_filter", "ccbf_probe", "ccbf_rt"))
+                and probe.since("/joint_states")
+            ),
             STARTUP_TIMEOUT,
-            "both nodes' status and the stand-in's joint states",
+            "the three nodes' status and the stand-in's joint states",
             period=0.2,
         )
         wait_for(lambda: probe.since("/ccbf_filter/command"), 10.0, "the filter's commands")
@@ -460,6 +474,20 @@ def test_nan_message_is_dropped_with_warn_and_the_node_keeps_answering(ros):
     cmds = [c for c in probe_commands(probe, t) if c.points]
     assert cmds and all(np.isfinite(c.points[0].positions).all() for c in cmds)
     assert ros["procs"]["probe"].poll() is None
+
+
+def test_status_reports_the_scheduling_asked_for(ros):
+    """ccbf_rt asked for SCHED_FIFO 10: it has it, or its status says why not and how to allow it."""
+    permitted = subprocess.run(
+        [sys.executable, "-c", "from ccbf_manip.ros.realtime import set_realtime_priority as s; s(10)"], cwd=ROOT
+    )
+    rt = {s["scheduling"] for s in statuses(ros["probe"], "ccbf_rt")}
+    if permitted.returncode == 0:
+        assert rt == {"SCHED_FIFO 10"}
+    else:
+        (only,) = rt
+        assert "not permitted" in only and "ulimit -r 10" in only
+    assert {s["scheduling"] for s in statuses(ros["probe"], "ccbf_filter")} == {"SCHED_OTHER"}
 
 
 def test_stale_and_missing_joint_states_give_zero_and_error(ros):
