@@ -101,6 +101,17 @@ def _nominal_publisher(topic: str, n: int) -> int:
     return 0
 
 
+def _python_speed() -> float:
+    """Seconds for a 10⁷-iteration Python loop: this machine's speed at the time of the run.
+
+    Measured here: 0.16-0.38 s, 1.7 s when the machine was throttled; the figures scale with it.
+    """
+    t = time.perf_counter()
+    for _ in range(10_000_000):
+        pass
+    return time.perf_counter() - t
+
+
 def _default_scheduling() -> None:
     os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
@@ -138,6 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scene.write_text(_SCENE)
     report = tmp / "sim.json"
     load_start = os.getloadavg()
+    speed = _python_speed()
     context, executor, adapter = create(
         [
             args.robot,
@@ -275,6 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "loadavg_start": load_start,
         "loadavg_end": os.getloadavg(),
         "cpus": os.cpu_count(),
+        "python_loop_1e7_s": speed,
     }
     _print(out)
     if args.json:
@@ -314,7 +327,8 @@ def _print(out: dict) -> None:
         f"{out['receive_gaps_over_1.5_periods']}; ERROR cycles: {out['error_cycles']}"
     )
     print(
-        f"load average (1, 5, 15 min) at start {out['loadavg_start']}, at end {out['loadavg_end']}; {out['cpus']} CPUs"
+        f"load average (1, 5, 15 min) at start {out['loadavg_start']}, at end {out['loadavg_end']}; {out['cpus']} CPUs; "
+        f"a 10⁷-iteration Python loop took {out['python_loop_1e7_s']:.2f} s before the run"
     )
 
 
