@@ -77,9 +77,9 @@ class Probe:
 
         self.node.create_subscription(kind, topic, record, depth)
 
-    def since(self, topic: str, t: float = -math.inf) -> list:
+    def since(self, topic: str, t: float = -math.inf, until: float = math.inf) -> list:
         with self.lock:
-            return [m for s, m in self.log[topic] if s >= t]
+            return [m for s, m in self.log[topic] if t <= s <= until]
 
     def publisher(self, topic: str, kind: type):
         if topic not in self._pubs:
@@ -125,8 +125,8 @@ def status_values(msg) -> dict[str, str]:
     return {"level": int.from_bytes(s.level, "little"), "message": s.message, **{kv.key: kv.value for kv in s.values}}
 
 
-def statuses(probe: Probe, node: str, t: float = -math.inf) -> list[dict[str, str]]:
-    return [status_values(m) for m in probe.since(f"/{node}/status", t)]
+def statuses(probe: Probe, node: str, t: float = -math.inf, until: float = math.inf) -> list[dict[str, str]]:
+    return [status_values(m) for m in probe.since(f"/{node}/status", t, until)]
 
 
 @pytest.fixture(scope="module")
@@ -424,8 +424,8 @@ def joint_state(probe: Probe, names, positions, offset: float = 0.0) -> JointSta
 Q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 
-def probe_commands(probe: Probe, t: float) -> list[JointTrajectory]:
-    return probe.since("/ccbf_probe/command", t)
+def probe_commands(probe: Probe, t: float, until: float = math.inf) -> list[JointTrajectory]:
+    return probe.since("/ccbf_probe/command", t, until)
 
 
 def test_shuffled_joint_order_gives_the_same_trajectory_command(ros):
@@ -436,16 +436,20 @@ def test_shuffled_joint_order_gives_the_same_trajectory_command(ros):
     for names in (JOINTS, SHUFFLED):
         positions = [by_name.get(n, 0.04) for n in names]
         with Streamer(probe, lambda names=names, positions=positions: joint_state(probe, names, positions)):
+            probe.matched("/ccbf_probe/nominal", Float64MultiArray)  # discovery before the clock starts
             t = time.monotonic()
             while time.monotonic() - t < 0.6:
                 probe.publish("/ccbf_probe/nominal", nominal)
                 time.sleep(0.02)
-        cmd = probe_commands(probe, t + 0.3)
+            t_end = time.monotonic()
+        # answers to the streamed states only: 0.1 s after the stream stops the watchdog sends a
+        # zero command and ERROR statuses (read after the stream, they failed 2 of 13 runs here)
+        cmd = probe_commands(probe, t + 0.3, t_end)
         assert cmd, "no command"
         last = [c for c in cmd if c.points][-1]
         assert list(last.joint_names) == JOINTS
         results.append((np.array(last.points[0].positions), np.array(last.points[0].velocities)))
-        s = statuses(probe, "ccbf_probe", t + 0.3)[-1]
+        s = statuses(probe, "ccbf_probe", t + 0.3, t_end)[-1]
         assert s["level"] == 0, s
     np.testing.assert_allclose(results[0][1], results[1][1], atol=1e-9)
     np.testing.assert_allclose(results[0][1], nominal.data, atol=1e-6)  # nothing near: u = u_d
