@@ -342,12 +342,16 @@ class FilterNode:
 def _declared(node: Any, args: argparse.Namespace) -> argparse.Namespace:
     """Declare every option as a ROS parameter (default: the command-line value) and read it back."""
     from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import ParameterException
 
     out = argparse.Namespace(**vars(args))
     for name, kind in PARAMETERS:
         descriptor = ParameterDescriptor(dynamic_typing=kind is float)  # rate:=200 as well as rate:=200.0
-        value = node.declare_parameter(name, _to_parameter(getattr(args, name)), descriptor).value
-        setattr(out, name, _list(value) if name in ("package_dirs", "lock") else kind(value))
+        try:
+            value = node.declare_parameter(name, _to_parameter(getattr(args, name)), descriptor).value
+            setattr(out, name, _list(value) if name in ("package_dirs", "lock") else kind(value))
+        except (ParameterException, TypeError, ValueError) as exc:  # e.g. realtime_priority:=20.5
+            raise ValueError(f"ROS parameter '{name}' must be of type {kind.__name__}: {exc}") from exc
     if out.command_type not in ("velocity", "trajectory"):
         raise ValueError(f"command_type must be 'velocity' or 'trajectory', got {out.command_type!r}")
     if out.executor not in ("events", "single"):

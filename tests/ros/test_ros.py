@@ -595,3 +595,27 @@ def test_sigterm_and_sigint_shut_the_processes_down_cleanly(ros):
     assert procs["sim"].wait(timeout=20) == 0
     report = (ros["logs"] / "sim.json").read_text()
     assert '"joint_states"' in report
+
+
+@pytest.mark.parametrize(
+    ("parameter", "error"),
+    [
+        ("realtime_priority:=20.5", "ROS parameter 'realtime_priority' must be of type int"),
+        ("realtime_priority:=200", "realtime priority must be 0 (off) or 1"),
+        ("self_collision:=5", "ROS parameter 'self_collision' must be of type bool"),
+    ],
+)
+def test_a_bad_ros_parameter_is_a_clear_error(parameter, error):
+    """Options as ROS parameters: a wrong type or value exits 2 naming the parameter, no traceback."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(101 + os.getpid() % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    command = ["ros", "panda", "--node-name", "ccbf_param", "--ros-args", "-p", parameter]
+    out = subprocess.run(
+        [sys.executable, "-m", "ccbf_manip", *command],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert error in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]
