@@ -45,7 +45,11 @@ def set_realtime_priority(priority: int) -> str:
         RealtimeUnavailableError: Not permitted (the message says how to allow it), or no
             ``SCHED_FIFO`` on this platform.
     """
-    if isinstance(priority, bool) or int(priority) != priority:
+    try:
+        integral = not isinstance(priority, bool) and int(priority) == priority
+    except (TypeError, ValueError, OverflowError):  # None, NaN, inf
+        integral = False
+    if not integral:
         raise ValueError(f"realtime priority must be an integer, got {priority!r}")
     priority = int(priority)
     if priority == 0:

@@ -30,7 +30,7 @@ import numpy as np
 from ..loop import JointMap
 from . import require_rclpy
 from .markers import marker_batch, world_frames
-from .node import add_realtime_option, add_robot_options, apply_realtime, wants_help
+from .node import add_executor_option, add_realtime_option, add_robot_options, apply_realtime, make_executor, wants_help
 
 __all__ = ["StandInRobot", "build_parser", "main"]
 
@@ -60,8 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--wait-for-subscribers", action="store_true",
         help="start publishing once /joint_states has a subscriber and the command a publisher",
     )  # fmt: skip
-    ap.add_argument("--executor", choices=("events", "single"), default="events",
-                    help="rclpy executor: the C++ EventsExecutor (default) or SingleThreadedExecutor")  # fmt: skip
+    add_executor_option(ap)
     add_realtime_option(ap)
     return ap
 
@@ -264,12 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.destroy_node()
         context.try_shutdown()
         return 2
-    if options.executor == "events":  # the C++ executor: ~1/3 of SingleThreadedExecutor's CPU at 500 Hz
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor(context=context)
-    else:
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor = make_executor(rclpy, options.executor, context)
     executor.add_node(node)
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: sim.stopped.set())

@@ -44,7 +44,7 @@ def test_zero_leaves_the_scheduling_as_it_is() -> None:
     assert before.startswith("SCHED_OTHER") or not hasattr(os, "sched_getscheduler")
 
 
-@pytest.mark.parametrize("bad", [-1, 100, 1.5, True, "80"])
+@pytest.mark.parametrize("bad", [-1, 100, 1.5, True, "80", None, float("nan"), float("inf")])
 def test_a_priority_outside_the_range_names_it(bad) -> None:
     with pytest.raises(ValueError, match="realtime priority must be"):
         set_realtime_priority(bad)
