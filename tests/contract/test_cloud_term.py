@@ -33,6 +33,9 @@ def test_cloud_rows_match_finite_differences(panda, seed):
     term = CloudPairs(panda, scene, tolerance=1e-10)
     assert len(term.labels) == 16 and all(label.endswith("| cloud") for label in term.labels)
     assert [e.label for e in term.excluded] == ["panda_link0_0 | cloud"]  # fixed to the world
+    # Pinocchio's own generator, seeded: unseeded, one random q in ~300 put a witness switch inside
+    # the FD step (a far fingertip-voxel row, 1.5e-5 off against atol 1e-6) and the test flaked
+    pin.seed(seed)
     q = pin.randomConfiguration(panda.model) if seed else panda.q0
     check_contract(term, panda.model, q, atol=1e-6)
 
