@@ -22,7 +22,7 @@ from .exceptions import PerformanceWarning
 __all__ = ["KERNEL_ABI", "compiled_attribute", "compiled_status", "has_kernel"]
 
 #: the kernel interface this module calls; ``ccbf_manip_native.KERNEL_ABI`` must equal it
-KERNEL_ABI = 1
+KERNEL_ABI = 2  # 2: culled_query takes the per-pair value map
 
 
 def _load_compiled() -> tuple[Any, str]:

@@ -168,6 +168,10 @@ class DistanceField:
         self_pair_scale: Scale each self pair by s_i = clip(0.1 / its largest sampled distance, 1, 20), so that an
             always-close pair does not cap D (:mod:`~ccbf_manip.terms.scaling`; the sign of F is d's). ``False``:
             s_i = 1.
+        plateau_lift: Lift the F of each *plateau* pair (one that keeps its largest distance over an open set
+            of q, where ∇F = 0: a shoulder hub above a table) to 2 m at its peak, so that its flat top does not
+            flatten ∇D; unchanged below half its peak, sign kept (:mod:`~ccbf_manip.terms.scaling`;
+            ``pairs.plateau_pairs`` lists them). ``False``: no lift.
         terms: Extra terms: :class:`~ccbf_manip.terms.callable.CustomTerm` objects or any
             :class:`~ccbf_manip.terms.term.Term`.
         robot_geometries: Indices (or names) of robot collision geometries to use (default: all).
@@ -211,6 +215,7 @@ class DistanceField:
         culling: bool = True,
         refine_cutoff: float = -math.inf,
         self_pair_scale: bool = True,
+        plateau_lift: bool = True,
         compiled_fold: bool | None = None,
     ) -> None:
         if not (np.isfinite(smoothing) and smoothing > 0):
@@ -242,6 +247,7 @@ class DistanceField:
             tolerance=tolerance,
             culling=culling,
             self_pair_scale=self_pair_scale,
+            plateau_lift=plateau_lift,
         )
         #: the scene's point clouds (terms/cloud.py; no rows without clouds)
         self.clouds = CloudPairs(

@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -38,11 +39,13 @@ void register_voxels();
 namespace {
 
 constexpr Py_ssize_t kColumns = 10;  // d, p1 (3), p2 (3), n (3)
+// p of a plateau pair's lift: ccbf_manip.terms._common.LIFT_POWER (culled_query checks the one it is given)
+constexpr double kLiftPower = 16.0;
 
 // The interface of the kernels below (names, arguments, table layout, return values). Bump it
 // with every change the Python side must know of; ccbf_manip.terms.coal_results uses the module
 // only when this equals its own KERNEL_ABI.
-constexpr int kKernelAbi = 1;
+constexpr int kKernelAbi = 2;  // 2: culled_query takes the per-pair value map (factor, lift, peak)
 
 // A C-contiguous buffer of a NumPy array, released on scope exit.
 class Buffer {
@@ -303,8 +306,24 @@ void lower_bounds(const pinocchio::Data& data, const bp::tuple& bounds, const bp
   b.compute(data, float_array(bout, "out", b.size(), 0));
 }
 
-// F = scale * d (squared: scale * d|d|), increasing in d.
-inline double to_value(double d, bool squared, double scale) { return scale * (squared ? d * std::fabs(d) : d); }
+// F of d for pair k, increasing in d: ccbf_manip.terms._common.ValueMap, the same float operations
+// in the same order (g = d + (a_k x^15) x with x = max(d, 0)/m_k for a lifted pair; F = g or g|g|,
+// times c_k, times scale). factor, lift and peak are null when the map has none.
+struct ValueMap {
+  bool squared = false;
+  double scale = 1.0;
+  const double *factor = nullptr, *lift = nullptr, *peak = nullptr;
+  double operator()(double d, Py_ssize_t k) const {
+    double g = d;
+    if (lift != nullptr) {
+      const double x = std::max(d, 0.0) / peak[k];
+      g = d + lift[k] * std::pow(x, kLiftPower - 1) * x;
+    }
+    double f = squared ? g * std::fabs(g) : g;
+    if (factor != nullptr) f = f * factor[k];
+    return scale * f;
+  }
+};
 
 // The staged culled query of ccbf_manip.terms.culling (CullingMixin._culled_distances), in one
 // call: lower bounds d_low of every pair; Coal for the `seeds` pairs of smallest F(d_low), whose
@@ -314,16 +333,38 @@ inline double to_value(double d, bool squared, double scale) { return scale * (s
 // queried pairs; their results go to table. Returns (number queried, number failed): on a
 // failed query (|d| >= failed, or NaN) it stops at once, and the caller runs its own path.
 bp::tuple culled_query(const pinocchio::GeometryModel& gm, pinocchio::GeometryData& gd, const pinocchio::Data& data,
-                       const bp::tuple& bounds, bool squared, double scale, double bound, double slack, long seeds,
+                       const bp::tuple& bounds, const bp::tuple& value_map, double bound, double slack, long seeds,
                        double failed, const bp::object& table, const bp::object& d_out,
                        const bp::object& computed_out) {
+  // value_map = (squared, scale, factor, lift, peak, lift_power): Boost.Python binds at most 15 arguments
+  if (bp::len(value_map) != 6) throw std::invalid_argument("value_map must be (squared, scale, factor, lift, peak, lift_power)");
+  const bool squared = bp::extract<bool>(value_map[0]);
+  const double scale = bp::extract<double>(value_map[1]);
+  const bp::object factor = value_map[2], lift = value_map[3], peak = value_map[4];
+  const double lift_power = bp::extract<double>(value_map[5]);
   const Bounds b(bounds);
   const std::size_t n_pairs = gm.collisionPairs.size();
   if (gd.distanceResults.size() != n_pairs || static_cast<std::size_t>(b.size()) != n_pairs)
     throw std::invalid_argument("geometry_model, geometry_data and bounds disagree on the number of pairs");
+  if (lift_power != kLiftPower) throw std::invalid_argument("lift_power differs from the one compiled in");
   Buffer bt(table, true), bd(d_out, true), bcomp(computed_out, true);
   double* t = table_rows(bt, n_pairs);
   const Py_ssize_t P = static_cast<Py_ssize_t>(n_pairs);
+  ValueMap to_value;
+  to_value.squared = squared;
+  to_value.scale = scale;
+  std::optional<Buffer> bf, bl, bpk;
+  if (!factor.is_none()) {
+    bf.emplace(factor, false);
+    to_value.factor = float_array(*bf, "factor", P, 0);
+  }
+  if (lift.is_none() != peak.is_none()) throw std::invalid_argument("lift and peak go together");
+  if (!lift.is_none()) {
+    bl.emplace(lift, false);
+    bpk.emplace(peak, false);
+    to_value.lift = float_array(*bl, "lift", P, 0);
+    to_value.peak = float_array(*bpk, "peak", P, 0);
+  }
   double* d = float_array(bd, "d_out", P, 0);
   const Py_buffer& cv = bcomp.view();
   if (cv.ndim != 1 || cv.shape[0] != P || cv.itemsize != 1 || !is_format(cv, "B?"))
@@ -332,7 +373,7 @@ bp::tuple culled_query(const pinocchio::GeometryModel& gm, pinocchio::GeometryDa
   if (P == 0) return bp::make_tuple(0L, 0);
   b.compute(data, d);
   std::vector<double> lower(d, d + P), lower_f(static_cast<std::size_t>(P));
-  for (Py_ssize_t k = 0; k < P; ++k) lower_f[static_cast<std::size_t>(k)] = to_value(d[k], squared, scale);
+  for (Py_ssize_t k = 0; k < P; ++k) lower_f[static_cast<std::size_t>(k)] = to_value(d[k], k);
   std::fill(computed, computed + P, 0);
   long n_queried = 0;
   auto run = [&](Py_ssize_t k) -> bool {  // false: the query failed
@@ -354,7 +395,7 @@ bp::tuple culled_query(const pinocchio::GeometryModel& gm, pinocchio::GeometryDa
   for (Py_ssize_t j = 0; j < n_seed; ++j) {
     const Py_ssize_t k = order[static_cast<std::size_t>(j)];
     if (!run(k)) return bp::make_tuple(n_queried, 1);
-    upper = std::min(upper, to_value(d[k], squared, scale));
+    upper = std::min(upper, to_value(d[k], k));
   }
   if (bound < upper) upper = bound;
   // 2. every pair whose bound does not prove F >= u + slack
@@ -431,9 +472,9 @@ BOOST_PYTHON_MODULE(ccbf_manip_native) {
   bp::def("read", &read_pairs, (bp::arg("geometry_data"), bp::arg("idx"), bp::arg("table")));
   bp::def("lower_bounds", &lower_bounds, (bp::arg("data"), bp::arg("bounds"), bp::arg("out")));
   bp::def("culled_query", &culled_query,
-          (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("data"), bp::arg("bounds"), bp::arg("squared"),
-           bp::arg("scale"), bp::arg("bound"), bp::arg("slack"), bp::arg("seeds"), bp::arg("failed"), bp::arg("table"),
-           bp::arg("d_out"), bp::arg("computed_out")));
+          (bp::arg("geometry_model"), bp::arg("geometry_data"), bp::arg("data"), bp::arg("bounds"), bp::arg("value_map"),
+           bp::arg("bound"), bp::arg("slack"), bp::arg("seeds"), bp::arg("failed"), bp::arg("table"), bp::arg("d_out"),
+           bp::arg("computed_out")));
   bp::def("pair_rows", &pair_rows,
           (bp::arg("data"), bp::arg("table"), bp::arg("idx"), bp::arg("d"), bp::arg("masks"), bp::arg("coincident"),
            bp::arg("rows_out"), bp::arg("n_out"), bp::arg("pts_out")));

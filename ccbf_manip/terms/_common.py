@@ -8,7 +8,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["COAL_FAILED", "CONTACT_DISTANCE", "EPA_MIN_TOLERANCE", "ExcludedPair", "ValueMap"]
+__all__ = ["COAL_FAILED", "CONTACT_DISTANCE", "EPA_MIN_TOLERANCE", "LIFT_POWER", "ExcludedPair", "ValueMap"]
 
 #: |distance| at or above this means Coal's query failed (EPA reports -DBL_MAX).
 COAL_FAILED = 1e300
@@ -19,6 +19,9 @@ EPA_MIN_TOLERANCE = 1e-6
 
 #: An excluded pair at or below this signed distance (metres) is reported as in contact.
 CONTACT_DISTANCE = 1e-4
+
+#: p of a plateau pair's lift (ValueMap): the lift is 1.5e-5·a_i at half its peak, 0.19·a_i at 0.9 of it.
+LIFT_POWER = 16
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
 
@@ -65,37 +68,62 @@ class ExcludedPair:
 
 @dataclass(frozen=True)
 class ValueMap:
-    """F = s·c_i·d or s·c_i·d|d| (``squared``), increasing in d, with its derivative.
+    """F = s·c_i·g(d) or s·c_i·g(d)|g(d)| (``squared``), increasing in d, with its derivative.
 
     ``factor`` holds one c_i > 0 per pair (:mod:`.scaling`: always-close self pairs), or
-    ``None`` when every c_i is 1. Calls on a subset of the pairs pass its indices ``idx``.
+    ``None`` when every c_i is 1. g(d) = d, except for a *plateau* pair (:mod:`.scaling`):
+    g(d) = d + a_i·(max(d, 0)/m_i)^p with its ``lift`` a_i ≥ 0 and ``peak`` m_i > 0 (its
+    largest sampled distance), p = :data:`LIFT_POWER`; g(0) = 0 and g' ≥ 1, so the sign
+    of F is d's. ``lift`` is ``None`` when no pair has one. Calls on a subset of the pairs
+    pass its indices ``idx``.
     """
 
     squared: bool = False
     scale: float = 1.0
     factor: np.ndarray | None = None
+    lift: np.ndarray | None = None
+    peak: np.ndarray | None = None
+
+    @property
+    def uniform(self) -> bool:
+        """Whether F is the same function of d for every pair (no factor, no lift)."""
+        return self.factor is None and self.lift is None
+
+    def _lifted(self, d: np.ndarray, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """(g(d), g'(d)), or (d, None) without lifts."""
+        if self.lift is None or self.peak is None:
+            return d, None
+        a = self.lift if idx is None else self.lift[idx]
+        m = self.peak if idx is None else self.peak[idx]
+        x = np.maximum(d, 0.0) / m
+        xp = x ** (LIFT_POWER - 1)
+        return d + a * xp * x, 1.0 + (LIFT_POWER * a / m) * xp
 
     def __call__(self, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """F of the distances ``d`` (of every pair, or of the pairs ``idx``)."""
-        f = d * np.abs(d) if self.squared else d
+        g, _ = self._lifted(d, idx)
+        f = g * np.abs(g) if self.squared else g
         if self.factor is not None:
             f = f * (self.factor if idx is None else self.factor[idx])
         return self.scale * f if self.scale != 1.0 else f
 
     def of_scalar(self, d: float) -> float | None:
-        """F of one distance when every c_i is 1 (the same float operations as :meth:`__call__`), else None."""
-        if self.factor is not None:
+        """F of one distance when F is the same for every pair (the same float operations as :meth:`__call__`), else None."""
+        if not self.uniform:
             return None
         f = d * abs(d) if self.squared else d
         return self.scale * f if self.scale != 1.0 else f
 
     def scale_rows(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
-        """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s·c_i or ×2s·c_i|d|."""
+        """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s·c_i·g' or ×2s·c_i·|g|·g'."""
+        g, dg = self._lifted(d, idx)
+        if dg is not None:
+            rows *= dg[:, None] if rows.ndim == 2 else dg
         if self.factor is not None:
             c = self.factor if idx is None else self.factor[idx]
             rows *= c[:, None] if rows.ndim == 2 else c
         if self.squared:
-            factor = (2.0 * self.scale) * np.abs(d)
+            factor = (2.0 * self.scale) * np.abs(g)
             rows *= factor[:, None] if rows.ndim == 2 else factor
         elif self.scale != 1.0:
             rows *= self.scale

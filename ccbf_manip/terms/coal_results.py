@@ -87,6 +87,10 @@ def culled_query(
     bounds: tuple,
     squared: bool,
     scale: float,
+    factor: np.ndarray | None,
+    lift: np.ndarray | None,
+    peak: np.ndarray | None,
+    lift_power: float,
     bound: float,
     slack: float,
     seeds: int,
@@ -96,15 +100,17 @@ def culled_query(
 ) -> tuple[int, bool]:
     """The staged culled query of :func:`.culling.staged_query` in one call (``ccbf_manip_native.culled_query``).
 
-    Lower bounds d̲ of every pair (:func:`lower_bounds`); Coal for the ``seeds`` pairs of smallest
+    F is the pair set's :class:`~._common.ValueMap` (``squared``, ``scale``, per-pair ``factor``,
+    plateau ``lift`` and ``peak``, each ``None`` when absent; ``lift_power`` must be the one
+    compiled in). Lower bounds d̲ of every pair (:func:`lower_bounds`); Coal for the ``seeds`` pairs of smallest
     F(d̲), whose smallest F, or ``bound`` if lower, is an upper bound F̄ ≥ min F; then for every
     pair with F(d̲) < F̄ + ``slack``; then for every pair with d̲ below the smallest computed
     distance. Fills ``d`` (distances, d̲ where not queried), ``computed`` and the queried rows of
     ``table``. Returns (pairs queried, whether a query failed: then stop and retry elsewhere).
     """
     n, failed = _COMPILED.culled_query(
-        geometry_model, geometry_data, data, bounds, squared, scale, bound, slack, seeds, COAL_FAILED, table, d,
-        computed,
+        geometry_model, geometry_data, data, bounds, (squared, scale, factor, lift, peak, lift_power), bound, slack,
+        seeds, COAL_FAILED, table, d, computed,
     )  # fmt: skip
     return int(n), bool(failed)
 

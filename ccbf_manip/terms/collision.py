@@ -60,6 +60,8 @@ class CollisionPairs(StatefulMethods):
             compiled (raises when it is not available), ``False`` Python.
         self_pair_scale: Scale each always-close self pair so that it does not cap D
             (:mod:`.scaling`: F_i = s_i·d_i, s_i ≥ 1); ``False``: s_i = 1.
+        plateau_lift: Lift each plateau pair's F near its peak so that its flat top is not the
+            smallest term (:mod:`.scaling`); ``False``: no lift.
     """
 
     geometric = True
@@ -84,9 +86,11 @@ class CollisionPairs(StatefulMethods):
         culling: bool = True,
         compiled: bool | None = None,
         self_pair_scale: bool = True,
+        plateau_lift: bool = True,
     ) -> None:
         self.robot = robot
         self.self_pair_scale = bool(self_pair_scale)
+        self.plateau_lift = bool(plateau_lift)
         self.culling = bool(culling)
         self.scene = scene
         self.self_collision = bool(self_collision)
@@ -125,10 +129,14 @@ class CollisionPairs(StatefulMethods):
             tolerance=self.tolerance,
             epa_tolerance=self.epa_tolerance,
             self_pair_scale=self.self_pair_scale,
+            plateau_lift=self.plateau_lift,
         )
         self.pair_set = ps
-        #: F of d (per-pair factors of the always-close self pairs come with the pair set)
-        self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale)
+        #: F of d (per-pair factors and plateau lifts come with the pair set; sync() drops the lifts
+        #: of obstacles that move, so the lift array is this term's own copy)
+        lift = None if ps.pair_lift is None else ps.pair_lift.copy()
+        self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale, lift, ps.pair_peak)
+        self._lifted_obstacles = set(ps.lifted_obstacles)
         self.geometry_data = pin.GeometryData(ps.geometry_model)
         self._configure_requests()
         #: the kernel strategy (:mod:`.kernels`); a compiled one that fails a check replaces itself
@@ -244,6 +252,10 @@ class CollisionPairs(StatefulMethods):
             if self.pair_set.invariant_obstacles.intersection(moved):  # a constant distance may vary at the new pose
                 self.build()
                 return True
+            if self._lifted_obstacles:  # a plateau found at the old pose, or while it stood still: F = d again
+                gone = {n for n in self._lifted_obstacles if n in moved or np.any(scene[n].velocity)}
+                if gone:
+                    self._drop_lifts(gone)
             for name in moved:
                 obj = objects.get(name)
                 if obj is None:  # a point cloud (its own term)
@@ -257,6 +269,21 @@ class CollisionPairs(StatefulMethods):
         return False
 
     sync_scene = sync
+
+    def _drop_lifts(self, names: set[str]) -> None:
+        lift, ps = self.value_map.lift, self.pair_set
+        assert lift is not None
+        for name in names:
+            lift[ps.pair_obstacle == ps.obstacle_names.index(name)] = 0.0
+        self._lifted_obstacles -= names
+        self._calls += 1  # values computed with the old lifts are stale
+        self._last_values = self._last_rows = None
+
+    @property
+    def plateau_pairs(self) -> list[str]:
+        """Labels of the pairs whose F is lifted near its peak (:mod:`.scaling`, plateau pairs)."""
+        lift = self.value_map.lift
+        return [] if lift is None else [lab for lab, a in zip(self.labels, lift, strict=True) if a > 0]
 
     # ------------------------------------------------------------------ distances
     def pair_distances(self, state: KinematicState) -> np.ndarray:

@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from ..exceptions import PerformanceWarning
 from . import coal_results as native
-from ._common import ValueMap, _cross
+from ._common import LIFT_POWER, ValueMap, _cross
 from .culling import SEEDS, CapsuleBounds, staged_query
 
 __all__ = ["CompiledKernel", "PythonKernel", "choose_kernel", "reference_pair_rows"]
@@ -273,15 +273,13 @@ class CompiledKernel(PythonKernel):
             self.lower_bounds(state, bounds)
             if self.swapped:
                 return self.python.culled_query(state, bounds, to_values, bound, slack, query)
-        if to_values.factor is not None:  # the compiled call knows one scale only: staged path
-            return super().culled_query(state, bounds, to_values, bound, slack, query)
         n = bounds.n_pairs
         d, computed = np.empty(n), np.empty(n, dtype=bool)
-        squared, scale = to_values.squared, to_values.scale
+        vm = to_values
         try:
             n_queried, failed = native.culled_query(
-                self.geometry_model, self.geometry_data, state.data, bounds.pack, squared, scale, bound, slack,
-                SEEDS, d, computed, self.table,
+                self.geometry_model, self.geometry_data, state.data, bounds.pack, vm.squared, vm.scale, vm.factor,
+                vm.lift, vm.peak, float(LIFT_POWER), bound, slack, SEEDS, d, computed, self.table,
             )  # fmt: skip
         except Exception as exc:
             return self._raised("culled_query", exc).culled_query(state, bounds, to_values, bound, slack, query)

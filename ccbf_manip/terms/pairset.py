@@ -56,6 +56,7 @@ class PairSet:
         robot_geometries: Indices or names of the robot geometries to use (``None``: all).
         keeps_fixed_pairs: Whether an obstacle keeps its pairs that cannot move (see exclusion).
         self_pair_scale: Scale the always-close self pairs (:mod:`.scaling`); ``False``: every factor 1.
+        plateau_lift: Lift the plateau pairs' F near their peak (:mod:`.scaling`); ``False``: no lift.
         masks: Support masks of the robot model (:func:`support_masks`).
         tolerance: Coal's GJK tolerance, for the report of the excluded pairs.
         epa_tolerance: Coal's EPA tolerance, likewise.
@@ -73,6 +74,7 @@ class PairSet:
         tolerance: float,
         epa_tolerance: float,
         self_pair_scale: bool = True,
+        plateau_lift: bool = True,
     ) -> None:
         gm = robot.collision_model.copy()
         gm.removeAllCollisionPairs()  # Coal results are indexed by *our* pairs (appendModel adds its own)
@@ -136,6 +138,34 @@ class PairSet:
             scale[own] = scaling.self_pair_scales(robot, gm, [pairs[k] for k in own])
             if np.any(scale != 1.0):
                 self.pair_scale = scale
+        #: per-pair lift a_i and peak m_i of the plateau pairs (:mod:`.scaling`), ``None`` when none has one
+        self.pair_lift: np.ndarray | None = None
+        self.pair_peak: np.ndarray | None = None
+        #: static obstacles with a lifted pair: the lifts are dropped when they move (CollisionPairs.sync)
+        self.lifted_obstacles: set[str] = set()
+        if plateau_lift and pairs:
+            self._lift_plateaus(robot, gm, own, moving, keep)
+
+    def _lift_plateaus(
+        self, robot: Any, gm: pin.GeometryModel, own: list[int], moving: set[int], keep: set[int]
+    ) -> None:
+        """Find the plateau pairs (self pairs; static obstacles' pairs near the world) and their lifts."""
+        n = len(self.pairs)
+        plateau, peak = np.zeros(n, dtype=bool), np.ones(n)
+        if own:
+            plateau[own], peak[own] = scaling.self_pair_plateaus(robot, gm, [self.pairs[k] for k in own])
+        joints = np.count_nonzero(self.pair_masks, axis=1)
+        near = [
+            k for k, (_, j) in enumerate(self.pairs)
+            if self.pair_obstacle[k] >= 0 and j not in moving and j not in keep and joints[k] <= scaling.PLATEAU_MAX_JOINTS
+        ]  # fmt: skip
+        if near:
+            plateau[near], peak[near] = scaling.obstacle_plateaus(robot, gm, [self.pairs[k] for k in near])
+        factor = self.pair_scale if self.pair_scale is not None else np.ones(n)
+        lift = scaling.plateau_lifts(plateau, np.where(plateau, peak, 1.0), factor)
+        if np.any(lift > 0):
+            self.pair_lift, self.pair_peak = lift, np.where(lift > 0, peak, 1.0)
+            self.lifted_obstacles = {self.obstacle_names[int(o)] for o in self.pair_obstacle[lift > 0] if o >= 0}
 
 
 def _select_geometries(robot: Any, selection: Sequence[int | str] | None) -> list[int]:

@@ -85,7 +85,8 @@ def test_collision_pairs_rows_match_finite_differences(panda):
     idx = np.arange(d.size)
     term.rows(state, idx)
     w = term.witnesses(idx)
-    np.testing.assert_allclose(np.linalg.norm(w[:, 1] - w[:, 0], axis=1), np.abs(d), atol=1e-8)
+    dist = term.pair_distances(state)  # Coal's distances (F = d except near a plateau pair's peak)
+    np.testing.assert_allclose(np.linalg.norm(w[:, 1] - w[:, 0], axis=1), np.abs(dist), atol=1e-8)
 
 
 def test_squared_scaled_collision_rows(panda):

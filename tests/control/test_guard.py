@@ -123,7 +123,8 @@ def test_closed_loop_start_inside_the_margin_stays_clear(get_robot, sample_free)
     robot = get_robot("panda")
     rng = np.random.default_rng(21)
     worst = {True: [], False: []}
-    for q, field in _inside_margin(robot, sample_free, rng, 4, depth=-0.02, smoothing=0.03):
+    # plateau_lift=False: the measured starts (a lift moves the descent path of _inside_margin)
+    for q, field in _inside_margin(robot, sample_free, rng, 4, depth=-0.02, smoothing=0.03, plateau_lift=False):
         goal, _ = sample_free(robot, rng, min_clearance=0.05)
         for guard in (True, False):
             ctrl = CCBFController(field, velocity_limit=1.0, guard=guard)

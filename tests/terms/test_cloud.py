@@ -24,7 +24,7 @@ def panda():
 
 
 def _fields(robot, primitives, points):
-    truth = DistanceField(robot, Scene(primitives), joint_limits=False)
+    truth = DistanceField(robot, Scene(primitives), joint_limits=False, plateau_lift=False)  # F = d
     cloud = DistanceField(robot, Scene([PointCloud("cloud", points, resolution=RES)]), joint_limits=False)
     return truth, cloud
 

@@ -322,6 +322,8 @@ def test_compiled_culled_query_matches_the_staged_python_path(robot_name, monkey
     slow = DistanceField(robot, scene, self_collision=True)
     slow.pairs.use_kernel(compiled=False)
     assert len(fast.pairs.labels) >= fast.pairs.cull_min_pairs
+    if robot_name != "z1":  # the compiled call applies the plateau lifts too (panda 35 pairs, ur5 56 here)
+        assert fast.pairs.plateau_pairs
     npairs = len(fast.pairs.labels)
     for _ in range(30):
         q = pin.randomConfiguration(robot.model, robot.lower, robot.upper)
