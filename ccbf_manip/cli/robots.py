@@ -94,6 +94,11 @@ def _print_reach(robot, args, *, shown: int | None) -> None:
     largest = f"{best:+.4f}" if np.isfinite(best) else "none of them is collision-free"
     print(f"\nD with self-collision on, no obstacle: D(q0) = {d0:+.4f}; largest over 300 random q: {largest}")
     print(f"  terms that cap it (largest F over the samples): {caps}")
+    plateaus = field.pairs.plateau_pairs
+    if plateaus:
+        shown_p = plateaus if shown is None else plateaus[:5]
+        more = f" (+{len(plateaus) - len(shown_p)} more)" if len(shown_p) < len(plateaus) else ""
+        print(f"  plateau pairs (flat at their largest distance; F lifted near it): {', '.join(shown_p)}{more}")
     if not d0 > 0:
         print("  → D(q0) <= 0: CCBFController cannot start from q0 without recovering; fix the pairs above in the SRDF")
     if best < 0.05:

@@ -42,6 +42,8 @@ def test_inspect_panda(capsys):
     assert "self-collision pairs:" in out and "SRDF-disabled" in out
     assert "n odd" in out and "kernel k = e_6" in out and "panda_joint7" in out
     assert "URDF check" in out
+    # link 2's hub beside link 5: a plateau pair (terms/scaling.py), named with its lift
+    assert "plateau pairs (flat at their largest distance; F lifted near it): panda_link2_0 | panda_link5_0" in out
 
 
 def test_inspect_urdf_file_even_n(capsys):
