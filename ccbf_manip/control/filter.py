@@ -4,17 +4,16 @@
 
     u(q) = argmin_μ ‖μ − u_d(q)‖²   s.t.   Nᵀμ ≥ α(D),   Tᵀμ ≥ β(D) (circulation),   Aμ ≥ b,
 
-with N = ∇D/‖∇D‖ (pointing away from the obstacle region: D grows along N) and
-T = ΩN, Ω picked by a circulation policy (:mod:`ccbf_manip.control.policies`; a fixed Ω by
-default). The QP (:mod:`ccbf_manip.control.qp`) is solved by a backend
-(:mod:`ccbf_manip.control.backends`; daqp by default, proxsuite's dense ProxQP the other).
-``circulation=False`` drops the T row: the plain CBF-QP of eq. (1).
+with N = ∇D/‖∇D‖ (pointing away from the obstacle region: D grows along N) and T = ΩN, Ω picked by a
+circulation policy (:mod:`ccbf_manip.control.policies`; a fixed Ω by default). The QP
+(:mod:`ccbf_manip.control.qp`) is solved by a backend (:mod:`ccbf_manip.control.backends`; daqp by default,
+proxsuite's dense ProxQP the other). ``circulation=False`` drops the T row: the plain CBF-QP of eq. (1).
 
-Assumptions of the paper that can be checked (Assumption 1) are checked at
-construction (:mod:`ccbf_manip.control.gains`): α(0) = 0 and α(D) < 0 for D > 0; β
-decreasing with β(0) > 0 and β(0) < r, r being the radius of the largest ball centred at 0
-inside the velocity box (and static user rows); β(D(q_g)) < 0 when the goal is given. β is
-defined on R+: when the robot starts in penetration (D < 0) the circulation row uses β(0).
+Assumptions of the paper that can be checked (Assumption 1) are checked at construction
+(:mod:`ccbf_manip.control.gains`): α(0) = 0 and α(D) < 0 for D > 0; β decreasing with β(0) > 0 and β(0) < r, r
+being the radius of the largest ball centred at 0 inside the velocity box (and static user rows); β(D(q_g)) <
+0 when the goal is given. β is defined on R+: when the robot starts in penetration (D < 0) the circulation row
+uses β(0).
 
 Odd n (§IV-C): Ω has a kernel k, so T vanishes when N = ±k. By default
 (``normalize_tangent=True``) the circulation row is T̂ᵀμ ≥ β(D) with T̂ = T/‖T‖ (identical to
@@ -22,28 +21,26 @@ the paper for even n, feasible for odd n whenever T ≠ 0) and is dropped, statu
 ``"tangent_degenerate"``, when T vanishes; ``normalize_tangent=False`` is the paper's literal
 row Tᵀμ ≥ β(D).
 
-Barrier rate (``barrier_rate``): the default ``"gradient"`` bounds Ḋ itself where
-‖∇D‖ < g_ref = :data:`GRADIENT_REFERENCE` (b_N = α(D)·g_ref/‖∇D‖ while α(D) < 0), so a pair the
-joints barely move does not stall every motion; ``"normalized"`` is the paper's row Nᵀμ ≥ α(D)
-(the paper scenarios use it). Moving obstacles (the paper treats static ones only): the barrier
-row becomes Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ and the circulation row is unchanged;
-``obstacle_velocity=False`` drops ∂D/∂t (the paper's quasi-static filter). Near contact the
-nominal is slowed (:mod:`~ccbf_manip.control.speed`) and, while D < 0, guard rows hold the
-smallest terms (:mod:`~ccbf_manip.control.guard`). Derivations, what still holds and the
-measurements: ``docs/filter.md``.
+Barrier rate (``barrier_rate``): the default ``"gradient"`` bounds Ḋ itself where ‖∇D‖ < g_ref =
+:data:`GRADIENT_REFERENCE` (b_N = α(D)·g_ref/‖∇D‖ while α(D) < 0), so a pair the joints barely move does not
+stall every motion; ``"normalized"`` is the paper's row Nᵀμ ≥ α(D) (the paper scenarios use it). Moving
+obstacles (the paper treats static ones only): the barrier row becomes Nᵀμ ≥ α(D) − (∂D/∂t)/‖∇D‖ and the
+circulation row is unchanged; ``obstacle_velocity=False`` drops ∂D/∂t (the paper's quasi-static filter). Near
+contact the nominal is slowed (:mod:`~ccbf_manip.control.speed`) and, while D < 0, guard rows hold the
+smallest terms (:mod:`~ccbf_manip.control.guard`). Derivations, what still holds and the measurements:
+``docs/filter.md``.
 
 ``filter`` never raises on numerical trouble; it returns a safe command and a
-:class:`~ccbf_manip.control.info.Status` (each one described there). The two commands that are
-not a verified QP solution: ``"overwhelmed"`` (moving obstacles, no μ in the box satisfies the
-barrier row) returns μ = r ⊙ sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over the box (user
-rows are not enforced then: D comes first); ``"fallback"`` (the solver failed, did not converge
-or returned a point violating a constraint; or a user callback raised or returned NaN) returns
-the minimum-norm command satisfying the barrier row alone, μ = max(b_N, 0)·N scaled into the
-box, or zero velocity when D, ∇D or α(D) is unknown. In a static scene an infeasible barrier
-row (deep penetration with a steep α) is a ``"fallback"``.
+:class:`~ccbf_manip.control.info.Status` (each one described there). The two commands that are not a verified
+QP solution: ``"overwhelmed"`` (moving obstacles, no μ in the box satisfies the barrier row) returns μ = r ⊙
+sign(∇D), the maximiser of Ḋ = ∇Dᵀμ + ∂D/∂t over the box (user rows are not enforced then: D comes first);
+``"fallback"`` (the solver failed, did not converge or returned a point violating a constraint; or a user
+callback raised or returned NaN) returns the minimum-norm command satisfying the barrier row alone, μ =
+max(b_N, 0)·N scaled into the box, or zero velocity when D, ∇D or α(D) is unknown. In a static scene an
+infeasible barrier row (deep penetration with a steep α) is a ``"fallback"``.
 
-u, N and T are always finite; ``FilterInfo.D``/``alpha``/``beta`` are NaN only when they
-could not be computed (status ``"fallback"``, the message says why).
+u, N and T are always finite; ``FilterInfo.D``/``alpha``/``beta`` are NaN only when they could not be computed
+(status ``"fallback"``, the message says why).
 """
 
 from __future__ import annotations
@@ -60,7 +57,7 @@ from ..field import DistanceField, Evaluation
 from ..omega import default_omega
 from .arith import NumpyArith, choose_arith
 from .backends import make_solver
-from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal
+from .gains import Gain, LinearAlpha, LinearBeta, check_alpha, check_beta, check_beta_at_goal, default_alpha
 from .goal_fit import GoalWarning, fit_to_goal
 from .guard import GUARD_ROWS, SWITCH_ROWS, GuardMemory, barrier_bound, guard_rows
 from .info import FilterInfo, Status
@@ -113,7 +110,8 @@ class CCBFController:
             and with a goal its look-ahead models u_d as −(q ⊖ q_g) capped at 1 rad/s, the demos'
             nominal; for another nominal pass ``AutoCirculation(n, goal=..., nominal=u_d)``).
         alpha, beta:
-            Callables of D. Defaults: α(D) = −0.5 D, β(D) = 0.5 − 10 D (in the units of F).
+            Callables of D. Defaults (in the units of F) fitted to the goal: α(D) = −η D, η ≥ 0.5
+            (:func:`~.gains.default_alpha`), β(D) = 0.5 − 10 D or narrower (:func:`~.gains.default_beta`).
         velocity_limit:
             ``"urdf"`` (default: the URDF's velocity limits), a scalar or a vector (|u_i| ≤ r_i),
             or ``None`` for no box.
@@ -211,6 +209,8 @@ class CCBFController:
             self.beta, reachable, self.smoothing_fit = fit_to_goal(self.field, self.robot, goal, radius=self.radius)
             if not reachable:  # no β can pass β(D(q_g)) < 0: fit_to_goal warned (GoalWarning)
                 goal = None
+        if alpha is None and goal is not None:  # a goal near a surface: a faster barrier (gains.default_alpha)
+            self.alpha = default_alpha(D_goal=float(self.field(self.robot.check_configuration(goal)).D))
         self.check_assumptions(goal=goal, _stacklevel=3)
         self.guard = bool(guard)
         if approach_speed is not None and not isinstance(approach_speed, ApproachSpeed):

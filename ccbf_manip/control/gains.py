@@ -86,6 +86,26 @@ class LinearBeta:
         return self.a - self.b * D
 
 
+#: The paper's barrier rate η (1/s) and the longest barrier-limited descent (s) the default α
+#: allows from the band edge to a goal's D: at η = 0.5 a grasp at D(q_g) = 0.6 mm took
+#: 2·ln(0.05/0.0006) = 8.8 s of e-folds alone (corpus runs that timed out 0.02 rad from the goal).
+_ETA, _GOAL_DESCENT, _MAX_ETA = 0.5, 2.0, 5.0
+
+
+def default_alpha(*, D_goal: float | None) -> LinearAlpha:
+    """The default α: α(D) = −η D with η = max(0.5, ln(0.05 / D(q_g)) / 2), at most 5.
+
+    With a goal closer than the band edge the descent from D = 0.05 to D(q_g) at the barrier's
+    rate (e-fold per 1/η s) then takes at most 2 s; any η > 0 keeps D ≥ 0 invariant, and with
+    dt = 0.01 s, η·dt ≤ 0.05. ``D_goal`` ``None``, not finite, ≤ 0 or ≥ 0.05·e^-1 keeps the
+    paper's η = 0.5.
+    """
+    eta = _ETA
+    if D_goal is not None and math.isfinite(D_goal) and 0 < D_goal < _BAND:
+        eta = min(_MAX_ETA, max(_ETA, math.log(_BAND / D_goal) / _GOAL_DESCENT))
+    return LinearAlpha(eta)
+
+
 def default_beta(*, radius: float, D_ref: float | None) -> LinearBeta:
     """The default β: β(D) = a·(1 − D/e), fitted to the velocity box and the goal.
 

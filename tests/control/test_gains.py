@@ -117,6 +117,49 @@ def test_default_controller_builds_for_a_goal_next_to_an_obstacle(get_robot):
     cm.CCBFController(field, goal=goal, beta=fix)
 
 
+def test_default_alpha_is_the_papers_for_far_goals_and_faster_near_a_surface():
+    from ccbf_manip.control.gains import default_alpha
+
+    assert default_alpha(D_goal=None) == LinearAlpha(0.5)
+    assert default_alpha(D_goal=0.3) == LinearAlpha(0.5) == default_alpha(D_goal=0.02)  # ln(2.5)/2 < 0.5
+    assert default_alpha(D_goal=-0.01) == LinearAlpha(0.5) == default_alpha(D_goal=math.nan)
+    a = default_alpha(D_goal=0.0006)  # a grasp 0.6 mm inside the band: 2 s from D = 0.05 to it
+    assert a.eta == pytest.approx(math.log(0.05 / 0.0006) / 2.0)
+    assert default_alpha(D_goal=1e-9).eta == 5.0  # capped: η·dt ≤ 0.05 at 100 Hz
+
+
+def test_default_controller_reaches_a_goal_next_to_a_wall_in_seconds(get_robot):
+    """A goal 1 mm from a wall, from 6 cm away, straight at it: with the paper's α the barrier's
+    e-folds alone take 2·ln(60) = 8.2 s; the default α fitted to the goal arrives in a few, never
+    closer to the wall than the goal is."""
+    import ccbf_manip as cm
+
+    robot = get_robot("point_2d")
+    wall = cm.Box("wall", (0.4, 1.6, 1.0), pose=[0.0, 0.0, 0.0])
+    field = cm.DistanceField(robot, cm.Scene([wall]), joint_limits=False)  # m = 1: D = d
+    start = np.array([-0.3, 0.3])
+    goal = start + np.array([field.evaluate(start).D - 0.001, 0.0])
+    start = goal - np.array([0.059, 0.0])
+    assert field.evaluate(goal).D == pytest.approx(0.001, abs=1e-6)
+    times = {}
+    for name, alpha in (("fitted", None), ("paper", LinearAlpha(0.5))):
+        ctl = cm.CCBFController(field, goal=goal, alpha=alpha)
+        traj = cm.simulate(
+            ctl,
+            cm.GoalPotential(goal, robot=robot),
+            start,
+            dt=0.01,
+            duration=20.0,
+            goal_tolerance=1e-3,
+            stuck_speed=1e-6,
+        )
+        assert traj.status == "reached", (name, traj.status)
+        assert min(float(field.evaluate(q).min_distance) for q in traj.q) > 0.0
+        times[name] = traj.time_to_goal
+    assert cm.CCBFController(field, goal=goal).alpha.eta > 1.5
+    assert times["fitted"] < 0.7 * times["paper"], times  # measured 4.06 s against 6.79 s
+
+
 def test_a_goal_inside_the_margin_warns_and_builds(get_robot):
     import ccbf_manip as cm
     from ccbf_manip.control import GoalWarning
