@@ -315,7 +315,7 @@ struct ValueMap {
   const double *factor = nullptr, *lift = nullptr, *peak = nullptr;
   double operator()(double d, Py_ssize_t k) const {
     double g = d;
-    if (lift != nullptr) {
+    if (lift != nullptr && lift[k] != 0.0) {  // (d + 0·x^16 = d: the unlifted pairs skip the power)
       const double x = std::max(d, 0.0) / peak[k];
       g = d + lift[k] * std::pow(x, kLiftPower - 1) * x;
     }

@@ -24,6 +24,8 @@ CONTACT_DISTANCE = 1e-4
 LIFT_POWER = 16
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
+_FEW = 16
+_LiftTerms = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -89,19 +91,77 @@ class ValueMap:
         """Whether F is the same function of d for every pair (no factor, no lift)."""
         return self.factor is None and self.lift is None
 
-    def _lifted(self, d: np.ndarray, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
-        """(g(d), g'(d)), or (d, None) without lifts."""
+    def __post_init__(self) -> None:
+        # only the lifted pairs (a few of many) pay for the power: the dense form cost the filter
+        # 16-27 % per step with 2-119 lifted of 105-4822 pairs (bench scene, measured)
         if self.lift is None or self.peak is None:
+            object.__setattr__(self, "_lifted", None)
+            return
+        mask = self.lift > 0
+        li = np.flatnonzero(mask)
+        object.__setattr__(self, "_lifted", (mask, li, self.lift[li], self.peak[li], self.lift, self.peak))
+        # up to _FEW lifted pairs: a loop on Python floats (libm's pow, as the compiled culled query)
+        # beats eight NumPy calls (measured 4.1 against 0.5 µs per call with 2 lifted of 105 pairs)
+        few = [(int(k), float(self.lift[k]), float(self.peak[k])) for k in li] if li.size <= _FEW else None
+        object.__setattr__(self, "_few", few)
+
+    def _lift_terms(self, d: np.ndarray, idx: np.ndarray | None) -> _LiftTerms | None:
+        """(positions in d of the lifted pairs, a, m, x^15, x there) with x = max(d, 0)/m, or None."""
+        lifted = self.__dict__["_lifted"]
+        if lifted is None:
+            return None
+        mask, li, a, m = lifted[:4]
+        if idx is None:
+            pos = li
+        else:
+            sel = mask[idx]
+            if not sel.any():
+                return None
+            pos = np.flatnonzero(sel)
+            a, m = lifted[4][idx[pos]], lifted[5][idx[pos]]
+        if not pos.size:
+            return None
+        x = np.maximum(d[pos], 0.0) / m
+        return pos, a, m, x ** (LIFT_POWER - 1), x
+
+    def _g(self, d: np.ndarray, idx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """(g(d), g'(d) or None where it is 1 everywhere)."""
+        terms = self._lift_terms(d, idx)
+        if terms is None:
             return d, None
-        a = self.lift if idx is None else self.lift[idx]
-        m = self.peak if idx is None else self.peak[idx]
-        x = np.maximum(d, 0.0) / m
-        xp = x ** (LIFT_POWER - 1)
-        return d + a * xp * x, 1.0 + (LIFT_POWER * a / m) * xp
+        pos, a, m, xp, x = terms
+        g = d.copy()
+        g[pos] = d[pos] + a * xp * x
+        dg = np.ones(d.shape)
+        dg[pos] = 1.0 + (LIFT_POWER * a / m) * xp
+        return g, dg
+
+    def without_lifts_of(self, pairs: np.ndarray) -> ValueMap:
+        """The same map with the lifts of ``pairs`` (a mask or indices) removed."""
+        if self.lift is None:
+            return self
+        lift = self.lift.copy()
+        lift[pairs] = 0.0
+        return ValueMap(self.squared, self.scale, self.factor, lift, self.peak)
 
     def __call__(self, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """F of the distances ``d`` (of every pair, or of the pairs ``idx``)."""
-        g, _ = self._lifted(d, idx)
+        g = d
+        few = self.__dict__.get("_few")
+        if few is not None and idx is None:
+            g = d.copy()
+            for k, a, m in few:
+                dk = float(d[k])
+                if dk > 0.0:  # else g = d + a·0 = d
+                    x = dk / m
+                    g[k] = dk + a * x ** (LIFT_POWER - 1) * x
+            terms = None
+        else:
+            terms = self._lift_terms(d, idx)
+        if terms is not None:
+            pos, a, _, xp, x = terms
+            g = d.copy()
+            g[pos] = d[pos] + a * xp * x
         f = g * np.abs(g) if self.squared else g
         if self.factor is not None:
             f = f * (self.factor if idx is None else self.factor[idx])
@@ -116,9 +176,7 @@ class ValueMap:
 
     def scale_rows(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """∇d rows (or ∂d/∂t values, 1-D) → the same of F, in place: ×s·c_i·g' or ×2s·c_i·|g|·g'."""
-        g, dg = self._lifted(d, idx)
-        if dg is not None:
-            rows *= dg[:, None] if rows.ndim == 2 else dg
+        g = d if self.__dict__["_lifted"] is None else self._scale_lifted(rows, d, idx)
         if self.factor is not None:
             c = self.factor if idx is None else self.factor[idx]
             rows *= c[:, None] if rows.ndim == 2 else c
@@ -128,6 +186,31 @@ class ValueMap:
         elif self.scale != 1.0:
             rows *= self.scale
         return rows
+
+    def _scale_lifted(self, rows: np.ndarray, d: np.ndarray, idx: np.ndarray | None) -> np.ndarray:
+        """Multiply the lifted pairs' rows by g'(d) in place; g(d) (d itself unless squared needs it)."""
+        mask, li = self.__dict__["_lifted"][:2]
+        pos = li if idx is None else mask[idx].nonzero()[0]
+        if not pos.size:
+            return d
+        if pos.size > _FEW:
+            g, dg = self._g(d, idx)
+            if dg is not None:
+                rows *= dg[:, None] if rows.ndim == 2 else dg
+            return g
+        lift, peak = self.lift, self.peak
+        assert lift is not None and peak is not None
+        g = d.copy() if self.squared else d
+        for p, k in zip(pos.tolist(), (pos if idx is None else idx[pos]).tolist(), strict=True):
+            dk = float(d[p])
+            if dk > 0.0:  # else g' = 1
+                a, m = float(lift[k]), float(peak[k])
+                x = dk / m
+                xp = x ** (LIFT_POWER - 1)
+                rows[p] *= 1.0 + (LIFT_POWER * a / m) * xp
+                if self.squared:
+                    g[p] = dk + a * xp * x
+        return g
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -132,10 +132,9 @@ class CollisionPairs(StatefulMethods):
             plateau_lift=self.plateau_lift,
         )
         self.pair_set = ps
-        #: F of d (per-pair factors and plateau lifts come with the pair set; sync() drops the lifts
-        #: of obstacles that move, so the lift array is this term's own copy)
-        lift = None if ps.pair_lift is None else ps.pair_lift.copy()
-        self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale, lift, ps.pair_peak)
+        #: F of d (per-pair factors and plateau lifts come with the pair set; sync() replaces it
+        #: without the lifts of obstacles that move)
+        self.value_map = ValueMap(self.squared, self.distance_scale, ps.pair_scale, ps.pair_lift, ps.pair_peak)
         self._lifted_obstacles = set(ps.lifted_obstacles)
         self.geometry_data = pin.GeometryData(ps.geometry_model)
         self._configure_requests()
@@ -271,10 +270,9 @@ class CollisionPairs(StatefulMethods):
     sync_scene = sync
 
     def _drop_lifts(self, names: set[str]) -> None:
-        lift, ps = self.value_map.lift, self.pair_set
-        assert lift is not None
+        ps = self.pair_set
         for name in names:
-            lift[ps.pair_obstacle == ps.obstacle_names.index(name)] = 0.0
+            self.value_map = self.value_map.without_lifts_of(ps.pair_obstacle == ps.obstacle_names.index(name))
         self._lifted_obstacles -= names
         self._calls += 1  # values computed with the old lifts are stale
         self._last_values = self._last_rows = None

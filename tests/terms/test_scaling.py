@@ -78,7 +78,7 @@ def test_value_map_lift_keeps_sign_and_is_differentiated():
         half = d <= 0.5 * 0.25  # below half the peak the lift is under 1.6e-5·a (d|d| moves by twice |d| that)
         assert np.allclose(f[half], plain[half], rtol=0.0, atol=1.6e-5 * 1.7 * (2 * 0.125 if squared else 1.0))
         g_peak = 0.25 + 1.7
-        assert np.isclose(vm(np.array([0.25]))[0], g_peak * (g_peak if squared else 1.0))
+        assert np.isclose(vm(np.full(d.size, 0.25))[0], g_peak * (g_peak if squared else 1.0))
         eps = 1e-7
         fd = (vm(d + eps) - vm(d - eps)) / (2 * eps)
         rows = vm.scale_rows(np.ones((d.size, 1)), d)[:, 0]
