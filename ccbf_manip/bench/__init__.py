@@ -4,6 +4,7 @@
 * :mod:`.scale` -- the scaling benchmark (``--obstacles K1,K2,...``, ``--memory N``);
 * :mod:`.floor` -- the C++ floor, the reference path and the loop rates (``--hz``) both use;
 * :mod:`.against` -- this checkout's filter step against another checkout's, in one run;
+* :mod:`.lift` -- the plateau lift's cost: the filter with ``plateau_lift`` on and off (``--lift``);
 * :mod:`.cli` -- :func:`main`, the command line (``python -m ccbf_manip.bench``, ``ccbf-manip bench``).
 """
 

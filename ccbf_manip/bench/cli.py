@@ -1,7 +1,8 @@
 """Command line of the benchmarks: ``python -m ccbf_manip.bench`` and ``ccbf-manip bench``.
 
 Without ``--obstacles`` it runs the per-step benchmark (:mod:`.step`); with it, the scaling
-benchmark (:mod:`.scale`); with ``--cloud``, the point-cloud benchmark (:mod:`.cloud`).
+benchmark (:mod:`.scale`); with ``--cloud``, the point-cloud benchmark (:mod:`.cloud`); with
+``--lift``, the plateau lift's cost (:mod:`.lift`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,10 @@ def main(argv=None) -> dict:
         from .cloud import main as cloud_main
 
         return cloud_main([a for a in args_in if a != "--cloud"])
+    if "--lift" in args_in:  # the plateau lift's cost (.lift) has its own options
+        from .lift import lift_main
+
+        return lift_main([a for a in args_in if a != "--lift"])
     ap = argparse.ArgumentParser(
         prog="python -m ccbf_manip.bench",
         description="Per-step cost of CCBFController.filter and, in the same run, its C++ floor "

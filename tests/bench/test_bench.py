@@ -54,3 +54,16 @@ def test_against_compares_two_checkouts(capsys):
     for name in ("this", "other"):
         f = out[0][name]
         assert f["median"] <= f["p99"] <= f["max"] and f["worst_hz"] <= f["mean_hz"]
+
+
+def test_lift_bench_runs(capsys):
+    """``--lift`` (bench.lift) times the filter with the plateau lift on and off and prints the ratio."""
+    from ccbf_manip import bench
+
+    out = bench.main(["--lift", "--obstacles", "3", "--steps", "40", "--warmup", "5", "--block", "10"])
+    text = capsys.readouterr().out
+    assert "on/off (median)" in text and "machine speed" in text
+    (run,) = out["runs"]
+    assert run["lifted"] >= 1 and run["pairs"] > run["lifted"] and run["ratio"] > 0
+    for side in ("on", "off"):
+        assert run[side]["median"] <= run[side]["p95"] <= run[side]["p99"]
