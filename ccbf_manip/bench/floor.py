@@ -19,7 +19,17 @@ from ..control.qp import QPRows
 from ..field import DistanceField
 from ..robot import Robot
 
-__all__ = ["NS", "floor_geometry_data", "floor_qp", "floor_times", "rate_line", "rates", "reference_path", "stats"]
+__all__ = [
+    "NS",
+    "floor_geometry_data",
+    "floor_qp",
+    "floor_times",
+    "python_speed",
+    "rate_line",
+    "rates",
+    "reference_path",
+    "stats",
+]
 
 NS = 1e-3  # ns → µs
 
@@ -119,3 +129,14 @@ def rate_line(label: str, x: np.ndarray) -> str:
         f"  {label}: mean {r['mean_hz']:8.0f} Hz, worst case {r['worst_hz']:8.0f} Hz "
         f"(longest step {float(np.max(x)) * NS:.0f} µs), 1/p99 {r['p99_hz']:8.0f} Hz"
     )
+
+
+def python_speed() -> float:
+    """Seconds for a 10⁷-iteration Python loop: this machine's speed at the time of the run.
+
+    Measured here: 0.12-0.43 s, 1.7 s when the machine was throttled; the figures scale with it.
+    """
+    t = time.perf_counter()
+    for _ in range(10_000_000):
+        pass
+    return time.perf_counter() - t

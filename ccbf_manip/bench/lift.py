@@ -21,16 +21,10 @@ import numpy as np
 from ..control.filter import CCBFController
 from ..field import DistanceField
 from ..robot import load_robot
+from .floor import python_speed
 from .scale import make_obstacle_setup
 
 __all__ = ["lift_main", "run_lift"]
-
-
-def _python_speed() -> float:
-    t = time.perf_counter()
-    for _ in range(10_000_000):
-        pass
-    return time.perf_counter() - t
 
 
 def run_lift(robot, K: int, *, steps: int, block: int, warmup: int, seed: int = 0) -> dict:
@@ -84,6 +78,6 @@ def lift_main(argv: list[str] | None = None) -> dict:
         print(f"| {K} | {r['pairs']} | {r['lifted']} | {on['median']:.0f} / {on['p95']:.0f} / {on['p99']:.0f} | "
               f"{off['median']:.0f} / {off['p95']:.0f} / {off['p99']:.0f} | {r['ratio']:.3f} |", flush=True)  # fmt: skip
         out["runs"].append(r)
-    out["python_speed_s"] = _python_speed()
+    out["python_speed_s"] = python_speed()
     print(f"machine speed: {out['python_speed_s']:.3f} s for a 10⁷-iteration Python loop (the figures scale with it)")
     return out

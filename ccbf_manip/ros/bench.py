@@ -101,17 +101,6 @@ def _nominal_publisher(topic: str, n: int) -> int:
     return 0
 
 
-def _python_speed() -> float:
-    """Seconds for a 10⁷-iteration Python loop: this machine's speed at the time of the run.
-
-    Measured here: 0.16-0.38 s, 1.7 s when the machine was throttled; the figures scale with it.
-    """
-    t = time.perf_counter()
-    for _ in range(10_000_000):
-        pass
-    return time.perf_counter() - t
-
-
 def _default_scheduling() -> None:
     os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
@@ -149,7 +138,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     scene.write_text(_SCENE)
     report = tmp / "sim.json"
     load_start = os.getloadavg()
-    speed = _python_speed()
+    from ..bench.floor import python_speed
+
+    speed = python_speed()
     context, executor, adapter = create(
         [
             args.robot,
